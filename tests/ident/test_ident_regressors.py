@@ -217,3 +217,27 @@ def test_streaming_svf_matches_the_batch_regression(derivative):
     k = np.arange(600, rows.shape[0] - 10)
     np.testing.assert_allclose(rows[k, :3], reg.Gamma[k + d], rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(rows[k, 3], reg.y[k + d], rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("method", ["foh", "zoh"])
+def test_svf_discretize_closed_form_equals_the_augmented_exponential(method):
+    """The written-out hold integrals against scipy's expm of the augmented matrix."""
+    import scipy.linalg
+
+    for x in np.logspace(-5, 1.2, 40):  # x = wf T
+        wf = x / T
+        A = np.array([[0.0, 1.0], [-wf * wf, -2.0 * wf]])
+        M = np.zeros((4, 4))
+        M[:2, :2] = A * T
+        M[:2, 2] = [0.0, wf * wf * T]
+        M[2, 3] = 1.0
+        E = scipy.linalg.expm(M)
+        G1, G2 = E[:2, 2], E[:2, 3]
+        ref = (E[:2, :2], G1, np.zeros(2)) if method == "zoh" else (E[:2, :2], G1 - G2, G2)
+        row_scale = np.array([1.0, wf])  # the second state is a derivative
+        for mine, theirs in zip(rg.svf_discretize(wf, T, method), ref, strict=True):
+            err = np.abs(mine - theirs) / (row_scale[:, None] if mine.ndim == 2 else row_scale)
+            assert np.all(err < 1e-13), (x, mine, theirs)
+        Phi, g0, g1 = rg.svf_discretize(wf, T, method)
+        # a constant input keeps the steady state [u, 0]
+        np.testing.assert_allclose(Phi[:, 0] + g0 + g1, [1.0, 0.0], atol=1e-13 * wf)

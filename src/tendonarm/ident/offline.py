@@ -34,7 +34,12 @@ from tendonarm._jit import jit
 from tendonarm.errors import LogFormatError, TendonarmError
 from tendonarm.ident import regressors as rg
 from tendonarm.ident.recursive import RecursiveLeastSquares, forgetting_factor
-from tendonarm.ident.result import IdentificationResult, IdentificationTrack, nrmse_fit
+from tendonarm.ident.result import (
+    IdentificationResult,
+    IdentificationTrack,
+    _sum_of_products,
+    nrmse_fit,
+)
 from tendonarm.io.logs import MIN_SAMPLES, check_uniform, resample_uniform
 
 __all__ = [
@@ -128,7 +133,11 @@ def default_svf_cut(q: Any, T: float) -> float:
     narrower one discards information), and a wider one lets the encoder's
     quantization noise into ``(s q)_f`` (an errors-in-variables bias of De).
     """
-    f99 = motion_bandwidth(q, T)
+    return _svf_cut_for(motion_bandwidth(q, T), T)
+
+
+def _svf_cut_for(f99: float, T: float) -> float:
+    """:func:`default_svf_cut` from the motion's 99 % bandwidth ``f99`` [Hz]."""
     return 2.0 * math.pi * float(np.clip(2.0 * f99, 1.0, 0.25 / T))
 
 
@@ -164,33 +173,15 @@ class _Context:
     def sigma2(self, Ke, De, q_c, n_par):
         """Noise variance of the torque from the residual [Nm^2]."""
         e = self.tau[self.sl] - self.predict(Ke, De, q_c)
-        return float(np.dot(e, e) / max(e.size - n_par, 1))
-
-
-def _residual_tests(e: np.ndarray, u: np.ndarray):
-    from tendonarm.ident.whiteness import bartlett_test, residual_analysis
-
-    try:
-        w = bartlett_test(e)
-    except (TendonarmError, ValueError):
-        w = None
-    try:
-        r = residual_analysis(e, u - u.mean(), max_lag=25)
-    except (TendonarmError, ValueError):
-        r = None
-    return w, r
+        return _sum_of_products(e, e) / max(e.size - n_par, 1)
 
 
 def _result(ctx: _Context, method, Ke, De, q_c, stds, details, track=None):
     Ke_std, De_std, qc_std = stds
     ok = all(math.isfinite(v) for v in (Ke, De)) and (q_c is None or math.isfinite(q_c))
     y = ctx.tau[ctx.sl]
-    if ok:
-        yhat = ctx.predict(Ke, De, q_c)
-        w, r = _residual_tests(y - yhat, ctx.q[ctx.sl])
-    else:
-        yhat = np.full(y.size, np.nan)
-        w, r = None, None
+    # the residual tests (whiteness, residuals) are computed by the result when first read
+    yhat = ctx.predict(Ke, De, q_c) if ok else np.full(y.size, np.nan)
     details = dict(details)
     if ctx.notes:
         details["notes"] = list(ctx.notes) + list(details.get("notes", []))
@@ -206,17 +197,35 @@ def _result(ctx: _Context, method, Ke, De, q_c, stds, details, track=None):
         q_c_std=None if q_c is None else float(qc_std),
         fit_percent=nrmse_fit(y, yhat),
         n_samples=int(ctx.q.size),
-        whiteness=w,
-        residuals=r,
         t=ctx.t[ctx.sl].copy(),
         y=y.copy(),
         yhat=yhat,
         track=track,
         details=details,
+        _angle=ctx.q[ctx.sl].copy(),
     )
 
 
 # --------------------------------------------------------------------------- least squares
+
+
+def _gram(X: np.ndarray, Y: np.ndarray | None = None) -> np.ndarray:
+    """``X^T Y`` (``X^T X`` without Y) for tall, thin X and Y, shapes (N, n) -> (n, n).
+
+    Column by column through :func:`_sum_of_products`: a matrix product of
+    ~10^4 rows would go to (threaded) BLAS (see there).
+    """
+    Xt = np.ascontiguousarray(X.T)
+    Yt = Xt if Y is None else np.ascontiguousarray(Y.T)
+    n, m = Xt.shape[0], Yt.shape[0]
+    out = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            if Y is None and j < i:
+                out[i, j] = out[j, i]
+            else:
+                out[i, j] = _sum_of_products(Xt[i], Yt[j])
+    return out
 
 
 def _adjoint_filter(X: np.ndarray, reg: rg.Regression) -> np.ndarray:
@@ -240,14 +249,14 @@ def _weighted_cov(G: np.ndarray, w: np.ndarray, sigma2: float, reg: rg.Regressio
     where H is the SVF that coloured the noise in y (identity for unfiltered y).
     """
     WG = G * w[:, None]
-    scale = np.linalg.norm(G, axis=0)
+    scale = np.sqrt(np.diag(_gram(G)))
     scale[scale == 0] = 1.0
-    S = (WG / scale).T @ (G / scale)
+    outer = np.outer(scale, scale)
+    S = _gram(WG, G) / outer
     if reg is not None and reg.filter is not None:
-        HWG = _adjoint_filter(WG, reg) / scale
-        M = HWG.T @ HWG
+        M = _gram(_adjoint_filter(WG, reg)) / outer
     else:
-        M = (WG / scale).T @ (WG / scale)
+        M = _gram(WG) / outer
     try:
         Si = np.linalg.inv(S)
     except np.linalg.LinAlgError:
@@ -267,7 +276,7 @@ def _stds_physical(alpha, cov, offset):
 
 
 def _ls(ctx: _Context, offset: bool, svf_cut, derivative: str):
-    wf = default_svf_cut(ctx.q, ctx.T) if svf_cut is None else float(svf_cut)
+    wf = _svf_cut_for(ctx.f99, ctx.T) if svf_cut is None else float(svf_cut)
     reg = rg.svf_regression(ctx.q, ctx.tau, ctx.T, wf, offset, derivative=derivative)
     G, y = reg.valid()
     if G.shape[0] < G.shape[1] + 2:
@@ -275,7 +284,7 @@ def _ls(ctx: _Context, offset: bool, svf_cut, derivative: str):
             f"too few samples after the SVF settles ({G.shape[0]}); use a longer log or a "
             "larger --svf-cut"
         )
-    scale = np.linalg.norm(G, axis=0)
+    scale = np.sqrt(np.diag(_gram(G)))
     scale[scale == 0] = 1.0
     sol, *_ = np.linalg.lstsq(G / scale, y, rcond=None)
     alpha = sol / scale

@@ -52,7 +52,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.linalg
+import scipy.special
 
 from tendonarm._jit import jit
 from tendonarm.errors import TendonarmError
@@ -127,6 +127,14 @@ def svf_discretize(svf_cut: float, T: float, method: str = "foh"):
     - ``"zoh"``: exact for an input held constant (``g1 = 0``);
     - ``"tustin"``: trapezoidal rule (``g0 = g1``).
 
+    The exact forms are written out: ``A`` has the double eigenvalue ``-wf``, so
+    ``exp(A s) = exp(-wf s) [[1 + wf s, s], [-wf^2 s, 1 - wf s]]`` and the hold
+    integrals ``int_0^T exp(A s) B s^j ds`` are regularized incomplete gamma
+    functions ``P(j + 2, x)`` of ``x = wf T`` (``1 - exp(-x) sum_{k<=j+1} x^k/k!``,
+    evaluated without cancellation for small x). They equal the exponential of the
+    augmented matrix ``[[A T, B T, 0], [0, 0, 1], [0, 0, 0]]`` to rounding
+    (``scipy.linalg.expm``, which would wake BLAS's threads for a 4 x 4 matrix).
+
     Parameters
     ----------
     svf_cut : float
@@ -145,20 +153,21 @@ def svf_discretize(svf_cut: float, T: float, method: str = "foh"):
         raise TendonarmError(f"svf_cut must be a positive frequency in rad/s, got {svf_cut}")
     if not (math.isfinite(T) and T > 0):
         raise TendonarmError(f"sample time must be > 0 s, got {T}")
+    if method in ("foh", "zoh"):
+        x = wf * T
+        ex = math.exp(-x)
+        P2, P3 = (float(v) for v in scipy.special.gammainc([2.0, 3.0], x))
+        Phi = ex * np.array([[1.0 + x, T], [-wf * x, 1.0 - x]])
+        # zero-order hold: int_0^T exp(A s) B ds = [P(2, x), wf x exp(-x)]
+        G1 = np.array([P2, wf * x * ex])
+        if method == "zoh":
+            return Phi, G1, np.zeros(2)
+        # first-order hold: g0 = int_0^T exp(A s) B s/T ds, g1 = G1 - g0
+        g0 = np.array([2.0 * P3 / x, (0.5 * x * x * ex - P3) / T])
+        g1 = np.array([P2 - 2.0 * P3 / x, (0.5 * x * x * ex + P3) / T])
+        return Phi, g0, g1
     A = np.array([[0.0, 1.0], [-wf * wf, -2.0 * wf]])
     B = np.array([0.0, wf * wf])
-    if method in ("foh", "zoh"):
-        # Augmented exponential: d/dtau [x, u, du] = [[A T, B T, 0], [0, 0, 1], [0, 0, 0]].
-        M = np.zeros((4, 4))
-        M[:2, :2] = A * T
-        M[:2, 2] = B * T
-        M[2, 3] = 1.0
-        E = scipy.linalg.expm(M)
-        Phi = E[:2, :2]
-        G1, G2 = E[:2, 2], E[:2, 3]
-        if method == "zoh":
-            return Phi, G1.copy(), np.zeros(2)
-        return Phi, G1 - G2, G2.copy()
     if method == "tustin":
         L = np.linalg.inv(np.eye(2) - 0.5 * T * A)
         Phi = L @ (np.eye(2) + 0.5 * T * A)

@@ -13,6 +13,10 @@ bandwidth so that encoder quantization does not dominate it). The residual
 and its whiteness (Bartlett's test, :func:`tendonarm.ident.whiteness.bartlett_test`)
 and its correlation with the motion (:func:`tendonarm.ident.whiteness.residual_analysis`)
 are meaningful, and fit percentages of different methods are comparable.
+
+The residual tests cost more than the fit itself (FFTs over the whole log), so a
+result computes them on first access of ``whiteness`` or ``residuals`` (also
+through :meth:`IdentificationResult.to_dict` and ``summary``), once.
 """
 
 from __future__ import annotations
@@ -46,10 +50,22 @@ def nrmse_fit(y: Any, yhat: Any) -> float:
     """
     y = np.asarray(y, dtype=float)
     yhat = np.asarray(yhat, dtype=float)
-    den = float(np.linalg.norm(y - y.mean()))
+    d = y - y.mean()
+    den = math.sqrt(_sum_of_products(d, d))
     if den == 0 or not np.all(np.isfinite(yhat)):
         return math.nan
-    return 100.0 * (1.0 - float(np.linalg.norm(y - yhat)) / den)
+    e = y - yhat
+    return 100.0 * (1.0 - math.sqrt(_sum_of_products(e, e)) / den)
+
+
+def _sum_of_products(a: np.ndarray, b: np.ndarray) -> float:
+    """``sum(a * b)`` without BLAS.
+
+    ``np.dot`` of more than ~10^4 doubles wakes OpenBLAS's threads, which then spin
+    for milliseconds and, on a busy machine, take the core the caller needs (a fit
+    measured 87 ms instead of 8 ms that way); einsum's own loop never does.
+    """
+    return float(np.einsum("i,i->", a, b))
 
 
 def _num(x: Any) -> float | None:
@@ -128,6 +144,77 @@ class IdentificationTrack:
                 )
 
 
+class _Pending:
+    """Marker of a residual test not computed yet."""
+
+    def __repr__(self) -> str:
+        return "<computed on first access>"
+
+
+_PENDING = _Pending()
+
+
+class _OnFirstAccess:
+    """A dataclass field that, when not given, is computed from the instance on first access.
+
+    Given to the constructor, the value is stored as it is (None included); left
+    out (the default :data:`_PENDING`), nothing is stored until the field is read,
+    then ``compute(obj)`` runs once and its value is kept. The value lives in the
+    instance's ``__dict__`` under another name, so a frozen dataclass stays frozen
+    to its users (its ``__setattr__`` refuses before this descriptor is reached);
+    only the dataclass's own ``__init__``, which goes through
+    ``object.__setattr__``, calls :meth:`__set__`.
+    """
+
+    def __init__(self, compute):
+        self._compute = compute
+
+    def __set_name__(self, owner, name):
+        self._key = f"_{name}_value"
+
+    def __get__(self, obj, objtype=None):
+        if obj is None:  # the dataclass asks the class for the field's default
+            return _PENDING
+        try:
+            return obj.__dict__[self._key]
+        except KeyError:
+            value = self._compute(obj)
+            obj.__dict__[self._key] = value
+            return value
+
+    def __set__(self, obj, value):
+        # pending: no entry (so a pickle or copy holds no marker and computes on its own)
+        if value is not _PENDING:
+            obj.__dict__[self._key] = value
+
+
+def _whiteness_of(res: IdentificationResult):
+    from tendonarm.errors import TendonarmError
+    from tendonarm.ident.whiteness import bartlett_test
+
+    e = res.residual
+    if e.size == 0 or not np.all(np.isfinite(e)):
+        return None
+    try:
+        return bartlett_test(e)
+    except (TendonarmError, ValueError):
+        return None
+
+
+def _residuals_of(res: IdentificationResult):
+    from tendonarm.errors import TendonarmError
+    from tendonarm.ident.whiteness import residual_analysis
+
+    e = res.residual
+    if e.size == 0 or not np.all(np.isfinite(e)):
+        return None
+    u = res._angle
+    try:
+        return residual_analysis(e, None if u is None else u - u.mean(), max_lag=25)
+    except (TendonarmError, ValueError):
+        return None
+
+
 @dataclass(frozen=True, eq=False)
 class IdentificationResult:
     """Ke, De (and q_c) identified from a log, with their uncertainty and residual tests.
@@ -152,8 +239,10 @@ class IdentificationResult:
         Samples of the log used.
     whiteness : BartlettResult or None
         Bartlett's test of the torque residual (None if it could not be run).
+        Computed on first access unless given to the constructor.
     residuals : ResidualAnalysis or None
         Auto- and cross-correlation analysis of the residual with the angle, 25 lags.
+        Computed on first access unless given to the constructor.
     t : ndarray, shape (M,)
         Time of the compared samples [s].
     y : ndarray, shape (M,)
@@ -165,6 +254,12 @@ class IdentificationResult:
     details : dict
         Method-specific extras (JSON-ready): SVF bandwidth, domain, condition
         numbers, skipped updates, largest trace of P, ...
+
+    Notes
+    -----
+    ``_angle`` (shape (M,), [rad]) is the measured angle on the compared
+    samples, kept for the cross-correlation of ``residuals``; without it the
+    analysis covers the residual alone.
     """
 
     method: str
@@ -176,13 +271,14 @@ class IdentificationResult:
     q_c_std: float | None
     fit_percent: float
     n_samples: int
-    whiteness: Any = None
-    residuals: Any = None
+    whiteness: Any = _OnFirstAccess(_whiteness_of)
+    residuals: Any = _OnFirstAccess(_residuals_of)
     t: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
     y: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
     yhat: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
     track: IdentificationTrack | None = field(default=None, repr=False)
     details: dict = field(default_factory=dict, repr=False)
+    _angle: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def residual(self) -> np.ndarray:

@@ -18,6 +18,7 @@ import numpy as np
 from scipy import stats
 
 from tendonarm.errors import TendonarmError
+from tendonarm.ident.result import _sum_of_products
 
 __all__ = [
     "BartlettResult",
@@ -245,7 +246,7 @@ def bartlett_test(x: Any, alpha: float = 0.05) -> BartlettResult:
     I = np.abs(X[1 : m + 1]) ** 2 / N  # (6.14), k = 1..m
     total = I.sum()
     # Parseval: sum over all N bins equals sum a^2; bins 1..m are counted twice.
-    if not 2.0 * total > _MIN_IN_BAND_ENERGY * float(np.dot(a, a)):
+    if not 2.0 * total > _MIN_IN_BAND_ENERGY * _sum_of_products(a, a):
         raise TendonarmError(
             "no excitation between 0 and the Nyquist frequency: the periodogram is zero at "
             "all Fourier frequencies 1..m (the signal only alternates sign)"
@@ -635,7 +636,9 @@ def cross_correlation(e: Any, u: Any, max_lag: int = 25, alpha: float = 0.01) ->
     nfft = 1 << int(np.ceil(np.log2(2 * N - 1)))
     c = np.fft.irfft(np.fft.rfft(a, nfft) * np.conj(np.fft.rfft(b, nfft)), nfft)
     # c[tau] = sum_t a(t) b(t - tau) for tau >= 0; negative lags wrap to the end.
-    values = np.concatenate([c[nfft - M :], c[: M + 1]]) / np.sqrt(np.dot(a, a) * np.dot(b, b))
+    values = np.concatenate([c[nfft - M :], c[: M + 1]]) / np.sqrt(
+        _sum_of_products(a, a) * _sum_of_products(b, b)
+    )
     ra, rb = _acf(a, M), _acf(b, M)
     P1 = ra[0] * rb[0] + 2.0 * np.dot(ra[1:], rb[1:])
     bound = z * np.sqrt(max(P1, 0.0) / N)
