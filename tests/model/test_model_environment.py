@@ -51,6 +51,7 @@ def test_quantize_and_noise_are_reproducible():
 
 
 def test_compiled_kernel_equals_the_numpy_formulation():
+    from tendonarm.model.arm import link_angles
     from tendonarm.model.environment import ENV_KIND_CODES, environment_torque_kernel
 
     rng = np.random.default_rng(0)
@@ -62,6 +63,8 @@ def test_compiled_kernel_equals_the_numpy_formulation():
             q = np.array(arm.q0) + rng.uniform(-1.5, 1.5, arm.n_joints)
             dq = rng.uniform(-2, 2, arm.n_joints)
             out = np.empty(arm.n_joints)
+            sn, cn = np.empty(arm.n_joints), np.empty(arm.n_joints)
+            link_angles(q, sn, cn)
             environment_torque_kernel(
                 ENV_KIND_CODES[env.kind],
                 env.joint,
@@ -69,6 +72,8 @@ def test_compiled_kernel_equals_the_numpy_formulation():
                 env.q_c,
                 wall,
                 np.array(arm.length),
+                sn,
+                cn,
                 q,
                 dq,
                 env.Ke,

@@ -1,17 +1,15 @@
 """Profile of the closed loop and the estimators: ``python -m tendonarm.bench.profile_loop``.
 
-Prints the measurements behind ``notes/bench_profile.md`` as markdown:
+Prints, as markdown, what ``tendonarm bench`` does not break down:
 
-* per control period, the lead's ``run_loop`` against the prototypes of
-  :mod:`tendonarm.bench.proto` stage by stage (each checked bit-identical);
-* plant against controller, per sub-step count;
-* the cost of one plant derivative call, with and without reference counting;
+* per control period, the closed loop against the plant alone (open loop),
+  per sub-step count, so the controller's share is the difference;
+* the cost of one plant derivative evaluation (four per RK4 step);
 * how much the sub-step count changes a log (ideal sensors, against 16 sub-steps);
-* the RLS kernel against a two-parameter kernel;
-* the off-line fits with OpenBLAS threads against one thread.
+* the general RLS kernel against the two-parameter one;
+* the off-line fits with OpenBLAS's threads against one thread.
 
-It compiles a dozen variants of the loop (several minutes). Numbers are
-minima over repeats of 4 simulated seconds from a state 2 s into the run.
+Numbers are minima over repeats of 4 simulated seconds from a state 2 s into the run.
 """
 
 from __future__ import annotations
@@ -23,7 +21,10 @@ import time
 
 import numpy as np
 
-__all__ = ["main"]
+from tendonarm._jit import jit_hot
+from tendonarm.sim.plant import plant_derivative
+
+__all__ = ["derivative_cost", "main", "rls", "split", "substep_accuracy"]
 
 
 def _state_at(p, t_end):
@@ -64,7 +65,7 @@ def _state_at(p, t_end):
     return P, C, x, z, cs
 
 
-def _per_period(loop, ws, p, P, C, x0, z0, cs0, open_loop=0, n=4000, reps=5):
+def _per_period(loop, p, P, C, x0, z0, cs0, open_loop=0, n=4000, reps=5):
     """Min over repeats of the wall time per period [us]; the logs of the last repeat."""
     from tendonarm.sim.simulator import controller_channels, plant_channels
 
@@ -96,112 +97,51 @@ def _per_period(loop, ws, p, P, C, x0, z0, cs0, open_loop=0, n=4000, reps=5):
             clog,
         )
         t0 = time.perf_counter()
-        if ws is None:
-            loop(*args)
-        else:
-            loop(*ws, *args)
+        loop(*args)
         ts.append(time.perf_counter() - t0)
     return min(ts[1:]) / n * 1e6, plog.copy(), clog.copy()
 
 
-STAGES = (
-    (1, "NRT off everywhere (scratch passed in, allocation-free end-point Jacobian)"),
-    (2, "+ inline='always' for plant_derivative and the helpers that take P or C"),
-    (3, "+ one exp per spring, sin/cos once per link (wall, RNEA, mass matrix)"),
-    (4, "+ energy from the first derivative evaluation's values"),
-    (5, "+ inline='always' for controller_step and rk4_step (one call site each)"),
-    (9, "stage 4 with every kernel inlined"),
-)
-_HELPERS = {
-    "environment_torque_kernel",
-    "set_motor_torque",
-    "motor_power",
-    "mechanical_energy_kernel",
-    "allocate_tensions",
-    "environment_estimate",
-    "estimator_step",
-    "rls_step",
-    "plant_derivative",
-}
-
-
-def _stage_loop(stage):
-    from tendonarm.bench import proto
-
-    kmod, run_loop_ws = proto.run_loop_ws_source()
-    replace = {
-        "run_loop_ws": (kmod, run_loop_ws),
-        "end_point_jacobian_kernel": (proto, proto.end_point_jacobian_kernel),
-    }
-    inline = set()
-    if stage >= 2:
-        inline |= _HELPERS
-    if stage >= 3:
-        replace["plant_derivative"] = (proto, proto.plant_derivative)
-    if stage >= 4:
-        replace["mechanical_energy_kernel"] = (proto, proto.mechanical_energy_kernel)
-    if stage >= 5:
-        inline |= {"controller_step", "rk4_step"}
-    if stage == 9:
-        new = proto.rebuild(lambda n: "always", lambda n: {"_nrt": False}, replace)
-    else:
-        new = proto.rebuild(
-            lambda n: "always" if n in inline else "never", lambda n: {"_nrt": False}, replace
-        )
-    return new["run_loop_ws"]
-
-
-def stages(preset: str, substeps: int | None = None, loops=None):
-    """``[(stage, label, us per period, bit-identical, seconds to build)]``, stage 0 the lead's."""
+def split(preset: str):
+    """``[(substeps, closed loop, plant only)]``, time per control period [us]."""
     import tendonarm
-    from tendonarm.bench import proto
     from tendonarm.sim.kernel import run_loop
-
-    p = tendonarm.make(preset)
-    if substeps is not None:
-        p = p.replace(substeps=substeps)
-    P, C, x, z, cs = _state_at(p, 2.0)
-    base, pb, cb = _per_period(run_loop, None, p, P, C, x, z, cs)
-    out = [(0, f"lead's run_loop (substeps {p.substeps})", base, True, 0.0)]
-    for st, label in STAGES:
-        t0 = time.perf_counter()
-        try:
-            loop = loops[st] if loops and st in loops else _stage_loop(st)
-            if loops is not None:
-                loops[st] = loop
-            us, pf, cf = _per_period(
-                loop, proto.scratch(p.n_joints, p.n_tendons), p, P, C, x, z, cs
-            )
-        except Exception as exc:  # the prototype no longer fits the lead's code
-            out.append(
-                (
-                    st,
-                    f"{label} (unavailable: {type(exc).__name__}: {exc})",
-                    float("nan"),
-                    False,
-                    0.0,
-                )
-            )
-            continue
-        same = bool(np.array_equal(pb, pf) and np.array_equal(cb, cf))
-        out.append((st, label, us, same, time.perf_counter() - t0))
-    return out
-
-
-def split(preset: str, loop):
-    """``[(substeps, closed loop, plant only)]`` per period [us] with ``loop`` (a prototype)."""
-    import tendonarm
-    from tendonarm.bench import proto
 
     rows = []
     for ns in (1, 2, 4):
         p = tendonarm.make(preset).replace(substeps=ns)
         P, C, x, z, cs = _state_at(p, 2.0)
-        ws = proto.scratch(p.n_joints, p.n_tendons)
-        closed, _, _ = _per_period(loop, ws, p, P, C, x, z, cs, open_loop=0)
-        plant, _, _ = _per_period(loop, ws, p, P, C, x, z, cs, open_loop=1)
+        closed, _, _ = _per_period(run_loop, p, P, C, x, z, cs, open_loop=0)
+        plant, _, _ = _per_period(run_loop, p, P, C, x, z, cs, open_loop=1)
         rows.append((ns, closed, plant))
     return rows
+
+
+@jit_hot
+def _derivatives(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W, n):
+    for _ in range(n):
+        plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W)
+
+
+def derivative_cost(preset: str, n: int = 200_000, reps: int = 5) -> float:
+    """ns per plant derivative evaluation at the state 2 s into the run (min over repeats)."""
+    import tendonarm
+    from tendonarm.sim.plant import new_workspace
+
+    p = tendonarm.make(preset)
+    P, _, x, _, cs = _state_at(p, 2.0)
+    N, M = p.n_joints, p.n_tendons
+    tau = np.ascontiguousarray(cs[2 * N : 2 * N + M])
+    Ke, De = p.environment.Ke, p.environment.De
+    args = (P, x, tau, Ke, De, np.empty_like(x), np.empty(M), np.empty(N))
+    ws = (np.empty((N, N)), np.empty((2, N)), np.empty(N), np.empty(N), new_workspace(N))
+    _derivatives(*args, *ws, 1)
+    ts = []
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        _derivatives(*args, *ws, n)
+        ts.append(time.perf_counter() - t0)
+    return min(ts) / n * 1e9
 
 
 def substep_accuracy(preset: str, duration: float):
@@ -243,13 +183,8 @@ def substep_accuracy(preset: str, duration: float):
 
 
 def rls():
-    """ns per sample: the ident kernel, the same with its helpers inlined, a 2-parameter kernel."""
-    import types
-
-    import numba
-
+    """ns per sample over 10^6 samples: the general-n kernel and the two-parameter one."""
     import tendonarm.ident.recursive as rec
-    from tendonarm.bench import proto
     from tendonarm.bench.ident_bench import BETA, P0, synthetic_regression
 
     G, y = synthetic_regression(1_000_000)
@@ -262,43 +197,23 @@ def rls():
         kernel(G, y, alpha, P, BETA, 0, 0.0, 1e300, False, e, e, e1, e1, np.zeros(0, bool))
         return alpha
 
-    g = dict(vars(rec))
-    inl = {}
-    for name in ("_joseph", "_is_spd", "_rls_kernel"):
-        f = getattr(rec, name).py_func
-        kw = {"nogil": True, "error_model": "numpy"}
-        if name != "_rls_kernel":
-            kw["inline"] = "always"
-        inl[name] = numba.njit(**kw)(types.FunctionType(f.__code__, g, f.__name__))
-    g.update(inl)
-
-    def two():
-        alpha = np.zeros(2)
-        P = P0 * np.eye(2)
-        proto.rls2_kernel(G, y, alpha, P, BETA)
-        return alpha
-
-    def best(fn):
-        fn()
+    def best(kernel):
+        run(kernel)
         ts = []
         for _ in range(5):
             t0 = time.perf_counter()
-            fn()
+            run(kernel)
             ts.append(time.perf_counter() - t0)
         return min(ts) / G.shape[0] * 1e9
 
     a0 = run(rec._rls_kernel)
+    a2 = run(rec._rls2_kernel)
     return [
-        ("ident's _rls_kernel", best(lambda: run(rec._rls_kernel)), 0.0),
+        ("general-n kernel (_rls_kernel)", best(rec._rls_kernel), 0.0),
         (
-            "the same, _joseph and _is_spd inline='always'",
-            best(lambda: run(inl["_rls_kernel"])),
-            float(np.max(np.abs(run(inl["_rls_kernel"]) - a0) / np.abs(a0))),
-        ),
-        (
-            "two-parameter kernel (proto.rls2_kernel)",
-            best(two),
-            float(np.max(np.abs(two() - a0) / np.abs(a0))),
+            "two-parameter kernel (_rls2_kernel, what RecursiveLeastSquares runs for n = 2)",
+            best(rec._rls2_kernel),
+            float(np.max(np.abs(a2 - a0) / np.abs(a0))),
         ),
     ]
 
@@ -344,27 +259,13 @@ def main(argv: list[str] | None = None) -> int:
 
     presets = ("arm2x6", "arm1x2")
     print(f"# closed-loop profile, tendonarm {tendonarm.__version__}\n")
-    loops: dict = {}
-    best_loop = None
     for name in presets:
-        print(f"## {name}: time per control period\n")
-        print("| stage | us/period | speed-up | logs bit-identical | build s |")
-        print("| --- | --- | --- | --- | --- |")
-        rows = stages(name, loops=loops)
-        base = rows[0][2]
-        for st, label, us, same, tb in rows:
-            print(f"| {st}: {label} | {us:.2f} | {base / us:.2f}x | {same} | {tb:.0f} |")
-        print()
-        best_loop = loops.get(9) or loops.get(5)
-    for name in presets:
-        if best_loop is None:
-            break
-        print(f"## {name}: plant and controller per period, stage 9 [us]\n")
+        print(f"## {name}: plant and controller per control period [us]\n")
         print("| substeps | closed loop | plant only | controller + logging |")
         print("| --- | --- | --- | --- |")
-        for ns, closed, plant in split(name, best_loop):
+        for ns, closed, plant in split(name):
             print(f"| {ns} | {closed:.2f} | {plant:.2f} | {closed - plant:.2f} |")
-        print()
+        print(f"\none plant derivative: {derivative_cost(name):.0f} ns\n")
     for name, dur in (("arm1x2", 5.0), ("arm2x6", 8.0)):
         print(f"## {name}: deviation from 16 sub-steps, {dur:g} s, ideal sensors\n")
         print("| substeps | q max / rms | f max / rms | tau_ext max / rms | tau_m max / rms |")

@@ -43,7 +43,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.polynomial import polynomial as P
 
-from tendonarm._jit import jit, jit_hot
+from tendonarm._jit import jit, jit_hot, jit_hot_inline
 
 __all__ = [
     "FilterBank",
@@ -51,9 +51,11 @@ __all__ = [
     "filter_block",
     "filter_chain",
     "filter_chain_init",
+    "filter_chain_n",
     "filter_init",
     "filter_step",
     "filter_step_all",
+    "filter_step_n",
     "filtered_derivative",
     "lowpass",
     "lowpass_s",
@@ -414,9 +416,13 @@ class FilterBank:
     names : tuple of str
     order : int
         n, the padded order (the number of state entries per filter).
+    orders : ndarray of int64, shape (K,)
+        Each filter's own order (<= n), for :func:`filter_step_n`: a bank
+        that mixes first-order filters with a fifth-order one need not run
+        them all at order five.
     """
 
-    __slots__ = ("a", "b", "names", "order")
+    __slots__ = ("a", "b", "names", "order", "orders")
 
     def __init__(self, filters: Sequence[tuple], names: Sequence[str] | None = None):
         filters = list(filters)
@@ -439,6 +445,7 @@ class FilterBank:
             self.b[k, : b.size] = b
             self.a[k, : a.size] = a
         self.order = n
+        self.orders = np.array([max(a.size, b.size) - 1 for b, a in pairs], dtype=np.int64)
         if names is None:
             names = [f"f{k}" for k in range(len(pairs))]
         names = tuple(str(s) for s in names)
@@ -468,6 +475,40 @@ class FilterBank:
         return np.array([dc_gain(b, a) for b, a in zip(self.b, self.a, strict=True)])
 
 
+@jit_hot_inline
+def filter_step_n(b, a, z, i, u, n):
+    """Advance filter ``i`` of order ``n`` by one sample (direct form II transposed).
+
+    Parameters
+    ----------
+    b, a : ndarray, shape (K, n_max+1)
+        Bank coefficients, ``a[i, 0] = 1``; those of filter ``i`` above
+        order ``n`` are zero.
+    z : ndarray, shape (K, n_max)
+        State; row ``i`` is updated in place (its entries from ``n`` on stay zero).
+    i : int
+        Filter index.
+    u : float
+        Input sample.
+    n : int
+        The filter's own order (``FilterBank.orders[i]``), at most ``n_max``.
+
+    Returns
+    -------
+    y : float
+        Output sample, identical to ``scipy.signal.lfilter`` with the same state,
+        and to :func:`filter_step` (the skipped terms are exact zeros).
+    """
+    if n == 0:
+        return b[i, 0] * u
+    # operation order of scipy's lfilter, so both round alike
+    y = z[i, 0] + b[i, 0] * u
+    for k in range(n - 1):
+        z[i, k] = z[i, k + 1] + u * b[i, k + 1] - y * a[i, k + 1]
+    z[i, n - 1] = u * b[i, n] - y * a[i, n]
+    return y
+
+
 @jit_hot
 def filter_step(b, a, z, i, u):
     """Advance filter ``i`` by one sample (direct form II transposed).
@@ -488,15 +529,7 @@ def filter_step(b, a, z, i, u):
     y : float
         Output sample, identical to ``scipy.signal.lfilter`` with the same state.
     """
-    n = z.shape[1]
-    if n == 0:
-        return b[i, 0] * u
-    # operation order of scipy's lfilter, so both round alike
-    y = z[i, 0] + b[i, 0] * u
-    for k in range(n - 1):
-        z[i, k] = z[i, k + 1] + u * b[i, k + 1] - y * a[i, k + 1]
-    z[i, n - 1] = u * b[i, n] - y * a[i, n]
-    return y
+    return filter_step_n(b, a, z, i, u, z.shape[1])
 
 
 @jit
@@ -594,6 +627,18 @@ def filter_chain(b, a, z, i0, count, u):
     y = u
     for k in range(i0, i0 + count):
         y = filter_step(b, a, z, k, y)
+    return y
+
+
+@jit_hot_inline
+def filter_chain_n(b, a, z, orders, i0, count, u):
+    """:func:`filter_chain` with section ``k`` at its own order ``orders[k]``.
+
+    See :func:`filter_step_n`; the result equals :func:`filter_chain`'s.
+    """
+    y = u
+    for k in range(i0, i0 + count):
+        y = filter_step_n(b, a, z, k, y, orders[k])
     return y
 
 

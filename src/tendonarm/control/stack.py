@@ -57,10 +57,10 @@ from tendonarm._jit import jit, jit_hot, jit_hot_inline
 from tendonarm.control.design import ControllerDesign, design_controller
 from tendonarm.control.filters import (
     FilterBank,
-    filter_chain,
     filter_chain_init,
+    filter_chain_n,
     filter_init,
-    filter_step,
+    filter_step_n,
     filtered_derivative,
     lowpass,
     lowpass_sections,
@@ -68,10 +68,11 @@ from tendonarm.control.filters import (
     pseudo_derivative,
     tustin,
 )
-from tendonarm.model.arm import rnea_kernel, rnea_work
+from tendonarm.model.arm import link_angles, rnea_kernel, rnea_work
 from tendonarm.model.environment import (
     ENV_JOINT,
     ENV_KIND_CODES,
+    ENV_WALL,
     environment_torque_kernel,
 )
 from tendonarm.model.params import SystemParams, as_array
@@ -123,9 +124,13 @@ def memory_size(N: int, M: int) -> int:
     return 2 * N + M + CS_ESTIMATOR_SIZE
 
 
-# rows of the step's scratch array (see new_scratch); the last two hold J(q)
+# rows of the step's scratch array (see new_scratch): vectors, 5 rows for the RNEA, the
+# sines and cosines of the link angles, and J(q) (2 rows)
 CW_QD, CW_DQD, CW_DDQD, CW_DQH, CW_Y, CW_ENV, CW_UD, CW_FD, CW_TFF, CW_RNEA = range(10)
-CW_ROWS = CW_RNEA + 5 + 2
+CW_SIN = CW_RNEA + 5
+CW_COS = CW_SIN + 1
+CW_JW = CW_COS + 1
+CW_ROWS = CW_JW + 2
 
 
 @jit
@@ -197,6 +202,7 @@ class ControllerArrays(NamedTuple):
     # filter bank and the first row of each role
     fb: np.ndarray
     fa: np.ndarray
+    forder: np.ndarray  # (K,) int64, each filter's own order
     i_qref: int
     i_sref: int
     i_qpd: int
@@ -375,6 +381,7 @@ def controller_arrays(p: SystemParams, design: ControllerDesign | None = None) -
         est_conditional=int(cp.estimator_conditional),
         fb=bank.b,
         fa=bank.a,
+        forder=bank.orders,
         i_qref=i_qref,
         i_sref=i_sref,
         i_qpd=i_qpd,
@@ -498,10 +505,28 @@ def allocate_tensions(C, y, f):
 
 
 @jit_hot_inline
-def environment_estimate(C, q, dq, Ke, De, out, Jw):
-    """``tau_env_hat`` (N,): the environment model the controller compensates."""
+def environment_estimate(C, q, dq, Ke, De, out, sn, cn, Jw):
+    """``tau_env_hat`` (N,): the environment model the controller compensates.
+
+    ``sn``, ``cn`` (N,) and ``Jw`` (2, N) are scratch.
+    """
+    if C.env_kind == ENV_WALL:
+        link_angles(q, sn, cn)
     environment_torque_kernel(
-        C.env_kind, C.env_joint, C.env_side, C.q_c_hat, C.wall, C.length, q, dq, Ke, De, out, Jw
+        C.env_kind,
+        C.env_joint,
+        C.env_side,
+        C.q_c_hat,
+        C.wall,
+        C.length,
+        sn,
+        cn,
+        q,
+        dq,
+        Ke,
+        De,
+        out,
+        Jw,
     )
 
 
@@ -608,6 +633,12 @@ def rls_step(alpha, P, gamma0, gamma1, y, beta, conditional):
 
 
 @jit_hot_inline
+def bank_step(C, z, i, u):
+    """Advance filter ``i`` of the controller's bank at its own order (see filter_step_n)."""
+    return filter_step_n(C.fb, C.fa, z, i, u, C.forder[i])
+
+
+@jit_hot_inline
 def estimator_step(C, t, q_m, tau_ext_m, z, cs):
     """The on-line environment estimator of chapter 6, every control period.
 
@@ -625,9 +656,9 @@ def estimator_step(C, t, q_m, tau_ext_m, z, cs):
     e = 2 * N + M
     j = C.env_joint if C.env_kind == ENV_JOINT else 0
     qc = q_m[j] - C.q_c_hat
-    gamma0 = filter_step(C.fb, C.fa, z, C.i_svf_q, qc)
-    gamma1 = filter_step(C.fb, C.fa, z, C.i_svf_dq, qc)
-    y = filter_step(C.fb, C.fa, z, C.i_svf_tau, tau_ext_m[j])
+    gamma0 = bank_step(C, z, C.i_svf_q, qc)
+    gamma1 = bank_step(C, z, C.i_svf_dq, qc)
+    y = bank_step(C, z, C.i_svf_tau, tau_ext_m[j])
     if C.env_side * qc > 0.0:
         cs[e + CS_CONTACT] += C.T
     else:
@@ -695,12 +726,14 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
     Ke_hat = cs[e + CS_KE]
     De_hat = cs[e + CS_DE]
     for j in range(N):
-        qd[j] = filter_chain(b, a, z, C.i_qref + 4 * j, 4, C.q_base[j] + C.q_amp[j] * shape)
+        qd[j] = filter_chain_n(
+            b, a, z, C.forder, C.i_qref + 4 * j, 4, C.q_base[j] + C.q_amp[j] * shape
+        )
         dqd[j] = (qd[j] - cs[j]) / T
         ddqd[j] = (dqd[j] - cs[N + j]) / T
         cs[j] = qd[j]
         cs[N + j] = dqd[j]
-        dq_hat[j] = filter_step(b, a, z, C.i_vel + j, q_m[j])
+        dq_hat[j] = bank_step(C, z, C.i_vel + j, q_m[j])
     y = cw[CW_Y, : N + S]
     if C.feedforward == 1:
         tff = cw[CW_TFF, :N]
@@ -726,13 +759,21 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
         tau_env_hat[j] = 0.0
     if C.env_mode != ENV_COMP_OFF:
         environment_estimate(
-            C, q_m, dq_hat, Ke_hat, De_hat, tau_env_hat, cw[CW_ROWS - 2 : CW_ROWS, :N]
+            C,
+            q_m,
+            dq_hat,
+            Ke_hat,
+            De_hat,
+            tau_env_hat,
+            cw[CW_SIN, :N],
+            cw[CW_COS, :N],
+            cw[CW_JW : CW_JW + 2, :N],
         )
     u_d = cw[CW_UD, :N]
     for j in range(N):
         ej = qd[j] - q_m[j]
-        y[j] += filter_step(b, a, z, C.i_qpd + j, ej)
-        u_d[j] = filter_step(b, a, z, C.i_qpd + N + j, ej)
+        y[j] += bank_step(C, z, C.i_qpd + j, ej)
+        u_d[j] = bank_step(C, z, C.i_qpd + N + j, ej)
     for j in range(N):
         s_d = 0.0
         for k in range(N):
@@ -746,7 +787,7 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
     # 2. stiffness reference (4.3.5)
     wave = 1.0 + C.s_amp * math.sin(2.0 * math.pi * t / C.s_period)
     for s in range(S):
-        sd = filter_chain(b, a, z, C.i_sref + 4 * s, 4, C.s_base[s] * wave)
+        sd = filter_chain_n(b, a, z, C.forder, C.i_sref + 4 * s, 4, C.s_base[s] * wave)
         log[o + s] = sd
         y[N + s] = sd - C.Hd[s]
     o += S
@@ -761,23 +802,23 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
         f_a = sat_force(l_m, C.a1[i], C.a2[i], C.a3[i])
         if C.ideal_tension == 1:
             # the ideal sensor passes through the same G_L so the DOB's inputs stay in phase
-            f_hat = filter_step(b, a, z, C.i_rfob_tau + i, C.r[i] * f_true[i]) / C.r[i]
-            filter_step(b, a, z, C.i_rfob_th + i, 0.0)
+            f_hat = bank_step(C, z, C.i_rfob_tau + i, C.r[i] * f_true[i]) / C.r[i]
+            bank_step(C, z, C.i_rfob_th + i, 0.0)
         else:
             # (4.15): f = r^-1 (tau_m - J ddtheta - D dtheta), through G_L, no double difference
             f_hat = (
-                filter_step(b, a, z, C.i_rfob_tau + i, cs[2 * N + i])
-                - filter_step(b, a, z, C.i_rfob_th + i, th_m[i])
+                bank_step(C, z, C.i_rfob_tau + i, cs[2 * N + i])
+                - bank_step(C, z, C.i_rfob_th + i, th_m[i])
             ) / C.r[i]
-        f_dis = filter_step(b, a, z, C.i_dob + i, f_a) - f_hat
+        f_dis = bank_step(C, z, C.i_dob + i, f_a) - f_hat
         comp = f_dis if C.dob == 1 else 0.0
         ld = sat_inverse(fd[i] + comp, C.a1[i], C.a2[i], C.a3[i])
-        ld_f = filter_step(b, a, z, C.i_pref + i, ld)  # G_F G_m^-1
+        ld_f = bank_step(C, z, C.i_pref + i, ld)  # G_F G_m^-1
         thd = ld_f
         for j in range(N):
             thd -= C.Jj[i, j] * q_m[j]
         thd /= C.r[i]
-        u = filter_step(b, a, z, C.i_mp_e + i, thd - th_m[i]) + C.r[i] * f_hat
+        u = bank_step(C, z, C.i_mp_e + i, thd - th_m[i]) + C.r[i] * f_hat
         if u > C.tau_limit:
             u = C.tau_limit
         elif u < -C.tau_limit:

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from tendonarm._jit import jit, jit_hot
+from tendonarm._jit import jit, jit_hot, jit_hot_inline
 from tendonarm.model.params import ArmParams, as_array
 
 __all__ = [
@@ -34,27 +34,35 @@ __all__ = [
 ]
 
 
-@jit_hot
-def mass_matrix_work(q, mass, length, com, inertia, out, W):
-    """Fill ``out`` (N, N) with M(q) = sum_i m_i Jv_i^T Jv_i + I_i Jw_i^T Jw_i.
+@jit_hot_inline
+def link_angles(q, sn, cn):
+    """Fill ``sn``, ``cn`` (N,) with sin and cos of the absolute link angles.
 
-    ``W`` is scratch of at least 4 rows of N (no allocation in the hot loop).
+    ``phi_i = q_1 + ... + q_i``, summed in this order by every kernel below,
+    so that the mass matrix, the bias forces and the end point share one
+    evaluation of the sines and cosines per state (they are the arm's
+    costliest arithmetic).
     """
-    n = q.shape[0]
-    phi = W[0]
-    sn = W[1]
-    cn = W[2]
     acc = 0.0
-    for i in range(n):
+    for i in range(q.shape[0]):
         acc += q[i]
-        phi[i] = acc
         sn[i] = math.sin(acc)
         cn[i] = math.cos(acc)
+
+
+@jit_hot_inline
+def mass_matrix_sc(sn, cn, mass, length, com, inertia, out, W):
+    """Fill ``out`` (N, N) with M(q) = sum_i m_i Jv_i^T Jv_i + I_i Jw_i^T Jw_i.
+
+    ``sn``, ``cn`` (N,) come from :func:`link_angles`; ``W`` is scratch of at
+    least 2 rows of N (no allocation in the hot loop).
+    """
+    n = sn.shape[0]
     for a in range(n):
         for b in range(n):
             out[a, b] = 0.0
-    jx = W[3]
-    jy = W[4]
+    jx = W[0]
+    jy = W[1]
     for i in range(n):
         # Jacobian of the centre of mass of link i, columns j <= i, summed from the tip
         sx = -com[i] * sn[i]
@@ -71,38 +79,40 @@ def mass_matrix_work(q, mass, length, com, inertia, out, W):
                 out[a, b] += mass[i] * (jx[a] * jx[b] + jy[a] * jy[b]) + inertia[i]
 
 
+@jit_hot
+def mass_matrix_work(q, mass, length, com, inertia, out, W):
+    """Fill ``out`` (N, N) with M(q); ``W`` is scratch of at least 4 rows of N."""
+    link_angles(q, W[2], W[3])
+    mass_matrix_sc(W[2], W[3], mass, length, com, inertia, out, W)
+
+
 @jit
 def mass_matrix_kernel(q, mass, length, com, inertia, out):
     """Fill ``out`` (N, N) with M(q) (allocating version of :func:`mass_matrix_work`)."""
     mass_matrix_work(q, mass, length, com, inertia, out, np.empty((5, q.shape[0])))
 
 
-@jit_hot
-def rnea_work(q, dq, ddq, mass, length, com, inertia, g, W, tau):
+@jit_hot_inline
+def rnea_sc(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau):
     """Recursive Newton-Euler for the planar chain: ``tau = M ddq + h + g(q)`` (no friction).
 
-    Fills ``tau`` (N,); ``W`` is scratch of at least 7 rows of N.
+    ``sn``, ``cn`` (N,) come from :func:`link_angles`; fills ``tau`` (N,);
+    ``W`` is scratch of at least 3 rows of N.
     """
-    n = q.shape[0]
-    cn = W[0]
-    sn = W[1]
-    al = W[2]
-    acx = W[3]
-    acy = W[4]
-    s_phi = 0.0
+    n = sn.shape[0]
+    al = W[0]
+    acx = W[1]
+    acy = W[2]
     s_w = 0.0
     s_al = 0.0
     # gravity as an upward acceleration of the base (the usual RNEA trick)
     ax = 0.0
     ay = g
     for i in range(n):
-        s_phi += q[i]
         s_w += dq[i]
         s_al += ddq[i]
-        c = math.cos(s_phi)
-        s = math.sin(s_phi)
-        cn[i] = c
-        sn[i] = s
+        c = cn[i]
+        s = sn[i]
         al[i] = s_al
         w2 = s_w * s_w
         acx[i] = ax - s_al * com[i] * s - w2 * com[i] * c
@@ -122,6 +132,13 @@ def rnea_work(q, dq, ddq, mass, length, com, inertia, g, W, tau):
         fx = fcx + fx
         fy = fcy + fy
         tau[i] = nz
+
+
+@jit_hot
+def rnea_work(q, dq, ddq, mass, length, com, inertia, g, W, tau):
+    """:func:`rnea_sc` from the joint angles; ``W`` is scratch of at least 5 rows of N."""
+    link_angles(q, W[3], W[4])
+    rnea_sc(W[3], W[4], dq, ddq, mass, length, com, inertia, g, W, tau)
 
 
 @jit
@@ -149,21 +166,28 @@ def end_point_kernel(q, length):
     return out
 
 
-@jit_hot
-def end_point_jacobian_kernel(q, length, out):
-    """Fill ``out`` (2, N) with d(end point)/dq (4.4); allocates nothing."""
-    n = q.shape[0]
+@jit_hot_inline
+def end_point_jacobian_sc(sn, cn, length, out):
+    """Fill ``out`` (2, N) with d(end point)/dq (4.4), from :func:`link_angles`."""
+    n = sn.shape[0]
     for j in range(n):
         sx = 0.0
         sy = 0.0
         for k in range(j, n):
-            phi = 0.0  # absolute angle of link k (re-summed: N is small, nothing allocated)
-            for i in range(k + 1):
-                phi += q[i]
-            sx -= length[k] * math.sin(phi)
-            sy += length[k] * math.cos(phi)
+            sx -= length[k] * sn[k]
+            sy += length[k] * cn[k]
         out[0, j] = sx
         out[1, j] = sy
+
+
+@jit
+def end_point_jacobian_kernel(q, length, out):
+    """Fill ``out`` (2, N) with d(end point)/dq (4.4) from the joint angles."""
+    n = q.shape[0]
+    sn = np.empty(n)
+    cn = np.empty(n)
+    link_angles(q, sn, cn)
+    end_point_jacobian_sc(sn, cn, length, out)
 
 
 @jit

@@ -13,12 +13,10 @@ model does too, and identification relies on it, so it is kept.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from tendonarm._jit import jit, jit_hot, jit_hot_inline
-from tendonarm.model.arm import end_point, end_point_jacobian, end_point_jacobian_kernel
+from tendonarm.model.arm import end_point, end_point_jacobian, end_point_jacobian_sc
 from tendonarm.model.params import ArmParams, EnvironmentParams
 
 __all__ = [
@@ -69,13 +67,17 @@ def wall_force(px, py, vx, vy, Ke, De, wx, wy, nx, ny):
 
 
 @jit_hot_inline
-def environment_torque_kernel(kind, joint, side, q_c, wall, length, q, dq, Ke, De, tau_ext, Jw):
+def environment_torque_kernel(
+    kind, joint, side, q_c, wall, length, sn, cn, q, dq, Ke, De, tau_ext, Jw
+):
     """Fill ``tau_ext`` (N,) with the torque the arm exerts on the environment [Nm].
 
     ``kind`` is ENV_NONE, ENV_JOINT (contact of joint ``joint`` at ``q_c`` on
     ``side``) or ENV_WALL (``wall`` = point x, y and outward normal x, y of the
-    plane; ``length`` the link lengths); ``Jw`` (2, N) is scratch. The plant
-    and the controller's compensation share this one model.
+    plane; ``length`` the link lengths; ``sn``, ``cn`` the sines and cosines
+    of the link angles from :func:`~tendonarm.model.arm.link_angles`, read
+    only by the wall); ``Jw`` (2, N) is scratch. The plant and the
+    controller's compensation share this one model.
     """
     N = q.shape[0]
     for j in range(N):
@@ -85,12 +87,10 @@ def environment_torque_kernel(kind, joint, side, q_c, wall, length, q, dq, Ke, D
     elif kind == ENV_WALL:
         px = 0.0
         py = 0.0
-        phi = 0.0
         for i in range(N):
-            phi += q[i]
-            px += length[i] * math.cos(phi)
-            py += length[i] * math.sin(phi)
-        end_point_jacobian_kernel(q, length, Jw)
+            px += length[i] * cn[i]
+            py += length[i] * sn[i]
+        end_point_jacobian_sc(sn, cn, length, Jw)
         vx = 0.0
         vy = 0.0
         for i in range(N):

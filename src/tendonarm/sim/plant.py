@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from tendonarm._jit import jit, jit_hot, jit_hot_inline
-from tendonarm.model.arm import mass_matrix_work, rnea_work
+from tendonarm.model.arm import link_angles, mass_matrix_sc, mass_matrix_work, rnea_sc
 from tendonarm.model.environment import ENV_KIND_CODES, environment_torque_kernel
 from tendonarm.model.params import SystemParams, as_array
 from tendonarm.model.spring import backbone_energy, hysteresis_rate_at, sat_force
@@ -37,8 +37,8 @@ __all__ = [
 ]
 
 # rows of the scratch array W (shape (WS_ROWS, N)): 0-6 dynamics scratch, then these
-WS_ZERO, WS_BIAS, WS_POWER = 7, 8, 9
-WS_ROWS = 10
+WS_ZERO, WS_BIAS, WS_POWER, WS_SIN, WS_COS = 7, 8, 9, 10, 11
+WS_ROWS = 12
 
 
 @jit
@@ -111,7 +111,7 @@ def plant_arrays(p: SystemParams) -> PlantArrays:
     )
 
 
-@jit_hot
+@jit_hot_inline
 def solve_small(A, b, out):
     """Solve ``A out = b`` for a small SPD system (Gaussian elimination; A is overwritten)."""
     n = b.shape[0]
@@ -168,6 +168,10 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W):
         dx[2 * N + i] = dth
         dx[2 * N + M + i] = (tau_m[i] - P.Dm[i] * dth - P.r[i] * fi) / P.Jm[i]
         power += -P.Dm[i] * dth * dth + (fb - fi) * dl
+    # one sine and cosine per link, shared by the wall, the bias forces and M(q)
+    sn = W[WS_SIN]
+    cn = W[WS_COS]
+    link_angles(q, sn, cn)
     environment_torque_kernel(
         P.env_kind,
         P.env_joint,
@@ -175,6 +179,8 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W):
         P.env_q_c,
         P.wall,
         P.length,
+        sn,
+        cn,
         q,
         dq,
         Ke,
@@ -183,8 +189,8 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W):
         Jw,
     )
     bias = W[WS_BIAS]
-    rnea_work(q, dq, W[WS_ZERO], P.mass, P.length, P.com, P.inertia, P.g, W, bias)
-    mass_matrix_work(q, P.mass, P.length, P.com, P.inertia, Mq, W)
+    rnea_sc(sn, cn, dq, W[WS_ZERO], P.mass, P.length, P.com, P.inertia, P.g, W, bias)
+    mass_matrix_sc(sn, cn, P.mass, P.length, P.com, P.inertia, Mq, W)
     for j in range(N):
         tj = 0.0
         for i in range(M):
