@@ -24,9 +24,11 @@ from tendonarm.control.filters import (
     filter_block,
     filter_chain,
     filter_chain_init,
+    filter_chain_n,
     filter_init,
     filter_step,
     filter_step_all,
+    filter_step_n,
     filtered_derivative,
     lowpass,
     lowpass_s,
@@ -260,6 +262,28 @@ def test_filter_step_all_equals_individual_steps():
         y = filter_step_all(bank.b, bank.a, z1, u, out)
         y_ref = [filter_step(bank.b, bank.a, z2, i, u[i]) for i in range(len(bank))]
         np.testing.assert_array_equal(y, y_ref)
+
+
+def test_each_filter_at_its_own_order_equals_the_padded_step():
+    """filter_step_n skips only exact zeros: outputs and states equal filter_step's bit for bit."""
+    bank = _bank()
+    assert list(bank.orders) == [
+        max(np.trim_zeros(r, "b").size for r in (b, a)) - 1
+        for b, a in zip(bank.b, bank.a, strict=True)
+    ]
+    assert bank.orders.max() == bank.order and bank.orders.min() < bank.order
+    rng = np.random.default_rng(3)
+    z1, z2 = bank.new_state(), bank.new_state()
+    for _ in range(200):
+        u = rng.normal(size=len(bank))
+        for i in range(len(bank)):
+            y1 = filter_step(bank.b, bank.a, z1, i, u[i])
+            y2 = filter_step_n(bank.b, bank.a, z2, i, u[i], bank.orders[i])
+            assert y1 == y2
+        y1 = filter_chain(bank.b, bank.a, z1, 0, len(bank), u[0])
+        y2 = filter_chain_n(bank.b, bank.a, z2, bank.orders, 0, len(bank), u[0])
+        assert y1 == y2
+    np.testing.assert_array_equal(z1, z2)
 
 
 def test_filter_init_is_the_steady_state():
