@@ -241,3 +241,12 @@ def test_svf_discretize_closed_form_equals_the_augmented_exponential(method):
         Phi, g0, g1 = rg.svf_discretize(wf, T, method)
         # a constant input keeps the steady state [u, 0]
         np.testing.assert_allclose(Phi[:, 0] + g0 + g1, [1.0, 0.0], atol=1e-13 * wf)
+
+
+def test_exp_remainder_is_the_regularized_incomplete_gamma():
+    import scipy.special
+
+    for n in (1, 2, 3):
+        for x in np.logspace(-8, 2, 200):
+            ref = scipy.special.gammainc(n + 1, x)
+            assert rg._exp_remainder(n, x) == pytest.approx(ref, rel=1e-13)

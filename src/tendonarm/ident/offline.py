@@ -27,8 +27,6 @@ import math
 from typing import Any
 
 import numpy as np
-import scipy.optimize
-import scipy.signal
 
 from tendonarm._jit import jit
 from tendonarm.errors import LogFormatError, TendonarmError
@@ -148,6 +146,8 @@ def _smooth_derivative(q: np.ndarray, T: float, f99: float):
     f_lp = 4.0 * f99
     trim = p
     if f_lp < 0.25 / T:  # low-pass (zero phase) only when it is far below Nyquist
+        import scipy.signal  # here, not at the top: it costs 0.35 s of every import
+
         sos = scipy.signal.butter(4, f_lp, fs=1.0 / T, output="sos")
         dq = scipy.signal.sosfiltfilt(sos, dq)
         trim = max(p, math.ceil(1.0 / (f_lp * T)))
@@ -507,6 +507,8 @@ def fit_output_error(
             if offset:
                 r += th[0] * th[2] * G[:, 2]  # alpha_2 = -Ke q_c
             return r
+
+    import scipy.optimize  # here, not at the top: 0.25 s of every import
 
     sol = scipy.optimize.least_squares(
         residual,

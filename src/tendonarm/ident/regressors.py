@@ -52,7 +52,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import scipy.special
 
 from tendonarm._jit import jit
 from tendonarm.errors import TendonarmError
@@ -115,6 +114,25 @@ def _stencil_table(p: int) -> np.ndarray:
     return table
 
 
+def _exp_remainder(n: int, x: float) -> float:
+    """``1 - exp(-x) sum_{k<=n} x^k/k!`` for x > 0: the regularized incomplete gamma ``P(n+1, x)``.
+
+    Below x = 1 as the series ``exp(-x) sum_{k>n} x^k/k!`` (the difference would
+    cancel to ``x^(n+1)/(n+1)!``), above directly (the result is then at least
+    ``P(n+1, 1)``, 0.08 for n = 2, so no digits are lost).
+    """
+    if x < 1.0:
+        term = x ** (n + 1) / math.factorial(n + 1)
+        s = 0.0
+        k = n + 1
+        while term > 1e-17 * s:
+            s += term
+            k += 1
+            term *= x / k
+        return math.exp(-x) * s
+    return 1.0 - math.exp(-x) * sum(x**k / math.factorial(k) for k in range(n + 1))
+
+
 def svf_discretize(svf_cut: float, T: float, method: str = "foh"):
     """Discretize the SVF ``F(s) = wf^2/(s + wf)^2`` realized with states ``[x_f, (s x)_f]``.
 
@@ -130,10 +148,9 @@ def svf_discretize(svf_cut: float, T: float, method: str = "foh"):
     The exact forms are written out: ``A`` has the double eigenvalue ``-wf``, so
     ``exp(A s) = exp(-wf s) [[1 + wf s, s], [-wf^2 s, 1 - wf s]]`` and the hold
     integrals ``int_0^T exp(A s) B s^j ds`` are regularized incomplete gamma
-    functions ``P(j + 2, x)`` of ``x = wf T`` (``1 - exp(-x) sum_{k<=j+1} x^k/k!``,
-    evaluated without cancellation for small x). They equal the exponential of the
-    augmented matrix ``[[A T, B T, 0], [0, 0, 1], [0, 0, 0]]`` to rounding
-    (``scipy.linalg.expm``, which would wake BLAS's threads for a 4 x 4 matrix).
+    functions ``P(j + 2, x)`` of ``x = wf T`` (:func:`_exp_remainder`). They equal
+    the exponential of the augmented matrix ``[[A T, B T, 0], [0, 0, 1], [0, 0, 0]]``
+    to rounding (``scipy.linalg.expm``, which would wake BLAS's threads for a 4 x 4).
 
     Parameters
     ----------
@@ -156,7 +173,7 @@ def svf_discretize(svf_cut: float, T: float, method: str = "foh"):
     if method in ("foh", "zoh"):
         x = wf * T
         ex = math.exp(-x)
-        P2, P3 = (float(v) for v in scipy.special.gammainc([2.0, 3.0], x))
+        P2, P3 = _exp_remainder(1, x), _exp_remainder(2, x)
         Phi = ex * np.array([[1.0 + x, T], [-wf * x, 1.0 - x]])
         # zero-order hold: int_0^T exp(A s) B ds = [P(2, x), wf x exp(-x)]
         G1 = np.array([P2, wf * x * ex])

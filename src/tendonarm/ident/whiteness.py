@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from tendonarm.errors import TendonarmError
 from tendonarm.ident.result import _sum_of_products
@@ -60,6 +59,13 @@ def _as_signal(x: Any, name: str = "x") -> np.ndarray:
     if np.all(a == a[0]):
         raise TendonarmError(f"no excitation: the signal is constant ({name} = {a[0]:g})")
     return a
+
+
+def _stats():
+    """``scipy.stats``, imported on first use (0.2 s that ``import tendonarm.ident`` saves)."""
+    from scipy import stats
+
+    return stats
 
 
 def _centered(a: np.ndarray) -> np.ndarray:
@@ -258,8 +264,8 @@ def bartlett_test(x: Any, alpha: float = 0.05) -> BartlettResult:
     D = float(np.max(np.abs(C - expected)))
     D = min(max(D, 0.0), 1.0)
     sqrt_m = np.sqrt(m)
-    bound = float(stats.kstwobign.ppf(1.0 - alpha) / sqrt_m)
-    p_value = float(stats.kstwobign.sf(D * sqrt_m))
+    bound = float(_stats().kstwobign.ppf(1.0 - alpha) / sqrt_m)
+    p_value = float(_stats().kstwobign.sf(D * sqrt_m))
     return BartlettResult(
         statistic=D,
         bound=bound,
@@ -382,7 +388,7 @@ class LjungBoxResult:
         fig, ax = _fig_ax(ax)
         k = np.arange(1, self.lags + 1)
         ax.bar(k, self.autocorrelation, width=0.6, label="r_k")
-        b = stats.norm.ppf(1 - self.alpha / 2) / np.sqrt(self.n_samples)
+        b = _stats().norm.ppf(1 - self.alpha / 2) / np.sqrt(self.n_samples)
         ax.axhline(
             b, color="0.35", ls="--", lw=1, label=f"±{b:.3f} ({100 * (1 - self.alpha):g} %)"
         )
@@ -448,7 +454,7 @@ def ljung_box(x: Any, lags: int = 20, alpha: float = 0.05, *, dof: int = 0) -> L
     r = _acf(a, h)[1:]
     k = np.arange(1, h + 1)
     Q = float(N * (N + 2) * np.sum(r**2 / (N - k)))
-    p = float(stats.chi2.sf(Q, h - dof))
+    p = float(_stats().chi2.sf(Q, h - dof))
     return LjungBoxResult(
         statistic=Q,
         p_value=p,
@@ -555,7 +561,7 @@ class CorrelationResult:
 def _z(alpha: float) -> float:
     if not 0.0 < alpha < 1.0:
         raise TendonarmError(f"alpha must lie in (0, 1), got {alpha}")
-    return float(stats.norm.ppf(1.0 - alpha / 2.0))
+    return float(_stats().norm.ppf(1.0 - alpha / 2.0))
 
 
 def autocorrelation(x: Any, max_lag: int = 25, alpha: float = 0.01) -> CorrelationResult:
