@@ -28,19 +28,72 @@ __all__ = [
 ]
 
 
+# Margins [in] around and between the axes of the figures made here, instead of a layout
+# engine: constrained layout measures every tick label, legend and title in an extra draw
+# before each save, a quarter of the figures' cost in `tendonarm simulate`. Only the y tick
+# labels vary in width from run to run; they are measured (:func:`_ytick_label_width`) and
+# the left margin and the gap between columns follow. Below the bottom row: x tick labels
+# and one line of label (inner rows share x and show no tick labels); on top, a title.
+_BOTTOM, _TOP, _RIGHT, _HGAP = 0.55, 0.45, 0.2, 0.25
+_YLABEL = 0.4  # tick marks, pads, a one-line y label and the figure's edge beside it [in]
+_OVERHANG = 0.1  # half of the x tick label at the right end of the column before [in]
+
+
+def _ytick_label_width(fig: Figure) -> float:
+    """Width of the widest y tick label among the figure's axes, as they will be drawn [in]."""
+    import matplotlib
+    from matplotlib.backends.backend_agg import RendererAgg
+    from matplotlib.font_manager import FontProperties
+
+    renderer = RendererAgg(1, 1, 72)  # at 72 dpi one pixel is one point
+    prop = FontProperties(size=matplotlib.rcParams["ytick.labelsize"])
+    widest = 0.0
+    for a in fig.axes:
+        lo, hi = sorted(a.yaxis.get_view_interval())
+        tol = 1e-9 * (hi - lo)
+        locs = [v for v in a.yaxis.get_majorticklocs() if lo - tol <= v <= hi + tol]
+        for text in a.yaxis.get_major_formatter().format_ticks(locs):
+            if text:
+                w, _, _ = renderer.get_text_width_height_descent(text, prop, ismath=False)
+                widest = max(widest, w / 72.0)
+    return widest
+
+
+def _place_axes(fig: Figure, nrows: int, ncols: int) -> None:
+    """Position the figure's ``nrows x ncols`` grid of axes (call after plotting)."""
+    W, H = fig.get_size_inches()
+    left = _ytick_label_width(fig) + _YLABEL
+    wgap = left + _OVERHANG
+    aw = (W - left - _RIGHT - (ncols - 1) * wgap) / ncols  # one axes' width [in]
+    ah = (H - _BOTTOM - _TOP - (nrows - 1) * _HGAP) / nrows
+    fig.subplots_adjust(
+        left=left / W,
+        right=1.0 - _RIGHT / W,
+        bottom=_BOTTOM / H,
+        top=1.0 - _TOP / H,
+        wspace=wgap / aw,
+        hspace=_HGAP / ah,
+    )
+
+
 def _new_axes(ax, nrows=1, ncols=1, figsize=(7.0, 4.0), **kw):
+    """``(fig, axes)``: the caller's axes, or a new Figure to be placed by :func:`_place_axes`."""
     if ax is not None:
         return ax.figure, ax
-    fig = Figure(figsize=figsize, layout="constrained")
+    fig = Figure(figsize=figsize)
     axes = fig.subplots(nrows, ncols, **kw)
     return fig, axes
 
 
 def save_figure(fig: Figure, path: str | Path, dpi: int = 120) -> Path:
-    """Save ``fig`` as PNG atomically (no half-written image on interrupt)."""
+    """Save ``fig`` as PNG atomically (no half-written image on interrupt).
+
+    zlib level 1 instead of PIL's 6: the files are about 15 % larger and written
+    in two thirds of the time.
+    """
     path = Path(path)
     with atomic_file(path, "wb") as fh:
-        fig.savefig(fh, format="png", dpi=dpi)
+        fig.savefig(fh, format="png", dpi=dpi, pil_kwargs={"compress_level": 1})
     return path
 
 
@@ -74,6 +127,8 @@ def _channel_grid(
     for a in axes[-ncols:]:
         a.set_xlabel("time [s]")
     fig.suptitle(f"{res.params.name}: {title}")
+    if ax is None:
+        _place_axes(fig, nrows, ncols)
     return fig
 
 
@@ -157,8 +212,9 @@ def plot_stiffness(res, ax=None, *, springs: bool = True):
 
 def plot_simulation(res, fig=None):
     """Four-panel overview: joint angles, tensions, joint stiffness, motor torques."""
-    if fig is None:
-        fig = Figure(figsize=(10.0, 7.0), layout="constrained")
+    own = fig is None
+    if own:
+        fig = Figure(figsize=(10.0, 7.0))
     axes = fig.subplots(2, 2, sharex=True)
     N, M = res.params.n_joints, res.params.n_tendons
     a = axes[0, 0]
@@ -194,6 +250,8 @@ def plot_simulation(res, fig=None):
     for a in axes.ravel():
         a.grid(True, alpha=0.3)
     fig.suptitle(f"{res.params.name}: closed-loop simulation")
+    if own:
+        _place_axes(fig, 2, 2)
     return fig
 
 
@@ -208,6 +266,8 @@ def plot_environment(res, ax=None):
     a.grid(True, alpha=0.3)
     a.legend()
     a.set_title(f"{res.params.name}: environment torque")
+    if ax is None:
+        _place_axes(fig, 1, 1)
     return fig
 
 
@@ -260,6 +320,8 @@ def plot_hysteresis_loop(params, ax=None, *, tendon: int = 0, l_max: float | Non
     a.set_title(f"SAT spring {tendon + 1}: characteristic and approximation")
     a.grid(True, alpha=0.3)
     a.legend()
+    if ax is None:
+        _place_axes(fig, 1, 1)
     return fig
 
 
@@ -275,4 +337,6 @@ def plot_dob_comparison(with_dob, without_dob, ax=None, *, tendon: int = 0):
     a.set_title("Equivalent tension control: disturbance observer on vs off")
     a.grid(True, alpha=0.3)
     a.legend()
+    if ax is None:
+        _place_axes(fig, 1, 1)
     return fig
