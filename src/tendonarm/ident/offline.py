@@ -525,13 +525,13 @@ def fit_output_error(
     th = sol.x
     r = sol.fun
     n_par = th.size
-    sigma2 = float(np.dot(r, r) / max(r.size - n_par, 1))
+    sigma2 = _sum_of_products(r, r) / max(r.size - n_par, 1)
     Ke, De = float(th[0]), float(th[1])
     q_c = float(th[2]) if offset else None
     if domain == "angle":
         J = sol.jac
         try:
-            cov = sigma2 * np.linalg.inv(J.T @ J)
+            cov = sigma2 * np.linalg.inv(_gram(J))
             stds = [math.sqrt(max(v, 0.0)) for v in np.diag(cov)]
         except np.linalg.LinAlgError:
             stds = [math.nan] * n_par
@@ -648,7 +648,7 @@ def fit_recursive(
     if windup == "bounded" and P_max is None and beta < 1.0:
         # 100 times the trace of the covariance that forgetting settles at with the
         # log's mean information, P_ss = (1 - beta) (mean gamma gamma^T)^-1.
-        info = (G.T @ G) / G.shape[0]
+        info = _gram(G) / G.shape[0]
         try:
             P_max = 100.0 * (1.0 - beta) * float(np.trace(np.linalg.inv(info)))
         except np.linalg.LinAlgError:
@@ -685,7 +685,7 @@ def fit_recursive(
         Ke, De = float(Ke), float(De)
         q_c = None if q_c is None else float(q_c)
         e = y - G @ alpha
-        sigma2 = float(np.dot(e, e) / max(e.size - G.shape[1], 1))
+        sigma2 = _sum_of_products(e, e) / max(e.size - G.shape[1], 1)
         cov = _weighted_cov(G, w, sigma2, None)
         stds = _discrete_stds(alpha, cov, ctx.T, offset)
         if math.isfinite(Ke) and math.isfinite(De) and De > 0:
