@@ -5,7 +5,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import tendonarm
-from tendonarm.model.spring import ExponentialSpring, HystereticSpring, hysteresis_loop, sat_force
+from tendonarm.model.spring import (
+    ExponentialSpring,
+    HystereticSpring,
+    backbone_energy,
+    hysteresis_loop,
+    hysteresis_rate_at,
+    sat_force,
+    sat_force_energy,
+)
 
 P = tendonarm.make("arm2x6")
 APPROX = ExponentialSpring(P.controller.spring)
@@ -67,3 +75,20 @@ def test_hysteresis_disabled_gives_backbone():
     s = HystereticSpring(p.plant_spring, p.hysteresis)
     l, f = hysteresis_loop(s, 0.01, n=200, cycles=1)
     np.testing.assert_allclose(f, s.backbone.force(l))
+
+
+@given(st.floats(-0.05, 0.05))
+def test_force_and_energy_from_one_exp_equal_the_separate_kernels(l):
+    a1, a2, a3 = 5.0, 187.0, -5.0
+    f, e = sat_force_energy(l, a1, a2, a3)
+    assert f == sat_force(l, a1, a2, a3)
+    assert abs(e - backbone_energy(l, a1, a2, a3)) <= 1e-15 * max(1.0, abs(e))
+
+
+@given(st.floats(0.0, 200.0), st.floats(-1.0, 1.0), st.floats(-10.0, 10.0))
+def test_hysteresis_rate_uses_tanh_of_the_backbone_force(fb, dl, h):
+    width, ratio, rate = 4.0, 0.08, 600.0
+    hmax = width * np.tanh(ratio * fb / width)
+    expected = rate * abs(dl) * (np.sign(dl) * hmax - h) if dl > 0 else rate * -dl * (-hmax - h)
+    got = hysteresis_rate_at(fb, dl, h, width, ratio, rate)
+    assert abs(got - expected) <= 1e-12 * max(1.0, abs(expected))

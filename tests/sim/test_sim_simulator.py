@@ -38,6 +38,22 @@ def test_energy_is_conserved_without_friction_environment_and_motor_torque():
     assert drift < 1e-6
 
 
+def test_logged_energy_is_the_energy_of_the_logged_state():
+    # the loop takes the energy from the derivative evaluation at t_k (one exp per spring)
+    for name in ("arm2x6", "arm1x2"):
+        p = tendonarm.make(name).replace(duration=2.0)
+        res = simulate(p)
+        P = plant_arrays(p)
+        N, M = p.n_joints, p.n_tendons
+        groups = ("q", "dq", "theta_m", "dtheta_m", "h")
+        X = np.column_stack([res[g].reshape(res.n_steps, -1) for g in groups])
+        for k in range(0, res.n_steps, 97):
+            x = np.append(X[k], 0.0)
+            assert x.size == 2 * N + 3 * M + 1
+            E = mechanical_energy(P, x)
+            assert abs(res["energy"][k] - E) <= 1e-12 * max(1.0, abs(E))
+
+
 def test_power_balance_with_everything_on():
     # 2 sub-steps of 0.5 ms: the residual measures the bookkeeping, RK4 at 1 ms adds 2e-5
     p = tendonarm.make("arm1x2").replace(duration=3.0, substeps=2)

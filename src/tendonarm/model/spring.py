@@ -44,6 +44,20 @@ def sat_force(l, a1, a2, a3):
 
 
 @jit
+def sat_force_energy(l, a1, a2, a3):
+    """``(f_a(l), int_0^l f_b)``: :func:`sat_force` and :func:`backbone_energy` from one exp.
+
+    The plant's derivative needs both at every evaluation; one ``exp`` is
+    the costliest arithmetic of a spring.
+    """
+    if l <= 0.0:
+        return 0.0, 0.0
+    ex = math.exp(a2 * l)
+    f = a1 * ex + a3
+    return (f if f > 0.0 else 0.0), a1 / a2 * (ex - 1.0) + a3 * l
+
+
+@jit
 def sat_stiffness(l, a1, a2, a3):
     """``z = df_a/dl = a1 a2 exp(a2 l)`` [N/m] while taut, 0 when slack."""
     if l <= 0.0:
@@ -65,7 +79,10 @@ def hysteresis_rate_at(fb, dl, h, width, ratio, rate):
     """``dh/dt`` [N/s] for a backbone force ``fb`` [N] already computed (the hot loop has it)."""
     if width <= 0.0:
         return 0.0
-    hmax = width * math.tanh(ratio * fb / width)
+    # tanh(v) = (1 - e) / (1 + e), e = exp(-2 v) for v = ratio fb / width >= 0: one exp
+    # costs half a tanh; the absolute error stays at rounding level (width * 1e-16 N)
+    e = math.exp(-2.0 * ratio * fb / width)
+    hmax = width * (1.0 - e) / (1.0 + e)
     if dl > 0.0:
         return rate * dl * (hmax - h)
     return rate * (-dl) * (-hmax - h)

@@ -19,7 +19,7 @@ from tendonarm.control.stack import controller_step, new_scratch
 from tendonarm.model.environment import lookup_parameters
 from tendonarm.model.sensors import quantize_scalar
 from tendonarm.sim.plant import (
-    mechanical_energy_kernel,
+    WS_ENERGY,
     new_workspace,
     plant_derivative,
     rk4_step,
@@ -150,7 +150,7 @@ def run_loop_core(
         o += 2 * N
         plog[k, o] = Ke
         plog[k, o + 1] = De
-        plog[k, o + 2] = mechanical_energy_kernel(P, x, Mq, W)
+        plog[k, o + 2] = W[WS_ENERGY, 0]  # from the evaluation at t_k above
         plog[k, o + 3] = x[n - 1]
         # k1 was evaluated at t_k with the previous torque: redo its torque-dependent part
         set_motor_torque(P, x, tau_m, k1, f, W)

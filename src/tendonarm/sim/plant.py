@@ -25,7 +25,7 @@ from tendonarm._jit import jit, jit_hot, jit_hot_inline
 from tendonarm.model.arm import link_angles, mass_matrix_sc, mass_matrix_work, rnea_sc
 from tendonarm.model.environment import ENV_KIND_CODES, environment_torque_kernel
 from tendonarm.model.params import SystemParams, as_array
-from tendonarm.model.spring import backbone_energy, hysteresis_rate_at, sat_force
+from tendonarm.model.spring import backbone_energy, hysteresis_rate_at, sat_force_energy
 
 __all__ = [
     "PlantArrays",
@@ -37,8 +37,8 @@ __all__ = [
 ]
 
 # rows of the scratch array W (shape (WS_ROWS, N)): 0-6 dynamics scratch, then these
-WS_ZERO, WS_BIAS, WS_POWER, WS_SIN, WS_COS = 7, 8, 9, 10, 11
-WS_ROWS = 12
+WS_ZERO, WS_BIAS, WS_POWER, WS_SIN, WS_COS, WS_ENERGY = 7, 8, 9, 10, 11, 12
+WS_ROWS = 13
 
 
 @jit
@@ -138,13 +138,15 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W):
     ``f`` (M,) receives the spring tensions and ``tau_ext`` (N,) the
     environment torque at ``x``; ``Mq``, ``Jw``, ``rhs``, ``ddq`` and ``W``
     (:func:`new_workspace`, its zero row kept zero) are scratch, so that the
-    hot loop allocates nothing.
+    hot loop allocates nothing; ``W[WS_ENERGY, 0]`` receives the mechanical
+    energy at ``x`` (:func:`mechanical_energy`) [J].
     """
     N = P.N
     M = P.M
     q = x[0:N]
     dq = x[N : 2 * N]
     power = 0.0
+    energy = 0.0  # mechanical energy at x, as mechanical_energy_kernel, for the log
     for i in range(M):
         th = x[2 * N + i]
         dth = x[2 * N + M + i]
@@ -154,7 +156,8 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W):
         for j in range(N):
             l += P.Jj[i, j] * q[j]
             dl += P.Jj[i, j] * dq[j]
-        fb = sat_force(l, P.a1[i], P.a2[i], P.a3[i])
+        fb, eb = sat_force_energy(l, P.a1[i], P.a2[i], P.a3[i])
+        energy += eb + 0.5 * P.Jm[i] * dth * dth
         fi = 0.0
         if l > 0.0:
             fi = fb + h
@@ -191,6 +194,13 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W):
     bias = W[WS_BIAS]
     rnea_sc(sn, cn, dq, W[WS_ZERO], P.mass, P.length, P.com, P.inertia, P.g, W, bias)
     mass_matrix_sc(sn, cn, P.mass, P.length, P.com, P.inertia, Mq, W)
+    y = 0.0
+    for a in range(N):
+        for b in range(N):
+            energy += 0.5 * dq[a] * Mq[a, b] * dq[b]
+        energy += P.mass[a] * P.g * (y + P.com[a] * sn[a])
+        y += P.length[a] * sn[a]
+    W[WS_ENERGY, 0] = energy
     for j in range(N):
         tj = 0.0
         for i in range(M):
