@@ -261,6 +261,11 @@ def fit_oe(log):
     return fit_output_error(t, q, tau)
 
 
+def _with_tests(res):
+    """Force the lazily computed residual tests of a fit result."""
+    return res.whiteness, res.residuals
+
+
 def bench_offline(quick: bool = False, progress: bool = False) -> list[Figure]:
     """ms per off-line fit of a 15 s log, oe and ls, with scipy baselines."""
     from tendonarm.bench import baselines as bl
@@ -273,6 +278,8 @@ def bench_offline(quick: bool = False, progress: bool = False) -> list[Figure]:
     with step("off-line fits of a 15 s log (ls, oe) and scipy baselines", progress):
         ls = fit_ls(log)
         t_ls, stat_ls = summarize(repeat(lambda: fit_ls(log), reps))
+        # the residual tests are computed on first access: what a report that shows them costs
+        t_lst, _ = summarize(repeat(lambda: _with_tests(fit_ls(log)), reps))
         oe = fit_oe(log)
         t_oe, stat_oe = summarize(repeat(lambda: fit_oe(log), reps))
         details = getattr(ls, "details", None) or {}
@@ -314,7 +321,16 @@ def bench_offline(quick: bool = False, progress: bool = False) -> list[Figure]:
                     "scipy lfilter SVF + numpy lstsq",
                     f"Ke {bls[0]:.4f}, De {bls[1]:.4f}, no covariance or residual tests",
                 ),
+                Baseline(
+                    "ls_fit_with_residual_tests_ms",
+                    t_lst * 1e3,
+                    "the same fit, then its residual tests (whiteness, Ljung-Box, correlations)",
+                    "what .to_dict(), .summary() or .plot() cost on top, once",
+                ),
             ),
-            note=f"Ke {ls.Ke:.4f}, De {ls.De:.4f}, with standard deviations and residual tests",
+            note=(
+                f"Ke {ls.Ke:.4f}, De {ls.De:.4f}, with standard deviations; the residual "
+                "tests are computed on first access"
+            ),
         ),
     ]

@@ -50,7 +50,7 @@ def link_angles(q, sn, cn):
         cn[i] = math.cos(acc)
 
 
-@jit_hot_inline
+@jit_hot
 def mass_matrix_sc(sn, cn, mass, length, com, inertia, out, W):
     """Fill ``out`` (N, N) with M(q) = sum_i m_i Jv_i^T Jv_i + I_i Jw_i^T Jw_i.
 
@@ -92,7 +92,7 @@ def mass_matrix_kernel(q, mass, length, com, inertia, out):
     mass_matrix_work(q, mass, length, com, inertia, out, np.empty((5, q.shape[0])))
 
 
-@jit_hot_inline
+@jit_hot
 def rnea_sc(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau):
     """Recursive Newton-Euler for the planar chain: ``tau = M ddq + h + g(q)`` (no friction).
 
@@ -166,7 +166,7 @@ def end_point_kernel(q, length):
     return out
 
 
-@jit_hot_inline
+@jit_hot
 def end_point_jacobian_sc(sn, cn, length, out):
     """Fill ``out`` (2, N) with d(end point)/dq (4.4), from :func:`link_angles`."""
     n = sn.shape[0]

@@ -111,7 +111,7 @@ def plant_arrays(p: SystemParams) -> PlantArrays:
     )
 
 
-@jit_hot_inline
+@jit_hot
 def solve_small(A, b, out):
     """Solve ``A out = b`` for a small SPD system (Gaussian elimination; A is overwritten)."""
     n = b.shape[0]
