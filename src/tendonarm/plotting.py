@@ -98,6 +98,19 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 120) -> Path:
 
 
 _REF = {"linestyle": "--", "color": "k"}
+_SUBSCRIPT = str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉")
+
+
+def _sub(k: int) -> str:
+    """``k`` in subscript digits.
+
+    The simulation figures write symbols in Unicode (DejaVu Sans has every
+    glyph used), not mathtext: the first mathtext label of a process costs
+    0.2 s of parser and font set-up, a tenth of ``tendonarm simulate``.
+    """
+    return str(k).translate(_SUBSCRIPT)
+
+
 _SIM = {"color": "C0"}
 
 
@@ -135,8 +148,8 @@ def _channel_grid(
 def plot_tracking(res, ax=None):
     """Joint angles: reference ``q^d`` against the simulated ``q`` [rad]."""
     series = [
-        ("q_ref_{i}", {**_REF, "lw": 1.2}, "ref $q^d_{i}$"),
-        ("q_{i}", {**_SIM, "lw": 1.2}, "sim $q_{i}$"),
+        ("q_ref_{i}", {**_REF, "lw": 1.2}, "ref qᵈ"),
+        ("q_{i}", {**_SIM, "lw": 1.2}, "sim q"),
     ]
     return _channel_grid(
         res,
@@ -156,9 +169,9 @@ def plot_tensions(res, ax=None):
     """Tendon tensions: command ``f^d``, observer ``f_hat`` and the true ``f`` [N]."""
     M = res.params.n_tendons
     series = [
-        ("f_ref_{i}", {**_REF, "lw": 1.0}, "ref $f^d$"),
-        ("f_{i}", {**_SIM, "lw": 1.0}, "sim $f$"),
-        ("f_hat_{i}", {"linestyle": ":", "color": "C1", "lw": 1.0}, r"RFOB $\hat f$"),
+        ("f_ref_{i}", {**_REF, "lw": 1.0}, "ref fᵈ"),
+        ("f_{i}", {**_SIM, "lw": 1.0}, "sim f"),
+        ("f_hat_{i}", {"linestyle": ":", "color": "C1", "lw": 1.0}, "RFOB f̂"),
     ]
     return _channel_grid(
         res,
@@ -193,8 +206,8 @@ def plot_stiffness(res, ax=None, *, springs: bool = True):
         )
     S = res.params.n_joints * (res.params.n_joints + 1) // 2
     series = [
-        ("s_ref_{i}", {**_REF, "lw": 1.0}, "ref $s_j^d$"),
-        ("s_{i}", {**_SIM, "lw": 1.0}, "sim $s_j$"),
+        ("s_ref_{i}", {**_REF, "lw": 1.0}, "ref sᵈ"),
+        ("s_{i}", {**_SIM, "lw": 1.0}, "sim s"),
     ]
     return _channel_grid(
         res,
@@ -204,7 +217,7 @@ def plot_stiffness(res, ax=None, *, springs: bool = True):
         7.0,
         lambda n: 1.8 + 1.5 * n,
         series,
-        "$s_{{j,{i}}}$ [Nm/rad]",
+        "joint stiffness {i} [Nm/rad]",
         "joint stiffness",
         True,
     )
@@ -220,30 +233,28 @@ def plot_simulation(res, fig=None):
     a = axes[0, 0]
     for j in range(N):
         a.plot(
-            res.time, res[f"q_ref_{j + 1}"], "--", color=f"C{j}", lw=1.0, label=f"$q^d_{j + 1}$"
+            res.time, res[f"q_ref_{j + 1}"], "--", color=f"C{j}", lw=1.0, label=f"qᵈ{_sub(j + 1)}"
         )
-        a.plot(res.time, res[f"q_{j + 1}"], color=f"C{j}", lw=1.2, label=f"$q_{j + 1}$")
+        a.plot(res.time, res[f"q_{j + 1}"], color=f"C{j}", lw=1.2, label=f"q{_sub(j + 1)}")
     a.set_ylabel("joint angle [rad]")
     a.legend(fontsize=8, ncols=2)
     a = axes[0, 1]
     for i in range(M):
-        a.plot(res.time, res[f"f_{i + 1}"], color=f"C{i}", lw=1.0, label=f"$f_{i + 1}$")
+        a.plot(res.time, res[f"f_{i + 1}"], color=f"C{i}", lw=1.0, label=f"f{_sub(i + 1)}")
         a.plot(res.time, res[f"f_ref_{i + 1}"], "--", color=f"C{i}", lw=0.8)
     a.set_ylabel("tension [N] (dashed: command)")
     a.legend(fontsize=7, ncols=3)
     a = axes[1, 0]
     S = N * (N + 1) // 2
     for k in range(S):
-        a.plot(res.time, res[f"s_{k + 1}"], color=f"C{k}", lw=1.0, label=f"$s_{k + 1}$")
+        a.plot(res.time, res[f"s_{k + 1}"], color=f"C{k}", lw=1.0, label=f"s{_sub(k + 1)}")
         a.plot(res.time, res[f"s_ref_{k + 1}"], "--", color=f"C{k}", lw=0.8)
     a.set_ylabel("joint stiffness [Nm/rad] (dashed: ref)")
     a.set_xlabel("time [s]")
     a.legend(fontsize=8)
     a = axes[1, 1]
     for i in range(M):
-        a.plot(
-            res.time, res[f"tau_m_{i + 1}"], color=f"C{i}", lw=0.8, label=rf"$\tau_{{m,{i + 1}}}$"
-        )
+        a.plot(res.time, res[f"tau_m_{i + 1}"], color=f"C{i}", lw=0.8, label=f"τ{_sub(i + 1)}")
     a.set_ylabel("motor torque [Nm]")
     a.set_xlabel("time [s]")
     a.legend(fontsize=7, ncols=3)
@@ -314,9 +325,9 @@ def plot_hysteresis_loop(params, ax=None, *, tendon: int = 0, l_max: float | Non
     a.plot(l[n:, tendon] * mm, f[n:, tendon], color="C0", lw=1.5, label="plant, shrinking")
     grid = np.linspace(0, l_max, 200)
     fa = approx.force(np.tile(grid[:, None], (1, params.n_tendons)))[:, tendon]
-    a.plot(grid * mm, fa, "--", color="k", lw=1.2, label=r"approximation $f_a(l)$")
-    a.set_xlabel("spring elongation $l$ [mm]")
-    a.set_ylabel("tension $f$ [N]")
+    a.plot(grid * mm, fa, "--", color="k", lw=1.2, label="approximation fₐ(l)")
+    a.set_xlabel("spring elongation l [mm]")
+    a.set_ylabel("tension f [N]")
     a.set_title(f"SAT spring {tendon + 1}: characteristic and approximation")
     a.grid(True, alpha=0.3)
     a.legend()
