@@ -59,6 +59,15 @@ def test_axes_have_unit_labels_and_legends(res):
         assert bottom and all("[" in a.get_xlabel() for a in bottom), name
 
 
+def test_simulation_figures_need_no_mathtext(res):
+    # `tendonarm simulate` writes these at every run: mathtext's set-up would cost its start-up
+    from matplotlib.text import Text
+
+    for name, fig in _figures(res).items():
+        for t in fig.findobj(Text):
+            assert "$" not in t.get_text(), (name, t.get_text())
+
+
 def test_labels_stay_inside_the_figure_and_clear_of_the_next_column(res):
     for name, fig in _figures(res).items():
         renderer = FigureCanvasAgg(fig).get_renderer()
