@@ -5,6 +5,7 @@ Prints, as markdown, what ``tendonarm bench`` does not break down:
 * per control period, the closed loop against the plant alone (open loop),
   per sub-step count, so the controller's share is the difference;
 * the cost of one plant derivative evaluation (four per RK4 step);
+* the spread of the closed loop's speed over heap layouts (where its arrays land);
 * how much the sub-step count changes a log (ideal sensors, against 16 sub-steps);
 * the general RLS kernel against the two-parameter one;
 * the off-line fits with OpenBLAS's threads against one thread.
@@ -24,7 +25,14 @@ import numpy as np
 from tendonarm._jit import jit_hot
 from tendonarm.sim.plant import plant_derivative
 
-__all__ = ["derivative_cost", "main", "rls", "split", "substep_accuracy"]
+__all__ = [
+    "derivative_cost",
+    "layout_sensitivity",
+    "main",
+    "rls",
+    "split",
+    "substep_accuracy",
+]
 
 
 def _state_at(p, t_end):
@@ -142,6 +150,28 @@ def derivative_cost(preset: str, n: int = 200_000, reps: int = 5) -> float:
         _derivatives(*args, *ws, n)
         ts.append(time.perf_counter() - t0)
     return min(ts) / n * 1e9
+
+
+def layout_sensitivity(preset: str, trials: int = 8, rng: int = 0) -> list[float]:
+    """us per period in ``trials`` heap layouts: a few junk arrays allocated before each.
+
+    The same loop on the same inputs runs in one of two speeds depending on
+    where its arrays land (arm1x2: about 0.8 or 1.3-1.6 us), most likely 4K
+    aliasing between its stores and loads; this shows the spread.
+    """
+    import tendonarm
+    from tendonarm.sim.kernel import run_loop
+
+    gen = np.random.default_rng(rng)
+    p = tendonarm.make(preset)
+    junk = []
+    out = []
+    for _ in range(trials):
+        junk.append(np.empty(int(gen.integers(1, 300))))
+        P, C, x, z, cs = _state_at(p, 0.5)
+        us, _, _ = _per_period(run_loop, p, P, C, x, z, cs, n=2000, reps=3)
+        out.append(us)
+    return out
 
 
 def substep_accuracy(preset: str, duration: float):
@@ -266,6 +296,8 @@ def main(argv: list[str] | None = None) -> int:
         for ns, closed, plant in split(name):
             print(f"| {ns} | {closed:.2f} | {plant:.2f} | {closed - plant:.2f} |")
         print(f"\none plant derivative: {derivative_cost(name):.0f} ns\n")
+        spread = ", ".join(f"{v:.2f}" for v in layout_sensitivity(name))
+        print(f"closed loop in 8 heap layouts (junk arrays allocated between): {spread} us\n")
     for name, dur in (("arm1x2", 5.0), ("arm2x6", 8.0)):
         print(f"## {name}: deviation from 16 sub-steps, {dur:g} s, ideal sensors\n")
         print("| substeps | q max / rms | f max / rms | tau_ext max / rms | tau_m max / rms |")
