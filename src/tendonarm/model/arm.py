@@ -79,17 +79,12 @@ def mass_matrix_sc(sn, cn, mass, length, com, inertia, out, W):
                 out[a, b] += mass[i] * (jx[a] * jx[b] + jy[a] * jy[b]) + inertia[i]
 
 
-@jit_hot
-def mass_matrix_work(q, mass, length, com, inertia, out, W):
-    """Fill ``out`` (N, N) with M(q); ``W`` is scratch of at least 4 rows of N."""
-    link_angles(q, W[2], W[3])
-    mass_matrix_sc(W[2], W[3], mass, length, com, inertia, out, W)
-
-
 @jit
 def mass_matrix_kernel(q, mass, length, com, inertia, out):
-    """Fill ``out`` (N, N) with M(q) (allocating version of :func:`mass_matrix_work`)."""
-    mass_matrix_work(q, mass, length, com, inertia, out, np.empty((5, q.shape[0])))
+    """Fill ``out`` (N, N) with M(q) from the joint angles (allocates its scratch)."""
+    W = np.empty((4, q.shape[0]))
+    link_angles(q, W[2], W[3])
+    mass_matrix_sc(W[2], W[3], mass, length, com, inertia, out, W)
 
 
 @jit_hot
@@ -153,16 +148,14 @@ def rnea_kernel(q, dq, ddq, mass, length, com, inertia, g):
 @jit
 def end_point_kernel(q, length):
     """Cartesian position (2,) of the arm's end point [m]."""
-    x = 0.0
-    y = 0.0
-    phi = 0.0
-    for i in range(q.shape[0]):
-        phi += q[i]
-        x += length[i] * math.cos(phi)
-        y += length[i] * math.sin(phi)
-    out = np.empty(2)
-    out[0] = x
-    out[1] = y
+    n = q.shape[0]
+    sn = np.empty(n)
+    cn = np.empty(n)
+    link_angles(q, sn, cn)
+    out = np.zeros(2)
+    for i in range(n):
+        out[0] += length[i] * cn[i]
+        out[1] += length[i] * sn[i]
     return out
 
 
@@ -190,17 +183,25 @@ def end_point_jacobian_kernel(q, length, out):
     end_point_jacobian_sc(sn, cn, length, out)
 
 
+@jit_hot
+def potential_energy_sc(sn, mass, length, com, g):
+    """Gravitational potential energy ``sum m_i g y_ci`` [J] from :func:`link_angles`' sines."""
+    y = 0.0
+    u = 0.0
+    for i in range(sn.shape[0]):
+        u += mass[i] * g * (y + com[i] * sn[i])
+        y += length[i] * sn[i]
+    return u
+
+
 @jit
 def potential_energy_kernel(q, mass, length, com, g):
-    """Gravitational potential energy ``sum m_i g y_ci`` [J]."""
-    y = 0.0
-    phi = 0.0
-    u = 0.0
-    for i in range(q.shape[0]):
-        phi += q[i]
-        u += mass[i] * g * (y + com[i] * math.sin(phi))
-        y += length[i] * math.sin(phi)
-    return u
+    """Gravitational potential energy ``sum m_i g y_ci`` [J] from the joint angles."""
+    n = q.shape[0]
+    sn = np.empty(n)
+    cn = np.empty(n)
+    link_angles(q, sn, cn)
+    return potential_energy_sc(sn, mass, length, com, g)
 
 
 def _arrays(arm: ArmParams):

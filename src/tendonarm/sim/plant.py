@@ -16,16 +16,15 @@ come in a :class:`PlantArrays` named tuple of arrays.
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 
 from tendonarm._jit import jit, jit_hot, jit_hot_inline
-from tendonarm.model.arm import link_angles, mass_matrix_sc, mass_matrix_work, rnea_sc
+from tendonarm.model.arm import link_angles, mass_matrix_sc, potential_energy_sc, rnea_sc
 from tendonarm.model.environment import ENV_KIND_CODES, environment_torque_kernel
 from tendonarm.model.params import SystemParams, as_array
-from tendonarm.model.spring import backbone_energy, hysteresis_rate_at, sat_force_energy
+from tendonarm.model.spring import hysteresis_rate_at, sat_force_energy
 
 __all__ = [
     "PlantArrays",
@@ -146,7 +145,7 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W):
     q = x[0:N]
     dq = x[N : 2 * N]
     power = 0.0
-    energy = 0.0  # mechanical energy at x, as mechanical_energy_kernel, for the log
+    energy = 0.0  # mechanical energy at x, for the log (see mechanical_energy)
     for i in range(M):
         th = x[2 * N + i]
         dth = x[2 * N + M + i]
@@ -194,13 +193,10 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W):
     bias = W[WS_BIAS]
     rnea_sc(sn, cn, dq, W[WS_ZERO], P.mass, P.length, P.com, P.inertia, P.g, W, bias)
     mass_matrix_sc(sn, cn, P.mass, P.length, P.com, P.inertia, Mq, W)
-    y = 0.0
     for a in range(N):
         for b in range(N):
             energy += 0.5 * dq[a] * Mq[a, b] * dq[b]
-        energy += P.mass[a] * P.g * (y + P.com[a] * sn[a])
-        y += P.length[a] * sn[a]
-    W[WS_ENERGY, 0] = energy
+    W[WS_ENERGY, 0] = energy + potential_energy_sc(sn, P.mass, P.length, P.com, P.g)
     for j in range(N):
         tj = 0.0
         for i in range(M):
@@ -269,35 +265,14 @@ def rk4_step(
         x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-@jit_hot_inline
-def mechanical_energy_kernel(P, x, Mq, W):
-    """Kinetic energy of arm and motors, backbone spring energy and gravity [J]."""
-    N = P.N
-    M = P.M
-    q = x[0:N]
-    dq = x[N : 2 * N]
-    mass_matrix_work(q, P.mass, P.length, P.com, P.inertia, Mq, W)
-    e = 0.0
-    for a in range(N):
-        for b in range(N):
-            e += 0.5 * dq[a] * Mq[a, b] * dq[b]
-    y = 0.0
-    phi = 0.0
-    for i in range(N):
-        phi += q[i]
-        e += P.mass[i] * P.g * (y + P.com[i] * math.sin(phi))
-        y += P.length[i] * math.sin(phi)
-    for i in range(M):
-        dth = x[2 * N + M + i]
-        e += 0.5 * P.Jm[i] * dth * dth
-        l = P.r[i] * x[2 * N + i]
-        for j in range(N):
-            l += P.Jj[i, j] * q[j]
-        e += backbone_energy(l, P.a1[i], P.a2[i], P.a3[i])
-    return e
-
-
 def mechanical_energy(P: PlantArrays, x: np.ndarray) -> float:
     """Mechanical energy of state ``x`` [J] (hysteretic force excluded: it is not a potential)."""
     x = np.ascontiguousarray(x, dtype=np.float64)
-    return float(mechanical_energy_kernel(P, x, np.empty((P.N, P.N)), new_workspace(P.N)))
+    N, M = P.N, P.M
+    W = new_workspace(N)
+    # the energy is a by-product of the derivative (it depends on neither torque nor Ke, De)
+    plant_derivative(
+        P, x, np.zeros(M), 0.0, 0.0, np.empty_like(x), np.empty(M), np.empty(N),
+        np.empty((N, N)), np.empty((2, N)), np.empty(N), np.empty(N), W,
+    )  # fmt: skip
+    return float(W[WS_ENERGY, 0])
