@@ -167,43 +167,28 @@ def plot_tracking(res, ax=None):
 
 def plot_tensions(res, ax=None):
     """Tendon tensions: command ``f^d``, observer ``f_hat`` and the true ``f`` [N]."""
-    M = res.params.n_tendons
     series = [
         ("f_ref_{i}", {**_REF, "lw": 1.0}, "ref fᵈ"),
         ("f_{i}", {**_SIM, "lw": 1.0}, "sim f"),
         ("f_hat_{i}", {"linestyle": ":", "color": "C1", "lw": 1.0}, "RFOB f̂"),
     ]
+    return _tendon_grid(res, ax, series, "tendon {i} [N]", "tendon tension")
+
+
+def _tendon_grid(res, ax, series, ylabel, title):
+    """:func:`_channel_grid` with one panel per tendon, two columns beyond two tendons."""
+    M = res.params.n_tendons
     return _channel_grid(
-        res,
-        ax,
-        M,
-        2 if M > 2 else 1,
-        8.0,
-        lambda n: 1.8 + 1.5 * n,
-        series,
-        "tendon {i} [N]",
-        "tendon tension",
-        False,
+        res, ax, M, 2 if M > 2 else 1, 8.0, lambda n: 1.8 + 1.5 * n, series, ylabel, title, False
     )
 
 
 def plot_stiffness(res, ax=None, *, springs: bool = True):
     """Spring stiffness ``z`` (ref ``c f^d + d`` vs simulated) or joint stiffness ``s_j``."""
     if springs:
-        M = res.params.n_tendons
         series = [("z_ref_{i}", {**_REF, "lw": 1.0}, "ref"), ("z_{i}", {**_SIM, "lw": 1.0}, "sim")]
-        return _channel_grid(
-            res,
-            ax,
-            M,
-            2 if M > 2 else 1,
-            8.0,
-            lambda n: 1.8 + 1.5 * n,
-            series,
-            "spring {i} [N/m]",
-            "spring stiffness, reference vs simulated",
-            False,
-        )
+        title = "spring stiffness, reference vs simulated"
+        return _tendon_grid(res, ax, series, "spring {i} [N/m]", title)
     S = res.params.n_joints * (res.params.n_joints + 1) // 2
     series = [
         ("s_ref_{i}", {**_REF, "lw": 1.0}, "ref sᵈ"),
