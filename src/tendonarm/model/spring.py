@@ -37,18 +37,17 @@ __all__ = [
 @jit
 def sat_force(l, a1, a2, a3):
     """``f_a(l)`` for one spring [N]; zero when slack (l <= 0) and never negative."""
-    if l <= 0.0:
-        return 0.0
-    f = a1 * math.exp(a2 * l) + a3
-    return f if f > 0.0 else 0.0
+    return sat_force_energy(l, a1, a2, a3)[0]
 
 
 @jit
 def sat_force_energy(l, a1, a2, a3):
-    """``(f_a(l), int_0^l f_b)``: :func:`sat_force` and :func:`backbone_energy` from one exp.
+    """``(f_a(l), int_0^l f_b)``: the spring's force [N] and backbone energy [J] from one exp.
 
-    The plant's derivative needs both at every evaluation; one ``exp`` is
-    the costliest arithmetic of a spring.
+    The one source of both formulas (:func:`sat_force` and
+    :func:`backbone_energy` take their half of it); the plant's derivative
+    needs both at every evaluation, and the ``exp`` is a spring's costliest
+    arithmetic.
     """
     if l <= 0.0:
         return 0.0, 0.0
@@ -97,9 +96,7 @@ def hysteresis_rate(l, dl, h, a1, a2, a3, width, ratio, rate):
 @jit
 def backbone_energy(l, a1, a2, a3):
     """Energy stored in the backbone, ``int_0^l f_b`` [J] (for l > 0 with a3 = -a1)."""
-    if l <= 0.0:
-        return 0.0
-    return a1 / a2 * (math.exp(a2 * l) - 1.0) + a3 * l
+    return sat_force_energy(l, a1, a2, a3)[1]
 
 
 class ExponentialSpring:
