@@ -50,6 +50,15 @@ def link_angles(q, sn, cn):
         cn[i] = math.cos(acc)
 
 
+@jit
+def new_link_angles(q):
+    """:func:`link_angles` into new arrays: ``(sn, cn)``, each (N,)."""
+    sn = np.empty(q.shape[0])
+    cn = np.empty(q.shape[0])
+    link_angles(q, sn, cn)
+    return sn, cn
+
+
 @jit_hot
 def mass_matrix_sc(sn, cn, mass, length, com, inertia, out, W):
     """Fill ``out`` (N, N) with M(q) = sum_i m_i Jv_i^T Jv_i + I_i Jw_i^T Jw_i.
@@ -82,9 +91,8 @@ def mass_matrix_sc(sn, cn, mass, length, com, inertia, out, W):
 @jit
 def mass_matrix_kernel(q, mass, length, com, inertia, out):
     """Fill ``out`` (N, N) with M(q) from the joint angles (allocates its scratch)."""
-    W = np.empty((4, q.shape[0]))
-    link_angles(q, W[2], W[3])
-    mass_matrix_sc(W[2], W[3], mass, length, com, inertia, out, W)
+    sn, cn = new_link_angles(q)
+    mass_matrix_sc(sn, cn, mass, length, com, inertia, out, np.empty((2, q.shape[0])))
 
 
 @jit_hot
@@ -148,12 +156,9 @@ def rnea_kernel(q, dq, ddq, mass, length, com, inertia, g):
 @jit
 def end_point_kernel(q, length):
     """Cartesian position (2,) of the arm's end point [m]."""
-    n = q.shape[0]
-    sn = np.empty(n)
-    cn = np.empty(n)
-    link_angles(q, sn, cn)
+    sn, cn = new_link_angles(q)
     out = np.zeros(2)
-    for i in range(n):
+    for i in range(q.shape[0]):
         out[0] += length[i] * cn[i]
         out[1] += length[i] * sn[i]
     return out
@@ -176,10 +181,7 @@ def end_point_jacobian_sc(sn, cn, length, out):
 @jit
 def end_point_jacobian_kernel(q, length, out):
     """Fill ``out`` (2, N) with d(end point)/dq (4.4) from the joint angles."""
-    n = q.shape[0]
-    sn = np.empty(n)
-    cn = np.empty(n)
-    link_angles(q, sn, cn)
+    sn, cn = new_link_angles(q)
     end_point_jacobian_sc(sn, cn, length, out)
 
 
@@ -197,10 +199,7 @@ def potential_energy_sc(sn, mass, length, com, g):
 @jit
 def potential_energy_kernel(q, mass, length, com, g):
     """Gravitational potential energy ``sum m_i g y_ci`` [J] from the joint angles."""
-    n = q.shape[0]
-    sn = np.empty(n)
-    cn = np.empty(n)
-    link_angles(q, sn, cn)
+    sn, _ = new_link_angles(q)
     return potential_energy_sc(sn, mass, length, com, g)
 
 
