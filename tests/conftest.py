@@ -1,8 +1,9 @@
 """Fixtures shared across the test folders.
 
-``seed_setup`` is ../shared/reference/seed_setup.json: the set-up part of the
-seed's Appendix B (seed_setup.m) run in GNU Octave, the reference the design
-is pinned to. Tests that need it skip where the shared/ folder is absent.
+``seed_setup`` is tests/data/reference/seed_setup.json: the set-up part of the
+thesis's Appendix B (seed_setup.m beside it) run in GNU Octave, the reference
+the design is pinned to (tests/data/reference/README.md says how it was made).
+It is part of the repository, so these tests run in any clone.
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ import numpy as np
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-SEED_JSON = REPO_ROOT.parent / "shared/reference/seed_setup.json"
+REFERENCE_DIR = Path(__file__).resolve().parent / "data" / "reference"
+SEED_JSON = REFERENCE_DIR / "seed_setup.json"
 
 # seed_setup.json key -> (design to_dict / --json key, filter sub-key) for every quantity
 # both hold
@@ -32,15 +34,13 @@ SEED_SHARED_KEYS = {
 
 @pytest.fixture(scope="session")
 def seed_setup() -> dict:
-    """The seed's set-up quantities from ../shared/reference/seed_setup.json."""
-    if not SEED_JSON.exists():
-        pytest.skip(f"seed reference {SEED_JSON} is absent (needs the shared/ folder)")
+    """The thesis's set-up quantities from tests/data/reference/seed_setup.json."""
     return json.loads(SEED_JSON.read_text())
 
 
 @pytest.fixture(scope="session")
 def assert_matches_seed(seed_setup):
-    """A check of a design dict against the seed on every quantity both hold.
+    """A check of a design dict against the thesis's Octave output on every quantity both hold.
 
     1e-9 relative; entries that are 0 or round-off sized in the reference (H
     zeros, Hd[1] = 0.004488 from a cancellation of ~1000-sized terms) get an

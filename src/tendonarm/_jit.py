@@ -13,23 +13,38 @@ numba invalidates a cached kernel only when
 its own file changes, not when a kernel it calls from another module does;
 the hash makes any source change start a fresh cache instead of running a
 stale inlined callee.
+
+Importing tendonarm changes nothing in numba's configuration: the cache folder
+is given to each tendonarm kernel by its own cache object (:class:`_KernelCache`,
+whose locator is :class:`_KernelCacheLocator`), so other numba code in the same
+process keeps its own caching (``numba.config.CACHE_DIR``, ``__pycache__``).
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
+import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, ClassVar, TypeVar
 
 import numba
+from numba.core.caching import (
+    CompileResultCacheImpl,
+    FunctionCache,
+    _CacheLocator,
+    _SourceFileBackedLocatorMixin,
+)
+from numba.core.dispatcher import Dispatcher
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 _PACKAGE = Path(__file__).resolve().parent
 
 
+@functools.cache
 def _source_hash() -> str:
     # only the modules that hold kernels (and this one) can change compiled code
     h = hashlib.sha1()
@@ -42,19 +57,76 @@ def _source_hash() -> str:
 
 
 def cache_dir() -> Path:
-    """Folder of the compiled-kernel cache of this exact version of the sources."""
+    """Folder of the compiled-kernel cache of this exact version of the sources.
+
+    Returns
+    -------
+    pathlib.Path
+        ``$NUMBA_CACHE_DIR/<hash>`` when that variable is set, else
+        ``$XDG_CACHE_HOME/tendonarm/numba/<hash>`` (``~/.cache`` without
+        ``XDG_CACHE_HOME``); ``<hash>`` is 16 hex digits of the kernel sources'
+        SHA-1.
+    """
     base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "tendonarm", "numba"
     )
     return Path(base) / _source_hash()
 
 
-numba.config.CACHE_DIR = str(cache_dir())
+class _KernelCacheLocator(_SourceFileBackedLocatorMixin, _CacheLocator):
+    """numba's per-function cache locator, pointed at :func:`cache_dir`.
+
+    The layout inside is numba's own (a sub-folder per source folder, files
+    keyed by the function's name and line, stamped with its file's content
+    hash), as ``numba.config.CACHE_DIR`` would give, but for tendonarm's
+    kernels only.
+    """
+
+    def __init__(self, py_func, py_file):
+        self._py_file = py_file
+        self._lineno = py_func.__code__.co_firstlineno
+        self._cache_path = str(cache_dir() / self.get_suitable_cache_subpath(py_file))
+
+    def get_cache_path(self):
+        return self._cache_path
+
+
+class _KernelCacheImpl(CompileResultCacheImpl):
+    # only ours: numba's fall-backs (__pycache__ beside the source, the user-wide
+    # folder) would not see the source hash, and could serve a stale inlined callee
+    _locator_classes: ClassVar[list[type]] = [_KernelCacheLocator]
+
+
+class _KernelCache(FunctionCache):
+    """numba's on-disk function cache, located by :class:`_KernelCacheLocator`."""
+
+    _impl_class = _KernelCacheImpl
+
+
+def _with_cache(dispatcher: F) -> F:
+    """Give a compiled kernel its on-disk cache (what ``cache=True`` does, in our folder)."""
+    if not isinstance(dispatcher, Dispatcher):
+        return dispatcher  # NUMBA_DISABLE_JIT=1: numba returned the plain function
+    try:
+        dispatcher._cache = _KernelCache(dispatcher.py_func)
+    except RuntimeError:  # no locator: the folder cannot be created or written
+        _warn_uncached()
+    return dispatcher
+
+
+@functools.cache
+def _warn_uncached() -> None:
+    warnings.warn(
+        f"tendonarm cannot write its kernel cache in {cache_dir()}: kernels are compiled "
+        "afresh in every process (about 45 s); set NUMBA_CACHE_DIR to a writable folder",
+        RuntimeWarning,
+        stacklevel=4,
+    )
 
 
 def jit(func: F) -> F:
     """Compile ``func`` in nopython mode with an on-disk cache."""
-    return numba.njit(cache=True, nogil=True, error_model="numpy")(func)  # type: ignore[return-value]
+    return _with_cache(numba.njit(nogil=True, error_model="numpy")(func))
 
 
 def jit_inline(func: F) -> F:
@@ -65,7 +137,7 @@ def jit_inline(func: F) -> F:
     it passes (a ``PlantArrays`` carries 15), which costs more than their
     arithmetic.
     """
-    return numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")(func)  # type: ignore[return-value]
+    return _with_cache(numba.njit(nogil=True, error_model="numpy", inline="always")(func))
 
 
 def jit_hot(func: F) -> F:
@@ -76,14 +148,14 @@ def jit_hot(func: F) -> F:
     passed); such a kernel must not allocate, and calls only kernels of its
     kind. Halves the cost of a control period.
     """
-    return numba.njit(cache=True, nogil=True, error_model="numpy", _nrt=False)(func)  # type: ignore[return-value]
+    return _with_cache(numba.njit(nogil=True, error_model="numpy", _nrt=False)(func))
 
 
 def jit_hot_inline(func: F) -> F:
     """:func:`jit_hot`, inlined into its compiled callers (see :func:`jit_inline`)."""
-    return numba.njit(  # type: ignore[return-value]
-        cache=True, nogil=True, error_model="numpy", inline="always", _nrt=False
-    )(func)
+    return _with_cache(
+        numba.njit(nogil=True, error_model="numpy", inline="always", _nrt=False)(func)
+    )
 
 
 def is_compiled() -> bool:

@@ -1,7 +1,7 @@
-"""``tendonarm design``: the acceptance test against the seed's set-up run in Octave.
+"""``tendonarm design``: the acceptance test against the thesis's set-up run in Octave.
 
-Reference: ../shared/reference/seed_setup.json (from seed_setup.m, the set-up part of the
-seed's Appendix B), through the ``assert_matches_seed`` fixture of tests/conftest.py.
+Reference: tests/data/reference/seed_setup.json (from seed_setup.m, the set-up part of the
+thesis's Appendix B), through the ``assert_matches_seed`` fixture of tests/conftest.py.
 """
 
 from __future__ import annotations

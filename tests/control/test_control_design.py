@@ -1,7 +1,7 @@
-"""Controller design: pinned to the seed's set-up code run in GNU Octave.
+"""Controller design: pinned to the thesis's set-up code run in GNU Octave.
 
-Reference: /work/shared/reference/seed_setup.json (output of seed_setup.m, the set-up
-part of the seed's Appendix B), located as <repo root>/../shared/reference/.
+Reference: tests/data/reference/seed_setup.json (output of seed_setup.m, the set-up
+part of the thesis's Appendix B), through the fixtures of tests/conftest.py.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Discrete filters: Tustin design against scipy / python-control / Octave, and the kernels.
 
-Seed coefficients are pinned to /work/shared/reference/seed_setup.json (the seed's
+The thesis's coefficients are pinned to tests/data/reference/seed_setup.json (its
 Appendix B setup run in GNU Octave, c2d(..., 'tustin')).
 """
 

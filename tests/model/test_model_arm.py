@@ -35,7 +35,7 @@ def pinocchio_model(arm):
 
 def test_mass_matrix_matches_seed_nominal_inertia():
     # Appendix B's cp.Mn is M(q) at cos(q2) = 1/sqrt(2)
-    # numbers from ../shared/reference/seed_setup.json
+    # numbers from tests/data/reference/seed_setup.json
     Mn = np.array(
         [
             [0.03536877089779413, 0.007999629250980399],
@@ -133,7 +133,7 @@ def test_end_point_jacobian_is_derivative_of_end_point():
 
 
 def test_seed_initial_end_point():
-    # mp.prexy of ../shared/reference/seed_setup.json at sp.preq = (-90, 10) deg
+    # mp.prexy of tests/data/reference/seed_setup.json at sp.preq = (-90, 10) deg
     q0 = tendonarm.make("arm2x6").arm.q0
     np.testing.assert_allclose(
         A.end_point(ARM2, q0), [0.0347296355333861, -0.44246155060244166], rtol=1e-12

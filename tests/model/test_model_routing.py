@@ -1,7 +1,7 @@
 """Tendon routing (4.1), (4.2), (4.10), (4.13), (4.14).
 
-The arm2x6 values are pinned to the seed's own setup code run in GNU Octave:
-/work/shared/reference/seed_setup.json (from seed_setup.m).
+The arm2x6 values are pinned to the thesis's own setup code run in GNU Octave:
+tests/data/reference/seed_setup.json (from seed_setup.m).
 """
 
 from __future__ import annotations

@@ -1,0 +1,92 @@
+"""The kernels' on-disk cache: in tendonarm's folder, without touching numba's configuration.
+
+Each check runs in a fresh interpreter (the cache is per process) on one small
+kernel, ``sat_force``, so that compiling it takes a fraction of a second.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from tendonarm._jit import is_compiled
+
+pytestmark = pytest.mark.skipif(not is_compiled(), reason="caching needs compiled kernels")
+
+# prints numba's CACHE_DIR before and after the import, the kernel's cache folder and
+# its hit and miss counts after one call; also compiles a numba function of another
+# module with cache=True, which must keep numba's own locator (__pycache__ beside it)
+_PROBE = textwrap.dedent(
+    """
+    import json, sys
+    import numba
+    before = numba.config.CACHE_DIR
+    import tendonarm.sim
+    from tendonarm.model.spring import sat_force
+    sat_force(0.01, 5.0, 187.0, -5.0)
+    sys.path.insert(0, sys.argv[1])
+    import other_numba_user
+    other_numba_user.twice(1.0)
+    print(json.dumps({
+        "before": before,
+        "after": numba.config.CACHE_DIR,
+        "cache_path": sat_force.stats.cache_path,
+        "hits": sum(sat_force.stats.cache_hits.values()),
+        "misses": sum(sat_force.stats.cache_misses.values()),
+        "other_cache_path": other_numba_user.twice.stats.cache_path,
+    }))
+    """
+)
+
+
+def _run(tmp_path: Path, env_extra: dict[str, str]) -> dict:
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env.update(env_extra)
+    out = subprocess.run(
+        [sys.executable, "-c", _PROBE, str(tmp_path / "other")],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture()
+def other_module(tmp_path):
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "other_numba_user.py").write_text(
+        "import numba\n\n@numba.njit(cache=True)\ndef twice(x):\n    return 2 * x\n"
+    )
+    return tmp_path
+
+
+def test_import_leaves_numba_config_and_a_second_process_loads_from_the_cache(other_module):
+    cache = other_module / "kernel-cache"
+    first = _run(other_module, {"NUMBA_CACHE_DIR": str(cache)})
+    second = _run(other_module, {"NUMBA_CACHE_DIR": str(cache)})
+    for run in (first, second):
+        # NUMBA_CACHE_DIR is read by numba itself at its import; tendonarm changes nothing
+        assert run["after"] == run["before"] == str(cache)
+        assert Path(run["cache_path"]).parent.parent == cache  # <cache>/<source hash>/<folder>
+    assert (first["misses"], first["hits"]) == (1, 0)  # compiled, then saved
+    assert (second["misses"], second["hits"]) == (0, 1)  # loaded, not compiled
+    assert list(Path(first["cache_path"]).glob("spring.sat_force-*.nbi"))
+
+
+def test_without_numba_cache_dir_kernels_cache_under_xdg_and_numba_keeps_its_default(
+    other_module,
+):
+    xdg = other_module / "xdg"
+    run = _run(other_module, {"XDG_CACHE_HOME": str(xdg)})
+    assert run["before"] == run["after"] == ""  # numba's default: no CACHE_DIR
+    assert Path(run["cache_path"]).is_relative_to(xdg / "tendonarm" / "numba")
+    # the other module's function caches where numba puts it by default, not in ours
+    assert Path(run["other_cache_path"]) == other_module / "other" / "__pycache__"
