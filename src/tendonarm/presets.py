@@ -75,7 +75,7 @@ def make(name: str, **changes: Any) -> SystemParams:
     return params.with_changes(**changes) if changes else params
 
 
-# -- the seed's numbers (Appendix B) -------------------------------------------------------
+# -- the thesis's numbers (Appendix B) -----------------------------------------------------
 _SEED_LINK_MASS = (0.375, 0.260)  # cp.ma [kg]
 _SEED_LINK_COM = (0.1185, 0.100)  # cp.Ga [m]
 _SEED_LINK_LENGTH = (0.2455, 0.200)  # cp.La [m]
@@ -96,16 +96,16 @@ _SEED_HYSTERESIS_RATE = 600.0  # mp.lfa [1/m] with sp.satswi == 2
 
 
 def arm2x6() -> SystemParams:
-    """Seed Appendix B: two links, six tendons and motors, wall at (0.2, -0.4) m.
+    """Thesis Appendix B: two links, six tendons and motors, wall at (0.2, -0.4) m.
 
-    Every number is the seed's (``cp.*``, ``mp.*``, ``sp.*``): link masses,
+    Every number is the thesis's (``cp.*``, ``mp.*``, ``sp.*``): link masses,
     lengths, centres of mass and friction, pulley radii R = (0.017, 0.015) m,
     motor radius 0.055 m, inertias and viscosities, the controller's SAT
     constants ``cp.SATap`` and the plant's ``mp.SAT`` (whose third row sets
     the hysteresis width), torque limit 3 Nm, T = 1 ms, initial joint angles
     ``sp.preq`` = (-90, 10) deg, and the object at ``mp.xye0`` = (0.2, -0.4)
     m, here a wall x >= 0.2 m with the "old" parameters of Table 5.3
-    (Ke = 1000 N/m, De = 10 N s/m). The joint reference is the seed's
+    (Ke = 1000 N/m, De = 10 N s/m). The joint reference is the thesis's
     ``mp.qref``: joint 1 moves by 1 rad, switching every ``sp.pitch`` = 4 s.
     """
     R1, R2 = _SEED_PULLEY_RADIUS
@@ -147,20 +147,20 @@ def arm1x2() -> SystemParams:
     Table 5.4 does not fit Appendix B as printed (a "mass joint" of 1.3,
     motor "masses" 0.0078/0.0080, r_M = 0.0675 m, J_j = [0.0245, 0], a
     linear spring Z = 20 and PD gains 70.1/4.90 that no triple-pole placement
-    of the seed's inertias gives). We build a consistent rig instead, each
+    of the thesis's inertias gives). We build a consistent rig instead, each
     choice stated:
 
-    - The arm is the seed's two-link arm with joint 2 locked (chapter 4.2:
+    - The arm is the thesis's two-link arm with joint 2 locked (chapter 4.2:
       "the second joint ... was kept fixed") at q2 = pi/4, the angle at which
-      the seed evaluates its nominal inertia ``cp.Mn``. The two links become
+      the thesis evaluates its nominal inertia ``cp.Mn``. The two links become
       one rigid body: mass 0.635 kg, centre of mass 0.2015 m from the joint,
       inertia about the joint 0.035369 kg m^2 = ``cp.Mn(1,1)``; joint
       friction ``cp.la(1)`` = 0.0051 Nm s/rad.
     - Tendons 1 and 2 of Appendix B: pulley radius R1 = 0.017 m (Table 5.4's
-      0.0245 is not a radius in the seed's routing), J_j = [R1, -R1].
+      0.0245 is not a radius in the thesis's routing), J_j = [R1, -R1].
     - Motors 1 and 2 of Appendix B (inertia 0.00581/0.00453 kg m^2,
       viscosity 0.00448/0.00350 Nm s/rad, radius 0.055 m, limit 3 Nm):
-      Table 5.4's motor entries do not match the seed's code.
+      Table 5.4's motor entries do not match the thesis's code.
     - SAT springs 1 and 2, controller ``cp.SATap`` and plant ``mp.SAT``.
     - Environment: a joint-level Kelvin-Voigt obstacle at q_c = 0.2 rad with
       the off-line result of Table 5.2, Ke = 3.7819 Nm/rad,

@@ -100,7 +100,7 @@ def test_e1_every_method_within_5_percent(results):
     for m in ("oe", "ls", "rls"):
         assert d[m]["Ke"] == pytest.approx(3.7819, rel=0.05)
         assert d[m]["De"] == pytest.approx(3.8482, rel=0.05)
-    assert d["seed"]["RLS algorithm"] == {"Ke": 3.821, "De": 3.658}
+    assert d["thesis"]["RLS algorithm"] == {"Ke": 3.821, "De": 3.658}
 
 
 def test_e3_dc_gains(results):

@@ -1,4 +1,4 @@
-"""The linearized one-joint position loop, q^d -> q, with python-control (seed 5.6, Fig. 5.8).
+"""The linearized one-joint position loop, q^d -> q, with python-control (thesis 5.6, Fig. 5.8).
 
 One joint of inertia ``M`` and viscous friction ``b`` in contact with a
 Kelvin-Voigt environment ``(Ke, De)`` is driven by the joint controller of

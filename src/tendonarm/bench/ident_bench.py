@@ -10,7 +10,7 @@ definite at every sample; the baselines do not.
 
 The off-line log is :func:`tendonarm.ident.synthetic.synthetic_contact_log`
 of the arm1x2 environment (Ke = 3.7819 Nm/rad, De = 3.8482 Nm s/rad, 15 s at
-1 kHz, 30 dB torque noise, the seed's joint encoder).
+1 kHz, 30 dB torque noise, the thesis's joint encoder).
 """
 
 from __future__ import annotations

@@ -8,7 +8,7 @@ each spring has the constant stiffness of the SAT spring in the middle of its
 range (``z = a2 (f + a1)`` at ``f = f_max / 2``, about 5.9 kN/m for arm2x6)
 instead of the exponential backbone and its hysteresis; a dead band
 ``springlength = (-1, 0)`` makes it pull-only (no force while slack, l < 0),
-as the real tendon. Gravity is off (the seed's arm moves in a horizontal
+as the real tendon. Gravity is off (the thesis's arm moves in a horizontal
 plane), the environment (the wall) is left out and contacts are disabled:
 the baseline is the plant alone, ``dt`` = the control period.
 

@@ -13,13 +13,13 @@ import click
 @click.option(
     "--exact-motor-kd",
     is_flag=True,
-    help="Motor Kd of the exact triple-pole placement (3 mTC^2 J/mcut - D) instead of the seed's.",
+    help="Motor Kd of the exact triple-pole placement (3 mTC^2 J/mcut - D), not the thesis's.",
 )
 def design(source: str, as_json: bool, exact_motor_kd: bool) -> None:
     """Print Mn, H, J_a^T, pinv, Hd, medisj, gains and Tustin filters of a preset or TOML file.
 
-    For the default preset arm2x6 the numbers are the seed's Appendix B set-up
-    (compare with shared/reference/seed_setup.json).
+    For the default preset arm2x6 the numbers are the thesis's Appendix B set-up
+    (compare with tests/data/reference/seed_setup.json).
     """
     from tendonarm.config import load_system
     from tendonarm.control.design import design_controller

@@ -40,7 +40,7 @@ def _write_png(fig, path: Path) -> None:
     default="ls",
     show_default=True,
     help="oe: output error (inverse model); ls: least squares on SVF signals; "
-    "svf-rls: recursive on the SVF regression; rls: the seed's discrete model.",
+    "svf-rls: recursive on the SVF regression; rls: the thesis's discrete model.",
 )
 @click.option("--time", "time_col", default="time", show_default=True, help="Time column [s].")
 @click.option("--angle", "angle_col", default="theta", show_default=True, help="Angle [rad].")
@@ -57,7 +57,7 @@ def _write_png(fig, path: Path) -> None:
     type=click.Choice(["bounded", "conditional", "directional", "none"]),
     default="bounded",
     show_default=True,
-    help="Anti-wind-up of the recursive methods (conditional: the seed's (6.12)).",
+    help="Anti-wind-up of the recursive methods (conditional: the thesis's (6.12)).",
 )
 @click.option("--offset", is_flag=True, help="Also estimate the contact angle q_c.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")

@@ -1,7 +1,7 @@
 """tendonarm.experiments: the thesis's experiments, each a function returning a result.
 
 ====  =================================================  ===========================
-id    what                                               seed
+id    what                                               thesis
 ====  =================================================  ===========================
 T1    forgetting factor beta = exp(-T/Tf)                Table 5.1
 E1    off-line identification (OE, LS, RLS)              5.3-5.4, Fig. 5.4, Table 5.2
@@ -56,7 +56,19 @@ __all__ = [
 
 @dataclass(frozen=True)
 class ExperimentSpec:
-    """A registered experiment: id, title, the seed's place, its runner."""
+    """A registered experiment: id, title, its place in the thesis, its runner.
+
+    Attributes
+    ----------
+    id : str
+        ``T1``, ``E1`` ... ``E5``.
+    title : str
+        One line, as the report's section heading.
+    seed_ref : str
+        Sections, figures and tables of the thesis that the experiment reproduces.
+    run : callable
+        ``run(quick=False, rng=None, progress=None)`` -> :class:`ExperimentResult`.
+    """
 
     id: str
     title: str

@@ -67,14 +67,14 @@ def as_float(x: Any) -> float | None:
 
 @dataclass(frozen=True)
 class Table:
-    """A small table of a report: ours beside the seed's where the seed gives a number.
+    """A small table of a report: ours beside the thesis's where the thesis gives a number.
 
     Attributes
     ----------
     name : str
         File-system friendly identifier, e.g. ``"table_5_2"``.
     title : str
-        Caption, naming the seed's table it matches.
+        Caption, naming the thesis's table it matches.
     columns : tuple of str
         Column headers.
     rows : tuple of tuple

@@ -1,16 +1,16 @@
-"""E1 (seed 5.3-5.4, Figure 5.4, Table 5.2): off-line identification of the environment.
+"""E1 (thesis 5.3-5.4, Figure 5.4, Table 5.2): off-line identification of the environment.
 
 The one-joint arm (``arm1x2``) presses the obstacle at q_c = 0.2 rad whose
-true parameters are the seed's identified ones, Ke = 3.7819 Nm/rad and
+true parameters are the thesis's identified ones, Ke = 3.7819 Nm/rad and
 De = 3.8482 Nm s/rad. To make the log informative the reference swings the
 press (q^d = 0.45 + 0.15 sin(pi t) rad from 1 s, always into the obstacle,
 the arm starting at rest on it)
 and a Lagged-Fibonacci white torque excitation (0.05 Nm) is added to the joint
 command. From the logged encoder angle and force-sensor torque (t >= 1.5 s,
-angle measured from the contact as in the seed) Ke and De are fitted by
-output error (the seed's MATLAB ``ident``), least squares on
+angle measured from the contact as in the thesis) Ke and De are fitted by
+output error (the thesis's MATLAB ``ident``), least squares on
 state-variable-filtered signals, and RLS over the log (on the SVF regression,
-and on the seed's discrete inverted model with its erratum corrected).
+and on the thesis's discrete inverted model with its erratum corrected).
 """
 
 from __future__ import annotations
@@ -40,14 +40,14 @@ from tendonarm.sim import simulate
 __all__ = ["SEED_TABLE_5_2", "E1Result", "e1_params", "run_e1"]
 
 KE_TRUE, DE_TRUE = 3.7819, 3.8482
-#: Table 5.2 of the seed: method -> (Ke [Nm/rad], De [Nm s/rad])
+#: Table 5.2 of the thesis: method -> (Ke [Nm/rad], De [Nm s/rad])
 SEED_TABLE_5_2 = {"MATLAB toolbox": (3.7819, 3.8482), "RLS algorithm": (3.821, 3.658)}
 FIT_FROM = 1.5  # [s] start of the fitted window (after the arm has settled on the obstacle)
 METHOD_LABELS = {
     "oe": "output error (MATLAB ident)",
     "ls": "least squares, SVF",
     "rls": "RLS over the log, SVF",
-    "rls_discrete": "RLS, seed's discrete model",
+    "rls_discrete": "RLS, thesis's discrete model",
 }
 
 
@@ -126,7 +126,7 @@ class E1Result(ExperimentResult):
                 "relative_error_Ke": relative_error(f.Ke, self.truth[0]),
                 "relative_error_De": relative_error(f.De, self.truth[1]),
             }
-        out["seed"] = {k: {"Ke": v[0], "De": v[1]} for k, v in SEED_TABLE_5_2.items()}
+        out["thesis"] = {k: {"Ke": v[0], "De": v[1]} for k, v in SEED_TABLE_5_2.items()}
         out["n_samples"] = int(self.fits["ls"].n_samples)
         out["n_infeasible"] = self.n_infeasible
         out["excitation_std"] = self.excitation_std
@@ -149,7 +149,8 @@ class E1Result(ExperimentResult):
 
     def tables(self) -> dict[str, Table]:
         seed_m, seed_r = SEED_TABLE_5_2["MATLAB toolbox"], SEED_TABLE_5_2["RLS algorithm"]
-        cols = ("", "truth", *(METHOD_LABELS[k] for k in self.fits), "seed: MATLAB", "seed: RLS")
+        methods = (METHOD_LABELS[k] for k in self.fits)
+        cols = ("", "truth", *methods, "thesis: MATLAB", "thesis: RLS")
         rows = (
             (
                 "K_e [Nm/rad]",
@@ -182,11 +183,11 @@ class E1Result(ExperimentResult):
         return {
             "table_5_2": Table(
                 "table_5_2",
-                "Table 5.2: identified environment parameters, ours beside the seed's",
+                "Table 5.2: identified environment parameters, ours beside the thesis's",
                 cols,
                 rows,
-                "Our truth is the seed's MATLAB result, used as the simulated environment. "
-                "The seed's Table 5.2 writes D_e in kg m²/s, the same unit as Nm s/rad.",
+                "Our truth is the thesis's MATLAB result, used as the simulated environment. "
+                "The thesis's Table 5.2 writes D_e in kg m²/s, the same unit as Nm s/rad.",
             )
         }
 
@@ -265,12 +266,13 @@ class E1Result(ExperimentResult):
                 f"Ke = {oe.Ke:.4f} Nm/rad, De = {oe.De:.4f} Nm s/rad, least squares",
                 f"{ls.Ke:.4f}/{ls.De:.4f} and RLS {rls.Ke:.4f}/{rls.De:.4f}, against the truth",
                 f"{self.truth[0]}/{self.truth[1]}: every method is within {100 * worst:.2f} %.",
-                "The seed's MATLAB and RLS results (3.7819/3.8482 and 3.821/3.658) differ by 5 %",
-                "in De; in simulation, with a white excitation and a continuous-time regression,",
-                "the methods agree to a fraction of a percent. The seed's discrete RLS form",
-                f"(erratum fixed) gives {rd.Ke:.4f}/{rd.De:.4f} with the largest standard",
-                f"deviations (σ(Ke) = {rd.Ke_std:.2g} against {ls.Ke_std:.2g} Nm/rad): its Ke",
-                "follows from a0 = exp(−Ke T/De) ≈ 0.999, which is badly conditioned at T = 1 ms.",
+                "The thesis's MATLAB and RLS results (3.7819/3.8482 and 3.821/3.658) differ by",
+                "5 % in De; in simulation, with a white excitation and a continuous-time",
+                "regression, the methods agree to a fraction of a percent. The thesis's",
+                f"discrete RLS form (erratum fixed) gives {rd.Ke:.4f}/{rd.De:.4f} with the",
+                f"largest standard deviations (σ(Ke) = {rd.Ke_std:.2g} against",
+                f"{ls.Ke_std:.2g} Nm/rad): its Ke follows from a0 = exp(−Ke T/De) ≈ 0.999,",
+                "which is badly conditioned at T = 1 ms.",
             ]
         )
         return text + self._repeat_sentence()
@@ -306,7 +308,7 @@ def _identify(p: SystemParams, seed: int):
     q_c = p.environment.q_c
     w = res.window(FIT_FROM)
     t = w.time
-    q = w["q_meas"].ravel() - q_c  # the seed's angle is measured from the contact
+    q = w["q_meas"].ravel() - q_c  # the thesis's angle is measured from the contact
     tau = w["tau_ext_meas"].ravel()
     steps = (
         ("oe", lambda: fit_output_error(t, q, tau)),

@@ -1,12 +1,12 @@
-"""E2 (seed 5.5, Table 5.3, Figures 5.6-5.7): the 2x6 arm with old vs identified parameters.
+"""E2 (thesis 5.5, Table 5.3, Figures 5.6-5.7): the 2x6 arm with old vs identified parameters.
 
-The seed simulates its 2-joint, 6-tendon arm with the environment
+The thesis simulates its 2-joint, 6-tendon arm with the environment
 compensation using the "old" parameters (Ke = 1000, De = 10) and the
 identified ones (Ke = 3.7819, De = 3.8482) and compares the six spring
-stiffnesses (reference vs simulated) and the joint angles. The seed does not
+stiffnesses (reference vs simulated) and the joint angles. The thesis does not
 say where the environment is; a consistent scenario is:
 
-- the seed's ``arm2x6`` preset, its square-wave reference on joint 1
+- the thesis's ``arm2x6`` preset, its square-wave reference on joint 1
   (amplitude 0.6 rad here, period 8 s, so that the compensation stays within
   the tendons' torque range);
 - a joint-level contact of the identified environment on joint 1, 0.4 rad
@@ -143,7 +143,7 @@ class E2Result(ExperimentResult):
         t53 = Table(
             "table_5_3",
             "Table 5.3: old and new (identified) environment parameters",
-            ("", "old (ours = seed)", "new (ours = seed)"),
+            ("", "old (ours = thesis)", "new (ours = thesis)"),
             (("K_e [Nm/rad]", 1000.0, 3.7819), ("D_e [Nm s/rad]", 10.0, 3.8482)),
             "Used as the controller's fixed estimate; the simulated environment is the "
             "identified one in every case.",
@@ -174,7 +174,7 @@ class E2Result(ExperimentResult):
             ),
             rows,
             f"The reference presses {self.commanded_penetration:.2f} rad into the environment. "
-            "The seed gives no numbers for Figures 5.6-5.7, only that the new parameters "
+            "The thesis gives no numbers for Figures 5.6-5.7, only that the new parameters "
             "follow the references better.",
         )
         return {"table_5_3": t53, "e2_errors": err}

@@ -1,6 +1,6 @@
-"""E3 (seed 5.6, Table 5.4, Figures 5.8-5.10): q^d -> q with and without the feedback of tau_env.
+"""E3 (thesis 5.6, Table 5.4, Figures 5.8-5.10): q^d -> q with and without the feedback of tau_env.
 
-The seed's Table 5.4 gains (Kp = 70.1, Kd = 4.90) do not follow from its own
+The thesis's Table 5.4 gains (Kp = 70.1, Kd = 4.90) do not follow from its own
 code; we use the ``arm1x2`` preset's design (triple pole at qTC = 10 rad/s,
 Kp = 1.18 Nm/rad), so the identified environment (Ke = 3.78 Nm/rad) is three
 times stiffer than the PD. Two loops are analysed with python-control
@@ -48,7 +48,7 @@ __all__ = ["E3Result", "e3_params", "run_e3"]
 KE_ID, DE_ID = 3.7819, 3.8482  # Table 5.2
 STEP = 0.1  # [rad] into the environment (the compensation needs Ke*0.1 + De*dq < 0.93 Nm)
 
-# Table 5.4 of the seed: (quantity, seed value, unit)
+# Table 5.4 of the thesis: (quantity, thesis's value, unit)
 SEED_TABLE_5_4 = (
     ("motor 1 inertia", 0.0078, "kg m^2"),
     ("motor 2 inertia", 0.0080, "kg m^2"),
@@ -186,9 +186,9 @@ class E3Result(ExperimentResult):
         t54 = Table(
             "table_5_4",
             "Table 5.4: parameters of the one-joint loop (ours: the arm1x2 preset)",
-            ("quantity", "ours", "seed", "unit"),
+            ("quantity", "ours", "thesis", "unit"),
             rows,
-            "Table 5.4 does not follow from the seed's code (a 'mass joint' 1.3, PD gains no "
+            "Table 5.4 does not follow from the thesis's code (a 'mass joint' 1.3, PD gains no "
             "triple-pole placement gives); ours are Appendix B's motors 1-2, joint 1 with joint 2 "
             "locked, and the triple pole at qTC = 10 rad/s. Z is the SAT stiffness at f_max/2.",
         )
@@ -221,7 +221,7 @@ class E3Result(ExperimentResult):
                     f"{self.peak_db_ideal_with:.2f} @ {self.peak_w_ideal_with:.3g}",
                 ),
             ),
-            "The seed reports only the shapes (a low-frequency offset without the feedback, "
+            "The thesis reports only the shapes (a low-frequency offset without the feedback, "
             "none with it), no numbers.",
         )
         sim = Table(
@@ -335,8 +335,8 @@ class E3Result(ExperimentResult):
                 f"In the non-linear simulation the step stops {100 * frac['without']:.1f} % short",
                 "without the feedback",
                 f"(Ke/(Kp+Ke) = {100 * self.predicted_error_fraction:.1f} %)",
-                f"and {100 * abs(frac['with']):.2f} % off with it. Unlike the seed's Figure 5.8,",
-                "the",
+                f"and {100 * abs(frac['with']):.2f} % off with it. Unlike the thesis's Figure",
+                "5.8, the",
                 f"feedback adds a resonance ({self.peak_db_with:.1f} dB at {self.peak_w_with:.2g}",
                 "rad/s) in the loop as simulated: the damping compensation De·V(s)q acts through",
                 "the 20 rad/s velocity filter and the tension loop, and the uncancelled part",

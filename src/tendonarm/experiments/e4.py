@@ -1,11 +1,11 @@
-"""E4 (seed 6.2.3-6.2.4, Figure 6.8): Bartlett's whiteness test of C ``rand()`` vs the LFG.
+"""E4 (thesis 6.2.3-6.2.4, Figure 6.8): Bartlett's whiteness test of C ``rand()`` vs the LFG.
 
-The seed shows that its excitation from the C ``rand()`` instruction fails
+The thesis shows that its excitation from the C ``rand()`` instruction fails
 Bartlett's cumulative-periodogram test while a Lagged Fibonacci generator
 passes. A faithful ANSI-C ``rand()`` (an LCG returning the state's high bits)
 in fact passes too; what fails is the common misuse of its *low* bits
 (``rand() % 16`` from a library that returns the whole state, period 16),
-which is what the seed's figure looks like. All three are tested on the same
+which is what the thesis's figure looks like. All three are tested on the same
 number of samples as the on-line identification window (0.5-10 s at 1 kHz).
 """
 
@@ -45,7 +45,7 @@ class E4Result(ExperimentResult):
     n_samples : int
         Length of each tested signal.
     results : dict of str to BartlettResult
-        Keyed ``lcg`` (the low-bits misuse, like the seed's Figure 6.8),
+        Keyed ``lcg`` (the low-bits misuse, like the thesis's Figure 6.8),
         ``lcg_faithful`` and ``lfg``.
     signals : dict of str to ndarray
         The first 200 samples of each excitation [Nm].
@@ -98,11 +98,11 @@ class E4Result(ExperimentResult):
                     "bound 1.36/√m",
                     "p-value",
                     "verdict",
-                    "seed (Fig. 6.8)",
+                    "thesis (Fig. 6.8)",
                 ),
                 rows,
-                "The seed gives no numbers, only the two curves. A faithful C rand() passes; only "
-                "its low-bits misuse reproduces the seed's failing curve.",
+                "The thesis gives no numbers, only the two curves. A faithful C rand() passes; "
+                "only its low-bits misuse reproduces the thesis's failing curve.",
             )
         }
 
@@ -133,9 +133,9 @@ class E4Result(ExperimentResult):
                 f"test (D = {lfg.statistic:.4f} ≤ {lfg.bound:.4f}, p = {lfg.p_value:.2f}) and the",
                 f"low bits of the C LCG fail it by far (D = {lcg.statistic:.3f}, p =",
                 f"{lcg.p_value:.1g}): the period-16 saw-tooth puts all its power at 16",
-                "frequencies, as the seed's Figure 6.8 shows. Honestly, a faithful C rand() (the",
-                f"high bits of the same LCG) passes as well (D = {fai.statistic:.4f}, p =",
-                f"{fai.p_value:.2f}): the seed's failure is the way rand() was used, not rand()",
+                "frequencies, as the thesis's Figure 6.8 shows. Honestly, a faithful C rand()",
+                f"(the high bits of the same LCG) passes as well (D = {fai.statistic:.4f}, p =",
+                f"{fai.p_value:.2f}): the thesis's failure is the way rand() was used, not rand()",
                 "itself.",
             ]
         )

@@ -1,7 +1,7 @@
-"""E5 (seed 6.2.5, Figures 6.9-6.14): on-line identification inside the loop.
+"""E5 (thesis 6.2.5, Figures 6.9-6.14): on-line identification inside the loop.
 
 15 s on the one-joint arm pressing an environment that is *not* the off-line
-estimate: the truth is the seed's on-line result (Ke = 3.4490 Nm/rad,
+estimate: the truth is the thesis's on-line result (Ke = 3.4490 Nm/rad,
 De = 3.6120 Nm s/rad), the off-line estimate the controller starts from is
 Table 5.2's (3.7819, 3.8482). Three runs share the scenario:
 
@@ -16,11 +16,11 @@ the start (q0 = q_c = 0.2 rad) and the reference presses with a slow sine,
 q^d = 0.27 + 0.05 sin(2 pi (t - 0.5)/6) rad, always into the environment.
 
 The RLS runs on the controller's continuous-time SVF regression
-``tau_f = Ke (q - q_c)_f + De (s q)_f`` (design.md section 5: the seed's
+``tau_f = Ke (q - q_c)_f + De (s q)_f`` (docs/design.md, section 5.2: the thesis's
 discrete inverted model is badly conditioned at 1 kHz). Its parameters are
-Ke and De themselves, so the seed's P0 = 1e-3 I (for its a0, b0) would be a
+Ke and De themselves, so the thesis's P0 = 1e-3 I (for its a0, b0) would be a
 prior so strong that gamma^T P gamma stays below 2(1 - beta) and the
-conditional update (6.12) never fires; P0 = 1 I is used, with the seed's
+conditional update (6.12) never fires; P0 = 1 I is used, with the thesis's
 beta = 0.9999 (Tf = 10 s).
 """
 
@@ -48,7 +48,7 @@ from tendonarm.sim import simulate
 
 __all__ = ["MODES", "E5Result", "e5_params", "run_e5"]
 
-KE_TRUE, DE_TRUE = 3.4490, 3.6120  # the seed's on-line result (6.2.5), our truth
+KE_TRUE, DE_TRUE = 3.4490, 3.6120  # the thesis's on-line result (6.2.5), our truth
 KE_OFF, DE_OFF = 3.7819, 3.8482  # Table 5.2, the off-line estimate
 SEED_ONLINE = (3.4490, 3.6120)
 T_START, T_STOP, T_END = 0.5, 10.0, 15.0
@@ -146,7 +146,7 @@ class E5Result(ExperimentResult):
             "rms_error_proposed": self.rms_error["proposed"],
             "truth": {"Ke": KE_TRUE, "De": DE_TRUE},
             "offline_estimate": {"Ke": KE_OFF, "De": DE_OFF},
-            "seed_online": {"Ke": SEED_ONLINE[0], "De": SEED_ONLINE[1]},
+            "thesis_online": {"Ke": SEED_ONLINE[0], "De": SEED_ONLINE[1]},
             "relative_error_Ke_at_10s": self.estimate_error_at_stop[0],
             "relative_error_De_at_10s": self.estimate_error_at_stop[1],
             "time_within_2_percent_s": self.time_within_2pct,
@@ -194,7 +194,7 @@ class E5Result(ExperimentResult):
                 "off-line start",
                 "ours on-line",
                 "error [%]",
-                "seed on-line",
+                "thesis on-line",
             ),
             (
                 (
@@ -214,8 +214,8 @@ class E5Result(ExperimentResult):
                     SEED_ONLINE[1],
                 ),
             ),
-            "The seed's on-line values are our simulated truth, so 'ours' should reproduce "
-            "them; the seed had no ground truth.",
+            "The thesis's on-line values are our simulated truth, so 'ours' should reproduce "
+            "them; the thesis had no ground truth.",
         )
         trk = Table(
             "e5_tracking",
@@ -230,7 +230,7 @@ class E5Result(ExperimentResult):
                 )
                 for k in MODES
             ),
-            "The seed shows the two runs as figures only (less oscillation with the proposed "
+            "The thesis shows the two runs as figures only (less oscillation with the proposed "
             "method), no numbers.",
         )
         return {"table_6_2_5": est, "e5_tracking": trk}
@@ -336,14 +336,14 @@ class E5Result(ExperimentResult):
                 f"Starting from the off-line estimate ({KE_OFF}, {DE_OFF}), the on-line RLS",
                 f"reaches Ke = {self.Ke_final:.4f} Nm/rad and De = {self.De_final:.4f} Nm s/rad",
                 f"by 10 s ({100 * ek:.2f} % and {100 * ed:.2f} % from the truth",
-                f"{KE_TRUE}/{DE_TRUE}, the seed's own on-line values), within 2 % {when}.",
+                f"{KE_TRUE}/{DE_TRUE}, the thesis's own on-line values), within 2 % {when}.",
                 f"Over 10-15 s the RMS tracking error is {e['proposed']:.4f} rad with the",
                 f"proposed method, {e['conventional']:.4f} rad with the conventional one and",
                 f"{e['none']:.4f} rad without compensation"
                 + (
-                    ": proposed < conventional < none, as the seed's Figures 6.11-6.12 show."
+                    ": proposed < conventional < none, as the thesis's Figures 6.11-6.12 show."
                     if order
-                    else "; the seed's ordering is not reproduced."
+                    else "; the thesis's ordering is not reproduced."
                 ),
                 "The conventional run over-compensates the softer environment (Ke_hat is",
                 f"{100 * (KE_OFF / KE_TRUE - 1):.0f} % too stiff): the residual Ke − Ke_hat =",

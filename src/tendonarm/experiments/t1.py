@@ -1,4 +1,4 @@
-"""T1 (seed Table 5.1): the forgetting factor ``beta = exp(-T/Tf)`` (5.6)."""
+"""T1 (thesis Table 5.1): the forgetting factor ``beta = exp(-T/Tf)`` (5.6)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from tendonarm.experiments._common import (
 
 __all__ = ["T1Result", "forgetting_factor", "run_t1"]
 
-#: Table 5.1 of the seed: Tf [s] -> its rounded beta at T = 1 ms.
+#: Table 5.1 of the thesis: Tf [s] -> its rounded beta at T = 1 ms.
 SEED_BETA = {0.1: 0.99, 1.0: 0.999, 10.0: 0.9999}
 
 
@@ -50,7 +50,7 @@ class T1Result(ExperimentResult):
     beta : tuple of float
         ``exp(-T/Tf)`` [-].
     seed_beta : tuple of float
-        The seed's rounded values.
+        The thesis's rounded values.
     """
 
     T: float
@@ -66,7 +66,7 @@ class T1Result(ExperimentResult):
         return {
             "T": self.T,
             "beta": {f"{tf:g}": b for tf, b in zip(self.Tf, self.beta, strict=True)},
-            "seed_beta": {f"{tf:g}": b for tf, b in zip(self.Tf, self.seed_beta, strict=True)},
+            "thesis_beta": {f"{tf:g}": b for tf, b in zip(self.Tf, self.seed_beta, strict=True)},
             "memory_samples": {
                 f"{tf:g}": 1.0 / (1.0 - b) for tf, b in zip(self.Tf, self.beta, strict=True)
             },
@@ -87,9 +87,9 @@ class T1Result(ExperimentResult):
             "table_5_1": Table(
                 "table_5_1",
                 "Table 5.1: forgetting factor β = exp(−T/T_f)",
-                ("T_f", "T", "β (ours)", "β (seed)", "memory 1/(1−β) [samples]"),
+                ("T_f", "T", "β (ours)", "β (thesis)", "memory 1/(1−β) [samples]"),
                 rows,
-                "The seed rounds β; 1 − β ≈ T/T_f, so the RLS remembers about T_f/T samples.",
+                "The thesis rounds β; 1 − β ≈ T/T_f, so the RLS remembers about T_f/T samples.",
             )
         }
 
@@ -112,13 +112,13 @@ class T1Result(ExperimentResult):
             f"T_f = {tf:g} s gives β = {b:.6f}" for tf, b in zip(self.Tf, self.beta, strict=True)
         )
         return (
-            f"At T = {self.T * 1e3:g} ms, {parts}: the seed's 0.99, 0.999 and 0.9999 are these "
+            f"At T = {self.T * 1e3:g} ms, {parts}: the thesis's 0.99, 0.999 and 0.9999 are these "
             "values rounded. A sample T_f old weighs 1/e (37 %) of the newest one."
         )
 
     def checks(self) -> dict[str, bool]:
         return {
-            "β rounds to the seed's value": all(
+            "β rounds to the thesis's value": all(
                 abs(b - sb) < 0.5 * 10 ** -(len(f"{sb:g}") - 2)
                 for b, sb in zip(self.beta, self.seed_beta, strict=True)
             )

@@ -5,7 +5,7 @@
 Joint i rotates link i about the z axis; the absolute angle of link i is
 ``phi_i = q_1 + ... + q_i``. Link i has mass ``m_i``, length ``L_i``, centre
 of mass at ``lg_i`` along the link and inertia ``I_i`` about it. Gravity, when
-on, acts along -y. For N = 2 these are the seed's (A.10) with its errata
+on, acts along -y. For N = 2 these are the thesis's (A.10) with its errata
 fixed: (A.3) reads ``x_g2 = l1 cos q1 + lg2 cos(q1 + q2)`` and (A.8)'s first
 line has a plus sign.
 

@@ -1,4 +1,4 @@
-"""Tendon routing of an arm with N joints and M tendons (seed 4.3, Appendix B).
+"""Tendon routing of an arm with N joints and M tendons (thesis 4.3, Appendix B).
 
 Every tendon k runs from motor pulley k (radius ``r_m[k]``) over the joint
 pulleys; the (M, N) tendon Jacobian ``Jj`` holds the signed pulley radii
@@ -9,7 +9,7 @@ pulleys; the (M, N) tendon Jacobian ``Jj`` holds the signed pulley radii
 - the joint stiffness ``K_j = Jj^T diag(z) Jj``  (4.10), with ``z = df/dl``
   the tendon stiffnesses,
 - its N(N+1)/2 independent entries ``s_j = H z``  (4.13), in the order of the
-  seed's loop (upper triangle row by row: k11, k12, k22 for N = 2),
+  thesis's loop (upper triangle row by row: k11, k12, k22 for N = 2),
 - and, with the affine stiffness law ``z = c f + d`` of the SAT spring (4.8),
   the extended Jacobian ``J_a^T = [-Jj^T; H diag(c)]``  (4.14), so that
   ``[tau_j; s_j - H d] = J_a^T f``.
@@ -42,9 +42,9 @@ def _jacobian(Jj) -> np.ndarray:
 
 
 def upper_triangle_indices(n_joints: int) -> tuple[np.ndarray, np.ndarray]:
-    """Row and column indices of the N(N+1)/2 stiffness entries, in the seed's order.
+    """Row and column indices of the N(N+1)/2 stiffness entries, in the thesis's order.
 
-    The seed's loop (Appendix B, "Equation 4.13") runs ``(1,1), (1,2), ...,
+    The thesis's loop (Appendix B, "Equation 4.13") runs ``(1,1), (1,2), ...,
     (1,N), (2,2), ...``: the upper triangle row by row, which is
     :func:`numpy.triu_indices` order.
 
@@ -123,11 +123,11 @@ def joint_stiffness_matrix(z, Jj) -> np.ndarray:
 
 
 def stiffness_map(Jj) -> np.ndarray:
-    """The matrix ``H`` with ``s_j = H z``  (4.13), built as the seed's loop.
+    """The matrix ``H`` with ``s_j = H z``  (4.13), built as the thesis's loop.
 
     Row t belongs to the stiffness entry ``k_ab`` (``a <= b``, upper triangle
     row by row, :func:`upper_triangle_indices`) and holds
-    ``H[t, k] = Jj[k, a] Jj[k, b]``: the seed's
+    ``H[t, k] = Jj[k, a] Jj[k, b]``: the thesis's
     ``cp.H(t,:) = cp.Jj(:,i2)' * diag(cp.Jj(:,i1))``.
 
     Parameters
@@ -171,7 +171,7 @@ def extended_jacobian_T(Jj, c) -> np.ndarray:
 
     With the affine tendon stiffness ``z = c f + d`` (4.8),
     ``[tau_j; s_j - H d] = J_a^T f``. The upper block is ``-Jj^T`` as in the
-    seed's code (``cp.JaT = [-cp.Jj'; cp.HC]``), consistent with (4.2).
+    thesis's code (``cp.JaT = [-cp.Jj'; cp.HC]``), consistent with (4.2).
 
     Parameters
     ----------

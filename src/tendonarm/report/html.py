@@ -2,7 +2,7 @@
 
 :func:`write_report` renders experiment results into a folder::
 
-    DIR/report.html     tables (ours beside the seed's), a few sentences per
+    DIR/report.html     tables (ours beside the thesis's), a few sentences per
                         experiment, acceptance checks, every figure embedded
                         as a base64 PNG (the page needs nothing beside it)
     DIR/figures/*.png   the same figures as files
@@ -38,7 +38,7 @@ _CSS = """
 body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 0 auto;
        max-width: 1180px; padding: 1.2em 2em 4em; color: #1d1d1f; line-height: 1.45; }
 h1 { margin-bottom: 0.2em; } h2 { margin-top: 2.2em; border-bottom: 1px solid #ccc; }
-.meta, .seed { color: #555; font-size: 0.92em; }
+.meta, .thesis-ref { color: #555; font-size: 0.92em; }
 table { border-collapse: collapse; margin: 0.8em 0 0.3em; font-size: 0.88em; }
 th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }
 th { background: #f2f2f4; } td:first-child, th:first-child { text-align: left; }
@@ -85,7 +85,7 @@ def results_json(results: Sequence[ExperimentResult], meta: Mapping[str, Any]) -
     for r in results:
         d = dict(r.to_dict())
         d["checks"] = r.checks()
-        d["seed_ref"] = r.seed_ref
+        d["thesis_ref"] = r.seed_ref
         data[r.id] = d
     data["meta"] = dict(meta)
     return json.dumps(_jsonable(data), indent=2, ensure_ascii=False) + "\n"
@@ -139,8 +139,8 @@ def render_html(
         facts.append(f"experiments took {total:.1f} s")
     parts.append(f'<p class="meta">{" · ".join(facts)}</p>')
     parts.append(
-        "<p>Each section below runs one experiment of the thesis (the seed) on the simulated "
-        "tendon arm and sets our numbers beside the seed's wherever the seed gives one. "
+        "<p>Each section below runs one experiment of the thesis on the simulated "
+        "tendon arm and sets our numbers beside the thesis's wherever the thesis gives one. "
         "Checks marked ✓ are the acceptance criteria; a ✗ is reported, not hidden.</p>"
     )
     parts.append(
@@ -153,7 +153,7 @@ def render_html(
         parts.append(f"<h2>{html.escape(r.id)}: {html.escape(r.title)}</h2>")
         wall = walls.get(r.id)
         extra = f" · ran in {wall:.1f} s" if wall is not None else ""
-        parts.append(f'<p class="seed">Seed: {html.escape(r.seed_ref)}{extra}</p>')
+        parts.append(f'<p class="thesis-ref">Thesis: {html.escape(r.seed_ref)}{extra}</p>')
         parts.append(f"<p>{html.escape(r.summary())}</p>")
         checks = r.checks()
         if checks:
