@@ -95,7 +95,7 @@ def test_joint_gains_place_a_triple_pole(arm2x6, design2x6):
 
 def test_motor_gains_seed_vs_exact(arm2x6, design2x6):
     """The seed's motor Kd lacks '- D': its loop is only near the triple pole at -mTC;
-    exact_motor_kd=True places it exactly (design.md section 5)."""
+    exact_motor_kd=True places it exactly (docs/design.md, section 5.8)."""
     p = arm2x6.controller.mTC
     exact = design_controller(arm2x6, exact_motor_kd=True)
     assert exact.exact_motor_kd and not design2x6.exact_motor_kd

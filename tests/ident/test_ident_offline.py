@@ -20,7 +20,7 @@ from tendonarm.ident.offline import (
 from tendonarm.ident.result import nrmse_fit
 from tendonarm.ident.synthetic import default_band, synthetic_contact_log
 
-# The seed's ranges: Ke 1..1000 Nm/rad, De 0.1..20 Nm s/rad (design.md section 4).
+# The thesis's ranges: Ke 1..1000 Nm/rad, De 0.1..20 Nm s/rad (docs/design.md, section 4).
 GRID = [(Ke, De) for Ke in (1.0, 30.0, 1000.0) for De in (0.1, 3.8, 20.0)]
 
 

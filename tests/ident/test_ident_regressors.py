@@ -154,7 +154,7 @@ def test_discrete_to_physical_rejects_unphysical_parameters():
 
 
 def test_discrete_sensitivity_of_the_seed_environment():
-    """design.md section 5: a0 = 0.99902, a 1e-5 error in a0 is a 1 % error in Ke."""
+    """docs/design.md, section 5.2: a0 = 0.99902, a 1e-5 error in a0 is a 1 % error in Ke."""
     Ke, De = 3.7819, 3.8482
     s = rg.discrete_sensitivity(Ke, De, T)
     assert round(s.a0, 5) == 0.99902

@@ -6,7 +6,7 @@ map and extended Jacobian of the allocation (4.13, 4.14), the stiffness
 offsets, the PD gains of the motors (4.4.2) and joints (4.4.3), and every
 filter discretized with Tustin at the control period. For the seed's preset
 ``arm2x6`` every number equals the seed's own code run in GNU Octave
-(``shared/reference/seed_setup.json``).
+(``tests/data/reference/seed_setup.json``).
 
 Triple-pole placement. A plant ``J s^2 + b s`` under the PD with filter
 ``C(s) = (Kp + Kd s) wc/(s + wc)`` has the closed-loop polynomial

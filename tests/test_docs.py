@@ -1,0 +1,96 @@
+"""The repository stands alone: its references point at things that exist inside it.
+
+- every ``design.md section N`` cited in the code and tests is a section of docs/design.md;
+- nothing cites the project's shared folder but the real-log tests (../shared/real);
+- every Sphinx cross-reference to ``tendonarm.*`` in a docstring resolves;
+- every relative link in README.md and docs/*.md names a file of the repository.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+SOURCES = sorted(
+    p
+    for folder in ("src", "tests", "scripts")
+    for p in (ROOT / folder).rglob("*.py")
+    if ".venv" not in p.parts
+)
+
+
+def _design_sections() -> set[str]:
+    text = (ROOT / "docs" / "design.md").read_text()
+    top = set(re.findall(r"^## (\d+)\. ", text, re.MULTILINE))
+    sub = set(re.findall(r"^(\d+\.\d+)\. \*\*", text, re.MULTILINE))
+    return top | sub
+
+
+def test_design_md_citations_name_existing_sections():
+    sections = _design_sections()
+    assert {"1", "2", "5", "5.2", "9"} <= sections  # the parser sees the page
+    cited = []
+    for path in SOURCES:
+        text = path.read_text()
+        # "design.md section 5", "docs/design.md, section 5.2", wrapped over a line break
+        for m in re.finditer(r"design\.md,?\s+section\s+(\d+(?:\.\d+)?)", text):
+            cited.append((path.relative_to(ROOT).as_posix(), m[1]))
+    assert cited, "no citation found: the pattern is wrong"
+    missing = [(p, n) for p, n in cited if n not in sections]
+    assert not missing, f"cited sections that docs/design.md does not have: {missing}"
+
+
+def test_only_the_real_log_tests_reach_outside_the_repository():
+    outside = re.compile(r"shared/(?!real\b)|\.\./shared(?!/real|\"\s*/\s*\"real)")
+    offenders = []
+    for path in SOURCES:
+        for i, line in enumerate(path.read_text().splitlines(), 1):
+            if outside.search(line) and path.name != "test_docs.py":
+                offenders.append(f"{path.relative_to(ROOT)}:{i}: {line.strip()}")
+    assert not offenders, "\n".join(offenders)
+
+
+_XREF = re.compile(r":(?:mod|func|class|meth|attr|data):`~?(tendonarm(?:\.\w+)+)`")
+
+
+def _resolve(dotted: str) -> bool:
+    parts = dotted.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        for attr in parts[cut:]:
+            if not hasattr(obj, attr):
+                return False
+            obj = getattr(obj, attr)
+        return True
+    return False
+
+
+def test_docstring_cross_references_resolve():
+    refs = {
+        (m[1], path.relative_to(ROOT).as_posix())
+        for path in (ROOT / "src").rglob("*.py")
+        for m in _XREF.finditer(path.read_text())
+    }
+    assert len(refs) > 20
+    broken = sorted((ref, where) for ref, where in refs if not _resolve(ref))
+    assert not broken, f"cross-references to nothing: {broken}"
+
+
+_LINK = re.compile(r"\]\((?!https?:|#|mailto:)([^)#\s]+)")
+
+
+@pytest.mark.parametrize(
+    "page", [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))], ids=lambda p: p.name
+)
+def test_relative_links_name_existing_files(page):
+    missing = [
+        link for link in _LINK.findall(page.read_text()) if not (page.parent / link).exists()
+    ]
+    assert not missing, f"{page.name} links to files that do not exist: {missing}"
