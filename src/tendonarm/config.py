@@ -53,6 +53,11 @@ def load_system(source: str | Path, *, check: bool = True) -> SystemParams:
         Run :func:`tendonarm.control.checks.check_scenario`: refuse gains that
         make the motor or joint loop unstable at the control period.
 
+    Returns
+    -------
+    SystemParams
+        Validated.
+
     Raises
     ------
     ParameterError

@@ -44,14 +44,31 @@ _REGISTRY: dict[str, PresetSpec] = {}
 
 
 def register(name: str, factory: Callable[[], SystemParams], summary: str = "") -> None:
-    """Register ``factory`` under ``name`` (a later registration replaces an earlier one)."""
+    """Register ``factory`` under ``name`` (a later registration replaces an earlier one).
+
+    Parameters
+    ----------
+    name : str
+        The name :func:`make` and scenario files (``preset = "..."``) use.
+    factory : callable
+        Takes no argument and returns the preset's :class:`SystemParams`.
+    summary : str, optional
+        One line for ``tendonarm presets``; default: the first line of the
+        factory's docstring.
+    """
     _REGISTRY[name] = PresetSpec(
         name, summary or (factory.__doc__ or "").strip().splitlines()[0], factory
     )
 
 
 def list_presets() -> list[PresetSpec]:
-    """All registered presets, sorted by name."""
+    """All registered presets, sorted by name.
+
+    Returns
+    -------
+    list of PresetSpec
+        Name, one-line summary and factory of each.
+    """
     return [_REGISTRY[k] for k in sorted(_REGISTRY)]
 
 
@@ -65,6 +82,16 @@ def make(name: str, **changes: Any) -> SystemParams:
     **changes
         Passed to :meth:`SystemParams.with_changes`, e.g.
         ``make("arm1x2", **{"environment.Ke": 10.0})``.
+
+    Returns
+    -------
+    SystemParams
+        The preset's parameters with the changes applied (validated).
+
+    Raises
+    ------
+    ParameterError
+        For an unknown preset name (the message lists the known ones) or a bad change.
     """
     try:
         spec = _REGISTRY[name]

@@ -96,11 +96,22 @@ class JointLoop:
     qTC: float
 
     def with_changes(self, **changes: Any) -> JointLoop:
-        """A copy with fields replaced."""
+        """A copy with fields replaced.
+
+        Returns
+        -------
+        JointLoop
+        """
         return replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready fields."""
+        """JSON-ready fields.
+
+        Returns
+        -------
+        dict
+            Field -> float, bool or None.
+        """
         return {
             k: (None if v is None else (bool(v) if isinstance(v, bool) else float(v)))
             for k, v in self.__dict__.items()
@@ -221,12 +232,36 @@ def closed_loop(loop: JointLoop, *, env_feedback: bool) -> control.TransferFunct
 
 
 def dc_gain_db(sys: control.TransferFunction) -> float:
-    """Static gain of ``sys`` in dB, ``20 log10 |T(0)|``."""
+    """Static gain of a transfer function in dB.
+
+    Parameters
+    ----------
+    sys : control.TransferFunction
+        A stable SISO system.
+
+    Returns
+    -------
+    float
+        ``20 log10 |T(0)|`` [dB].
+    """
     g = float(np.real(control.dcgain(sys)))
     return 20.0 * math.log10(abs(g))
 
 
 def predicted_dc_gain_db(loop: JointLoop, *, env_feedback: bool) -> float:
-    """The analytic static gain ``20 log10(Kp / (Kp + Ke - Ke_hat))`` [dB] (Ke_hat = 0 without)."""
+    """The analytic static gain of the joint loop.
+
+    Parameters
+    ----------
+    loop : JointLoop
+        Its ``Kp``, ``Ke`` and ``Ke_hat``.
+    env_feedback : bool
+        With the feedback of the estimated environment torque (Ke_hat = 0 without).
+
+    Returns
+    -------
+    float
+        ``20 log10(Kp / (Kp + Ke - Ke_hat))`` [dB].
+    """
     ke_hat = loop.Ke_hat if env_feedback else 0.0
     return 20.0 * math.log10(loop.Kp / (loop.Kp + loop.Ke - ke_hat))

@@ -92,6 +92,16 @@ EXPERIMENTS: dict[str, ExperimentSpec] = {
 def select(only: str | None) -> list[ExperimentSpec]:
     """The experiments named in ``only`` ("E1,E5", case-insensitive), all when None or empty.
 
+    Parameters
+    ----------
+    only : str or None
+        Comma-separated experiment ids.
+
+    Returns
+    -------
+    list of ExperimentSpec
+        In the order of :data:`EXPERIMENTS`.
+
     Raises
     ------
     TendonarmError

@@ -97,7 +97,13 @@ class Table:
                 )
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready content."""
+        """The table as JSON-ready content.
+
+        Returns
+        -------
+        dict
+            ``title``, ``columns``, ``rows`` (floats, NaN as None) and ``note``.
+        """
 
         def cell(v: Any) -> Any:
             if isinstance(v, float | np.floating):
@@ -114,7 +120,13 @@ class Table:
         }
 
     def to_text(self) -> str:
-        """A plain-text rendering (for terminals and logs)."""
+        """The table as plain text, for terminals and logs.
+
+        Returns
+        -------
+        str
+            Title, aligned columns under a rule, then the note.
+        """
         cells = [list(self.columns)] + [[format_cell(v) for v in row] for row in self.rows]
         widths = [max(len(r[i]) for r in cells) for i in range(len(self.columns))]
         lines = [self.title]
@@ -158,23 +170,53 @@ class ExperimentResult:
     seed_ref: str = ""
 
     def to_dict(self) -> dict[str, Any]:  # pragma: no cover - abstract
-        """The numbers of results.json (JSON-ready)."""
+        """The experiment's numbers, as results.json holds them.
+
+        Returns
+        -------
+        dict
+            JSON-ready: floats (NaN as None), ints, str, lists and dicts.
+        """
         raise NotImplementedError
 
     def figures(self) -> dict[str, Figure]:  # pragma: no cover - abstract
-        """Name -> matplotlib Figure (names are file stems)."""
+        """The experiment's figures.
+
+        Returns
+        -------
+        dict of str to matplotlib.figure.Figure
+            Name (a file stem) -> figure; made with :func:`new_figure`, never pyplot.
+        """
         raise NotImplementedError
 
     def tables(self) -> dict[str, Table]:  # pragma: no cover - abstract
-        """Name -> :class:`Table`."""
+        """The experiment's tables, ours beside the thesis's.
+
+        Returns
+        -------
+        dict of str to Table
+            Name -> :class:`Table`.
+        """
         raise NotImplementedError
 
     def summary(self) -> str:  # pragma: no cover - abstract
-        """A few sentences saying what the experiment shows, with its numbers."""
+        """What the experiment shows, in a few sentences with its numbers.
+
+        Returns
+        -------
+        str
+            Plain text; says so where the data do not support a conclusion.
+        """
         raise NotImplementedError
 
     def checks(self) -> dict[str, bool]:
-        """Acceptance checks: description -> passed."""
+        """The experiment's acceptance checks.
+
+        Returns
+        -------
+        dict of str to bool
+            Description -> passed.
+        """
         return {}
 
 

@@ -89,6 +89,10 @@ class E1Result(ExperimentResult):
         Contact angle [rad].
     n_infeasible : int
         Clipped tension commands in the run.
+    excitation_std : float
+        Standard deviation of the white torque excitation [Nm].
+    repeats : dict of str to tuple of (float, float)
+        Method -> (Ke, De) for each seed of noise and excitation; empty in quick mode.
     """
 
     truth: tuple[float, float]
@@ -107,7 +111,13 @@ class E1Result(ExperimentResult):
     seed_ref = "sections 5.3-5.4, Figure 5.4, Table 5.2"
 
     def errors(self) -> dict[str, tuple[float, float]]:
-        """Relative errors (Ke, De) of each method against the truth [-]."""
+        """Relative errors of each method's estimate against the truth.
+
+        Returns
+        -------
+        dict of str to (float, float)
+            Method -> relative errors of (Ke, De) [-].
+        """
         return {
             k: (relative_error(f.Ke, self.truth[0]), relative_error(f.De, self.truth[1]))
             for k, f in self.fits.items()
@@ -330,6 +340,10 @@ def run_e1(quick: bool = False, rng: Any = None, progress: Progress | None = Non
         Seed of the sensor noise and of the excitation.
     progress : callable, optional
         Called with the completed fraction.
+
+    Returns
+    -------
+    E1Result
     """
     p = e1_params(duration=6.0 if quick else 10.0)
     seed = seed_int(rng)

@@ -98,8 +98,14 @@ class E2Result(ExperimentResult):
         Deepest penetration of joint 1 into the environment [rad].
     infeasible : dict of str to int
         Clipped tension commands.
-    t : ndarray
-        Time [s]; ``z``, ``z_ref``, ``q``, ``q_ref`` map a case to its traces.
+    t : ndarray, shape (n_steps,)
+        Time [s].
+    z, z_ref : dict of str to ndarray, shape (n_steps, 6)
+        Case -> spring stiffness and its command [N/m].
+    q, q_ref : dict of str to ndarray, shape (n_steps, 2)
+        Case -> joint angles and their reference [rad].
+    commanded_penetration : float
+        How far the reference of joint 1 reaches into the environment [rad].
     """
 
     rms_z: dict[str, float]
@@ -269,7 +275,21 @@ class E2Result(ExperimentResult):
 
 
 def run_e2(quick: bool = False, rng: Any = None, progress: Progress | None = None) -> E2Result:
-    """Simulate the three cases (16 s each; 8 s in quick mode)."""
+    """Simulate the three cases (16 s each; 8 s in quick mode).
+
+    Parameters
+    ----------
+    quick : bool
+        8 s runs instead of 16 s.
+    rng : int or numpy.random.Generator, optional
+        Seed of the sensor noise (one generator shared by the three runs).
+    progress : callable, optional
+        Called with the completed fraction.
+
+    Returns
+    -------
+    E2Result
+    """
     gen = np.random.default_rng(rng)
     duration = 8.0 if quick else 16.0
     rms_z, rms_s, rms_q, peak_z, pen, infeasible = {}, {}, {}, {}, {}, {}

@@ -105,10 +105,18 @@ class E3Result(ExperimentResult):
         ``20 log10 |T(0)|`` of the simulated-configuration loop [dB].
     predicted_db_without : float
         The PD's prediction ``20 log10(Kp/(Kp + Ke))`` [dB].
-    peak_db_without, peak_db_with : float
-        Largest ``|T(jw)|`` [dB] and where (``peak_w_*`` [rad/s]).
+    ideal_dc_gain_db_without, ideal_dc_gain_db_with : float
+        ``20 log10 |T(0)|`` of the ideal loop [dB].
+    peak_db_without, peak_db_with, peak_db_ideal_with : float
+        Largest ``|T(jw)|`` of the loops [dB].
+    peak_w_without, peak_w_with, peak_w_ideal_with : float
+        Where those peaks are [rad/s].
+    poles : dict of str to list of complex
+        "without" / "with" -> the three slowest closed-loop poles [rad/s].
     omega : ndarray
-        Frequency grid [rad/s]; ``bode`` maps a label to (mag dB, phase deg).
+        Frequency grid [rad/s].
+    bode : dict of str to (ndarray, ndarray)
+        Loop label -> magnitude [dB] and phase [deg] on ``omega``.
     step_t, step_y : ndarray, dict
         Unit-step responses of the loops.
     sim_t, sim_q, sim_q_ref, sim_q_lin : dict of ndarray
@@ -120,6 +128,8 @@ class E3Result(ExperimentResult):
         ``Ke / (Kp + Ke)``.
     sim_infeasible : dict of int
         Clipped tension commands of each run.
+    design_rows : tuple of (str, float, float or None, str)
+        Table 5.4: quantity, ours, the thesis's value, unit.
     """
 
     loop: JointLoop
@@ -404,6 +414,10 @@ def run_e3(quick: bool = False, rng: Any = None, progress: Progress | None = Non
         Seed of the sensor noise.
     progress : callable, optional
         Called with the completed fraction.
+
+    Returns
+    -------
+    E3Result
     """
     seed = np.random.default_rng(rng)
     p = e3_params(env_feedback=True)

@@ -149,7 +149,21 @@ class E4Result(ExperimentResult):
 
 
 def run_e4(quick: bool = False, rng: Any = None, progress: Progress | None = None) -> E4Result:
-    """Test each generator's excitation (9500 samples; quick mode is identical, it is cheap)."""
+    """Test each generator's excitation (9500 samples; quick mode is identical, it is cheap).
+
+    Parameters
+    ----------
+    quick : bool
+        Accepted for uniformity; changes nothing.
+    rng : int or numpy.random.Generator, optional
+        Draws the generators' seed; None: seed 1.
+    progress : callable, optional
+        Called with the completed fraction.
+
+    Returns
+    -------
+    E4Result
+    """
     n = 9500
     std = 0.05
     seed = int(np.random.default_rng(rng).integers(1, 2**31)) if rng is not None else 1

@@ -110,9 +110,20 @@ class E5Result(ExperimentResult):
         First time from which both estimates stay within 2 % of the truth [s].
     updates, skipped : int
         RLS updates made and skipped by the conditional test (6.12).
-    t : ndarray
-        Time [s]; ``q``, ``q_ref``, ``tau_meas``, ``tau_hat`` map a run to its traces;
-        ``Ke_hat``, ``De_hat`` are the proposed run's estimates.
+    infeasible : dict of str to int
+        Run -> clipped tension commands.
+    t : ndarray, shape (n_steps,)
+        Time [s].
+    q, q_ref : dict of str to ndarray
+        Run -> joint angle and its reference [rad].
+    tau_meas, tau_hat : dict of str to ndarray
+        Run -> measured and estimated environment torque [Nm].
+    Ke_hat, De_hat : ndarray, shape (n_steps,)
+        The proposed run's estimates [Nm/rad], [Nm s/rad].
+    repeat_rms : tuple of dict of str to float
+        For each further seed of noise and excitation, ``rms_error`` of each run [rad].
+    repeat_final : tuple of (float, float)
+        For each further seed, the proposed run's (Ke, De) at 10 s.
     """
 
     Ke_final: float
@@ -426,6 +437,10 @@ def run_e5(quick: bool = False, rng: Any = None, progress: Progress | None = Non
         Seed of the sensor noise and the excitation, the same for the three runs.
     progress : callable, optional
         Called with the completed fraction.
+
+    Returns
+    -------
+    E5Result
     """
     seed = seed_int(rng)
     n_rep = 0 if quick else N_REPEATS

@@ -126,7 +126,19 @@ class T1Result(ExperimentResult):
 
 
 def run_t1(quick: bool = False, rng: Any = None, progress: Progress | None = None) -> T1Result:
-    """Compute Table 5.1 (no simulation; ``quick`` and ``rng`` are accepted for uniformity)."""
+    """Compute Table 5.1 (no simulation).
+
+    Parameters
+    ----------
+    quick, rng : optional
+        Accepted for uniformity with the other experiments; change nothing.
+    progress : callable, optional
+        Called with the completed fraction.
+
+    Returns
+    -------
+    T1Result
+    """
     T = 0.001
     Tf = tuple(SEED_BETA)
     beta = tuple(forgetting_factor(tf, T) for tf in Tf)

@@ -220,7 +220,17 @@ class LaggedFibonacciGenerator(_UniformSource):
         return np.roll(self._buf, -self._pos).copy()
 
     def integers(self, n: int) -> np.ndarray:
-        """The next ``n`` words ``F_n`` in [0, m), shape (n,), int64."""
+        """The next ``n`` words ``F_n`` in [0, m), shape (n,), int64.
+
+        Parameters
+        ----------
+        n : int
+            How many, >= 0.
+
+        Returns
+        -------
+        ndarray of int64, shape (n,)
+        """
         out = np.empty(_count(n), dtype=np.int64)
         j, k = self.lags
         self._pos = int(_lfg_fill(self._buf, self._pos, j, k, self.modulus, out))
@@ -295,7 +305,13 @@ class CRandLCG(_UniformSource):
         self.srand(seed)
 
     def srand(self, seed: Any) -> None:
-        """Reset the state, as C ``srand(seed)``."""
+        """Reset the state, as C ``srand(seed)``.
+
+        Parameters
+        ----------
+        seed : int or numpy.random.Generator
+            Taken modulo 2**32; a Generator draws one.
+        """
         if isinstance(seed, np.random.Generator):
             seed = int(seed.integers(0, 2**32))
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
@@ -309,7 +325,17 @@ class CRandLCG(_UniformSource):
         return self._state
 
     def integers(self, n: int) -> np.ndarray:
-        """The next ``n`` values of ``rand()`` in [0, rand_max], shape (n,), int64."""
+        """The next ``n`` values of ``rand()`` in [0, rand_max], shape (n,), int64.
+
+        Parameters
+        ----------
+        n : int
+            How many, >= 0.
+
+        Returns
+        -------
+        ndarray of int64, shape (n,)
+        """
         out = np.empty(_count(n), dtype=np.int64)
         self._state = int(
             _lcg_fill(
@@ -325,7 +351,13 @@ class CRandLCG(_UniformSource):
         return out
 
     def rand(self) -> int:
-        """One call of C ``rand()``."""
+        """One call of C ``rand()``.
+
+        Returns
+        -------
+        int
+            In [0, rand_max].
+        """
         return int(self.integers(1)[0])
 
     def __repr__(self) -> str:

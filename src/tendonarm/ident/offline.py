@@ -735,8 +735,20 @@ def _discrete_stds(alpha, cov, T, offset):
 def identify(t: Any, q: Any, tau: Any, method: str = "ls", **options: Any) -> IdentificationResult:
     """Run one of the estimators by name ("oe", "ls", "svf-rls", "rls").
 
-    ``options`` are passed on (``offset``, ``svf_cut``, ``resample``, and for the
-    recursive methods ``Tf``, ``windup``, ...).
+    Parameters
+    ----------
+    t, q, tau : array_like, shape (n,)
+        Time [s], joint angle [rad] and external torque [Nm].
+    method : str
+        ``"oe"`` (:func:`fit_output_error`), ``"ls"`` (:func:`fit_least_squares`),
+        ``"svf-rls"`` or ``"rls"`` (:func:`fit_recursive`).
+    **options
+        Passed on (``offset``, ``svf_cut``, ``resample``, and for the recursive
+        methods ``Tf``, ``windup``, ...).
+
+    Returns
+    -------
+    IdentificationResult
     """
     if method == "oe":
         return fit_output_error(t, q, tau, **options)

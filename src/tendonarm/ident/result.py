@@ -286,7 +286,13 @@ class IdentificationResult:
         return self.y - self.yhat
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary (NaN and inf become None)."""
+        """JSON-ready summary (NaN and inf become None).
+
+        Returns
+        -------
+        dict
+            Estimates, standard deviations, fit, whiteness and details.
+        """
         w = None
         if self.whiteness is not None:
             w = {
@@ -314,7 +320,13 @@ class IdentificationResult:
         return out
 
     def summary(self) -> str:
-        """A few human-readable lines."""
+        """A few human-readable lines.
+
+        Returns
+        -------
+        str
+            Ke, De (and q_c) with their standard deviations, the fit and the whiteness verdict.
+        """
 
         def pm(v, s, unit):
             if v is None or not math.isfinite(v):

@@ -369,12 +369,29 @@ class EnvironmentParams:
         object.__setattr__(self, "changes", tuple(changes))
 
     def schedule(self) -> np.ndarray:
-        """The piecewise-constant parameter table, shape (K, 3): time [s], Ke, De."""
+        """The piecewise-constant parameter table.
+
+        Returns
+        -------
+        ndarray, shape (K, 3)
+            Rows of time [s], Ke, De from which they hold; the first row at t = 0.
+        """
         rows = [(0.0, self.Ke, self.De), *self.changes]
         return np.asarray(rows, dtype=np.float64)
 
     def parameters_at(self, t: float) -> tuple[float, float]:
-        """``(Ke, De)`` in force at time ``t`` [s]."""
+        """``(Ke, De)`` in force at a given time.
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+
+        Returns
+        -------
+        (float, float)
+            Ke and De, in the units of the environment's kind.
+        """
         table = self.schedule()
         i = int(np.searchsorted(table[:, 0], t, side="right")) - 1
         return float(table[max(i, 0), 1]), float(table[max(i, 0), 2])
@@ -463,6 +480,14 @@ class ControllerParams:
         Bandwidth of the state-variable filter of the on-line regression [rad/s].
     estimator_conditional : bool
         Conditional updating against wind-up (6.12).
+    mTC, qTC : float
+        Triple-pole placements of the motor (4.4.2) and joint (4.4.3) loops [rad/s].
+    RFOBcut, fCcut, qrefcut, srefcut : float
+        Cut-offs of G_L in the reaction-force observer (4.15), of G_F (4.16), and of
+        the joint-angle and stiffness reference pre-filters [rad/s].
+    DOBcut, Grcut, WRFOBcut, Sfilcut, frefcut : float
+        Cut-offs of the other filters of Appendix B [rad/s]; the running controller
+        does not use them (docs/design.md, section 3), ``tendonarm design`` prints them.
     """
 
     spring: SpringParams

@@ -53,7 +53,20 @@ nav a { margin-right: 1em; }
 
 
 def figure_png(fig, dpi: int = 100) -> bytes:
-    """The Figure as PNG bytes."""
+    """The Figure as PNG bytes.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure (not shown, not closed).
+    dpi : int
+        Resolution [dots per inch].
+
+    Returns
+    -------
+    bytes
+        The PNG file's content.
+    """
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
     return buf.getvalue()
@@ -80,7 +93,20 @@ def _jsonable(obj: Any) -> Any:
 
 
 def results_json(results: Sequence[ExperimentResult], meta: Mapping[str, Any]) -> str:
-    """results.json: ``{id: result.to_dict() + checks, ..., "meta": meta}`` as text."""
+    """results.json: ``{id: result.to_dict() + checks, ..., "meta": meta}`` as text.
+
+    Parameters
+    ----------
+    results : sequence of ExperimentResult
+        The experiments run.
+    meta : mapping
+        Run facts (see :func:`default_meta`).
+
+    Returns
+    -------
+    str
+        Indented JSON; NaN and inf written as null.
+    """
     data: dict[str, Any] = {}
     for r in results:
         d = dict(r.to_dict())
@@ -114,10 +140,16 @@ def render_html(
     Parameters
     ----------
     results : sequence of ExperimentResult
+        The experiments, one section each.
     figures : mapping id -> (figure name -> PNG bytes)
         Embedded as ``data:`` URIs, so the page is self-contained.
     meta : mapping
         Run facts shown in the header (version, date, wall times, quick mode).
+
+    Returns
+    -------
+    str
+        The HTML page.
     """
     parts = [
         "<!DOCTYPE html>",
@@ -183,7 +215,23 @@ def _environment_line(meta: Mapping[str, Any]) -> str:
 
 
 def default_meta(*, quick: bool, rng: Any, wall_time_s: Mapping[str, float]) -> dict[str, Any]:
-    """Run facts for results.json and the report header."""
+    """Run facts for results.json and the report header.
+
+    Parameters
+    ----------
+    quick : bool
+        Whether the experiments ran in quick mode.
+    rng : int or None
+        The seed the experiments were run with.
+    wall_time_s : mapping of str to float
+        Experiment id -> wall time [s].
+
+    Returns
+    -------
+    dict
+        Version, UTC date, quick, rng, wall times and the versions of Python and the
+        numerical libraries.
+    """
     import matplotlib
     import numba
     import scipy

@@ -88,11 +88,28 @@ class SimulationResult:
         return True
 
     def unit(self, name: str) -> str:
-        """Unit of a channel or group."""
+        """Unit of a channel or group.
+
+        Parameters
+        ----------
+        name : str
+            A channel (``"q_1"``) or a group (``"q"``).
+
+        Returns
+        -------
+        str
+            E.g. ``"rad"``.
+        """
         return self.units[self._columns(name)[0]]
 
     def channel_groups(self) -> list[str]:
-        """Channel names with the numbering removed, in order."""
+        """Channel names with the numbering removed, in order.
+
+        Returns
+        -------
+        list of str
+            ``["q", "dq", ...]`` for channels ``q_1, q_2, dq_1, ...``.
+        """
         out: list[str] = []
         for c in self.channels:
             head, _, tail = c.rpartition("_")
@@ -107,7 +124,20 @@ class SimulationResult:
         return self.time.size
 
     def window(self, t0: float, t1: float | None = None) -> SimulationResult:
-        """The part of the run with ``t0 <= time < t1``."""
+        """The part of the run with ``t0 <= time < t1``.
+
+        Parameters
+        ----------
+        t0 : float
+            Start, included [s].
+        t1 : float, optional
+            End, excluded [s]; None: to the end.
+
+        Returns
+        -------
+        SimulationResult
+            The same channels, parameters and meta over the window.
+        """
         mask = self.time >= t0
         if t1 is not None:
             mask &= self.time < t1
@@ -137,6 +167,13 @@ class SimulationResult:
 
         Rows are formatted in chunks (15 significant digits), so a long run is
         streamed to disk instead of being held as text.
+
+        Parameters
+        ----------
+        fh : text file
+            Open for writing.
+        chunk : int
+            Rows formatted at a time.
         """
         fh.write(",".join(["time", *self.channels]) + "\n")
         for k0 in range(0, self.n_steps, chunk):
@@ -144,13 +181,25 @@ class SimulationResult:
             np.savetxt(fh, block, delimiter=",", fmt="%.15g")
 
     def to_csv_text(self) -> str:
-        """The log as CSV text (see :meth:`write_csv`)."""
+        """The log as CSV text (see :meth:`write_csv`).
+
+        Returns
+        -------
+        str
+            Header row, then one row per control period.
+        """
         buf = io.StringIO()
         self.write_csv(buf)
         return buf.getvalue()
 
     def sidecar(self) -> dict[str, Any]:
-        """The ``log.json`` content: parameters, channel units, versions, run facts."""
+        """The ``log.json`` content: parameters, channel units, versions, run facts.
+
+        Returns
+        -------
+        dict
+            JSON-ready; ``format`` is ``"tendonarm-log/1"``.
+        """
         import numba
         import scipy
 
@@ -174,6 +223,18 @@ class SimulationResult:
 
         The folder is built beside the target and swapped in only when
         complete, so an interrupted save leaves the previous output intact.
+
+        Parameters
+        ----------
+        directory : str or Path
+            The output folder; replaced if it exists.
+        figures : bool
+            Also draw the simulation figures into ``figures/``.
+
+        Returns
+        -------
+        Path
+            ``directory``.
         """
         directory = Path(directory)
         with atomic_dir(directory) as tmp:
@@ -187,7 +248,17 @@ class SimulationResult:
         return directory
 
     def plot(self, fig=None):
-        """Overview figure (joint angles, tensions, stiffness, torques); returns the Figure."""
+        """Overview figure: joint angles, tensions, stiffness, torques.
+
+        Parameters
+        ----------
+        fig : matplotlib.figure.Figure, optional
+            Drawn into; None: a new Figure (never pyplot).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
         from tendonarm.plotting import plot_simulation
 
         return plot_simulation(self, fig=fig)

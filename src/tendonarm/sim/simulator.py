@@ -42,7 +42,18 @@ def plant_channels(p: SystemParams) -> list[tuple[str, str]]:
 
 
 def state_names(p: SystemParams) -> list[str]:
-    """Names of the entries of the plant state vector."""
+    """Names of the entries of the plant state vector.
+
+    Parameters
+    ----------
+    p : SystemParams
+        The system (its numbers of joints and tendons).
+
+    Returns
+    -------
+    list of str
+        ``q_j``, ``dq_j``, ``theta_m_i``, ``dtheta_m_i``, ``h_i``, then ``work``.
+    """
     N, M = p.n_joints, p.n_tendons
     return (
         [f"q_{j + 1}" for j in range(N)]
@@ -65,6 +76,20 @@ def initial_state(
     (``theta_m0 = -r_m^-1 J_j q0``, the seed's ``mp.pretheta``). ``C``, ``z``
     and ``cs`` (controller arrays, filter state, memory) are initialised in
     place when given.
+
+    Parameters
+    ----------
+    p : SystemParams
+        The system.
+    pretension : bool
+        Start the motors where the initial allocation puts the springs.
+    C, z, cs : optional
+        Controller arrays, filter state and memory, initialised in place.
+
+    Returns
+    -------
+    ndarray, shape (2 N + 3 M + 1,)
+        The state, ordered as :func:`state_names`.
     """
     N, M = p.n_joints, p.n_tendons
     C = controller_arrays(p) if C is None else C
