@@ -3,7 +3,8 @@
 - every ``design.md section N`` cited in the code and tests is a section of docs/design.md;
 - nothing cites the project's shared folder but the real-log tests (../shared/real);
 - every Sphinx cross-reference to ``tendonarm.*`` in a docstring resolves;
-- every relative link in README.md and docs/*.md names a file of the repository.
+- every relative link in README.md and docs/*.md names a file of the repository;
+- every repository path named in the code, the tests and the docs exists.
 """
 
 from __future__ import annotations
@@ -94,3 +95,24 @@ def test_relative_links_name_existing_files(page):
         link for link in _LINK.findall(page.read_text()) if not (page.parent / link).exists()
     ]
     assert not missing, f"{page.name} links to files that do not exist: {missing}"
+
+
+_REPO_PATH = re.compile(
+    r"\b(?:tests|docs|scripts|src|notes|bench)/[\w./-]+\.(?:py|md|json|m|toml|csv)\b"
+)
+
+
+def test_paths_named_in_code_and_docs_exist():
+    texts = [*SOURCES, ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    named = {
+        (m[0], path.relative_to(ROOT).as_posix())
+        for path in texts
+        for m in _REPO_PATH.finditer(path.read_text())
+    }
+    assert any(p == "tests/data/reference/seed_setup.json" for p, _ in named)
+    missing = sorted(
+        (p, where)
+        for p, where in named
+        if not (ROOT / p).exists() and not (ROOT / "src" / "tendonarm" / p).exists()
+    )
+    assert not missing, f"files named that do not exist: {missing}"
