@@ -7,6 +7,7 @@ kernel, ``sat_force``, so that compiling it takes a fraction of a second.
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -90,3 +91,26 @@ def test_without_numba_cache_dir_kernels_cache_under_xdg_and_numba_keeps_its_def
     assert Path(run["cache_path"]).is_relative_to(xdg / "tendonarm" / "numba")
     # the other module's function caches where numba puts it by default, not in ours
     assert Path(run["other_cache_path"]) == other_module / "other" / "__pycache__"
+
+
+def test_an_unwritable_cache_folder_warns_once_and_the_kernels_still_run(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    probe = textwrap.dedent(
+        """
+        import warnings
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            from tendonarm.model.spring import sat_force
+        print(sat_force(0.01, 5.0, 187.0, -5.0), sat_force.stats.cache_path)
+        print(sum("cannot write its kernel cache" in str(w.message) for w in caught))
+        """
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(blocker)}
+    out = subprocess.run(
+        [sys.executable, "-c", probe], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert out.returncode == 0, out.stderr
+    value, path, warned = out.stdout.split()
+    assert float(value) == pytest.approx(5.0 * (math.exp(187.0 * 0.01) - 1.0), rel=1e-12)
+    assert path == "None" and warned == "1"  # one warning for all the module's kernels
