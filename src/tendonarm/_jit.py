@@ -31,6 +31,9 @@ from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
 import numba
+
+# numba's own caching classes (the ones its cache=True uses; underscored, but unchanged
+# for many releases): tests/test_jit.py checks the cache end to end on the installed numba
 from numba.core.caching import (
     CompileResultCacheImpl,
     FunctionCache,
