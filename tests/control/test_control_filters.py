@@ -122,7 +122,11 @@ def proper_tf(draw):
 def test_tustin_is_the_warped_frequency_map(tf):
     """H_d(e^{jwT}) = H_c(j (2/T) tan(wT/2)) for the bilinear map (no prewarp).
 
-    Absolute slack 1e-10 of the peak gain: near a zero at s = 0 the direct form cancels.
+    The slack is the forward error bound of evaluating the direct form in float64
+    (Higham, *Accuracy and Stability of Numerical Algorithms*, 5.1: Horner's rule errs by
+    at most gamma_n sum |c_k| |z|^k), for numerator and denominator, divided by |A(z)|:
+    near a multiple zero at s = 0 (z = 1) the numerator cancels, and a fixed fraction of the
+    peak gain is not a bound there (s^4/(s + 50)^4 misses 1e-10 of it by 36 %).
     """
     num, den = tf
     b, a = tustin(num, den, T)
@@ -130,8 +134,18 @@ def test_tustin_is_the_warped_frequency_map(tf):
     w = np.array([0.0, 1.0, 10.0, 100.0, 1000.0, 2500.0])
     s = 1j * (2.0 / T) * np.tan(w * T / 2.0)
     hc = np.polyval(num, s) / np.polyval(den, s)
-    np.testing.assert_allclose(
-        freq_response(b, a, w), hc, rtol=1e-9, atol=1e-10 * np.abs(hc).max()
+    hd = freq_response(b, a, w)
+    A = np.abs(np.polyval(a[::-1], np.exp(-1j * w * T)))
+    gamma = a.size * np.finfo(float).eps
+    bound = gamma * (np.abs(b).sum() + np.abs(hc) * np.abs(a).sum()) / A
+    err = np.abs(hd - hc)
+    assert np.all(err <= 1e-9 * np.abs(hc) + bound), (err, bound)
+
+
+def test_tustin_frequency_map_near_a_quadruple_zero_at_dc():
+    """The example hypothesis found: s^4/(s + 50)^4, the numerator cancelling at z = 1."""
+    test_tustin_is_the_warped_frequency_map.hypothesis.inner_test(
+        (np.poly([0.0] * 4), np.poly([-50.0] * 4))
     )
 
 
