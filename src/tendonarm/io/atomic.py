@@ -8,23 +8,17 @@ from __future__ import annotations
 
 import contextlib
 import os
+import secrets
 import shutil
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 __all__ = ["atomic_dir", "atomic_file", "write_text_atomic"]
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def _ordinary_mode(path: str | Path, directory: bool) -> None:
-    # mkstemp/mkdtemp create private (0600/0700) entries; results are ordinary files
-    os.chmod(path, (0o777 if directory else 0o666) & ~_umask())
+def _sibling(path: Path, suffix: str) -> Path:
+    """A fresh hidden name beside ``path`` (not created)."""
+    return path.parent / f".{path.name}.{secrets.token_hex(6)}{suffix}"
 
 
 @contextlib.contextmanager
@@ -36,16 +30,25 @@ def atomic_file(path: str | Path, mode: str = "w", **kw) -> Iterator:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.close(fd)
-    _ordinary_mode(tmp, directory=False)
+    # the name is chosen before the ``try`` and the file created inside it, so that an
+    # interrupt at any point leaves nothing behind (with mkstemp, Ctrl-C between the
+    # creation and the ``try`` left a .part: seen once in the interrupt tests)
+    tmp = _sibling(path, ".part")
+    ours = True
     try:
+        try:
+            # O_EXCL: never another's file; mode 0o666 under the umask, as for any file
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+        except FileExistsError:
+            ours = False
+            raise
         with open(tmp, mode, **kw) as fh:
             yield fh
         os.replace(tmp, path)
     except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
+        if ours:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
         raise
 
 
@@ -65,14 +68,18 @@ def atomic_dir(path: str | Path) -> Iterator[Path]:
     """
     path = Path(path).resolve()
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent))
-    _ordinary_mode(tmp, directory=True)
+    tmp = _sibling(path, ".part")  # named before the try, created inside it (atomic_file)
     old: Path | None = None
+    ours = True
     try:
+        try:
+            os.mkdir(tmp, 0o777)
+        except FileExistsError:
+            ours = False
+            raise
         yield tmp
         if path.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))
-            old.rmdir()
+            old = _sibling(path, ".old")
             # the two renames are not one atomic step: should anything interrupt between
             # them, the except branch below moves the previous folder back
             os.replace(path, old)
@@ -84,5 +91,6 @@ def atomic_dir(path: str | Path) -> Iterator[Path]:
     except BaseException:
         if old is not None and old.exists() and not path.exists():
             os.replace(old, path)
-        shutil.rmtree(tmp, ignore_errors=True)
+        if ours:
+            shutil.rmtree(tmp, ignore_errors=True)
         raise
