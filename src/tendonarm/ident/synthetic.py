@@ -30,7 +30,7 @@ import numpy as np
 
 from tendonarm.errors import TendonarmError
 
-__all__ = ["default_band", "synthetic_contact_log"]
+__all__ = ["default_band", "synthetic_contact_log", "synthetic_hunt_crossley_log"]
 
 
 def default_band(Ke: float, De: float, duration: float, T: float) -> tuple[float, float]:
@@ -229,5 +229,103 @@ def synthetic_contact_log(
     if snr_db is not None and math.isfinite(snr_db):
         sigma = float(np.std(tau_true)) / 10.0 ** (snr_db / 20.0)
         tau += gen.normal(0.0, sigma, n)
+    q = q_true if encoder_step == 0 else encoder_step * np.round(q_true / encoder_step)
+    return t, q, tau
+
+
+def synthetic_hunt_crossley_log(
+    k: float,
+    n: float,
+    lam: float,
+    q_c: float = 0.0,
+    *,
+    contact: str = "intermittent",
+    torque_offset: float = 0.0,
+    duration: float = 20.0,
+    T: float = 1e-3,
+    noise_std: float = 0.0,
+    encoder_step: float = 2.0 * math.pi / 40000.0,
+    amplitude: float = 0.02,
+    band: tuple[float, float] = (0.3, 2.0),
+    changes: Sequence[tuple[float, float, float, float]] = (),
+    rng: Any = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A log (t, q, tau) of a joint touching a Hunt-Crossley environment.
+
+    ``tau = torque_offset + k delta^n + lam delta^n dq`` while ``delta = q - q_c > 0``
+    (clipped at zero: the environment only pushes), ``tau = torque_offset``
+    outside contact; then white noise of ``noise_std`` on the torque and encoder
+    quantization of the angle.
+
+    Parameters
+    ----------
+    k : float
+        Stiffness [Nm/rad^n], > 0.
+    n : float
+        Exponent [-], > 0.
+    lam : float
+        Damping [Nm s/rad^(n+1)], >= 0.
+    q_c : float
+        Contact angle [rad].
+    contact : {"intermittent", "held"}
+        "intermittent": the motion leaves the contact about half of the time (a
+        joint tapping the environment); "held": it stays inside, the penetration
+        varying between 0.2 and 1.8 times ``amplitude``.
+    torque_offset : float
+        Force sensor reading without contact [Nm].
+    duration : float
+        Length [s].
+    T : float
+        Sample time [s].
+    noise_std : float
+        Standard deviation of the torque noise [Nm].
+    encoder_step : float
+        Angle quantization [rad] (0: none).
+    amplitude : float
+        Largest penetration of the motion is about twice this [rad].
+    band : (f_lo, f_hi)
+        Band of the motion's six sinusoids [Hz].
+    changes : sequence of (time, k, n, lam)
+        Step changes of the environment [s] (change detection tests).
+    rng : int or numpy.random.Generator, optional
+
+    Returns
+    -------
+    t, q, tau : ndarray, shape (N,)
+        Time [s], measured angle [rad], measured torque [Nm].
+    """
+    if not (k > 0 and n > 0 and lam >= 0):
+        raise TendonarmError(f"need k > 0, n > 0, lam >= 0, got {k}, {n}, {lam}")
+    if contact not in ("intermittent", "held"):
+        raise TendonarmError(f"contact must be 'intermittent' or 'held', got {contact!r}")
+    gen = np.random.default_rng(rng)
+    N = round(duration / T)
+    t = np.arange(N) * T
+    f = np.geomspace(band[0], band[1], 6)
+    phase = gen.uniform(0.0, 2.0 * math.pi, f.size)
+    m = np.zeros(N)
+    dm = np.zeros(N)
+    for fi, pi in zip(f, phase, strict=True):
+        w = 2.0 * math.pi * fi
+        m += np.sin(w * t + pi)
+        dm += w * np.cos(w * t + pi)
+    s = 1.0 / float(np.max(np.abs(m)))
+    m *= s
+    dm *= s
+    if contact == "held":
+        q_true = q_c + amplitude * (1.0 + 0.8 * m)
+        dq = amplitude * 0.8 * dm
+    else:
+        q_true = q_c + amplitude * (0.15 + 1.2 * m)
+        dq = amplitude * 1.2 * dm
+    kk = np.full(N, float(k))
+    nn = np.full(N, float(n))
+    ll = np.full(N, float(lam))
+    for t_change, k_new, n_new, l_new in sorted(changes):
+        after = t >= t_change
+        kk[after], nn[after], ll[after] = k_new, n_new, l_new
+    d = np.maximum(q_true - q_c, 0.0)
+    force = np.maximum(d**nn * (kk + ll * dq), 0.0)
+    tau = torque_offset + force + (gen.normal(0.0, noise_std, N) if noise_std > 0 else 0.0)
     q = q_true if encoder_step == 0 else encoder_step * np.round(q_true / encoder_step)
     return t, q, tau

@@ -1,0 +1,328 @@
+"""Contact segmentation of a log: where the joint touches the environment, and the sensor offset.
+
+Real contact is intermittent: the joint moves freely, touches, presses, leaves.
+A contact model holds only inside contact, so a fit must be restricted to the
+contact intervals, and the force sensor's no-contact reading (its offset, left
+over after the start-up zeroing) must be removed first.
+
+:func:`segment_contacts` does this in four steps:
+
+1. **Is there free motion at all?** The lowest tenth of the torque samples is a
+   candidate free-motion set. It is accepted as free motion when (a) the torque
+   there does not follow the angle (its slope against the angle is below 0.3 of
+   the slope in the upper half: a spring that is always loaded fails this), (b)
+   the joint moves there (the set spans at least a tenth of the angle range,
+   central 90 % of each: a
+   torque held constant, as in a quasi-static ramp, fails this). Otherwise the log
+   is one continuous contact.
+2. **Offset and noise** of the free-motion torque: median and 1.4826 MAD.
+3. **Hysteresis threshold** on the offset-corrected torque (the seed's
+   ``sp.Fthr``, a fixed 1 N there): contact begins above ``threshold_on`` and ends
+   below ``threshold_off``. The default ``threshold_on`` is six noise standard
+   deviations, at least 3 % of the 99th percentile of the corrected torque;
+   ``threshold_off`` is 0.15 of it, so a contact is kept down to small forces.
+   Contacts shorter than ``min_duration`` are dropped. Steps 2 and 3 are repeated
+   (the offset and the noise are re-estimated from the samples outside contact)
+   until the segments no longer change.
+4. **Consistency with the angle.** A contact is where the joint has entered the
+   environment: a segment whose largest angle stays below the median angle at
+   which the contacts begin is dropped (a torque bump in free space, e.g. an
+   inertial artefact). If most free-motion samples do not lie at smaller angles
+   than the contacts (a friction damper: the torque follows the velocity, not the
+   position), the log is treated as one continuous contact, with a note: "most"
+   is 70 % of the free-motion samples below the median angle in contact. The same
+   holds when the joint moves mostly one way outside the contacts (the mean sign
+   of its velocity there exceeds 0.75 in magnitude): free motion goes out and
+   back, whereas a friction force changes with the direction of motion.
+
+The environment pushes back while ``q > q_c`` (design.md section 2); a sensor
+that reads compression as negative torque must be flipped by the user.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tendonarm._jit import jit
+from tendonarm.errors import TendonarmError
+
+__all__ = ["CONTACT_MODES", "ContactSegmentation", "segment_contacts"]
+
+#: Values of ``contact=`` (``--contact``).
+CONTACT_MODES = ("auto", "all")
+
+_FREE_QUANTILE = 0.10  # share of the lowest torques that is a candidate free-motion set
+_FREE_SLOPE_RATIO = 0.3  # free: torque slope against the angle below this share of contact's
+_FREE_ANGLE_SHARE = 0.10  # free: the set spans at least this share of the angle range
+_ON_SIGMAS = 6.0  # default threshold_on, in noise standard deviations
+_ON_MIN_SHARE = 0.03  # ... at least this share of the 99th percentile of the torque
+_OFF_SHARE = 0.15  # threshold_off = this share of threshold_on
+_CONSISTENT_SHARE = 0.7  # free samples below the median angle in contact, at least
+_ONE_WAY_SHARE = 0.75  # free motion: |mean direction of motion| below this
+
+
+@dataclass(frozen=True, eq=False)
+class ContactSegmentation:
+    """Where a log is in contact.
+
+    Attributes
+    ----------
+    mode : str
+        "auto" (detected) or "all" (the whole log taken as contact).
+    mask : ndarray of bool, shape (N,)
+        True inside contact.
+    segments : tuple of (int, int)
+        Sample ranges ``[start, stop)`` of the contacts, in time order.
+    torque_offset : float
+        The force sensor's no-contact reading [Nm] (0 when the log has no free motion).
+    noise_std : float
+        Standard deviation of the no-contact torque [Nm] (NaN without free motion).
+    threshold_on, threshold_off : float
+        Hysteresis thresholds on the offset-corrected torque [Nm] (NaN for "all"
+        and for a continuous contact).
+    continuous : bool
+        No free motion was found (or ``mode="all"``): one segment, the whole log.
+    notes : list of str
+        What was decided and why (dropped segments, continuous contact).
+    """
+
+    mode: str
+    mask: np.ndarray = field(repr=False)
+    segments: tuple[tuple[int, int], ...]
+    torque_offset: float
+    noise_std: float
+    threshold_on: float
+    threshold_off: float
+    continuous: bool
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def fraction(self) -> float:
+        """Share of the samples in contact [-]."""
+        return float(np.count_nonzero(self.mask)) / max(self.mask.size, 1)
+
+    @property
+    def n_segments(self) -> int:
+        """Number of contact segments."""
+        return len(self.segments)
+
+    def segment_ids(self) -> np.ndarray:
+        """Segment number of each in-contact sample, shape (n_contact,), in time order."""
+        return np.concatenate(
+            [np.full(b - a, i, dtype=np.int64) for i, (a, b) in enumerate(self.segments)]
+        )
+
+    def index(self) -> np.ndarray:
+        """Sample numbers of the in-contact samples, shape (n_contact,)."""
+        return np.concatenate([np.arange(a, b) for a, b in self.segments])
+
+    def times(self, t: Any) -> list[list[float]]:
+        """Start and end time of each segment [s], ``[[t0, t1], ...]``."""
+        t = np.asarray(t, dtype=float)
+        return [[float(t[a]), float(t[b - 1])] for a, b in self.segments]
+
+
+@jit
+def _hysteresis(x, on, off, out):
+    """Contact flag with hysteresis: enter above ``on``, leave below ``off`` (in place)."""
+    inside = False
+    for i in range(x.shape[0]):
+        if inside:
+            if x[i] < off:
+                inside = False
+        elif x[i] > on:
+            inside = True
+        out[i] = inside
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    d = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(), strict=True))
+
+
+def _slope(x: np.ndarray, y: np.ndarray) -> float:
+    dx = x - x.mean()
+    den = float(np.einsum("i,i->", dx, dx))
+    return float(np.einsum("i,i->", dx, y - y.mean())) / den if den > 0 else 0.0
+
+
+def _spread(x: np.ndarray) -> float:
+    """Range of the central 90 % of ``x`` (an encoder glitch does not widen it)."""
+    lo, hi = np.quantile(x, [0.05, 0.95])
+    return float(hi - lo)
+
+
+def _free_motion(q: np.ndarray, tau: np.ndarray) -> tuple[bool, str]:
+    """Whether the lowest torques are free motion (step 1 of the module docstring)."""
+    lo = tau <= np.quantile(tau, _FREE_QUANTILE)
+    hi = tau >= np.quantile(tau, 0.5)
+    span = _spread(q)
+    share = _spread(q[lo]) / span if span > 0 else 0.0
+    if share < _FREE_ANGLE_SHARE:
+        return False, (
+            f"the lowest torques occur over {100 * share:.0f} % of the angle range only "
+            "(no free motion)"
+        )
+    s_hi = _slope(q[hi], tau[hi])
+    ratio = _slope(q[lo], tau[lo]) / s_hi if s_hi != 0 else math.inf
+    if not abs(ratio) < _FREE_SLOPE_RATIO:
+        return False, (
+            f"even the lowest torques follow the angle (slope {ratio:.2f} of the contact's)"
+        )
+    return True, ""
+
+
+def _no_contact(threshold, on, peak, min_duration) -> TendonarmError:
+    if threshold is None:
+        return TendonarmError(
+            f"no contact found: the torque never rises {on:.4g} Nm (six noise standard "
+            "deviations) above its free level for "
+            f"{min_duration * 1e3:g} ms; nothing to identify (give --contact-threshold, or "
+            "--contact all if the log is in contact throughout)"
+        )
+    if peak <= on:
+        return TendonarmError(
+            f"--contact-threshold {on:g} Nm is above the largest offset-corrected torque "
+            f"{peak:.4g} Nm: no contact found; give a smaller threshold or --contact all"
+        )
+    return TendonarmError(
+        f"--contact-threshold {on:g} Nm: no contact lasts {min_duration * 1e3:g} ms above it; "
+        "give a smaller threshold or --contact all"
+    )
+
+
+def segment_contacts(
+    t: Any,
+    q: Any,
+    tau: Any,
+    *,
+    mode: str = "auto",
+    threshold: float | None = None,
+    min_duration: float = 0.02,
+) -> ContactSegmentation:
+    """Contact intervals and sensor offset of a log (module docstring).
+
+    Parameters
+    ----------
+    t : array_like, shape (N,)
+        Time [s], increasing.
+    q : array_like, shape (N,)
+        Joint angle [rad]; the environment is entered towards +q.
+    tau : array_like, shape (N,)
+        Measured external torque [Nm], compression positive.
+    mode : {"auto", "all"}
+        "all": the whole log is one contact, no offset is estimated (today's
+        behaviour, for a continuously loaded environment).
+    threshold : float, optional
+        ``threshold_on`` [Nm] on the offset-corrected torque; default six noise
+        standard deviations. ``threshold_off`` is 0.15 of it.
+    min_duration : float
+        Shortest contact kept [s].
+
+    Returns
+    -------
+    ContactSegmentation
+
+    Raises
+    ------
+    TendonarmError
+        For an unknown mode, a threshold that is not a positive number, or one
+        that no sample exceeds (no contact at all).
+    """
+    if mode not in CONTACT_MODES:
+        raise TendonarmError(f"contact must be one of {', '.join(CONTACT_MODES)}, got {mode!r}")
+    if threshold is not None and not (math.isfinite(threshold) and threshold > 0):
+        raise TendonarmError(
+            f"--contact-threshold must be a positive torque [Nm], got {threshold}"
+        )
+    if threshold is not None and mode == "all":
+        raise TendonarmError("--contact-threshold applies to --contact auto, not --contact all")
+    t = np.asarray(t, dtype=float)
+    q = np.asarray(q, dtype=float)
+    tau = np.asarray(tau, dtype=float)
+    n = tau.size
+
+    def whole(notes):
+        return ContactSegmentation(
+            mode, np.ones(n, dtype=bool), ((0, n),), 0.0, math.nan, math.nan, math.nan, True,
+            notes,
+        )  # fmt: skip
+
+    if mode == "all":
+        return whole([])
+    free, why = _free_motion(q, tau)
+    if not free:
+        if threshold is not None:
+            raise TendonarmError(
+                f"--contact-threshold {threshold:g} Nm: the log has no free motion to "
+                f"measure it from ({why}); leave it out or use --contact all"
+            )
+        return whole([f"continuous contact: {why}"])
+    T = float((t[-1] - t[0]) / max(n - 1, 1))
+    n_min = max(2, math.ceil(min_duration / T))
+    w = max(1, n_min // 2)  # direction of motion over +-10 ms (the encoder steps)
+    direction = np.zeros(n)
+    direction[w:-w] = np.sign(q[2 * w :] - q[: -2 * w])
+    lo = tau <= np.quantile(tau, _FREE_QUANTILE)
+    offset = float(np.median(tau[lo]))
+    sigma = 1.4826 * float(np.median(np.abs(tau[lo] - offset)))
+    mask = np.zeros(n, dtype=bool)
+    raw = np.empty(n, dtype=np.bool_)
+    segments: list[tuple[int, int]] = []
+    notes: list[str] = []
+    for it in range(6):
+        x = tau - offset
+        p99 = float(np.quantile(x, 0.99))
+        on = threshold if threshold is not None else max(_ON_SIGMAS * sigma, _ON_MIN_SHARE * p99)
+        off = _OFF_SHARE * on
+        _hysteresis(x, on, off, raw)
+        found = [(a, b) for a, b in _runs(raw) if b - a >= n_min]
+        if not found and it > 0:  # re-estimated from the samples outside contact
+            return whole(["continuous contact: the torque outside the contacts is not steady"])
+        if not found:
+            raise _no_contact(threshold, on, float(x.max()), min_duration)
+        q_onset = float(np.median([q[a] for a, _ in found]))
+        kept = [(a, b) for a, b in found if float(q[a:b].max()) >= q_onset]
+        dropped = len(found) - len(kept)
+        new = np.zeros(n, dtype=bool)
+        for a, b in kept:
+            new[a:b] = True
+        if np.count_nonzero(~new) < n_min:
+            return whole(["continuous contact: the torque never returns to its free level"])
+        below = float(np.mean(q[~new] < np.median(q[new])))
+        if below < _CONSISTENT_SHARE:
+            return whole(
+                [
+                    f"continuous contact: only {100 * below:.0f} % of the low-torque samples "
+                    "lie at smaller angles than the median angle in contact, so the torque "
+                    "does not separate into contact and free motion by the angle"
+                ]
+            )
+        way = abs(float(np.mean(direction[~new])))
+        if way > _ONE_WAY_SHARE:
+            return whole(
+                [
+                    f"continuous contact: the joint moves one way in {100 * way:.0f} % of the "
+                    "low-torque samples; free motion goes both ways, a torque that follows the "
+                    "direction of motion is friction, not contact"
+                ]
+            )
+        converged = np.array_equal(new, mask)
+        mask = new
+        segments = kept
+        offset = float(np.median(tau[~mask]))
+        sigma = 1.4826 * float(np.median(np.abs(tau[~mask] - offset)))
+        if converged:
+            break
+    if dropped:
+        notes.append(
+            f"{dropped} torque rise(s) dropped: the joint stayed below the angle at which "
+            "the contacts begin (not a contact)"
+        )
+    return ContactSegmentation(
+        mode, mask, tuple(segments), offset, sigma, on, off, False, notes
+    )
