@@ -289,7 +289,7 @@ def test_compiled_and_uncompiled_kernels_agree(tmp_path):
 )
 def test_two_parameter_kernel_equals_the_general_kernel(windup, mode):
     """The scalar n = 2 kernel that run() uses is the general kernel, written out."""
-    from tendonarm.ident.recursive import _rls_kernel
+    from tendonarm.ident.recursive import _no_detection, _rls_kernel
 
     rng = np.random.default_rng(4)
     n = 30000
@@ -300,7 +300,9 @@ def test_two_parameter_kernel_equals_the_general_kernel(windup, mode):
     track = rls.run(G, y)
     alpha, P = np.zeros(2), np.eye(2)
     outs = [np.empty((n, 2)), np.empty((n, 2)), np.empty(n), np.empty(n), np.zeros(n, bool)]
-    status = _rls_kernel(G, y, alpha, P, rls.beta, mode, rls.threshold, rls.P_max, True, *outs)
+    status = _rls_kernel(
+        G, y, alpha, P, rls.beta, mode, rls.threshold, rls.P_max, True, *outs, *_no_detection(2)
+    )
     assert status[0] == 0
     np.testing.assert_allclose(track.alpha, outs[0], rtol=1e-7, atol=1e-10)
     np.testing.assert_allclose(track.P_diag, outs[1], rtol=1e-7, atol=1e-14)

@@ -224,7 +224,8 @@ def rls():
         P = P0 * np.eye(2)
         e = np.empty((0, 2))
         e1 = np.empty(0)
-        kernel(G, y, alpha, P, BETA, 0, 0.0, 1e300, False, e, e, e1, e1, np.zeros(0, bool))
+        kernel(G, y, alpha, P, BETA, 0, 0.0, 1e300, False, e, e, e1, e1, np.zeros(0, bool),
+               *rec._no_detection(2))  # fmt: skip
         return alpha
 
     def best(kernel):

@@ -245,11 +245,12 @@ def _ill_posed(names, values, stds, corr) -> str | None:
 # --------------------------------------------------------------------------- Kelvin-Voigt
 
 
-def _kv_design(data: ContactData) -> np.ndarray:
-    G = np.zeros((data.q.size, 2 + data.n_seg))
+def _kv_design(data: ContactData, offset: bool = True) -> np.ndarray:
+    G = np.zeros((data.q.size, 2 + data.n_seg if offset else 2))
     G[:, 0] = data.q
     G[:, 1] = data.dq
-    G[np.arange(data.q.size), 2 + data.sid] = 1.0
+    if offset:
+        G[np.arange(data.q.size), 2 + data.sid] = 1.0
     return G
 
 
@@ -267,7 +268,9 @@ def _kv_solve(G, y, bounded):
     return sol.x / scale
 
 
-def fit_kelvin_voigt(data: ContactData, *, fixed: dict | None = None) -> ContactModelFit:
+def fit_kelvin_voigt(
+    data: ContactData, *, fixed: dict | None = None, offset: bool = True
+) -> ContactModelFit:
     """Bounded least squares of ``tau = Ke (q - q_c_i) + De dq`` on the contact samples.
 
     Parameters
@@ -276,13 +279,17 @@ def fit_kelvin_voigt(data: ContactData, *, fixed: dict | None = None) -> Contact
     fixed : dict, optional
         ``{"Ke": ..., "De": ...}``: only the segments' contact angles are fitted
         (held-out evaluation).
+    offset : bool
+        Fit the contact angles; False: ``q_c = 0`` (q measured from the contact).
 
     Returns
     -------
     ContactModelFit
     """
-    G = _kv_design(data)
+    G = _kv_design(data, offset)
     y = data.y
+    if not offset:
+        data = ContactData(data.t, data.q, data.dq, data.y, np.zeros(y.size, np.int64), 1)
     if fixed is not None:
         Ke, De = float(fixed["Ke"]), float(fixed["De"])
         r = y - Ke * data.q - De * data.dq
@@ -313,14 +320,23 @@ def fit_kelvin_voigt(data: ContactData, *, fixed: dict | None = None) -> Contact
                     )
                     if fit_free - fit > BINDING_FIT_POINTS:
                         binding.append(f"{name} >= 0 (unbounded fit {fit_free:.1f} %)")
-    qc_seg = -theta[2:] / Ke if Ke > 0 else np.full(data.n_seg, math.nan)
+    if not offset:
+        qc_seg = np.zeros(1)
+    elif Ke > 0:
+        qc_seg = -theta[2:] / Ke
+    else:
+        qc_seg = np.full(data.n_seg, math.nan)
     # covariance in the physical parameters (Ke, De, q_c_i): Jacobian of the prediction
     J = np.zeros((y.size, 2 + data.n_seg))
     qc_s = qc_seg[data.sid] if Ke > 0 else np.zeros(y.size)
     J[:, 0] = data.q - qc_s
     J[:, 1] = data.dq
     J[np.arange(y.size), 2 + data.sid] = -Ke
-    if fixed is not None:
+    if not offset:
+        J = J[:, :2]
+        cov = np.zeros((3, 3))
+        cov[:2, :2] = _covariance(J, rss, y.size)
+    elif fixed is not None:
         J = J[:, 2:]
         cov = np.zeros((2 + data.n_seg, 2 + data.n_seg))
         cov[2:, 2:] = _covariance(J, rss, y.size)
@@ -328,7 +344,7 @@ def fit_kelvin_voigt(data: ContactData, *, fixed: dict | None = None) -> Contact
         cov = _covariance(J, rss, y.size)
     params = {"Ke": Ke, "De": De}
     stds, corr = _summaries(("Ke", "De"), params, cov, data, qc_seg, 2)
-    n_par = (0 if fixed is not None else 2) + data.n_seg
+    n_par = (0 if fixed is not None else 2) + (data.n_seg if offset else 0)
     ill = None if fixed is not None or Ke <= 0 else _ill_posed(("Ke",), params, stds, corr)
     return ContactModelFit(
         "kv", params, stds, corr, _weighted_qc(qc_seg, data), [float(v) for v in qc_seg],

@@ -31,6 +31,7 @@ import numpy as np
 from tendonarm._jit import jit
 from tendonarm.errors import LogFormatError, TendonarmError
 from tendonarm.ident import regressors as rg
+from tendonarm.ident.changes import ChangeDetector
 from tendonarm.ident.recursive import RecursiveLeastSquares, forgetting_factor
 from tendonarm.ident.result import (
     IdentificationResult,
@@ -50,6 +51,9 @@ __all__ = [
 ]
 
 METHODS = ("oe", "ls", "svf-rls", "rls")
+
+#: After a detected change the covariance is that of this much data [s] (fit_recursive).
+RESET_WINDOW = 0.1
 
 
 # --------------------------------------------------------------------------- inputs
@@ -580,6 +584,7 @@ def fit_recursive(
     derivative: str = "central",
     P_max: float | None = None,
     resample: bool = False,
+    detect_changes: bool | ChangeDetector = False,
 ) -> IdentificationResult:
     """Recursive least squares over the log; the result is the estimate at its end.
 
@@ -619,6 +624,11 @@ def fit_recursive(
         steady-state covariance ``(1 - beta) (mean gamma gamma^T)^-1``.
     resample : bool
         Accept an irregular log by interpolating it onto a uniform grid.
+    detect_changes : bool or ChangeDetector
+        Detect abrupt changes of the environment (:mod:`tendonarm.ident.changes`,
+        default settings for True) and reset P on each; the detection times [s]
+        are in ``details["changes"]``. The final estimate's standard deviations
+        then cover the rows since the last change.
 
     Returns
     -------
@@ -653,12 +663,32 @@ def fit_recursive(
             P_max = 100.0 * (1.0 - beta) * float(np.trace(np.linalg.inv(info)))
         except np.linalg.LinAlgError:
             P_max = None
+    detector = None
+    if detect_changes is True:
+        detector = ChangeDetector()
+    elif isinstance(detect_changes, ChangeDetector):
+        detector = detect_changes
+    elif detect_changes is not False:
+        raise TendonarmError(f"detect_changes must be a bool or a ChangeDetector, got {detect_changes!r}")
+    P_reset = None
+    if detector is not None:
+        # inflate to `reset` times the covariance of `window` seconds of the log's mean
+        # information: the old estimate then weighs as that much data, enough to hold the
+        # directions the next samples do not excite, too little to bias the others
+        try:
+            info = _gram(G) / G.shape[0]
+            P_reset = detector.reset * np.linalg.inv(info) * ctx.T / RESET_WINDOW
+        except np.linalg.LinAlgError:
+            P_reset = None
     rls = RecursiveLeastSquares(
-        G.shape[1], beta=beta, P0=P0, alpha0=alpha0, windup=windup, P_max=P_max
-    )
+        G.shape[1], beta=beta, P0=P0, alpha0=alpha0, windup=windup, P_max=P_max,
+        T=ctx.T, detector=detector, P_reset=P_reset,
+    )  # fmt: skip
     track = rls.run(G, y, times=times)
     alpha = track.alpha_final
     w = _update_weights(track.updated, beta)
+    if track.changes.size:  # the final estimate knows nothing before the last reset
+        w[: int(track.changes[-1])] = 0.0
     Ke_t, De_t, qc_t = reg.to_physical(track.alpha)
     details: dict[str, Any] = {
         "beta": beta,
@@ -669,6 +699,8 @@ def fit_recursive(
         "condition_number": rg.regression_condition(G),
         "parameters": dict(zip(reg.names, (float(a) for a in alpha), strict=True)),
     }
+    if detector is not None:
+        details["changes"] = [float(times[k]) for k in track.changes]
     if method == "svf-rls":
         Ke, De, q_c = rg.svf_to_physical(alpha, offset)
         Ke, De = float(Ke), float(De)

@@ -54,13 +54,14 @@ processes arrays in a compiled kernel (the same source runs uncompiled under
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from tendonarm._jit import jit, jit_inline
 from tendonarm.errors import NumericalError, TendonarmError
+from tendonarm.ident.changes import ChangeDetector, _cusum_step, _cusum_step_py
 
 __all__ = ["WINDUP_SCHEMES", "RLSTrack", "RecursiveLeastSquares", "forgetting_factor"]
 
@@ -68,6 +69,11 @@ __all__ = ["WINDUP_SCHEMES", "RLSTrack", "RecursiveLeastSquares", "forgetting_fa
 WINDUP_SCHEMES = ("none", "conditional", "directional", "bounded")
 
 _OK, _NOT_PD, _NOT_FINITE = 0, 1, 2
+
+
+def _no_detection(n: int):
+    """The kernels' change-detection arguments (det, dstate, P_reset, c_out) switched off."""
+    return np.zeros(5), np.zeros(4), np.zeros((n, n)), np.zeros(0, dtype=np.bool_)
 
 
 def forgetting_factor(Tf: float, T: float) -> float:
@@ -152,8 +158,12 @@ def _is_spd(P, L):
 
 @jit
 def _rls_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out, pd_out,
-                tr_out, e_out, u_out):  # fmt: skip
+                tr_out, e_out, u_out, det, dstate, P_reset, c_out):  # fmt: skip
     """RLS over the rows of G (n_samples, n); alpha (n,) and P (n, n) updated in place.
+
+    With ``det[0] > 0`` the change detector :func:`~tendonarm.ident.changes._cusum_step`
+    (settings ``det``, state ``dstate`` updated in place) runs on every a-priori
+    error; on an alarm P becomes ``P_reset`` before the update and ``c_out[k]`` is set.
 
     Returns (status, row, skipped, max_trace, n_updates): status 0 ok, 1 lost positive
     definiteness at ``row``, 2 non-finite values at ``row``.
@@ -184,6 +194,21 @@ def _rls_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out,
                 s += P[i, j] * g[j]
             v[i] = s
             r += g[i] * s
+        if det[0] > 0.0:
+            action, dstate[0], dstate[1], dstate[2], dstate[3] = _cusum_step(
+                dstate[0], dstate[1], dstate[2], dstate[3], e, r, det[0], det[1], det[2],
+                det[3], det[4],
+            )  # fmt: skip
+            c_out[k] = action == 1
+            if action > 0:  # a change: start afresh from the reset covariance
+                r = 0.0
+                for i in range(n):
+                    s = 0.0
+                    for j in range(n):
+                        P[i, j] = P_reset[i, j]
+                        s += P_reset[i, j] * g[j]
+                    v[i] = s
+                    r += g[i] * s
         updated = True
         if mode == 1 and not r > threshold:  # (6.12) conditional updating
             updated = False
@@ -318,7 +343,7 @@ _rls2_step_py = getattr(_rls2_step, "py_func", _rls2_step)
 
 @jit
 def _rls2_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out, pd_out,
-                 tr_out, e_out, u_out):  # fmt: skip
+                 tr_out, e_out, u_out, det, dstate, P_reset, c_out):  # fmt: skip
     """:func:`_rls_kernel` for two parameters, in scalars (:func:`_rls2_step`).
 
     Positive definiteness by the leading minors;
@@ -335,6 +360,19 @@ def _rls2_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out
     n_upd = 0
     max_tr = p00 + p11
     for k in range(N):
+        if det[0] > 0.0:
+            g0 = G[k, 0]
+            g1 = G[k, 1]
+            r = g0 * (p00 * g0 + p01 * g1) + g1 * (p01 * g0 + p11 * g1)
+            action, dstate[0], dstate[1], dstate[2], dstate[3] = _cusum_step(
+                dstate[0], dstate[1], dstate[2], dstate[3], y[k] - (g0 * a0 + g1 * a1), r,
+                det[0], det[1], det[2], det[3], det[4],
+            )  # fmt: skip
+            c_out[k] = action == 1
+            if action > 0:  # a change: start afresh from the reset covariance
+                p00 = P_reset[0, 0]
+                p01 = P_reset[0, 1]
+                p11 = P_reset[1, 1]
         e, updated, a0, a1, q00, q01, q11 = _rls2_step(
             a0, a1, p00, p01, p11, G[k, 0], G[k, 1], y[k], beta, mode, threshold, trace_max
         )
@@ -398,6 +436,9 @@ class RLSTrack:
     P_final : ndarray, shape (n, n)
     n_updates : int
         Number of steps in which alpha and P were updated.
+    changes : ndarray of int
+        Rows at which the change detector raised an alarm and reset P (empty
+        without a detector).
     """
 
     alpha: np.ndarray
@@ -410,6 +451,7 @@ class RLSTrack:
     alpha_final: np.ndarray
     P_final: np.ndarray
     n_updates: int
+    changes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     def to_dict(self) -> dict[str, Any]:
         """Summary (no per-sample arrays) as a JSON-ready dict."""
@@ -420,6 +462,7 @@ class RLSTrack:
             "max_trace": float(self.max_trace),
             "alpha_final": [float(a) for a in self.alpha_final],
             "P_final": self.P_final.tolist(),
+            "changes": [int(k) for k in self.changes],
         }
 
     def plot(self, ax: Any = None, *, T: float | None = None):
@@ -489,6 +532,12 @@ class RecursiveLeastSquares:
         Anti-wind-up scheme (module docstring).
     P_max : float, optional
         Trace bound of ``windup="bounded"`` (default: trace of P0).
+    detector : ChangeDetector, optional
+        Detect abrupt changes from the prediction error
+        (:mod:`tendonarm.ident.changes`) and reset P to ``detector.reset * P0`` on
+        each; needs ``T``. The rows of the alarms are in :attr:`changes`.
+    P_reset : array_like, shape (n, n), optional
+        The covariance after a change instead (covariance inflation).
 
     Examples
     --------
@@ -511,6 +560,8 @@ class RecursiveLeastSquares:
         alpha0: Any = None,
         windup: str = "conditional",
         P_max: float | None = None,
+        detector: ChangeDetector | None = None,
+        P_reset: Any = None,
     ):
         if not (isinstance(n, int | np.integer) and n >= 1):
             raise TendonarmError(f"number of parameters n must be an integer >= 1, got {n!r}")
@@ -560,6 +611,23 @@ class RecursiveLeastSquares:
         self.n_updates = 0
         self.max_trace = float(np.trace(P))
         self._k = 0
+        if detector is not None:
+            if not isinstance(detector, ChangeDetector):
+                raise TendonarmError(f"detector must be a ChangeDetector, got {detector!r}")
+            if T is None:
+                raise TendonarmError("a change detector needs the sample time T")
+            self._det = detector.settings(float(T))
+            if P_reset is None:
+                self._P_reset = detector.reset * P.copy()
+            else:
+                self._P_reset = np.array(P_reset, dtype=np.float64)
+                if self._P_reset.shape != (n, n) or not _is_spd(self._P_reset, np.zeros((n, n))):
+                    raise TendonarmError(f"P_reset must be a ({n}, {n}) positive definite matrix")
+        else:
+            self._det, _, self._P_reset, _ = _no_detection(n)
+        self.detector = detector
+        self._dstate = np.zeros(4)
+        self.changes: list[int] = []
         self._sync_scalars()
 
     # --- state -----------------------------------------------------------------------
@@ -624,9 +692,20 @@ class RecursiveLeastSquares:
             self._run_arrays(G, np.array([float(y)]), True, None, e)
             return float(e[0])
         a0, a1, p00, p01, p11 = self._s
+        g0, g1, yk = float(gamma[0]), float(gamma[1]), float(y)
+        if self.detector is not None:
+            d, st = self._det, self._dstate
+            r = g0 * (p00 * g0 + p01 * g1) + g1 * (p01 * g0 + p11 * g1)
+            action, st[0], st[1], st[2], st[3] = _cusum_step_py(
+                st[0], st[1], st[2], st[3], yk - (g0 * a0 + g1 * a1), r, *d
+            )
+            if action == 1:
+                self.changes.append(self._k)
+            if action > 0:
+                p00, p01, p11 = self._P_reset[0, 0], self._P_reset[0, 1], self._P_reset[1, 1]
+                self._s[2:] = [p00, p01, p11]
         e, updated, a0, a1, q00, q01, q11 = _rls2_step_py(
-            a0, a1, p00, p01, p11, float(gamma[0]), float(gamma[1]), float(y), self.beta,
-            self._mode, self.threshold, self.P_max,
+            a0, a1, p00, p01, p11, g0, g1, yk, self.beta, self._mode, self.threshold, self.P_max,
         )  # fmt: skip
         self._k += 1
         if not updated:
@@ -676,10 +755,12 @@ class RecursiveLeastSquares:
         tr_out = np.empty(shape[0])
         e_out = np.empty(shape[0]) if e_single is None else e_single
         u_out = np.zeros(shape[0], dtype=np.bool_)
+        c_out = np.zeros(N if self.detector is not None else 0, dtype=np.bool_)
+        dstate = self._dstate.copy()
         kernel = _rls2_kernel if n == 2 else _rls_kernel
         status, row, skipped, max_tr, n_upd = kernel(
             G, y, alpha, P, self.beta, self._mode, self.threshold, self.P_max, record,
-            a_out, pd_out, tr_out, e_out, u_out,
+            a_out, pd_out, tr_out, e_out, u_out, self._det, dstate, self._P_reset, c_out,
         )  # fmt: skip
         if status != _OK:
             when = ""
@@ -697,6 +778,9 @@ class RecursiveLeastSquares:
             )
         self._alpha = alpha
         self._P = P
+        self._dstate = dstate
+        self._last_changes = np.flatnonzero(c_out)
+        self.changes.extend(int(self._k + r) for r in self._last_changes)
         self.skipped += int(skipped)
         self.n_updates += int(n_upd)
         self.max_trace = max(self.max_trace, float(max_tr))
@@ -751,6 +835,7 @@ class RecursiveLeastSquares:
             alpha_final=self.alpha,
             P_final=self.P,
             n_updates=n_upd,
+            changes=self._last_changes,
         )
 
     def __repr__(self) -> str:
