@@ -50,17 +50,16 @@ __all__ = ["ChangeDetector"]
 
 
 @jit_inline
-def _cusum_step(m, s2, n, hold, e, r, h, a_s, a_l, learn, settle):
+def _cusum_step(m, s2, n, hold, e, r, h, a_s, a_l, learn):
     """One step of the change test on the a-priori error ``e``, ``r = gamma^T P(t-1) gamma``.
 
     State ``(m, s2, n, hold)`` (start from zeros) and settings ``(h, a_s, a_l,
-    learn, settle)`` are plain floats (module docstring); no allocation, so a
-    compiled control loop can call it per sample.
+    learn)`` are plain floats (module docstring); no allocation, so a compiled
+    control loop can call it per sample.
 
-    Returns ``(action, m, s2, n, hold)`` with ``action`` 0 (nothing), 1 (a change:
-    reset the covariance) or 2 (``settle`` samples after a change: reset it
-    again, now that the regressors' filters hold only the new environment). The
-    test then learns the new noise level until ``learn`` samples after the change.
+    Returns ``(alarm, m, s2, n, hold)``. The caller resets (or inflates) its
+    covariance on an alarm; the test then learns the new environment's noise
+    level for ``learn`` samples before it can raise the next one.
     """
     v = e * e / (1.0 + r)
     m += a_s * (v - m)
@@ -71,14 +70,12 @@ def _cusum_step(m, s2, n, hold, e, r, h, a_s, a_l, learn, settle):
         if hold < 0.5 * learn:
             n += 1.0
             s2 += (v - s2) / n
-        if hold == learn - settle:
-            return 2, m, s2, n, hold
-        return 0, m, s2, n, hold
+        return False, m, s2, n, hold
     rho = m / s2 if s2 > 0.0 else 0.0
     s2 += a_l * (min(v, 3.0 * s2) - s2)
     if rho > h:
-        return 1, m, 0.0, 0.0, learn
-    return 0, m, s2, n, hold
+        return True, m, 0.0, 0.0, learn
+    return False, m, s2, n, hold
 
 
 _cusum_step_py = getattr(_cusum_step, "py_func", _cusum_step)
@@ -101,10 +98,6 @@ class ChangeDetector:
         At the start and after each alarm the test is off for this long [s]: in
         its first half the estimator converges, in its second half the noise
         variance is averaged.
-    settle : float
-        The covariance is reset again this long after a change [s]: the SVF
-        regressors still carry the old environment for a few filter time constants,
-        and a restart on those rows would bias the new estimate for ~Tf.
     reset : float
         On an alarm the covariance becomes ``reset`` times its initial value P0.
 
@@ -118,23 +111,18 @@ class ChangeDetector:
     threshold: float = 200.0
     window: float = 0.02
     noise_time: float = 5.0
-    learn: float = 0.5
-    settle: float = 0.1
+    learn: float = 1.0
     reset: float = 1.0
 
     def __post_init__(self):
-        for name in ("threshold", "window", "noise_time", "learn", "settle", "reset"):
+        for name in ("threshold", "window", "noise_time", "learn", "reset"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise TendonarmError(f"ChangeDetector.{name} must be a positive number, got {v!r}")
 
     def settings(self, T: float) -> np.ndarray:
-        """The step's settings ``(h, a_s, a_l, learn, settle)`` for sample time T [s]."""
-        if not self.settle < self.learn:
-            raise TendonarmError(
-                f"ChangeDetector.settle ({self.settle} s) must be shorter than learn ({self.learn} s)"
-            )
+        """The step's settings ``(h, a_s, a_l, learn)`` for sample time T [s]."""
         return np.array(
             [self.threshold, min(1.0, T / self.window), min(1.0, T / self.noise_time),
-             math.ceil(self.learn / T), math.ceil(self.settle / T)]
+             math.ceil(self.learn / T)]
         )  # fmt: skip

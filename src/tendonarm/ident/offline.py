@@ -32,7 +32,7 @@ from tendonarm._jit import jit
 from tendonarm.errors import LogFormatError, TendonarmError
 from tendonarm.ident import regressors as rg
 from tendonarm.ident.changes import ChangeDetector
-from tendonarm.ident.recursive import RecursiveLeastSquares, forgetting_factor
+from tendonarm.ident.recursive import RecursiveLeastSquares, RLSTrack, forgetting_factor
 from tendonarm.ident.result import (
     IdentificationResult,
     IdentificationTrack,
@@ -53,7 +53,10 @@ __all__ = [
 METHODS = ("oe", "ls", "svf-rls", "rls")
 
 #: After a detected change the covariance is that of this much data [s] (fit_recursive).
-RESET_WINDOW = 0.1
+RESET_WINDOW = 0.0005
+
+#: After a detected change the covariance is that of this much data [s] (fit_recursive).
+RESET_WINDOW = 0.0005
 
 
 # --------------------------------------------------------------------------- inputs
@@ -672,19 +675,21 @@ def fit_recursive(
         raise TendonarmError(f"detect_changes must be a bool or a ChangeDetector, got {detect_changes!r}")
     P_reset = None
     if detector is not None:
-        # inflate to `reset` times the covariance of `window` seconds of the log's mean
-        # information: the old estimate then weighs as that much data, enough to hold the
-        # directions the next samples do not excite, too little to bias the others
+        # the old estimate is kept as a prior that weighs as RESET_WINDOW / reset seconds
+        # of the log's mean information: a slow motion excites one direction of
+        # (Ke, De) at a time, and the others must not start from nothing
         try:
-            info = _gram(G) / G.shape[0]
-            P_reset = detector.reset * np.linalg.inv(info) * ctx.T / RESET_WINDOW
+            P_reset = detector.reset * np.linalg.inv(_gram(G) / G.shape[0]) * ctx.T / RESET_WINDOW
         except np.linalg.LinAlgError:
             P_reset = None
     rls = RecursiveLeastSquares(
         G.shape[1], beta=beta, P0=P0, alpha0=alpha0, windup=windup, P_max=P_max,
         T=ctx.T, detector=detector, P_reset=P_reset,
     )  # fmt: skip
-    track = rls.run(G, y, times=times)
+    if detector is not None and method == "svf-rls":
+        G, y, times, track = _run_restarting(rls, ctx, reg, G, y, times)
+    else:
+        track = rls.run(G, y, times=times)
     alpha = track.alpha_final
     w = _update_weights(track.updated, beta)
     if track.changes.size:  # the final estimate knows nothing before the last reset
@@ -736,6 +741,86 @@ def fit_recursive(
         parameter_names=reg.names,
     )
     return _result(ctx, method, Ke, De, q_c, stds, details, track=res_track)
+
+
+def _svf_rows_from(ctx: _Context, reg: rg.Regression, k: int):
+    """SVF regression rows of the samples from k on, the filters started afresh at k.
+
+    Each filter starts in its steady state at the mean of its signal over the
+    first 50 ms from k (that mean also replaces sample k). The same linear
+    operation on every signal keeps a relation ``tau = Ke q + De dq + c`` that
+    holds from k on exact for the filtered signals from the first row: no
+    settling time, no memory of the samples before k (the environment before a
+    change), and not one sample's noise (the noisy derivative of a quantized
+    angle) held in the filters for their whole memory.
+    """
+    Phi, g0, g1 = reg.filter
+    n = ctx.q.size
+    p = reg.delay
+    w = max(1, min(n - k, math.ceil(0.05 / ctx.T)))
+
+    def start_filter(u):
+        x = np.array(u[k:], dtype=np.float64)
+        x[0] = x[:w].mean()
+        out = np.empty((x.size, 2))
+        rg._svf_kernel(x, Phi, g0, g1, True, out)
+        return out
+
+    Qf = start_filter(ctx.q)
+    cols = [Qf[:, 0]]
+    if reg.derivative == "central":
+        cols.append(start_filter(rg.central_derivative(ctx.q, ctx.T))[:, 0])  # valid at k
+    else:
+        cols.append(Qf[:, 1])
+    if reg.offset:
+        cols.append(np.ones(n - k))
+    Tf = start_filter(ctx.tau)
+    stop = max(n - k - p, 0)
+    return np.column_stack(cols)[:stop], Tf[:stop, 0].copy(), ctx.t[k : k + stop]
+
+
+def _run_restarting(rls, ctx, reg, G, y, times):
+    """RLS with change detection that restarts the SVF after each detected change.
+
+    Without the restart the filtered regressors keep the old environment for a
+    few filter time constants (0.8 s at the lowest SVF bandwidth, 2 pi rad/s),
+    and a covariance reset on those rows gives wild estimates. Returns the rows
+    actually used, their times and the joined track.
+    """
+    parts = []
+    first = reg.start
+    while True:
+        tr = rls.run(G, y, times=times, stop_at_change=True)
+        m = tr.P_trace.shape[0]
+        parts.append((G[:m], y[:m], times[:m], tr))
+        if m == G.shape[0] or not tr.changes.size:
+            break
+        k = first + m  # the next sample after the alarm
+        if k >= ctx.q.size - reg.delay - 2:
+            break
+        G, y, times = _svf_rows_from(ctx, reg, k)
+        first = k
+        if G.shape[0] == 0:
+            break
+    offsets = np.cumsum([0] + [p[0].shape[0] for p in parts[:-1]])
+    last = parts[-1][3]
+    track = RLSTrack(
+        alpha=np.concatenate([p[3].alpha for p in parts]),
+        P_diag=np.concatenate([p[3].P_diag for p in parts]),
+        P_trace=np.concatenate([p[3].P_trace for p in parts]),
+        eps=np.concatenate([p[3].eps for p in parts]),
+        updated=np.concatenate([p[3].updated for p in parts]),
+        skipped=sum(p[3].skipped for p in parts),
+        max_trace=max(p[3].max_trace for p in parts),
+        alpha_final=last.alpha_final,
+        P_final=last.P_final,
+        n_updates=sum(p[3].n_updates for p in parts),
+        changes=np.concatenate([o + p[3].changes for o, p in zip(offsets, parts, strict=True)]),
+    )
+    G = np.concatenate([p[0] for p in parts])
+    y = np.concatenate([p[1] for p in parts])
+    times = np.concatenate([p[2] for p in parts])
+    return G, y, times, track
 
 
 def _discrete_stds(alpha, cov, T, offset):

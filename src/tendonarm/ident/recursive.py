@@ -68,12 +68,16 @@ __all__ = ["WINDUP_SCHEMES", "RLSTrack", "RecursiveLeastSquares", "forgetting_fa
 #: Names accepted by ``windup=``, in the order of the kernel's mode codes 0..3.
 WINDUP_SCHEMES = ("none", "conditional", "directional", "bounded")
 
-_OK, _NOT_PD, _NOT_FINITE = 0, 1, 2
+_OK, _NOT_PD, _NOT_FINITE, _CHANGED = 0, 1, 2, 3
 
 
 def _no_detection(n: int):
     """The kernels' change-detection arguments (det, dstate, P_reset, c_out) switched off."""
     return np.zeros(5), np.zeros(4), np.zeros((n, n)), np.zeros(0, dtype=np.bool_)
+
+
+#: det[4] of the kernels: 1 stops the run after the row of an alarm (status _CHANGED).
+_STOP_AT_CHANGE = 4
 
 
 def forgetting_factor(Tf: float, T: float) -> float:
@@ -195,12 +199,12 @@ def _rls_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out,
             v[i] = s
             r += g[i] * s
         if det[0] > 0.0:
-            action, dstate[0], dstate[1], dstate[2], dstate[3] = _cusum_step(
+            alarm, dstate[0], dstate[1], dstate[2], dstate[3] = _cusum_step(
                 dstate[0], dstate[1], dstate[2], dstate[3], e, r, det[0], det[1], det[2],
-                det[3], det[4],
+                det[3],
             )  # fmt: skip
-            c_out[k] = action == 1
-            if action > 0:  # a change: start afresh from the reset covariance
+            c_out[k] = alarm
+            if alarm:  # a change: start afresh from the reset covariance
                 r = 0.0
                 for i in range(n):
                     s = 0.0
@@ -262,6 +266,8 @@ def _rls_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out,
             tr_out[k] = tr
             e_out[k] = e
             u_out[k] = updated
+        if det[0] > 0.0 and det[4] > 0.0 and c_out[k]:
+            return _CHANGED, k, skipped, max_tr, n_upd
     return _OK, -1, skipped, max_tr, n_upd
 
 
@@ -364,12 +370,12 @@ def _rls2_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out
             g0 = G[k, 0]
             g1 = G[k, 1]
             r = g0 * (p00 * g0 + p01 * g1) + g1 * (p01 * g0 + p11 * g1)
-            action, dstate[0], dstate[1], dstate[2], dstate[3] = _cusum_step(
+            alarm, dstate[0], dstate[1], dstate[2], dstate[3] = _cusum_step(
                 dstate[0], dstate[1], dstate[2], dstate[3], y[k] - (g0 * a0 + g1 * a1), r,
-                det[0], det[1], det[2], det[3], det[4],
+                det[0], det[1], det[2], det[3],
             )  # fmt: skip
-            c_out[k] = action == 1
-            if action > 0:  # a change: start afresh from the reset covariance
+            c_out[k] = alarm
+            if alarm:  # a change: start afresh from the reset covariance
                 p00 = P_reset[0, 0]
                 p01 = P_reset[0, 1]
                 p11 = P_reset[1, 1]
@@ -405,6 +411,8 @@ def _rls2_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out
             tr_out[k] = tr
             e_out[k] = e
             u_out[k] = updated
+        if det[0] > 0.0 and det[4] > 0.0 and c_out[k]:
+            return _CHANGED, k, skipped, max_tr, n_upd
     return _OK, -1, skipped, max_tr, n_upd
 
 
@@ -616,7 +624,7 @@ class RecursiveLeastSquares:
                 raise TendonarmError(f"detector must be a ChangeDetector, got {detector!r}")
             if T is None:
                 raise TendonarmError("a change detector needs the sample time T")
-            self._det = detector.settings(float(T))
+            self._det = np.append(detector.settings(float(T)), 0.0)  # [4]: stop at a change
             if P_reset is None:
                 self._P_reset = detector.reset * P.copy()
             else:
@@ -696,12 +704,11 @@ class RecursiveLeastSquares:
         if self.detector is not None:
             d, st = self._det, self._dstate
             r = g0 * (p00 * g0 + p01 * g1) + g1 * (p01 * g0 + p11 * g1)
-            action, st[0], st[1], st[2], st[3] = _cusum_step_py(
-                st[0], st[1], st[2], st[3], yk - (g0 * a0 + g1 * a1), r, *d
+            alarm, st[0], st[1], st[2], st[3] = _cusum_step_py(
+                st[0], st[1], st[2], st[3], yk - (g0 * a0 + g1 * a1), r, *d[:4]
             )
-            if action == 1:
+            if alarm:
                 self.changes.append(self._k)
-            if action > 0:
                 p00, p01, p11 = self._P_reset[0, 0], self._P_reset[0, 1], self._P_reset[1, 1]
                 self._s[2:] = [p00, p01, p11]
         e, updated, a0, a1, q00, q01, q11 = _rls2_step_py(
@@ -743,7 +750,7 @@ class RecursiveLeastSquares:
 
     # --- batch -----------------------------------------------------------------------
 
-    def _run_arrays(self, G, y, record, times, e_single=None):
+    def _run_arrays(self, G, y, record, times, e_single=None, stop_at_change=False):
         self._sync_arrays()
         alpha = self._alpha.copy()
         P = self._P.copy()
@@ -757,12 +764,20 @@ class RecursiveLeastSquares:
         u_out = np.zeros(shape[0], dtype=np.bool_)
         c_out = np.zeros(N if self.detector is not None else 0, dtype=np.bool_)
         dstate = self._dstate.copy()
+        det = self._det.copy()
+        det[_STOP_AT_CHANGE] = 1.0 if stop_at_change else 0.0
         kernel = _rls2_kernel if n == 2 else _rls_kernel
         status, row, skipped, max_tr, n_upd = kernel(
             G, y, alpha, P, self.beta, self._mode, self.threshold, self.P_max, record,
-            a_out, pd_out, tr_out, e_out, u_out, self._det, dstate, self._P_reset, c_out,
+            a_out, pd_out, tr_out, e_out, u_out, det, dstate, self._P_reset, c_out,
         )  # fmt: skip
-        if status != _OK:
+        if status == _CHANGED:  # stopped after the row of an alarm
+            N = row + 1
+            a_out, pd_out, tr_out, u_out, c_out = (
+                a_out[:N], pd_out[:N], tr_out[:N], u_out[:N], c_out[:N]
+            )
+            e_out = e_out[:N] if record else e_out
+        elif status != _OK:
             when = ""
             t_bad = None
             if times is not None:
@@ -788,7 +803,15 @@ class RecursiveLeastSquares:
         self._sync_scalars()
         return a_out, pd_out, tr_out, e_out, u_out, int(skipped), float(max_tr), int(n_upd)
 
-    def run(self, Gamma: Any, y: Any, *, record: bool = True, times: Any = None) -> RLSTrack:
+    def run(
+        self,
+        Gamma: Any,
+        y: Any,
+        *,
+        record: bool = True,
+        times: Any = None,
+        stop_at_change: bool = False,
+    ) -> RLSTrack:
         """Process many samples in the compiled kernel, continuing from the current state.
 
         Parameters
@@ -802,6 +825,10 @@ class RecursiveLeastSquares:
             state, skip count and largest trace are returned).
         times : array_like, shape (n_samples,), optional
             Time of each row [s], used in error messages.
+        stop_at_change : bool
+            Stop after the row at which the change detector raises an alarm (the
+            track then has fewer rows than Gamma), e.g. to restart the regressors'
+            filters on the new environment (:func:`~tendonarm.ident.offline.fit_recursive`).
 
         Returns
         -------
@@ -822,7 +849,7 @@ class RecursiveLeastSquares:
         if not (np.all(np.isfinite(G)) and np.all(np.isfinite(yy))):
             raise TendonarmError("Gamma and y must be finite (NaN or inf found)")
         a_out, pd_out, tr_out, e_out, u_out, skipped, max_tr, n_upd = self._run_arrays(
-            G, yy, record, times
+            G, yy, record, times, stop_at_change=stop_at_change
         )
         return RLSTrack(
             alpha=a_out,
