@@ -1,4 +1,4 @@
-"""``tendonarm identify``: Ke and De of the environment from a CSV log.
+"""``tendonarm identify``: a contact model of the environment from a CSV log or a simulate folder.
 
 Every bad input (a malformed log, a missing column, an option that does not fit
 the method) is a :class:`~tendonarm.errors.TendonarmError`: the command group
@@ -32,8 +32,88 @@ def _write_png(fig, path: Path) -> None:
         fig.savefig(fh, format="png", dpi=110)
 
 
+def _read_simulate_folder(folder: Path):
+    """The measured contact channels of a ``tendonarm simulate`` output folder.
+
+    Reads ``log.json`` (the environment and the channel names) and ``log.csv``:
+    for a joint contact the measured angle ``q_meas_<j>`` and torque
+    ``tau_ext_meas_<j>`` of the contact joint (sign-flipped for a contact on the
+    negative side, so that the contact is entered towards +q); for a Cartesian
+    object the measured normal force ``F_n_meas`` and the ``penetration``.
+    Returns ``(t, q, tau, columns, T)``. (The one place that knows the folder's
+    layout: the Parquet logs of the sweep module are to be read here too.)
+    """
+    from tendonarm.errors import LogFormatError
+    from tendonarm.io.logs import read_log
+
+    side_car = folder / "log.json"
+    if not side_car.is_file():
+        raise LogFormatError(
+            f"{folder} is a folder without log.json; give a CSV log or a tendonarm simulate "
+            "output folder"
+        )
+    try:
+        meta = json.loads(side_car.read_text(encoding="utf-8"))
+        env = meta["params"]["environment"]
+        channels = meta["channels"]
+        time_col = meta["time"]["column"]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise LogFormatError(f"{side_car} is not a tendonarm log sidecar ({exc})") from None
+    kind = env.get("kind")
+    if kind == "joint":
+        j = int(env["joint"]) + 1
+        angle, torque = f"q_meas_{j}", f"tau_ext_meas_{j}"
+        sign = 1.0 if float(env.get("side", 1)) > 0 else -1.0
+    elif kind in ("wall", "object"):
+        angle, torque, sign = "penetration", "F_n_meas", 1.0
+    else:
+        raise LogFormatError(f"{side_car}: the environment kind {kind!r} has no contact to identify")
+    missing = [c for c in (angle, torque) if c not in channels]
+    if missing:
+        raise LogFormatError(
+            f"{side_car}: the {kind} contact needs the channels {', '.join(missing)}, which this "
+            "log does not have"
+        )
+    data = read_log(folder / "log.csv", time_col, angle, torque)
+    return data.t, sign * data.q, sign * data.tau, (time_col, angle, torque), data
+
+
 @click.command("identify")
-@click.argument("log", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("log", type=click.Path(path_type=Path))
+@click.option(
+    "--model",
+    type=click.Choice(["kv", "hc", "auto"]),
+    default="kv",
+    show_default=True,
+    help="kv: Kelvin-Voigt; hc: Hunt-Crossley k d^n + lambda d^n dd; auto: the one that "
+    "predicts held-out contacts better and has the lower BIC.",
+)
+@click.option(
+    "--contact",
+    type=click.Choice(["auto", "all"]),
+    default="auto",
+    show_default=True,
+    help="auto: detect the contact segments and the sensor offset; all: the whole log is contact.",
+)
+@click.option(
+    "--contact-threshold",
+    type=float,
+    default=None,
+    metavar="NM",
+    help="Contact begins above this offset-corrected torque [Nm] (default: 6 noise sigmas).",
+)
+@click.option(
+    "--detect-changes",
+    is_flag=True,
+    help="Detect abrupt changes of the environment (rls, svf-rls) and reset the covariance.",
+)
+@click.option(
+    "--online",
+    type=click.Choice(["single-stage", "two-stage"]),
+    default=None,
+    help="On-line Hunt-Crossley estimator of --model hc with a recursive method "
+    "[default: single-stage].",
+)
 @click.option(
     "--method",
     type=click.Choice(["oe", "ls", "rls", "svf-rls"]),
@@ -83,6 +163,11 @@ def _write_png(fig, path: Path) -> None:
 )
 def identify(
     log: Path,
+    model: str,
+    contact: str,
+    contact_threshold: float | None,
+    detect_changes: bool,
+    online: str | None,
     method: str,
     time_col: str,
     angle_col: str,
@@ -97,11 +182,15 @@ def identify(
     degrees: bool,
     svf_cut: float | None,
 ) -> None:
-    """Identify the stiffness Ke and damping De of the environment from LOG.
+    """Identify a contact model of the environment from LOG.
 
-    LOG is a CSV file with a header row; the default columns are time [s],
-    theta [rad] and tau_ext [Nm]; other columns are ignored. The model is
-    tau_ext = Ke (theta - q_c) + De dtheta/dt.
+    LOG is a CSV file with a header row (default columns time [s], theta [rad],
+    tau_ext [Nm]; others are ignored) or a `tendonarm simulate` output folder,
+    whose measured contact channels are found from its log.json. The contact is
+    entered towards +theta. Kelvin-Voigt: tau_ext = Ke (theta - q_c) + De
+    dtheta/dt; Hunt-Crossley: k d^n + lambda d^n dd with d = theta - q_c > 0.
+    Every result ends with a verdict, "good" or "poor: <reason>"; a poor one
+    also prints one "warning: ..." line on stderr (the exit code stays 0).
     """
     # Check the options against each other before reading anything.
     if track is not None and method not in _RECURSIVE:
@@ -126,44 +215,78 @@ def identify(
         raise TendonarmError(f"--plot {plot_dir} exists and is not a folder")
     if track is not None and track.exists() and track.is_dir():
         raise TendonarmError(f"--track {track} is a folder; give a CSV file name")
+    if detect_changes and method not in _RECURSIVE:
+        raise TendonarmError(
+            f"--detect-changes needs a recursive method (--method rls or svf-rls), not {method!r}"
+        )
+    if detect_changes and model != "kv":
+        raise TendonarmError("--detect-changes applies to --model kv, not --model " + model)
+    if online is not None and not (model == "hc" and method in _RECURSIVE):
+        raise TendonarmError("--online applies to --model hc with --method rls or svf-rls")
+    if track is not None and model != "kv":
+        raise TendonarmError("--track writes the recursive Kelvin-Voigt track; use --model kv")
+    if contact_threshold is not None and not (contact_threshold > 0 and contact_threshold < 1e300):
+        raise TendonarmError(
+            f"--contact-threshold must be a positive torque [Nm], got {contact_threshold}"
+        )
+    if contact_threshold is not None and contact == "all":
+        raise TendonarmError("--contact-threshold applies to --contact auto, not --contact all")
 
     from tendonarm.io.logs import read_log
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        data = read_log(log, time_col, angle_col, torque_col, degrees=degrees, resample=resample)
+        if log.is_dir():
+            given = [name for name, v, default in (
+                ("--time", time_col, "time"), ("--angle", angle_col, "theta"),
+                ("--torque", torque_col, "tau_ext"), ("--degrees", degrees, False),
+                ("--resample", resample, False)) if v != default]  # fmt: skip
+            if given:
+                raise TendonarmError(
+                    f"{', '.join(given)} do not apply to a simulate folder (its log.json names "
+                    "the channels); leave them out"
+                )
+            t, q, tau, columns, data = _read_simulate_folder(log)
+        else:
+            data = read_log(log, time_col, angle_col, torque_col, degrees=degrees, resample=resample)
+            t, q, tau, columns = data.t, data.q, data.tau, data.columns
     for w in caught:
         click.echo(f"warning: {w.message}", err=True)
 
-    from tendonarm.ident.offline import identify as run_identification
+    from tendonarm.ident.contact_ident import identify_contact
 
-    options: dict = {"offset": offset}
-    if method != "rls":
-        options["svf_cut"] = svf_cut
-    if method in _RECURSIVE:
-        options["Tf"] = forgetting_time
-        options["windup"] = windup
-    result = run_identification(data.t, data.q, data.tau, method, **options)
+    result = identify_contact(
+        t, q, tau, model=model, method=method, contact=contact,
+        contact_threshold=contact_threshold, offset=offset, Tf=forgetting_time, windup=windup,
+        svf_cut=svf_cut, detect_changes=detect_changes, online=online or "single-stage",
+    )  # fmt: skip
     if data.resampled:
-        result.details.setdefault("notes", []).insert(
+        result.notes.insert(
             0,
             f"the log's {data.n_raw} irregular samples were interpolated linearly onto a "
             f"uniform grid of {data.n_samples} samples at {data.T * 1e3:.4g} ms",
         )
+    base = result.base
+    if track is not None and (base is None or base.track is None):
+        raise TendonarmError("--track: this identification has no recursive track")
 
     # Outputs, each atomic, only after the identification succeeded.
     if track is not None:
-        result.track.to_csv(track)
+        base.track.to_csv(track)
     if plot_dir is not None:
+        from tendonarm.ident.contact_plot import plot_contact
+
         plot_dir.mkdir(parents=True, exist_ok=True)
-        stem = log.stem
-        _write_png(result.plot(), plot_dir / f"{stem}_{method}_fit.png")
-        if result.residuals is not None:
-            _write_png(result.residuals.plot(), plot_dir / f"{stem}_{method}_residuals.png")
+        stem = log.stem if not log.is_dir() else log.resolve().name
+        if base is not None and result.fit is None:
+            _write_png(base.plot(), plot_dir / f"{stem}_{method}_fit.png")
+            if base.residuals is not None:
+                _write_png(base.residuals.plot(), plot_dir / f"{stem}_{method}_residuals.png")
+        _write_png(plot_contact(result, title=stem), plot_dir / f"{stem}_contact.png")
     if as_json:
         out = result.to_dict()
         out["log"] = str(log)
-        out["columns"] = list(data.columns)
+        out["columns"] = list(columns)
         click.echo(json.dumps(out, allow_nan=False))
     else:
         click.echo(f"log         {log} ({data.n_samples} samples, T = {data.T * 1e3:.4g} ms)")
@@ -172,3 +295,5 @@ def identify(
             click.echo(f"track       {track}")
         if plot_dir is not None:
             click.echo(f"figures     {plot_dir}")
+    if result.verdict.warning:
+        click.echo(f"warning: {result.verdict.warning}", err=True)

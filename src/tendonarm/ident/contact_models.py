@@ -17,9 +17,9 @@ spread by several mrad, and a shared one costs 3-30 points of fit). The reported
 
 Both fits are physically bounded: Ke, De, k, lambda >= 0 and
 :data:`N_RANGE` for n. A bound at which the estimate stops is noted; it is
-*binding* when releasing it would improve the fit by more than
-:data:`BINDING_FIT_POINTS` (then the data ask for an unphysical value and the
-model is wrong for them).
+*binding* when releasing it would cut the residual RMS to less than
+:data:`BINDING_RESIDUAL_SHARE` of the bounded one (then the data ask for an
+unphysical value and the model is wrong for them).
 
 Kelvin-Voigt is linear in ``(Ke, De, -Ke q_c_i)``: bounded linear least squares
 (:func:`scipy.optimize.lsq_linear`). Hunt-Crossley is non-linear in n and the
@@ -42,7 +42,7 @@ import numpy as np
 from tendonarm.ident.result import _sum_of_products, nrmse_fit
 
 __all__ = [
-    "BINDING_FIT_POINTS",
+    "BINDING_RESIDUAL_SHARE",
     "N_RANGE",
     "ContactData",
     "ContactModelFit",
@@ -52,10 +52,12 @@ __all__ = [
 ]
 
 #: Sane range of the Hunt-Crossley exponent n.
-N_RANGE = (1.0, 3.0)
+N_RANGE = (0.5, 3.0)
 
-#: A bound is binding when releasing it improves the fit by more than this [% points].
-BINDING_FIT_POINTS = 1.0
+#: A bound is binding when releasing it leaves less than this share of the residual RMS
+#: (the "much better" of :mod:`tendonarm.ident.verdict`: the unbounded model is then
+#: another model that explains the data much better).
+BINDING_RESIDUAL_SHARE = 0.67
 
 #: Correlation of two parameters beyond which they are not separable by the data.
 ILL_POSED_CORRELATION = 0.999
@@ -123,7 +125,7 @@ class ContactModelFit:
     bounds_active : list of str
         Parameters stopped at a physical bound.
     binding : list of str
-        Those whose bound costs more than :data:`BINDING_FIT_POINTS` of fit, each
+        Those whose bound is binding (:data:`BINDING_RESIDUAL_SHARE`), each
         with the fit it would have without the bound.
     ill_posed : str or None
         Why the data do not determine the parameters, if they do not.
@@ -179,6 +181,11 @@ def _model(model, p, q, dq, q_c):
         return np.where(q > q_c, p["Ke"] * d + p["De"] * dq, 0.0)
     dn = d ** p["n"]
     return dn * (p["k"] + p["lambda"] * dq)
+
+
+def _binding(fit: float, fit_free: float) -> bool:
+    """Whether releasing a bound cuts the residual RMS below the binding share."""
+    return (100.0 - fit_free) < BINDING_RESIDUAL_SHARE * (100.0 - fit)
 
 
 def _weighted_qc(qc: np.ndarray, data: ContactData) -> float:
@@ -318,7 +325,7 @@ def fit_kelvin_voigt(
                         f"{name} held at its bound 0 (unbounded: {free[i]:.4g}, fit "
                         f"{fit_free:.1f} % instead of {fit:.1f} %)"
                     )
-                    if fit_free - fit > BINDING_FIT_POINTS:
+                    if _binding(fit, fit_free):
                         binding.append(f"{name} >= 0 (unbounded fit {fit_free:.1f} %)")
     if not offset:
         qc_seg = np.zeros(1)
@@ -564,7 +571,7 @@ def fit_hunt_crossley(
                 f"{name} held at its bound {text} (without it: {name} = {th2[i]:.4g}, "
                 f"fit {fit_free:.1f} % instead of {fit:.1f} %)"
             )
-            if fit_free - fit > BINDING_FIT_POINTS:
+            if _binding(fit, fit_free):
                 binding.append(f"{name} {text} (without it fit {fit_free:.1f} %)")
     cov = np.zeros((P, P))
     cov[np.ix_(cols, cols)] = _covariance(J[:, cols], rss, data.y.size)

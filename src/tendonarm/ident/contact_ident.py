@@ -1,0 +1,434 @@
+"""Identification of a real contact: segmentation, a model, and a verdict (``tendonarm identify``).
+
+:func:`identify_contact` chains the steps:
+
+1. :func:`~tendonarm.ident.contact.segment_contacts` (``contact="auto"``) finds the
+   contact segments and the force sensor's offset, or takes the whole log
+   (``contact="all"``, or a log found to be in contact throughout);
+2. the model, ``"kv"`` (Kelvin-Voigt), ``"hc"`` (Hunt-Crossley) or ``"auto"``:
+   both fitted, compared on held-out segments
+   (:func:`~tendonarm.ident.contact_models.cross_validate`) and by BIC; Hunt-Crossley
+   is chosen only when it wins both (it has one parameter more), and the reason
+   is recorded;
+3. the method: off-line (``ls``, ``oe``; for Hunt-Crossley both are its
+   non-linear least squares, the force being algebraic in the motion) or
+   recursive (``rls``, ``svf-rls``; for Hunt-Crossley the on-line estimators of
+   :mod:`tendonarm.ident.hunt_crossley_online`);
+4. a :class:`~tendonarm.ident.verdict.Verdict`.
+
+A Kelvin-Voigt log in continuous contact goes through today's estimators
+(:func:`tendonarm.ident.offline.identify`), unchanged and as fast as before, and
+is then checked against the physical bounds (Ke, De >= 0; a violated bound
+is replaced by the bounded least-squares fit, with a note). Intermittent contact
+is fitted inside the segments only (:mod:`tendonarm.ident.contact_models`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tendonarm.errors import TendonarmError
+from tendonarm.ident import offline
+from tendonarm.ident.contact import ContactSegmentation, segment_contacts
+from tendonarm.ident.contact_models import (
+    ContactData,
+    ContactModelFit,
+    cross_validate,
+    fit_hunt_crossley,
+    fit_kelvin_voigt,
+)
+from tendonarm.ident.result import IdentificationResult, _jsonable, _num
+from tendonarm.ident.verdict import Verdict, angle_quantum, judge
+
+__all__ = ["MODELS", "ContactIdentification", "identify_contact"]
+
+#: Values of ``model=`` (``--model``).
+MODELS = ("kv", "hc", "auto")
+
+_RECURSIVE = ("rls", "svf-rls")
+
+
+@dataclass(frozen=True, eq=False)
+class ContactIdentification:
+    """The identification of a contact (module docstring).
+
+    Attributes
+    ----------
+    model : str
+        The model reported, "kv" or "hc".
+    method : str
+    segmentation : ContactSegmentation
+    fit : ContactModelFit or None
+        The in-contact fit of ``model`` (None when today's estimator gave the
+        result and its values are within the bounds).
+    base : IdentificationResult or None
+        Today's Kelvin-Voigt estimator on the whole log (continuous contact).
+    alternative : ContactModelFit or None
+        The other model on the same samples (``model="auto"``, or intermittent contact).
+    selection : dict or None
+        ``model="auto"``: held-out RMS errors, BIC of both, and the reason.
+    online : dict or None
+        Hunt-Crossley on-line estimator summary (recursive methods).
+    changes : list of float or None
+        Detected change times [s] (``detect_changes``).
+    verdict : Verdict
+    source : str
+        Where the reported parameters come from: "base", "fit" or "online".
+    t, q, tau, dq : ndarray, shape (N,)
+        The log on its uniform grid [s, rad, Nm, rad/s] (for the figures).
+    notes : list of str
+    """
+
+    model: str
+    method: str
+    segmentation: ContactSegmentation
+    fit: ContactModelFit | None
+    base: IdentificationResult | None
+    alternative: ContactModelFit | None
+    selection: dict | None
+    online: dict | None
+    changes: list | None
+    verdict: Verdict
+    source: str
+    t: np.ndarray = field(repr=False)
+    q: np.ndarray = field(repr=False)
+    tau: np.ndarray = field(repr=False)
+    dq: np.ndarray = field(repr=False)
+    notes: list = field(default_factory=list)
+
+    # --- values ----------------------------------------------------------------------
+
+    def parameters(self) -> dict[str, float]:
+        """The model's parameters (Ke, De or k, n, lambda)."""
+        if self.source == "online":
+            return {"k": self.online["k"], "n": self.online["n"], "lambda": self.online["lambda"]}
+        if self.source == "fit":
+            return {k: v for k, v in self.fit.params.items() if k != "torque_offset"}
+        return {"Ke": self.base.Ke, "De": self.base.De}
+
+    @property
+    def q_c(self) -> float | None:
+        """Contact angle [rad] (None: not estimated, q measured from the contact)."""
+        if self.source == "base":
+            return self.base.q_c
+        return self.fit.q_c if (self.fit.n_par > 2 or self.model == "hc") else None
+
+    @property
+    def torque_offset(self) -> float:
+        """The force sensor's no-contact torque [Nm]."""
+        if self.fit is not None and "torque_offset" in self.fit.params:
+            return self.segmentation.torque_offset + self.fit.params["torque_offset"]
+        return self.segmentation.torque_offset
+
+    @property
+    def fit_percent(self) -> float:
+        """In-contact NRMSE fit of the torque [%] (of the off-line fit when there is one)."""
+        return self.fit.fit_percent if self.fit is not None else self.base.fit_percent
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary with the keys of ``tendonarm identify --json``."""
+        out: dict[str, Any] = self.base.to_dict() if self.base is not None else {}
+        out["method"] = self.method
+        out["model"] = self.model
+        for key in ("Ke", "De", "Ke_std", "De_std"):
+            out.pop(key, None)
+        for name, value in self.parameters().items():
+            out[name] = _num(value)
+            std = None
+            if self.source == "fit":
+                std = self.fit.stds.get(name)
+            elif self.source == "base":
+                std = getattr(self.base, f"{name}_std", None)
+            out[f"{name}_std"] = _num(std)
+        out["q_c"] = _num(self.q_c)
+        if self.fit is not None:
+            out["q_c_std"] = _num(self.fit.stds.get("q_c")) if self.q_c is not None else None
+            out["q_c_segments"] = [_num(v) for v in self.fit.q_c_segments]
+            out["correlation"] = {k: _num(v) for k, v in self.fit.correlation.items()}
+            out["bounds_active"] = list(self.fit.bounds_active)
+        out["torque_offset"] = _num(self.torque_offset)
+        seg = self.segmentation
+        out["segments"] = seg.times(self.t)
+        out["contact_fraction"] = seg.fraction
+        out["contact"] = {
+            "mode": seg.mode, "continuous": seg.continuous,
+            "threshold_on": _num(seg.threshold_on), "threshold_off": _num(seg.threshold_off),
+            "noise_std": _num(seg.noise_std),
+        }  # fmt: skip
+        out["fit_percent"] = _num(self.fit_percent)
+        out["verdict"] = self.verdict.text
+        if not self.verdict.good:
+            out["verdict_reasons"] = list(self.verdict.reasons)
+        if self.alternative is not None:
+            a = self.alternative
+            out["alternative"] = {"model": a.model, **{k: _num(v) for k, v in a.params.items()},
+                                  "fit_percent": _num(a.fit_percent)}  # fmt: skip
+        if self.selection is not None:
+            out["selection"] = _jsonable(self.selection)
+        if self.online is not None:
+            out["online"] = _jsonable(self.online)
+        if self.changes is not None:
+            out["changes"] = [float(c) for c in self.changes]
+        notes = list(out.get("details", {}).get("notes", [])) if self.base is not None else []
+        out["notes"] = notes + list(self.notes)
+        return out
+
+    def summary(self) -> str:
+        """A few human-readable lines."""
+        lines = []
+        if self.source == "base" and self.fit is None:
+            lines = [ln for ln in self.base.summary().splitlines() if not ln.startswith("note")]
+            lines.insert(1, "model       kv (Kelvin-Voigt)")
+        else:
+            lines.append(f"method      {self.method}")
+            lines.append(f"model       {self.model} ({'Kelvin-Voigt' if self.model == 'kv' else 'Hunt-Crossley'})")
+            stds = self.fit.stds if self.source == "fit" else {}
+            units = {"Ke": "Nm/rad", "De": "Nm s/rad", "k": "Nm/rad^n", "n": "", "lambda": "Nm s/rad^(n+1)"}
+            for name, v in self.parameters().items():
+                s = stds.get(name)
+                tail = f" +- {s:.3g}" if s is not None and math.isfinite(s) else ""
+                lines.append(f"{name:<11} {v:.6g}{tail} {units[name]}".rstrip())
+            if self.q_c is not None:
+                s = self.fit.stds.get("q_c") if self.fit is not None else None
+                tail = f" +- {s:.3g}" if s is not None and math.isfinite(s) else ""
+                lines.append(f"q_c         {self.q_c:.6g}{tail} rad")
+            lines.append(f"fit         {self.fit_percent:.2f} % (in-contact torque, NRMSE)")
+        seg = self.segmentation
+        lines.append(
+            f"contact     {seg.n_segments} segment(s), {100 * seg.fraction:.1f} % of the time"
+            + ("" if seg.continuous else f", sensor offset {seg.torque_offset:.4g} Nm")
+        )
+        if self.selection is not None:
+            lines.append(f"selection   {self.selection['reason']}")
+        if self.changes is not None:
+            lines.append(f"changes     {len(self.changes)} detected" +
+                         (f" at {', '.join(f'{c:.3f}' for c in self.changes)} s" if self.changes else ""))  # fmt: skip
+        lines.append(f"verdict     {self.verdict.text}")
+        notes = list(self.base.details.get("notes", [])) if self.base is not None else []
+        for note in notes + list(self.notes):
+            lines.append(f"note        {note}")
+        return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- pipeline
+
+
+def _contact_data(ctx, seg: ContactSegmentation) -> ContactData:
+    idx = seg.index()
+    return ContactData(
+        ctx.t[idx], ctx.q[idx], ctx.dq_s[idx], ctx.tau[idx] - seg.torque_offset,
+        seg.segment_ids(), seg.n_segments,
+    )  # fmt: skip
+
+
+def _fit(model: str, data: ContactData, seg: ContactSegmentation, offset: bool,
+         kv: ContactModelFit | None = None) -> ContactModelFit:  # fmt: skip
+    if model == "kv":
+        return fit_kelvin_voigt(data, offset=offset)
+    return fit_hunt_crossley(data, kv=kv, fit_offset=seg.continuous)
+
+
+def _select(data: ContactData, kv: ContactModelFit, hc: ContactModelFit) -> tuple[str, dict]:
+    cv = {"kv": cross_validate(data, "kv"), "hc": cross_validate(data, "hc")}
+    bic = {"kv": kv.bic, "hc": hc.bic}
+    hc_wins = cv["hc"] < cv["kv"] and bic["hc"] < bic["kv"] and not hc.ill_posed
+    if hc.ill_posed:
+        reason = f"kv: the Hunt-Crossley fit is ill-posed ({hc.ill_posed})"
+    elif hc_wins:
+        reason = (
+            f"hc: lower held-out RMS error ({cv['hc']:.4g} vs {cv['kv']:.4g} Nm) and lower "
+            f"BIC ({bic['hc']:.1f} vs {bic['kv']:.1f})"
+        )
+    elif cv["hc"] < cv["kv"]:
+        reason = (
+            f"kv: Hunt-Crossley's held-out error is lower ({cv['hc']:.4g} vs {cv['kv']:.4g} "
+            f"Nm) but its BIC is not ({bic['hc']:.1f} vs {bic['kv']:.1f}): the simpler model"
+        )
+    else:
+        reason = (
+            f"kv: Hunt-Crossley does not predict held-out segments better ({cv['hc']:.4g} vs "
+            f"{cv['kv']:.4g} Nm)"
+        )
+    return ("hc" if hc_wins else "kv"), {"held_out_rms": cv, "bic": bic, "reason": reason}
+
+
+def _penetration_steps(data: ContactData, q_c_seg: list) -> tuple[float, float]:
+    """Span of the angle in contact (central 90 %) in angle quanta, and the quantum."""
+    quantum = angle_quantum(data.q)
+    if not math.isfinite(quantum) or quantum <= 0:
+        return math.inf, quantum
+    lo, hi = np.quantile(data.q, [0.05, 0.95])
+    return float(hi - lo) / quantum, quantum
+
+
+def identify_contact(
+    t: Any,
+    q: Any,
+    tau: Any,
+    *,
+    model: str = "kv",
+    method: str = "ls",
+    contact: str = "auto",
+    contact_threshold: float | None = None,
+    offset: bool = False,
+    Tf: float | None = None,
+    windup: str = "bounded",
+    svf_cut: float | None = None,
+    detect_changes: bool = False,
+    online: str = "single-stage",
+    resample: bool = False,
+) -> ContactIdentification:
+    """Identify a contact model from a log (module docstring).
+
+    Parameters
+    ----------
+    t, q, tau : array_like, shape (N,)
+        Time [s], joint angle [rad] (contact towards +q), torque [Nm].
+    model : {"kv", "hc", "auto"}
+    method : {"ls", "oe", "rls", "svf-rls"}
+    contact : {"auto", "all"}
+    contact_threshold : float, optional
+        Hysteresis threshold on the offset-corrected torque [Nm].
+    offset : bool
+        Estimate q_c for a Kelvin-Voigt log in continuous contact (intermittent
+        contact and Hunt-Crossley always estimate it).
+    Tf, windup : see :func:`~tendonarm.ident.offline.fit_recursive`.
+    svf_cut : float, optional
+        SVF bandwidth [rad/s] of today's estimators.
+    detect_changes : bool
+        Change detection of the recursive Kelvin-Voigt methods.
+    online : {"single-stage", "two-stage"}
+        On-line Hunt-Crossley estimator (model hc with a recursive method).
+    resample : bool
+        Accept an irregular log by interpolating it onto a uniform grid.
+
+    Returns
+    -------
+    ContactIdentification
+    """
+    if model not in MODELS:
+        raise TendonarmError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
+    if method not in offline.METHODS:
+        raise TendonarmError(f"method must be one of {', '.join(offline.METHODS)}, got {method!r}")
+    if detect_changes and method not in _RECURSIVE:
+        raise TendonarmError(f"--detect-changes needs a recursive method (rls, svf-rls), not {method!r}")
+    if detect_changes and model != "kv":
+        raise TendonarmError("--detect-changes applies to --model kv (the recursive Kelvin-Voigt estimators)")
+    ctx = offline._Context(t, q, tau, resample)
+    seg = segment_contacts(ctx.t, ctx.q, ctx.tau, mode=contact, threshold=contact_threshold)
+    notes = list(ctx.notes) + list(seg.notes)
+    data = _contact_data(ctx, seg)
+    if data.y.size < 20:
+        raise TendonarmError(f"only {data.y.size} samples in contact; nothing to identify")
+    base = fit = alternative = selection = online_out = changes = None
+    gated_offset = offset or not seg.continuous
+    chosen = model
+    if model == "auto":
+        kv = fit_kelvin_voigt(data)
+        hc = fit_hunt_crossley(data, kv=kv, fit_offset=seg.continuous)
+        chosen, selection = _select(data, kv, hc)
+        fit, alternative = (hc, kv) if chosen == "hc" else (kv, hc)
+        if chosen == "kv" and seg.continuous:
+            fit = None  # today's estimator reports it
+    if chosen == "kv" and seg.continuous and fit is None:
+        options: dict[str, Any] = {"offset": offset}
+        if method != "rls":
+            options["svf_cut"] = svf_cut
+        if method in _RECURSIVE:
+            options.update(Tf=Tf, windup=windup, detect_changes=detect_changes)
+        base = offline.identify(ctx.t, ctx.q, ctx.tau, method, **options)
+        if detect_changes:
+            changes = list(base.details.get("changes", []))
+        if not (base.Ke >= 0 and base.De >= 0):
+            fit = fit_kelvin_voigt(data, offset=offset)
+            notes.append(
+                f"the {method} estimate Ke = {base.Ke:.4g}, De = {base.De:.4g} leaves the "
+                "physical range (Ke, De >= 0): the bounded least-squares fit is reported"
+            )
+    elif chosen == "kv" and fit is None:
+        fit = fit_kelvin_voigt(data)
+        if method in _RECURSIVE:
+            notes.append(
+                f"intermittent contact: {method} runs over the contact samples with a shared "
+                "contact angle; the bounded least-squares fit is reported beside it"
+            )
+            base = _recursive_in_contact(ctx, seg, data, method, Tf, windup, detect_changes)
+            if detect_changes:  # back from the contact samples' own time axis
+                idx = seg.index()
+                k = np.rint((np.asarray(base.details.get("changes", [])) - ctx.t[0]) / ctx.T)
+                changes = [float(ctx.t[idx[int(i)]]) for i in k.astype(int)]
+        elif method == "oe":
+            notes.append(
+                "intermittent contact: the output-error fit in the torque domain equals the "
+                "least-squares fit inside the segments"
+            )
+    elif chosen == "hc" and fit is None:
+        kv = fit_kelvin_voigt(data)
+        fit = fit_hunt_crossley(data, kv=kv, fit_offset=seg.continuous)
+        alternative = kv if not seg.continuous else None
+    if chosen == "kv" and alternative is None and not seg.continuous:
+        alternative = fit_hunt_crossley(data, kv=fit, fit_offset=False)
+    if chosen == "hc" and method in _RECURSIVE:
+        from tendonarm.ident.hunt_crossley_online import hunt_crossley_online
+
+        qc = np.asarray(fit.q_c_segments)[data.sid]
+        extra = fit.params.get("torque_offset", 0.0)
+        floor = seg.threshold_on if math.isfinite(seg.threshold_on) else 0.02 * float(np.ptp(data.y))
+        on = hunt_crossley_online(
+            data.t, data.q, data.dq, data.y - extra, qc, method=online, Tf=Tf, force_floor=floor
+        )
+        online_out = {**on.to_dict(), "given": "contact angles and offset of the off-line fit"}
+        notes.append(
+            f"{online} on-line Hunt-Crossley estimator, given the off-line contact angles; "
+            f"the off-line fit gives k = {fit.params['k']:.4g}, n = {fit.params['n']:.4g}, "
+            f"lambda = {fit.params['lambda']:.4g}"
+        )
+    if fit is not None:
+        notes.extend(fit.notes)
+    # verdict
+    steps, quantum = _penetration_steps(data, [])
+    other = None
+    if alternative is not None and selection is None:  # auto already compared, held out
+        other = (alternative.model, alternative.fit_percent, alternative.rms)
+    ref = fit
+    if ref is None:
+        e = base.residual
+        rms = float(np.sqrt(np.mean(e**2))) if e.size else math.nan
+        verdict = judge(chosen, base.fit_percent, penetration_steps=steps, quantum=quantum,
+                        other=other, rms=rms, whiteness=base.whiteness)  # fmt: skip
+    else:
+        from tendonarm.ident.whiteness import bartlett_test
+
+        e = data.y - ref.yhat
+        try:
+            white = bartlett_test(e) if np.ptp(e) > 0 else None
+        except TendonarmError:
+            white = None
+        verdict = judge(
+            chosen, ref.fit_percent, ill_posed=ref.ill_posed, binding=ref.binding,
+            penetration_steps=steps, quantum=quantum, other=other, rms=ref.rms, whiteness=white,
+        )  # fmt: skip
+    if online_out is not None:
+        source = "online"
+    elif fit is None or (base is not None and not seg.continuous):
+        source = "base"  # today's estimator, or the recursive one over the contacts
+    else:
+        source = "fit"
+    return ContactIdentification(
+        chosen, method, seg, fit, base, alternative, selection, online_out, changes, verdict,
+        source, ctx.t, ctx.q, ctx.tau, ctx.dq_s, notes,
+    )  # fmt: skip
+
+
+def _recursive_in_contact(ctx, seg, data, method, Tf, windup, detect_changes):
+    """Today's recursive estimator over the contact samples only (offset-corrected)."""
+    idx = seg.index()
+    t = ctx.T * np.arange(idx.size) + ctx.t[0]  # contact samples back to back
+    return offline.fit_recursive(
+        t, ctx.q[idx], ctx.tau[idx] - seg.torque_offset, method, Tf=Tf, offset=True,
+        windup=windup, detect_changes=detect_changes,
+    )  # fmt: skip
