@@ -97,7 +97,9 @@ def test_plot_writes_pngs(good_log, tmp_path):
     res = _run([good_log, "--method", "svf-rls", "--plot", d])
     assert res.exit_code == 0, res.output
     pngs = sorted(p.name for p in d.glob("*.png"))
-    assert pngs == ["contact_svf-rls_fit.png", "contact_svf-rls_residuals.png"]
+    assert pngs == [
+        "contact_contact.png", "contact_svf-rls_fit.png", "contact_svf-rls_residuals.png"
+    ]
     for p in d.glob("*.png"):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

@@ -175,6 +175,7 @@ class ContactIdentification:
             out["changes"] = [float(c) for c in self.changes]
         notes = list(out.get("details", {}).get("notes", [])) if self.base is not None else []
         out["notes"] = notes + list(self.notes)
+        out.setdefault("details", {})["notes"] = out["notes"]  # where they were before
         return out
 
     def summary(self) -> str:

@@ -1,0 +1,137 @@
+"""Contact segmentation, Hunt-Crossley fits and verdicts on seeded synthetic logs with known truth.
+
+Acceptance of issue 12: k and n within 2 %, lambda within 5 %, q_c within 1e-3 rad
+off-line; the on-line estimators within 5 % by the end of a 20 s log; an ill-posed
+case ends in a verdict, not in a precise-looking fit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tendonarm.errors import TendonarmError
+from tendonarm.ident.contact import segment_contacts
+from tendonarm.ident.contact_ident import identify_contact
+from tendonarm.ident.contact_models import ContactData, fit_kelvin_voigt
+from tendonarm.ident.hunt_crossley_online import hunt_crossley_online
+from tendonarm.ident.offline import _smooth_derivative, motion_bandwidth
+from tendonarm.ident.synthetic import synthetic_contact_log, synthetic_hunt_crossley_log
+
+K, N, LAM, QC, OFFSET, NOISE = 60.0, 1.5, 8.0, 0.1, 0.05, 0.002
+
+
+def _log(contact, seed):
+    return synthetic_hunt_crossley_log(
+        K, N, LAM, q_c=QC, contact=contact, torque_offset=OFFSET, noise_std=NOISE, rng=seed
+    )
+
+
+def _rel(a, b):
+    return abs(a / b - 1.0)
+
+
+@pytest.mark.parametrize("seed", [1, 3])
+def test_segmentation_finds_the_contacts_and_the_sensor_offset(seed):
+    t, q, tau = _log("intermittent", seed)
+    seg = segment_contacts(t, q, tau)
+    assert not seg.continuous and seg.n_segments >= 15
+    assert abs(seg.torque_offset - OFFSET) < 3 * NOISE
+    assert abs(seg.noise_std / NOISE - 1) < 0.3  # the free set keeps the contacts' faint ends
+    inside = seg.mask
+    assert np.all(q[inside] > QC - 1e-3)  # no free motion taken for contact
+    strong = K * np.maximum(q - QC, 0.0) ** N > 2 * seg.threshold_on
+    assert np.mean(inside[strong]) > 0.99  # every clear contact found
+    assert seg.fraction < np.mean(q > QC)
+
+
+@pytest.mark.parametrize("contact", ["intermittent", "held"])
+@pytest.mark.parametrize("seed", [1, 3])
+def test_hunt_crossley_offline_recovers_the_truth(contact, seed):
+    t, q, tau = _log(contact, seed)
+    res = identify_contact(t, q, tau, model="hc")
+    p = res.fit.params
+    print(contact, seed, p, res.q_c, res.torque_offset, res.fit_percent)
+    assert _rel(p["k"], K) < 0.02 and _rel(p["n"], N) < 0.02 and _rel(p["lambda"], LAM) < 0.05
+    assert abs(res.q_c - QC) < 1e-3
+    assert abs(res.torque_offset - OFFSET) < 3 * NOISE
+    assert res.segmentation.continuous == (contact == "held")
+    assert res.verdict.good, res.verdict
+    # the standard deviations cover the errors (within 4 sigma) and are not absurd
+    for name, truth in (("k", K), ("n", N), ("lambda", LAM)):
+        s = res.fit.stds[name]
+        assert 0 < s < 0.05 * truth and abs(p[name] - truth) < 4 * s + 1e-3 * truth
+    assert -1 <= res.fit.correlation["k/n"] <= 1
+    d = res.to_dict()
+    for key in ("model", "k", "n", "lambda", "q_c", "torque_offset", "segments",
+                "contact_fraction", "fit_percent", "verdict"):  # fmt: skip
+        assert key in d, key
+    assert d["model"] == "hc" and "Ke" not in d
+
+
+@pytest.mark.parametrize("method", ["single-stage", "two-stage"])
+@pytest.mark.parametrize("contact", ["intermittent", "held"])
+def test_hunt_crossley_online_within_5_percent_after_20_s(method, contact):
+    t, q, tau = _log(contact, 1)
+    dq, _ = _smooth_derivative(q, t[1] - t[0], motion_bandwidth(q, t[1] - t[0]))
+    on = hunt_crossley_online(t, q, dq, tau - OFFSET, QC, method=method, force_floor=10 * NOISE)
+    print(method, contact, on.k, on.n, on.lam)
+    assert t[-1] > 19.9
+    assert _rel(on.k, K) < 0.05 and _rel(on.n, N) < 0.05 and _rel(on.lam, LAM) < 0.05
+
+
+def test_online_through_identify_contact():
+    t, q, tau = _log("intermittent", 1)
+    res = identify_contact(t, q, tau, model="hc", method="rls", online="two-stage")
+    d = res.to_dict()
+    assert d["online"]["method"] == "two-stage"
+    assert _rel(d["k"], K) < 0.05 and _rel(d["lambda"], LAM) < 0.05
+
+
+def test_auto_picks_hunt_crossley_for_it_and_kelvin_voigt_for_a_kelvin_voigt_log():
+    t, q, tau = _log("intermittent", 3)
+    res = identify_contact(t, q, tau, model="auto")
+    assert res.model == "hc" and res.selection["reason"].startswith("hc:")
+    cv = res.selection["held_out_rms"]
+    assert cv["hc"] < cv["kv"]
+    t, q, tau = synthetic_contact_log(30.0, 3.8, q_c=0.02, duration=5.0, rng=21)
+    res = identify_contact(t, q, tau, model="auto", offset=True)
+    assert res.model == "kv" and res.selection["reason"].startswith("kv:")
+    assert abs(res.parameters()["Ke"] / 30.0 - 1) < 0.01
+
+
+def test_hunt_crossley_without_variation_of_penetration_ends_in_a_verdict():
+    """A joint held pressed with 0.5 mrad of motion: k and n cannot be told apart."""
+    t, q, tau = synthetic_contact_log(30.0, 0.5, duration=5.0, amplitude=5e-4, depth=0.05, rng=2)
+    res = identify_contact(t, q, tau, model="hc", contact="all")
+    assert res.verdict.text.startswith("poor: ill-posed"), res.verdict
+    assert res.verdict.warning and "penetration" in res.verdict.warning
+    assert res.to_dict()["verdict"].startswith("poor")
+
+
+def test_kelvin_voigt_bounds_are_noted_and_binding_when_they_cost():
+    rng = np.random.default_rng(0)
+    n = 4000
+    t = 1e-3 * np.arange(n)
+    q = 0.05 + 0.01 * np.sin(2 * np.pi * 2 * t)
+    dq = 0.01 * 2 * np.pi * 2 * np.cos(2 * np.pi * 2 * t)
+    data = ContactData(t, q, dq, 3.0 * q - 0.5 * dq + 1e-3 * rng.standard_normal(n),
+                       np.zeros(n, np.int64), 1)  # fmt: skip
+    fit = fit_kelvin_voigt(data)
+    assert fit.params["De"] == 0.0 and fit.bounds_active == ["De"]
+    assert fit.binding and "De >= 0" in fit.binding[0]
+    assert any("held at its bound" in note for note in fit.notes)
+
+
+def test_contact_options_are_checked():
+    t, q, tau = _log("intermittent", 1)
+    with pytest.raises(TendonarmError, match="above the largest"):
+        segment_contacts(t, q, tau, threshold=100.0)
+    with pytest.raises(TendonarmError, match="positive torque"):
+        segment_contacts(t, q, tau, threshold=-1.0)
+    with pytest.raises(TendonarmError, match="contact must be"):
+        segment_contacts(t, q, tau, mode="sometimes")
+    whole = segment_contacts(t, q, tau, mode="all")
+    assert whole.n_segments == 1 and whole.fraction == 1.0 and whole.torque_offset == 0.0
+    with pytest.raises(TendonarmError, match="detect-changes"):
+        identify_contact(t, q, tau, method="ls", detect_changes=True)
