@@ -227,7 +227,8 @@ def _summaries(names, values, cov, data, qc_seg, qc_col0):
     for a in range(len(cols)):
         for b in range(a + 1, len(cols)):
             i, j = cols[a], cols[b]
-            den = math.sqrt(cov[i, i] * cov[j, j]) if np.isfinite(cov[i, i] * cov[j, j]) else 0.0
+            vi, vj = cov[i, i], cov[j, j]
+            den = math.sqrt(vi * vj) if (np.isfinite(vi) and np.isfinite(vj)) else 0.0
             corr[f"{labels[a]}/{labels[b]}"] = float(cov[i, j] / den) if den > 0 else math.nan
     return stds, corr
 
