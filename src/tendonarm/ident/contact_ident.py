@@ -409,8 +409,11 @@ def identify_contact(
             white = bartlett_test(e) if np.ptp(e) > 0 else None
         except TendonarmError:
             white = None
+        binding = list(ref.binding)
+        if ref.model == "kv" and "Ke" in ref.bounds_active and not any("Ke" in b for b in binding):
+            binding.insert(0, "Ke >= 0: the torque does not rise with the angle (is there contact?)")
         verdict = judge(
-            chosen, ref.fit_percent, ill_posed=ref.ill_posed, binding=ref.binding,
+            chosen, ref.fit_percent, ill_posed=ref.ill_posed, binding=binding,
             penetration_steps=steps, quantum=quantum, other=other, rms=ref.rms, whiteness=white,
         )  # fmt: skip
     if online_out is not None:

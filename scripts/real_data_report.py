@@ -1,0 +1,133 @@
+"""Report of `tendonarm identify` over the real logs of ../shared/real: a table and a figure per family.
+
+Usage (from the repository root, with the package installed)::
+
+    python scripts/real_data_report.py [--real ../shared/real] [--out real-report]
+
+For every run of every family it runs the same identification as
+``tendonarm identify LOG --model auto --offset`` (contact segmentation on,
+Kelvin-Voigt against Hunt-Crossley on held-out segments and BIC) and writes
+into OUT:
+
+- ``report.md``: one row per run: chosen model, parameters, fit, contact
+  segments and fraction, verdict;
+- ``<family>.png``: per run, the torque against the penetration with both
+  models' curves over it, and the torque in time with the contact segments
+  shaded.
+
+The data are read where they are and never copied (their licences are in
+each family's README/PROVENANCE). A run the command refuses (the lever's
+free-motion run has no contact) is listed with its error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from tendonarm.errors import TendonarmError
+from tendonarm.ident.contact_ident import identify_contact
+from tendonarm.io.logs import read_log
+
+# family -> (folder, file patterns, (time, angle, torque) columns, read options)
+FAMILIES = {
+    "haptic-foam": ("tue-1dof-haptic", ("m2_?_foam.csv",), ("t_s", "theta_s_rad", "F_e_Nm"), {}),
+    "haptic-spring": ("tue-1dof-haptic", ("m2_?_spring.csv",), ("t_s", "theta_s_rad", "F_e_Nm"), {}),
+    "haptic-rigid-and-free": (
+        "tue-1dof-haptic", ("m2_?_rigid.csv", "m2_?_free_motion.csv"),
+        ("t_s", "theta_s_rad", "F_e_Nm"), {},
+    ),
+    "friction-damper": (
+        "brfd-friction-damper", ("brfd_*.csv",), ("time_s", "position_m", "force_N"), {},
+    ),
+    "prosthetic-ankle": (
+        "desr-prosthetic-ankle", ("desr_*.csv",), ("time_s", "angle_rad", "torque_Nm"), {},
+    ),
+    "sea-torsion-spring": (
+        "sea-torsion-spring", ("kt-*.csv",), ("time", "displacement", "torque_out"),
+        {"degrees": True, "resample": True},
+    ),
+}  # fmt: skip
+
+
+def _params(d: dict) -> str:
+    keys = ("Ke", "De") if d["model"] == "kv" else ("k", "n", "lambda")
+    return ", ".join(f"{k} {d[k]:.4g}" for k in keys if d.get(k) is not None)
+
+
+def run_family(real: Path, name: str, out: Path) -> list[str]:
+    """Identify every run of a family, draw its figure; return its table rows."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from tendonarm.ident.contact_plot import plot_contact
+
+    folder, patterns, cols, options = FAMILIES[name]
+    paths = sorted(p for pattern in patterns for p in (real / folder).glob(pattern))
+    rows = []
+    results = []
+    for path in paths:
+        try:
+            log = read_log(path, *cols, **options)
+            res = identify_contact(log.t, log.q, log.tau, model="auto", offset=True)
+        except TendonarmError as exc:
+            rows.append(f"| {name} | {path.name} | - | - | - | - | - | error: {exc} |")
+            continue
+        d = res.to_dict()
+        rows.append(
+            f"| {name} | {path.name} | {d['model']} | {_params(d)} | {d['fit_percent']:.1f} | "
+            f"{len(d['segments'])} | {100 * d['contact_fraction']:.0f} % | {d['verdict']} |"
+        )
+        results.append((path.stem, res))
+    if results:
+        n = len(results)
+        ncol = 2 if n > 1 else 1
+        nrow = math.ceil(n / ncol)
+        fig = Figure(figsize=(11 * ncol, 3.6 * nrow), layout="constrained")
+        grid = fig.subplots(nrow, 2 * ncol, squeeze=False,
+                            gridspec_kw={"width_ratios": [1, 1.6] * ncol})  # fmt: skip
+        for i, (stem, res) in enumerate(results):
+            r, c = divmod(i, ncol)
+            plot_contact(res, (grid[r, 2 * c], grid[r, 2 * c + 1]), title=stem)
+        for j in range(n, nrow * ncol):
+            r, c = divmod(j, ncol)
+            grid[r, 2 * c].set_visible(False)
+            grid[r, 2 * c + 1].set_visible(False)
+        fig.suptitle(f"{name} ({folder}): tendonarm identify --model auto --offset")
+        FigureCanvasAgg(fig)
+        fig.savefig(out / f"{name}.png", dpi=70)
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--real", type=Path, default=Path("..") / "shared" / "real")
+    parser.add_argument("--out", type=Path, default=Path("real-report"))
+    parser.add_argument("--family", action="append", choices=sorted(FAMILIES),
+                        help="only these families (repeatable)")  # fmt: skip
+    args = parser.parse_args(argv)
+    if not args.real.is_dir():
+        print(f"error: {args.real} is not a folder of real logs (give --real)", file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    lines = [
+        "# tendonarm identify over the real logs",
+        "",
+        f"Data: `{args.real}` (read in place). Command per run: `tendonarm identify LOG "
+        "--model auto --offset` with the family's columns.",
+        "",
+        "| family | run | model | parameters | fit [%] | segments | in contact | verdict |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name in args.family or list(FAMILIES):
+        lines += run_family(args.real, name, args.out)
+        print(f"{name}: done", file=sys.stderr)
+    (args.out / "report.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    print(f"wrote {args.out / 'report.md'} and {len(args.family or FAMILIES)} figures")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
