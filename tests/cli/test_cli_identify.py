@@ -220,3 +220,84 @@ def test_real_sea_torsion_spring_with_resampling(name, published):
     print(f"{name}: Ke = {d['Ke']:.2f} Nm/rad, published {published}")
     assert abs(d["Ke"] / published - 1) < 0.03
     assert any("interpolated" in n for n in d["details"]["notes"])
+
+
+# --------------------------------------------------------------------------- contact models
+
+
+@pytest.fixture(scope="module")
+def tap_log(tmp_path_factory):
+    from tendonarm.ident.synthetic import synthetic_hunt_crossley_log
+
+    t, q, tau = synthetic_hunt_crossley_log(60.0, 1.5, 8.0, q_c=0.1, torque_offset=0.05,
+                                            noise_std=0.002, rng=1)  # fmt: skip
+    path = tmp_path_factory.mktemp("logs") / "tap.csv"
+    write_log(path, t, q, tau)
+    return path
+
+
+def test_hunt_crossley_json_keys_and_a_good_verdict(tap_log):
+    res = subprocess.run(
+        [sys.executable, "-m", "tendonarm", "identify", str(tap_log), "--model", "hc", "--json"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert res.returncode == 0 and res.stderr == "", res.stderr
+    d = json.loads(res.stdout)
+    for key in ("model", "k", "n", "lambda", "q_c", "torque_offset", "segments",
+                "contact_fraction", "fit_percent", "verdict", "correlation"):  # fmt: skip
+        assert key in d, key
+    assert d["model"] == "hc" and d["verdict"] == "good" and "Ke" not in d
+    assert abs(d["k"] / 60 - 1) < 0.02 and abs(d["n"] / 1.5 - 1) < 0.02
+    assert abs(d["q_c"] - 0.1) < 1e-3 and abs(d["torque_offset"] - 0.05) < 0.006
+    assert len(d["segments"]) >= 15 and all(a < b for a, b in d["segments"])
+    assert 0.3 < d["contact_fraction"] < 0.7
+
+
+def test_model_auto_says_why(tap_log):
+    res = _run([tap_log, "--model", "auto"])
+    assert res.exit_code == 0, res.output
+    assert "model       hc" in res.output
+    assert "selection   hc: lower held-out RMS error" in res.output
+    assert "verdict     good" in res.output
+
+
+def test_kelvin_voigt_in_contact_segments_and_contact_all(tap_log):
+    res = _run([tap_log, "--model", "kv", "--json"])
+    d = json.loads(res.output.splitlines()[0])
+    assert d["model"] == "kv" and d["Ke"] > 0 and d["De"] >= 0 and len(d["segments"]) >= 15
+    print(d["verdict"])
+    res = _run([tap_log, "--model", "kv", "--contact", "all", "--offset", "--json"])
+    d_all = json.loads(res.output.splitlines()[0])
+    assert d_all["segments"] == [[0.0, pytest.approx(19.999)]] and d_all["contact_fraction"] == 1
+
+
+def test_detect_changes_reports_the_change_times(tmp_path):
+    t, q, tau = synthetic_contact_log(3.8, 3.85, duration=20.0, changes=((10.0, 9.2, 3.85),),
+                                      rng=1)  # fmt: skip
+    path = tmp_path / "step.csv"
+    write_log(path, t, q, tau)
+    res = _run([path, "--method", "svf-rls", "--forgetting-time", "1", "--detect-changes",
+                "--json"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output.splitlines()[0])
+    assert len(d["changes"]) == 1 and 10.0 < d["changes"][0] < 10.1
+    assert abs(d["Ke"] / 9.2 - 1) < 0.01
+
+
+def test_a_simulate_folder_is_read_by_its_log_json(tmp_path):
+    out = tmp_path / "sim"
+    sim = subprocess.run(
+        [sys.executable, "-m", "tendonarm", "simulate", "arm1x2", "--duration", "2.5",
+         "--out", str(out), "--no-figures", "--quiet"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert sim.returncode == 0, sim.stderr
+    res = _run([out, "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output.splitlines()[0])
+    assert d["columns"] == ["time", "q_meas_1", "tau_ext_meas_1"]
+    env = json.loads((out / "log.json").read_text())["params"]["environment"]
+    # the arm reaches the obstacle after about 1.2 s and stays: one contact segment
+    assert len(d["segments"]) == 1 and 1.0 < d["segments"][0][0] < 1.5
+    assert abs(d["q_c"] - env["q_c"]) < 0.03
+    assert d["verdict"].startswith(("good", "poor: "))
