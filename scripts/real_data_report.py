@@ -1,4 +1,4 @@
-"""Report of `tendonarm identify` over the real logs of ../shared/real: a table and a figure per family.
+"""Report of `tendonarm identify` over the real logs of ../shared/real: a table, figures.
 
 Usage (from the repository root, with the package installed)::
 
@@ -31,13 +31,15 @@ from tendonarm.errors import TendonarmError
 from tendonarm.ident.contact_ident import identify_contact
 from tendonarm.io.logs import read_log
 
+_HAPTIC = ("t_s", "theta_s_rad", "F_e_Nm")  # the slave lever's angle and contact torque
+
 # family -> (folder, file patterns, (time, angle, torque) columns, read options)
 FAMILIES = {
-    "haptic-foam": ("tue-1dof-haptic", ("m2_?_foam.csv",), ("t_s", "theta_s_rad", "F_e_Nm"), {}),
-    "haptic-spring": ("tue-1dof-haptic", ("m2_?_spring.csv",), ("t_s", "theta_s_rad", "F_e_Nm"), {}),
+    "haptic-foam": ("tue-1dof-haptic", ("m2_?_foam.csv",), _HAPTIC, {}),
+    "haptic-spring": ("tue-1dof-haptic", ("m2_?_spring.csv",), _HAPTIC, {}),
     "haptic-rigid-and-free": (
         "tue-1dof-haptic", ("m2_?_rigid.csv", "m2_?_free_motion.csv"),
-        ("t_s", "theta_s_rad", "F_e_Nm"), {},
+        _HAPTIC, {},
     ),
     "friction-damper": (
         "brfd-friction-damper", ("brfd_*.csv",), ("time_s", "position_m", "force_N"), {},

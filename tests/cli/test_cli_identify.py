@@ -98,7 +98,9 @@ def test_plot_writes_pngs(good_log, tmp_path):
     assert res.exit_code == 0, res.output
     pngs = sorted(p.name for p in d.glob("*.png"))
     assert pngs == [
-        "contact_contact.png", "contact_svf-rls_fit.png", "contact_svf-rls_residuals.png"
+        "contact_contact.png",
+        "contact_svf-rls_fit.png",
+        "contact_svf-rls_residuals.png",
     ]
     for p in d.glob("*.png"):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

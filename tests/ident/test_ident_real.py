@@ -117,8 +117,11 @@ def test_sea_springs_as_before(name, published):
 def test_sea_spring_2_mean_near_the_published_2155():
     """The published 2155.4 Nm/rad is the mean of spring 2's runs (1-5 Nm)."""
     Ke = []
-    runs = [p for p in sorted((REAL / "sea-torsion-spring").glob("kt-*.csv"))
-            if p.stem.split("-")[4] == "2"]  # kt-<amp>-<no>-<id>-<spring>-<date>-<time>
+    runs = [
+        p
+        for p in sorted((REAL / "sea-torsion-spring").glob("kt-*.csv"))
+        if p.stem.split("-")[4] == "2"
+    ]  # kt-<amp>-<no>-<id>-<spring>-<date>-<time>
     assert len(runs) == 5
     for path in runs:
         log = read_log(path, "time", "displacement", "torque_out", degrees=True, resample=True)

@@ -22,8 +22,9 @@ from tendonarm.io.logs import write_log
 @pytest.fixture(scope="module")
 def logs(tmp_path_factory):
     d = tmp_path_factory.mktemp("logs")
-    t, q, tau = synthetic_hunt_crossley_log(60.0, 1.5, 8.0, q_c=0.1, duration=4.0,
-                                            torque_offset=0.05, noise_std=0.002, rng=1)  # fmt: skip
+    t, q, tau = synthetic_hunt_crossley_log(
+        60.0, 1.5, 8.0, q_c=0.1, duration=4.0, torque_offset=0.05, noise_std=0.002, rng=1
+    )
     write_log(d / "tap.csv", t, q, tau)
     no_sidecar = d / "folder_without_sidecar"
     no_sidecar.mkdir()

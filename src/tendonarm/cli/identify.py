@@ -67,7 +67,9 @@ def _read_simulate_folder(folder: Path):
     elif kind in ("wall", "object"):
         angle, torque, sign = "penetration", "F_n_meas", 1.0
     else:
-        raise LogFormatError(f"{side_car}: the environment kind {kind!r} has no contact to identify")
+        raise LogFormatError(
+            f"{side_car}: the environment kind {kind!r} has no contact to identify"
+        )
     missing = [c for c in (angle, torque) if c not in channels]
     if missing:
         raise LogFormatError(
@@ -248,7 +250,9 @@ def identify(
                 )
             t, q, tau, columns, data = _read_simulate_folder(log)
         else:
-            data = read_log(log, time_col, angle_col, torque_col, degrees=degrees, resample=resample)
+            data = read_log(
+                log, time_col, angle_col, torque_col, degrees=degrees, resample=resample
+            )
             t, q, tau, columns = data.t, data.q, data.tau, data.columns
     for w in caught:
         click.echo(f"warning: {w.message}", err=True)

@@ -20,8 +20,8 @@ from tendonarm.ident.excitation import (
     prbs,
     white_noise,
 )
-from tendonarm.ident.offline import fit_least_squares, fit_output_error, fit_recursive, identify
 from tendonarm.ident.hunt_crossley_online import hunt_crossley_online
+from tendonarm.ident.offline import fit_least_squares, fit_output_error, fit_recursive, identify
 from tendonarm.ident.recursive import RecursiveLeastSquares, forgetting_factor
 from tendonarm.ident.result import IdentificationResult
 from tendonarm.ident.synthetic import synthetic_contact_log, synthetic_hunt_crossley_log

@@ -141,7 +141,9 @@ def _hysteresis(x, on, off, out):
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     d = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
-    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(), strict=True))
+    return list(
+        zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(), strict=True)
+    )
 
 
 def _slope(x: np.ndarray, y: np.ndarray) -> float:
@@ -323,6 +325,4 @@ def segment_contacts(
             f"{dropped} torque rise(s) dropped: the joint stayed below the angle at which "
             "the contacts begin (not a contact)"
         )
-    return ContactSegmentation(
-        mode, mask, tuple(segments), offset, sigma, on, off, False, notes
-    )
+    return ContactSegmentation(mode, mask, tuple(segments), offset, sigma, on, off, False, notes)

@@ -50,6 +50,7 @@ __all__ = ["MODELS", "ContactIdentification", "identify_contact"]
 MODELS = ("kv", "hc", "auto")
 
 _RECURSIVE = ("rls", "svf-rls")
+_NAMES = {"kv": "Kelvin-Voigt", "hc": "Hunt-Crossley"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -186,9 +187,15 @@ class ContactIdentification:
             lines.insert(1, "model       kv (Kelvin-Voigt)")
         else:
             lines.append(f"method      {self.method}")
-            lines.append(f"model       {self.model} ({'Kelvin-Voigt' if self.model == 'kv' else 'Hunt-Crossley'})")
+            lines.append(f"model       {self.model} ({_NAMES[self.model]})")
             stds = self.fit.stds if self.source == "fit" else {}
-            units = {"Ke": "Nm/rad", "De": "Nm s/rad", "k": "Nm/rad^n", "n": "", "lambda": "Nm s/rad^(n+1)"}
+            units = {
+                "Ke": "Nm/rad",
+                "De": "Nm s/rad",
+                "k": "Nm/rad^n",
+                "n": "",
+                "lambda": "Nm s/rad^(n+1)",
+            }
             for name, v in self.parameters().items():
                 s = stds.get(name)
                 tail = f" +- {s:.3g}" if s is not None and math.isfinite(s) else ""
@@ -206,8 +213,10 @@ class ContactIdentification:
         if self.selection is not None:
             lines.append(f"selection   {self.selection['reason']}")
         if self.changes is not None:
-            lines.append(f"changes     {len(self.changes)} detected" +
-                         (f" at {', '.join(f'{c:.3f}' for c in self.changes)} s" if self.changes else ""))  # fmt: skip
+            at = ", ".join(f"{c:.3f}" for c in self.changes)
+            lines.append(
+                f"changes     {len(self.changes)} detected" + (f" at {at} s" if at else "")
+            )
         lines.append(f"verdict     {self.verdict.text}")
         notes = list(self.base.details.get("notes", [])) if self.base is not None else []
         for note in notes + list(self.notes):
@@ -316,9 +325,13 @@ def identify_contact(
     if method not in offline.METHODS:
         raise TendonarmError(f"method must be one of {', '.join(offline.METHODS)}, got {method!r}")
     if detect_changes and method not in _RECURSIVE:
-        raise TendonarmError(f"--detect-changes needs a recursive method (rls, svf-rls), not {method!r}")
+        raise TendonarmError(
+            f"--detect-changes needs a recursive method (rls, svf-rls), not {method!r}"
+        )
     if detect_changes and model != "kv":
-        raise TendonarmError("--detect-changes applies to --model kv (the recursive Kelvin-Voigt estimators)")
+        raise TendonarmError(
+            "--detect-changes applies to --model kv (the recursive Kelvin-Voigt estimators)"
+        )
     ctx = offline._Context(t, q, tau, resample)
     seg = segment_contacts(ctx.t, ctx.q, ctx.tau, mode=contact, threshold=contact_threshold)
     notes = list(ctx.notes) + list(seg.notes)
@@ -326,7 +339,6 @@ def identify_contact(
     if data.y.size < 20:
         raise TendonarmError(f"only {data.y.size} samples in contact; nothing to identify")
     base = fit = alternative = selection = online_out = changes = None
-    gated_offset = offset or not seg.continuous
     chosen = model
     if model == "auto":
         kv = fit_kelvin_voigt(data)
@@ -378,7 +390,9 @@ def identify_contact(
 
         qc = np.asarray(fit.q_c_segments)[data.sid]
         extra = fit.params.get("torque_offset", 0.0)
-        floor = seg.threshold_on if math.isfinite(seg.threshold_on) else 0.02 * float(np.ptp(data.y))
+        floor = (
+            seg.threshold_on if math.isfinite(seg.threshold_on) else 0.02 * float(np.ptp(data.y))
+        )
         on = hunt_crossley_online(
             data.t, data.q, data.dq, data.y - extra, qc, method=online, Tf=Tf, force_floor=floor
         )
@@ -411,7 +425,9 @@ def identify_contact(
             white = None
         binding = list(ref.binding)
         if ref.model == "kv" and "Ke" in ref.bounds_active and not any("Ke" in b for b in binding):
-            binding.insert(0, "Ke >= 0: the torque does not rise with the angle (is there contact?)")
+            binding.insert(
+                0, "Ke >= 0: the torque does not rise with the angle (is there contact?)"
+            )
         verdict = judge(
             chosen, ref.fit_percent, ill_posed=ref.ill_posed, binding=binding,
             penetration_steps=steps, quantum=quantum, other=other, rms=ref.rms, whiteness=white,

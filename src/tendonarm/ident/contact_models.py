@@ -213,7 +213,9 @@ def _summaries(names, values, cov, data, qc_seg, qc_col0):
     n_mat = len(names)
     stds = {}
     for i, name in enumerate(names):
-        stds[name] = math.sqrt(cov[i, i]) if np.isfinite(cov[i, i]) and cov[i, i] >= 0 else math.inf
+        stds[name] = (
+            math.sqrt(cov[i, i]) if np.isfinite(cov[i, i]) and cov[i, i] >= 0 else math.inf
+        )
     w = np.bincount(data.sid, minlength=data.n_seg).astype(float)
     w /= w.sum()
     Cq = cov[qc_col0:, qc_col0:]
@@ -245,7 +247,12 @@ def _ill_posed(names, values, stds, corr) -> str | None:
         v, s = values[name], stds[name]
         if not math.isfinite(s):
             return f"{name} is not determined (singular information matrix)"
-        if name != "lambda" and name != "De" and abs(v) > 0 and s / abs(v) > ILL_POSED_RELATIVE_STD:
+        if (
+            name != "lambda"
+            and name != "De"
+            and abs(v) > 0
+            and s / abs(v) > ILL_POSED_RELATIVE_STD
+        ):
             return f"{name} is not determined ({v:.4g} +- {s:.3g})"
     return None
 

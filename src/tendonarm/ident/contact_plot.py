@@ -1,4 +1,4 @@
-"""Figures of a contact identification: force against penetration, and the contact segments in time."""
+"""Figures of a contact identification: torque against penetration, contact segments in time."""
 
 from __future__ import annotations
 
@@ -30,7 +30,7 @@ def _label(fit) -> str:
 
 
 def plot_contact(result: Any, ax: Any = None, *, title: str | None = None):
-    """Force against penetration with the models' curves, and the torque in time with the contacts shaded.
+    """Torque against penetration with the models' curves; the torque in time, contacts shaded.
 
     Parameters
     ----------
@@ -71,8 +71,8 @@ def plot_contact(result: Any, ax: Any = None, *, title: str | None = None):
         a1.plot(dd, _curve(f, dd + shift), color=f"C{i}", lw=1.6, label=_label(f))
     if not fits and result.base is not None:
         b = result.base
-        a1.plot(dd, b.Ke * dd, color="C0", lw=1.6,
-                label=f"Kelvin-Voigt (Ke {b.Ke:.3g}, De {b.De:.3g}; fit {b.fit_percent:.1f} %)")  # fmt: skip
+        text = f"Kelvin-Voigt (Ke {b.Ke:.3g}, De {b.De:.3g}; fit {b.fit_percent:.1f} %)"
+        a1.plot(dd, b.Ke * dd, color="C0", lw=1.6, label=text)
     a1.axhline(0.0, color="k", lw=0.5)
     a1.axvline(0.0, color="k", lw=0.5)
     a1.set_xlabel("penetration q - q_c [rad]" + (f" (q_c of {_NAMES[ref.model]})" if ref else ""))

@@ -87,7 +87,7 @@ def _two_stage_kernel(delta, dq, F, beta, n0, k0, lam0, p_kl, p_n, out):
         ln_d = math.log(delta[i])
         dn = math.exp(n_hat * ln_d)
         # stage 1: F = k delta^n + lambda delta^n dq with n = n_hat
-        e, updated, a0, a1, q00, q01, q11 = _rls2_step(
+        _, _, a0, a1, q00, q01, q11 = _rls2_step(
             a0, a1, p00, p01, p11, dn, dn * dq[i], F[i], beta, 0, 0.0, 1e300
         )
         p00 = q00
@@ -147,7 +147,9 @@ def hunt_crossley_online(
     OnlineHuntCrossley
     """
     if method not in ONLINE_METHODS:
-        raise TendonarmError(f"on-line method must be one of {', '.join(ONLINE_METHODS)}, got {method!r}")
+        raise TendonarmError(
+            f"on-line method must be one of {', '.join(ONLINE_METHODS)}, got {method!r}"
+        )
     t = np.asarray(t, float)
     q = np.asarray(q, float)
     dq = np.asarray(dq, float)
@@ -182,7 +184,7 @@ def hunt_crossley_online(
             start = (k0, 1.5, 0.0)
         k0, n0, l0 = (float(v) for v in start)
         track = np.empty((m, 3))
-        dscale = float(np.mean(delta ** n0))
+        dscale = float(np.mean(delta**n0))
         status, row = _two_stage_kernel(
             np.ascontiguousarray(delta), np.ascontiguousarray(dq), np.ascontiguousarray(F),
             beta, n0, k0, l0, 1e6 / dscale**2, 1e6 / float(np.mean(np.log(delta) ** 2)), track,

@@ -672,7 +672,9 @@ def fit_recursive(
     elif isinstance(detect_changes, ChangeDetector):
         detector = detect_changes
     elif detect_changes is not False:
-        raise TendonarmError(f"detect_changes must be a bool or a ChangeDetector, got {detect_changes!r}")
+        raise TendonarmError(
+            f"detect_changes must be a bool or a ChangeDetector, got {detect_changes!r}"
+        )
     P_reset = None
     if detector is not None:
         # the old estimate is kept as a prior that weighs as RESET_WINDOW / reset seconds

@@ -774,7 +774,11 @@ class RecursiveLeastSquares:
         if status == _CHANGED:  # stopped after the row of an alarm
             N = row + 1
             a_out, pd_out, tr_out, u_out, c_out = (
-                a_out[:N], pd_out[:N], tr_out[:N], u_out[:N], c_out[:N]
+                a_out[:N],
+                pd_out[:N],
+                tr_out[:N],
+                u_out[:N],
+                c_out[:N],
             )
             e_out = e_out[:N] if record else e_out
         elif status != _OK:
