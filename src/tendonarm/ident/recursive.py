@@ -634,6 +634,7 @@ class RecursiveLeastSquares:
         else:
             self._det, _, self._P_reset, _ = _no_detection(n)
         self.detector = detector
+        self._det_on = detector is not None
         self._dstate = np.zeros(4)
         self.changes: list[int] = []
         self._sync_scalars()
@@ -700,19 +701,11 @@ class RecursiveLeastSquares:
             self._run_arrays(G, np.array([float(y)]), True, None, e)
             return float(e[0])
         a0, a1, p00, p01, p11 = self._s
-        g0, g1, yk = float(gamma[0]), float(gamma[1]), float(y)
-        if self.detector is not None:
-            d, st = self._det, self._dstate
-            r = g0 * (p00 * g0 + p01 * g1) + g1 * (p01 * g0 + p11 * g1)
-            alarm, st[0], st[1], st[2], st[3] = _cusum_step_py(
-                st[0], st[1], st[2], st[3], yk - (g0 * a0 + g1 * a1), r, *d[:4]
-            )
-            if alarm:
-                self.changes.append(self._k)
-                p00, p01, p11 = self._P_reset[0, 0], self._P_reset[0, 1], self._P_reset[1, 1]
-                self._s[2:] = [p00, p01, p11]
+        if self._det_on:
+            p00, p01, p11 = self._detect(a0, a1, p00, p01, p11, gamma, y)
         e, updated, a0, a1, q00, q01, q11 = _rls2_step_py(
-            a0, a1, p00, p01, p11, g0, g1, yk, self.beta, self._mode, self.threshold, self.P_max,
+            a0, a1, p00, p01, p11, float(gamma[0]), float(gamma[1]), float(y), self.beta,
+            self._mode, self.threshold, self.P_max,
         )  # fmt: skip
         self._k += 1
         if not updated:
@@ -720,6 +713,20 @@ class RecursiveLeastSquares:
             return e
         self._commit(a0, a1, q00, q01, q11)
         return e
+
+    def _detect(self, a0, a1, p00, p01, p11, gamma, y):
+        """The change test of one streaming step; the covariance to update with."""
+        g0, g1 = float(gamma[0]), float(gamma[1])
+        st = self._dstate
+        r = g0 * (p00 * g0 + p01 * g1) + g1 * (p01 * g0 + p11 * g1)
+        alarm, st[0], st[1], st[2], st[3] = _cusum_step_py(
+            st[0], st[1], st[2], st[3], float(y) - (g0 * a0 + g1 * a1), r, *self._det[:4]
+        )
+        if alarm:
+            self.changes.append(self._k)
+            R = self._P_reset
+            return float(R[0, 0]), float(R[0, 1]), float(R[1, 1])
+        return p00, p01, p11
 
     def _commit(self, a0, a1, q00, q01, q11) -> None:
         if not (q00 > 0.0 and q11 > 0.0 and q00 * q11 - q01 * q01 > 0.0):
