@@ -43,7 +43,7 @@ FAMILIES = {
     ),
     "friction-damper": (
         "brfd-friction-damper", ("brfd_*.csv",), ("time_s", "position_m", "force_N"), {},
-    ),
+    ),  # linear: m and N
     "prosthetic-ankle": (
         "desr-prosthetic-ankle", ("desr_*.csv",), ("time_s", "angle_rad", "torque_Nm"), {},
     ),
@@ -92,7 +92,8 @@ def run_family(real: Path, name: str, out: Path) -> list[str]:
                             gridspec_kw={"width_ratios": [1, 1.6] * ncol})  # fmt: skip
         for i, (stem, res) in enumerate(results):
             r, c = divmod(i, ncol)
-            plot_contact(res, (grid[r, 2 * c], grid[r, 2 * c + 1]), title=stem)
+            units = ("m", "N") if name == "friction-damper" else ("rad", "Nm")
+            plot_contact(res, (grid[r, 2 * c], grid[r, 2 * c + 1]), title=stem, units=units)
         for j in range(n, nrow * ncol):
             r, c = divmod(j, ncol)
             grid[r, 2 * c].set_visible(False)

@@ -17,7 +17,7 @@ def _curve(fit, d):
     d = np.maximum(d, 0.0)
     if fit.model == "kv":
         return p["Ke"] * d
-    return p["k"] * d ** p["n"]
+    return p.get("torque_offset", 0.0) + p["k"] * d ** p["n"]
 
 
 def _label(fit) -> str:
@@ -29,7 +29,13 @@ def _label(fit) -> str:
     return f"{_NAMES[fit.model]} ({vals}; fit {fit.fit_percent:.1f} %)"
 
 
-def plot_contact(result: Any, ax: Any = None, *, title: str | None = None):
+def plot_contact(
+    result: Any,
+    ax: Any = None,
+    *,
+    title: str | None = None,
+    units: tuple[str, str] = ("rad", "Nm"),
+):
     """Torque against penetration with the models' curves; the torque in time, contacts shaded.
 
     Parameters
@@ -38,6 +44,8 @@ def plot_contact(result: Any, ax: Any = None, *, title: str | None = None):
     ax : sequence of two matplotlib Axes, optional
         (penetration panel, time panel); default: a new Figure.
     title : str, optional
+    units : (str, str)
+        Units of the angle and the torque columns (a linear log: "m", "N").
 
     Returns
     -------
@@ -51,43 +59,57 @@ def plot_contact(result: Any, ax: Any = None, *, title: str | None = None):
     else:
         a1, a2 = ax
         fig = a1.figure
+    u_q, u_tau = units
     seg = result.segmentation
     off = result.torque_offset
-    fits = [f for f in (result.fit, result.alternative) if f is not None]
-    ref = fits[0] if fits else None
     idx = seg.index()
     q = result.q[idx]
     y = result.tau[idx] - off
-    if ref is not None and len(ref.q_c_segments) == seg.n_segments:
-        qc = np.asarray(ref.q_c_segments)[seg.segment_ids()]
+    base = result.base if result.fit is None else None
+    # the reported model first: (label, curve of its own penetration, its mean contact angle)
+    models = []
+    if base is not None:
+        qc_b = base.q_c if base.q_c is not None else 0.0
+        text = f"Kelvin-Voigt (Ke {base.Ke:.3g}, De {base.De:.3g}; fit {base.fit_percent:.1f} %)"
+        models.append((text, lambda d, b=base: b.Ke * d, qc_b))  # today's: both ways
+    for f in (result.fit, result.alternative):
+        if f is not None:
+            models.append((_label(f), lambda d, f=f: _curve(f, d), f.q_c))
+    if result.fit is not None and len(result.fit.q_c_segments) == seg.n_segments:
+        qc = np.asarray(result.fit.q_c_segments)[seg.segment_ids()]
     else:
-        qc = np.full(q.size, result.q_c if result.q_c is not None else 0.0)
+        qc = np.full(q.size, models[0][2] if models else 0.0)
+    if not np.all(np.isfinite(qc)):  # no stiffness, no contact angle: from the lowest angle
+        qc = np.full(q.size, float(np.min(q)))
+    ref_qc = float(np.mean(qc))
     d = q - qc
     step = max(1, d.size // 6000)
     a1.plot(d[::step], y[::step], ".", ms=1.5, color="0.6", label="measured (in contact)")
     dd = np.linspace(min(0.0, float(np.min(d))), max(float(np.max(d)), 1e-12), 200)
-    for i, f in enumerate(fits):
-        shift = ref.q_c - f.q_c  # drawn over the first model's penetration axis
-        a1.plot(dd, _curve(f, dd + shift), color=f"C{i}", lw=1.6, label=_label(f))
-    if not fits and result.base is not None:
-        b = result.base
-        text = f"Kelvin-Voigt (Ke {b.Ke:.3g}, De {b.De:.3g}; fit {b.fit_percent:.1f} %)"
-        a1.plot(dd, b.Ke * dd, color="C0", lw=1.6, label=text)
+    for i, (label, curve, qc_m) in enumerate(models):
+        shift = ref_qc - qc_m if np.isfinite(qc_m) else 0.0  # over the first model's axis
+        a1.plot(dd, curve(dd + shift), color=f"C{i}", lw=1.6, label=label)
+    lo, hi = np.quantile(y, [0.002, 0.998])  # the data's range: a curve may run off
+    pad = 0.15 * (hi - lo) + 1e-12
+    a1.set_ylim(min(0.0, lo) - pad, hi + pad)
     a1.axhline(0.0, color="k", lw=0.5)
     a1.axvline(0.0, color="k", lw=0.5)
-    a1.set_xlabel("penetration q - q_c [rad]" + (f" (q_c of {_NAMES[ref.model]})" if ref else ""))
-    a1.set_ylabel("torque - sensor offset [Nm]")
+    first = models[0][0].split(" (")[0] if models else ""
+    a1.set_xlabel(f"penetration q - q_c [{u_q}]" + (f" (q_c of {first})" if first else ""))
+    a1.set_ylabel(f"torque - sensor offset [{u_tau}]")
     a1.legend(loc="upper left", fontsize="x-small")
     a1.grid(True, alpha=0.3)
     a2.plot(result.t, result.tau - off, color="0.35", lw=0.6, label="measured")
-    if ref is not None:
+    if base is not None:
+        a2.plot(base.t, base.yhat - off, color="C0", lw=0.8, label="Kelvin-Voigt")
+    elif result.fit is not None:
         pred = np.full(result.t.size, np.nan)
-        pred[idx] = ref.yhat
-        a2.plot(result.t, pred, color="C0", lw=0.8, label=f"{_NAMES[ref.model]} in contact")
+        pred[idx] = result.fit.yhat
+        a2.plot(result.t, pred, color="C0", lw=0.8, label=f"{_NAMES[result.fit.model]} in contact")
     for k, (s0, s1) in enumerate(seg.times(result.t)):
         a2.axvspan(s0, s1, color="C2", alpha=0.15, lw=0, label="contact" if k == 0 else None)
     a2.set_xlabel("time [s]")
-    a2.set_ylabel("torque - sensor offset [Nm]")
+    a2.set_ylabel(f"torque - sensor offset [{u_tau}]")
     a2.legend(loc="upper right", fontsize="x-small")
     a2.grid(True, alpha=0.3)
     head = f"{title}: " if title else ""
