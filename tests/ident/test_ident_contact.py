@@ -135,3 +135,26 @@ def test_contact_options_are_checked():
     assert whole.n_segments == 1 and whole.fraction == 1.0 and whole.torque_offset == 0.0
     with pytest.raises(TendonarmError, match="detect-changes"):
         identify_contact(t, q, tau, method="ls", detect_changes=True)
+
+
+def test_compiled_kernels_equal_their_python_source():
+    """The hysteresis and the two-stage kernel compiled and as plain Python (NUMBA_DISABLE_JIT)."""
+    from tendonarm.ident.contact import _hysteresis
+    from tendonarm.ident.hunt_crossley_online import _two_stage_kernel
+
+    x = np.sin(np.linspace(0, 20, 3000)) + 0.1 * np.random.default_rng(1).standard_normal(3000)
+    a = np.empty(x.size, np.bool_)
+    b = np.empty(x.size, np.bool_)
+    _hysteresis(x, 0.5, 0.1, a)
+    getattr(_hysteresis, "py_func", _hysteresis)(x, 0.5, 0.1, b)
+    np.testing.assert_array_equal(a, b)
+    assert 0 < a.mean() < 1
+    t, q, tau = _log("held", 2)
+    delta = q[:3000] - QC
+    dq = np.gradient(q[:3000], 1e-3)
+    F = np.maximum(tau[:3000] - OFFSET, 1e-3)
+    outs = [np.empty((3000, 3)), np.empty((3000, 3))]
+    args = (delta, dq, F, 1.0, 1.5, 50.0, 0.0, 1e6, 1e6)
+    assert _two_stage_kernel(*args, outs[0])[0] == 0
+    assert getattr(_two_stage_kernel, "py_func", _two_stage_kernel)(*args, outs[1])[0] == 0
+    np.testing.assert_allclose(outs[0], outs[1], rtol=1e-9, atol=1e-12)
