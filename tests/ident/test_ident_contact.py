@@ -149,7 +149,7 @@ def test_compiled_kernels_equal_their_python_source():
     getattr(_hysteresis, "py_func", _hysteresis)(x, 0.5, 0.1, b)
     np.testing.assert_array_equal(a, b)
     assert 0 < a.mean() < 1
-    t, q, tau = _log("held", 2)
+    _, q, tau = _log("held", 2)
     delta = q[:3000] - QC
     dq = np.gradient(q[:3000], 1e-3)
     F = np.maximum(tau[:3000] - OFFSET, 1e-3)
