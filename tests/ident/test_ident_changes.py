@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from tendonarm.errors import TendonarmError
-from tendonarm.ident.changes import ChangeDetector, _cusum_step_py
+from tendonarm.ident.changes import ChangeDetector, _change_test_step_py
 from tendonarm.ident.offline import fit_recursive
 from tendonarm.ident.recursive import RecursiveLeastSquares
 from tendonarm.ident.synthetic import synthetic_contact_log
@@ -85,7 +85,7 @@ def test_the_step_function_is_scalar_and_alarms_on_a_variance_jump():
     alarms = []
     for k in range(4000):
         e = rng.normal(0.0, 1.0 if k < 3000 else 30.0)
-        alarm, *state = _cusum_step_py(*state, e, 0.0, h, a_s, a_l, learn)
+        alarm, *state = _change_test_step_py(*state, e, 0.0, h, a_s, a_l, learn)
         assert all(isinstance(v, float) for v in state)
         if alarm:
             alarms.append(k)

@@ -30,7 +30,7 @@ test learns for ``learn`` seconds: the estimator converges in the first half,
 ``s2`` is the mean of ``v`` over the second (the new environment's own noise
 level).
 
-:func:`_cusum_step` is the detector as one scalar step (numba-compilable, no
+:func:`_change_test_step` is the detector as one scalar step (numba-compilable, no
 allocation), for the compiled RLS kernels of :mod:`tendonarm.ident.recursive`
 and for a control loop's own estimator; :class:`ChangeDetector` holds its
 settings.
@@ -50,7 +50,7 @@ __all__ = ["ChangeDetector"]
 
 
 @jit_inline
-def _cusum_step(m, s2, n, hold, e, r, h, a_s, a_l, learn):
+def _change_test_step(m, s2, n, hold, e, r, h, a_s, a_l, learn):
     """One step of the change test on the a-priori error ``e``, ``r = gamma^T P(t-1) gamma``.
 
     State ``(m, s2, n, hold)`` (start from zeros) and settings ``(h, a_s, a_l,
@@ -78,7 +78,7 @@ def _cusum_step(m, s2, n, hold, e, r, h, a_s, a_l, learn):
     return False, m, s2, n, hold
 
 
-_cusum_step_py = getattr(_cusum_step, "py_func", _cusum_step)
+_change_test_step_py = getattr(_change_test_step, "py_func", _change_test_step)
 
 
 @dataclass(frozen=True)

@@ -61,7 +61,7 @@ import numpy as np
 
 from tendonarm._jit import jit, jit_inline
 from tendonarm.errors import NumericalError, TendonarmError
-from tendonarm.ident.changes import ChangeDetector, _cusum_step, _cusum_step_py
+from tendonarm.ident.changes import ChangeDetector, _change_test_step, _change_test_step_py
 
 __all__ = ["WINDUP_SCHEMES", "RLSTrack", "RecursiveLeastSquares", "forgetting_factor"]
 
@@ -165,7 +165,7 @@ def _rls_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out,
                 tr_out, e_out, u_out, det, dstate, P_reset, c_out):  # fmt: skip
     """RLS over the rows of G (n_samples, n); alpha (n,) and P (n, n) updated in place.
 
-    With ``det[0] > 0`` the change detector :func:`~tendonarm.ident.changes._cusum_step`
+    With ``det[0] > 0`` the change detector :func:`~tendonarm.ident.changes._change_test_step`
     (settings ``det``, state ``dstate`` updated in place) runs on every a-priori
     error; on an alarm P becomes ``P_reset`` before the update and ``c_out[k]`` is set.
 
@@ -199,7 +199,7 @@ def _rls_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out,
             v[i] = s
             r += g[i] * s
         if det[0] > 0.0:
-            alarm, dstate[0], dstate[1], dstate[2], dstate[3] = _cusum_step(
+            alarm, dstate[0], dstate[1], dstate[2], dstate[3] = _change_test_step(
                 dstate[0], dstate[1], dstate[2], dstate[3], e, r, det[0], det[1], det[2],
                 det[3],
             )  # fmt: skip
@@ -370,7 +370,7 @@ def _rls2_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out
             g0 = G[k, 0]
             g1 = G[k, 1]
             r = g0 * (p00 * g0 + p01 * g1) + g1 * (p01 * g0 + p11 * g1)
-            alarm, dstate[0], dstate[1], dstate[2], dstate[3] = _cusum_step(
+            alarm, dstate[0], dstate[1], dstate[2], dstate[3] = _change_test_step(
                 dstate[0], dstate[1], dstate[2], dstate[3], y[k] - (g0 * a0 + g1 * a1), r,
                 det[0], det[1], det[2], det[3],
             )  # fmt: skip
@@ -719,7 +719,7 @@ class RecursiveLeastSquares:
         g0, g1 = float(gamma[0]), float(gamma[1])
         st = self._dstate
         r = g0 * (p00 * g0 + p01 * g1) + g1 * (p01 * g0 + p11 * g1)
-        alarm, st[0], st[1], st[2], st[3] = _cusum_step_py(
+        alarm, st[0], st[1], st[2], st[3] = _change_test_step_py(
             st[0], st[1], st[2], st[3], float(y) - (g0 * a0 + g1 * a1), r, *self._det[:4]
         )
         if alarm:
