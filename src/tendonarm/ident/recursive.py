@@ -54,20 +54,30 @@ processes arrays in a compiled kernel (the same source runs uncompiled under
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from tendonarm._jit import jit, jit_inline
 from tendonarm.errors import NumericalError, TendonarmError
+from tendonarm.ident.changes import ChangeDetector, _change_test_step, _change_test_step_py
 
 __all__ = ["WINDUP_SCHEMES", "RLSTrack", "RecursiveLeastSquares", "forgetting_factor"]
 
 #: Names accepted by ``windup=``, in the order of the kernel's mode codes 0..3.
 WINDUP_SCHEMES = ("none", "conditional", "directional", "bounded")
 
-_OK, _NOT_PD, _NOT_FINITE = 0, 1, 2
+_OK, _NOT_PD, _NOT_FINITE, _CHANGED = 0, 1, 2, 3
+
+
+def _no_detection(n: int):
+    """The kernels' change-detection arguments (det, dstate, P_reset, c_out) switched off."""
+    return np.zeros(5), np.zeros(4), np.zeros((n, n)), np.zeros(0, dtype=np.bool_)
+
+
+#: det[4] of the kernels: 1 stops the run after the row of an alarm (status _CHANGED).
+_STOP_AT_CHANGE = 4
 
 
 def forgetting_factor(Tf: float, T: float) -> float:
@@ -152,8 +162,12 @@ def _is_spd(P, L):
 
 @jit
 def _rls_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out, pd_out,
-                tr_out, e_out, u_out):  # fmt: skip
+                tr_out, e_out, u_out, det, dstate, P_reset, c_out):  # fmt: skip
     """RLS over the rows of G (n_samples, n); alpha (n,) and P (n, n) updated in place.
+
+    With ``det[0] > 0`` the change detector :func:`~tendonarm.ident.changes._change_test_step`
+    (settings ``det``, state ``dstate`` updated in place) runs on every a-priori
+    error; on an alarm P becomes ``P_reset`` before the update and ``c_out[k]`` is set.
 
     Returns (status, row, skipped, max_trace, n_updates): status 0 ok, 1 lost positive
     definiteness at ``row``, 2 non-finite values at ``row``.
@@ -184,6 +198,21 @@ def _rls_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out,
                 s += P[i, j] * g[j]
             v[i] = s
             r += g[i] * s
+        if det[0] > 0.0:
+            alarm, dstate[0], dstate[1], dstate[2], dstate[3] = _change_test_step(
+                dstate[0], dstate[1], dstate[2], dstate[3], e, r, det[0], det[1], det[2],
+                det[3],
+            )  # fmt: skip
+            c_out[k] = alarm
+            if alarm:  # a change: start afresh from the reset covariance
+                r = 0.0
+                for i in range(n):
+                    s = 0.0
+                    for j in range(n):
+                        P[i, j] = P_reset[i, j]
+                        s += P_reset[i, j] * g[j]
+                    v[i] = s
+                    r += g[i] * s
         updated = True
         if mode == 1 and not r > threshold:  # (6.12) conditional updating
             updated = False
@@ -237,6 +266,8 @@ def _rls_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out,
             tr_out[k] = tr
             e_out[k] = e
             u_out[k] = updated
+        if det[0] > 0.0 and det[4] > 0.0 and c_out[k]:
+            return _CHANGED, k, skipped, max_tr, n_upd
     return _OK, -1, skipped, max_tr, n_upd
 
 
@@ -318,7 +349,7 @@ _rls2_step_py = getattr(_rls2_step, "py_func", _rls2_step)
 
 @jit
 def _rls2_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out, pd_out,
-                 tr_out, e_out, u_out):  # fmt: skip
+                 tr_out, e_out, u_out, det, dstate, P_reset, c_out):  # fmt: skip
     """:func:`_rls_kernel` for two parameters, in scalars (:func:`_rls2_step`).
 
     Positive definiteness by the leading minors;
@@ -335,6 +366,19 @@ def _rls2_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out
     n_upd = 0
     max_tr = p00 + p11
     for k in range(N):
+        if det[0] > 0.0:
+            g0 = G[k, 0]
+            g1 = G[k, 1]
+            r = g0 * (p00 * g0 + p01 * g1) + g1 * (p01 * g0 + p11 * g1)
+            alarm, dstate[0], dstate[1], dstate[2], dstate[3] = _change_test_step(
+                dstate[0], dstate[1], dstate[2], dstate[3], y[k] - (g0 * a0 + g1 * a1), r,
+                det[0], det[1], det[2], det[3],
+            )  # fmt: skip
+            c_out[k] = alarm
+            if alarm:  # a change: start afresh from the reset covariance
+                p00 = P_reset[0, 0]
+                p01 = P_reset[0, 1]
+                p11 = P_reset[1, 1]
         e, updated, a0, a1, q00, q01, q11 = _rls2_step(
             a0, a1, p00, p01, p11, G[k, 0], G[k, 1], y[k], beta, mode, threshold, trace_max
         )
@@ -367,6 +411,8 @@ def _rls2_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out
             tr_out[k] = tr
             e_out[k] = e
             u_out[k] = updated
+        if det[0] > 0.0 and det[4] > 0.0 and c_out[k]:
+            return _CHANGED, k, skipped, max_tr, n_upd
     return _OK, -1, skipped, max_tr, n_upd
 
 
@@ -398,6 +444,9 @@ class RLSTrack:
     P_final : ndarray, shape (n, n)
     n_updates : int
         Number of steps in which alpha and P were updated.
+    changes : ndarray of int
+        Rows at which the change detector raised an alarm and reset P (empty
+        without a detector).
     """
 
     alpha: np.ndarray
@@ -410,6 +459,7 @@ class RLSTrack:
     alpha_final: np.ndarray
     P_final: np.ndarray
     n_updates: int
+    changes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     def to_dict(self) -> dict[str, Any]:
         """Summary (no per-sample arrays) as a JSON-ready dict."""
@@ -420,6 +470,7 @@ class RLSTrack:
             "max_trace": float(self.max_trace),
             "alpha_final": [float(a) for a in self.alpha_final],
             "P_final": self.P_final.tolist(),
+            "changes": [int(k) for k in self.changes],
         }
 
     def plot(self, ax: Any = None, *, T: float | None = None):
@@ -489,6 +540,12 @@ class RecursiveLeastSquares:
         Anti-wind-up scheme (module docstring).
     P_max : float, optional
         Trace bound of ``windup="bounded"`` (default: trace of P0).
+    detector : ChangeDetector, optional
+        Detect abrupt changes from the prediction error
+        (:mod:`tendonarm.ident.changes`) and reset P to ``detector.reset * P0`` on
+        each; needs ``T``. The rows of the alarms are in :attr:`changes`.
+    P_reset : array_like, shape (n, n), optional
+        The covariance after a change instead (covariance inflation).
 
     Examples
     --------
@@ -511,6 +568,8 @@ class RecursiveLeastSquares:
         alpha0: Any = None,
         windup: str = "conditional",
         P_max: float | None = None,
+        detector: ChangeDetector | None = None,
+        P_reset: Any = None,
     ):
         if not (isinstance(n, int | np.integer) and n >= 1):
             raise TendonarmError(f"number of parameters n must be an integer >= 1, got {n!r}")
@@ -560,6 +619,24 @@ class RecursiveLeastSquares:
         self.n_updates = 0
         self.max_trace = float(np.trace(P))
         self._k = 0
+        if detector is not None:
+            if not isinstance(detector, ChangeDetector):
+                raise TendonarmError(f"detector must be a ChangeDetector, got {detector!r}")
+            if T is None:
+                raise TendonarmError("a change detector needs the sample time T")
+            self._det = np.append(detector.settings(float(T)), 0.0)  # [4]: stop at a change
+            if P_reset is None:
+                self._P_reset = detector.reset * P.copy()
+            else:
+                self._P_reset = np.array(P_reset, dtype=np.float64)
+                if self._P_reset.shape != (n, n) or not _is_spd(self._P_reset, np.zeros((n, n))):
+                    raise TendonarmError(f"P_reset must be a ({n}, {n}) positive definite matrix")
+        else:
+            self._det, _, self._P_reset, _ = _no_detection(n)
+        self.detector = detector
+        self._det_on = detector is not None
+        self._dstate = np.zeros(4)
+        self.changes: list[int] = []
         self._sync_scalars()
 
     # --- state -----------------------------------------------------------------------
@@ -624,6 +701,8 @@ class RecursiveLeastSquares:
             self._run_arrays(G, np.array([float(y)]), True, None, e)
             return float(e[0])
         a0, a1, p00, p01, p11 = self._s
+        if self._det_on:
+            p00, p01, p11 = self._detect(a0, a1, p00, p01, p11, gamma, y)
         e, updated, a0, a1, q00, q01, q11 = _rls2_step_py(
             a0, a1, p00, p01, p11, float(gamma[0]), float(gamma[1]), float(y), self.beta,
             self._mode, self.threshold, self.P_max,
@@ -634,6 +713,20 @@ class RecursiveLeastSquares:
             return e
         self._commit(a0, a1, q00, q01, q11)
         return e
+
+    def _detect(self, a0, a1, p00, p01, p11, gamma, y):
+        """The change test of one streaming step; the covariance to update with."""
+        g0, g1 = float(gamma[0]), float(gamma[1])
+        st = self._dstate
+        r = g0 * (p00 * g0 + p01 * g1) + g1 * (p01 * g0 + p11 * g1)
+        alarm, st[0], st[1], st[2], st[3] = _change_test_step_py(
+            st[0], st[1], st[2], st[3], float(y) - (g0 * a0 + g1 * a1), r, *self._det[:4]
+        )
+        if alarm:
+            self.changes.append(self._k)
+            R = self._P_reset
+            return float(R[0, 0]), float(R[0, 1]), float(R[1, 1])
+        return p00, p01, p11
 
     def _commit(self, a0, a1, q00, q01, q11) -> None:
         if not (q00 > 0.0 and q11 > 0.0 and q00 * q11 - q01 * q01 > 0.0):
@@ -664,7 +757,7 @@ class RecursiveLeastSquares:
 
     # --- batch -----------------------------------------------------------------------
 
-    def _run_arrays(self, G, y, record, times, e_single=None):
+    def _run_arrays(self, G, y, record, times, e_single=None, stop_at_change=False):
         self._sync_arrays()
         alpha = self._alpha.copy()
         P = self._P.copy()
@@ -676,12 +769,26 @@ class RecursiveLeastSquares:
         tr_out = np.empty(shape[0])
         e_out = np.empty(shape[0]) if e_single is None else e_single
         u_out = np.zeros(shape[0], dtype=np.bool_)
+        c_out = np.zeros(N if self.detector is not None else 0, dtype=np.bool_)
+        dstate = self._dstate.copy()
+        det = self._det.copy()
+        det[_STOP_AT_CHANGE] = 1.0 if stop_at_change else 0.0
         kernel = _rls2_kernel if n == 2 else _rls_kernel
         status, row, skipped, max_tr, n_upd = kernel(
             G, y, alpha, P, self.beta, self._mode, self.threshold, self.P_max, record,
-            a_out, pd_out, tr_out, e_out, u_out,
+            a_out, pd_out, tr_out, e_out, u_out, det, dstate, self._P_reset, c_out,
         )  # fmt: skip
-        if status != _OK:
+        if status == _CHANGED:  # stopped after the row of an alarm
+            N = row + 1
+            a_out, pd_out, tr_out, u_out, c_out = (
+                a_out[:N],
+                pd_out[:N],
+                tr_out[:N],
+                u_out[:N],
+                c_out[:N],
+            )
+            e_out = e_out[:N] if record else e_out
+        elif status != _OK:
             when = ""
             t_bad = None
             if times is not None:
@@ -697,6 +804,9 @@ class RecursiveLeastSquares:
             )
         self._alpha = alpha
         self._P = P
+        self._dstate = dstate
+        self._last_changes = np.flatnonzero(c_out)
+        self.changes.extend(int(self._k + r) for r in self._last_changes)
         self.skipped += int(skipped)
         self.n_updates += int(n_upd)
         self.max_trace = max(self.max_trace, float(max_tr))
@@ -704,7 +814,15 @@ class RecursiveLeastSquares:
         self._sync_scalars()
         return a_out, pd_out, tr_out, e_out, u_out, int(skipped), float(max_tr), int(n_upd)
 
-    def run(self, Gamma: Any, y: Any, *, record: bool = True, times: Any = None) -> RLSTrack:
+    def run(
+        self,
+        Gamma: Any,
+        y: Any,
+        *,
+        record: bool = True,
+        times: Any = None,
+        stop_at_change: bool = False,
+    ) -> RLSTrack:
         """Process many samples in the compiled kernel, continuing from the current state.
 
         Parameters
@@ -718,6 +836,10 @@ class RecursiveLeastSquares:
             state, skip count and largest trace are returned).
         times : array_like, shape (n_samples,), optional
             Time of each row [s], used in error messages.
+        stop_at_change : bool
+            Stop after the row at which the change detector raises an alarm (the
+            track then has fewer rows than Gamma), e.g. to restart the regressors'
+            filters on the new environment (:func:`~tendonarm.ident.offline.fit_recursive`).
 
         Returns
         -------
@@ -738,7 +860,7 @@ class RecursiveLeastSquares:
         if not (np.all(np.isfinite(G)) and np.all(np.isfinite(yy))):
             raise TendonarmError("Gamma and y must be finite (NaN or inf found)")
         a_out, pd_out, tr_out, e_out, u_out, skipped, max_tr, n_upd = self._run_arrays(
-            G, yy, record, times
+            G, yy, record, times, stop_at_change=stop_at_change
         )
         return RLSTrack(
             alpha=a_out,
@@ -751,6 +873,7 @@ class RecursiveLeastSquares:
             alpha_final=self.alpha,
             P_final=self.P,
             n_updates=n_upd,
+            changes=self._last_changes,
         )
 
     def __repr__(self) -> str:
