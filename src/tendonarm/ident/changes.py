@@ -121,7 +121,20 @@ class ChangeDetector:
                 raise TendonarmError(f"ChangeDetector.{name} must be a positive number, got {v!r}")
 
     def settings(self, T: float) -> np.ndarray:
-        """The step's settings ``(h, a_s, a_l, learn)`` for sample time T [s]."""
+        """The step's settings for a given sample time.
+
+        Parameters
+        ----------
+        T : float
+            Sample time of the estimator [s].
+
+        Returns
+        -------
+        ndarray, shape (4,)
+            ``(h, a_s, a_l, learn)`` as :func:`_change_test_step` takes them: the
+            threshold [-], the short window's and the noise estimate's smoothing
+            factors per sample [-] and the learning time in samples.
+        """
         return np.array(
             [self.threshold, min(1.0, T / self.window), min(1.0, T / self.noise_time),
              math.ceil(self.learn / T)]
