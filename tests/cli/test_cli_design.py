@@ -1,7 +1,7 @@
-"""``tendonarm design``: the acceptance test against the seed's set-up run in Octave.
+"""``tendonarm design``: the acceptance test against the thesis's set-up run in Octave.
 
 Reference: ../shared/reference/seed_setup.json (from seed_setup.m, the set-up part of the
-seed's Appendix B), through the ``assert_matches_seed`` fixture of tests/conftest.py.
+thesis's Appendix B), through the ``assert_matches_seed`` fixture of tests/conftest.py.
 """
 
 from __future__ import annotations
@@ -23,7 +23,10 @@ def test_design_json_equals_seed_setup(assert_matches_seed):
     """`tendonarm design arm2x6 --json` == seed_setup.json (the acceptance test)."""
     result = CliRunner().invoke(cli, ["design", "arm2x6", "--json"])
     assert result.exit_code == 0, result.output
-    assert_matches_seed(json.loads(result.output))
+    got = json.loads(result.output)
+    # the thesis's filters are their own, labelled section; the design quantities are shared
+    assert_matches_seed({**got, "filters": got["thesis"]["filters"]})
+    assert "filters" not in got
 
 
 def test_default_preset_is_arm2x6_and_table_is_readable():
@@ -34,7 +37,15 @@ def test_default_preset_is_arm2x6_and_table_is_readable():
     assert default.output == explicit.output
     assert "controller design of 'arm2x6'" in default.output
     assert "0.0353688" in default.output  # Mn(1,1)
-    assert "motor PD with filter (seed's Kd, no - D)" in default.output
+    assert "motor PD with filter (thesis's Kd, no - D)" in default.output
+    assert "running controller filters" in default.output
+    # the thesis's filters the running controller does not use say so
+    thesis = default.output[default.output.index("the thesis's set-up filters") :]
+    for role in ("dob", "fref", "gr", "wrfob", "sfil", "gm", "gm_inverse", "motor_model"):
+        line = next(ln for ln in thesis.splitlines() if ln.split()[:1] == [role])
+        assert line.rstrip().endswith("[NOT RUN]"), line
+    line = next(ln for ln in thesis.splitlines() if ln.split()[:1] == ["rfob"])
+    assert "runs as rfob_tau, rfob_th, dob" in line
 
 
 def test_exact_motor_kd_flag():
@@ -90,4 +101,5 @@ def test_subprocess_exit_codes_and_one_line_error(assert_matches_seed):
         timeout=120,
     )
     assert good.returncode == 0, good.stderr
-    assert_matches_seed(json.loads(good.stdout))
+    got = json.loads(good.stdout)
+    assert_matches_seed({**got, "filters": got["thesis"]["filters"]})

@@ -17,8 +17,9 @@ from matplotlib.figure import Figure
 import control
 import tendonarm
 from conftest import SEED_SHARED_KEYS
-from tendonarm.control.design import LOWPASS_ROLES, design_controller, triple_pole_gains
+from tendonarm.control.design import design_controller, triple_pole_gains
 from tendonarm.control.filters import dc_gain, filter_chain, tustin
+from tendonarm.control.thesis import LOWPASS_ROLES, thesis_filters
 from tendonarm.errors import ParameterError
 from tendonarm.model.routing import joint_stiffness_matrix, stiffness_vector
 
@@ -33,13 +34,18 @@ def design2x6(arm2x6):
     return design_controller(arm2x6)
 
 
-def test_design_equals_the_seed(design2x6, assert_matches_seed):
+@pytest.fixture(scope="module")
+def thesis2x6(arm2x6, design2x6):
+    return thesis_filters(arm2x6, design2x6)
+
+
+def test_design_equals_the_thesis(design2x6, thesis2x6, assert_matches_seed):
     """The acceptance test of the design: seed_setup.json, quantity by quantity."""
-    assert_matches_seed(design2x6.to_dict())
+    assert_matches_seed({**design2x6.to_dict(), **thesis2x6.to_dict()})
 
 
-def test_to_dict_is_json_and_round_trips(design2x6, assert_matches_seed):
-    text = json.dumps(design2x6.to_dict(), allow_nan=False)
+def test_to_dict_is_json_and_round_trips(design2x6, thesis2x6, assert_matches_seed):
+    text = json.dumps({**design2x6.to_dict(), **thesis2x6.to_dict()}, allow_nan=False)
     back = json.loads(text)
     assert_matches_seed(back)
     assert {name for name, _ in SEED_SHARED_KEYS.values()} - set(LOWPASS_ROLES) - {
@@ -152,12 +158,12 @@ def test_general_offset_a3():
     assert d.fmax == pytest.approx(3.0 / 0.055)
 
 
-def test_filters_roles_gains_and_continuous_forms(arm2x6, design2x6):
-    f = design2x6.filters
+def test_filters_roles_gains_and_continuous_forms(arm2x6, design2x6, thesis2x6):
+    f = thesis2x6.filters
     roles = {*LOWPASS_ROLES, "gm_inverse", "motor_model", "velocity"}
     roles |= {f"motor_model_{k}" for k in range(1, 7)} | {f"motor_pd_{k}" for k in range(1, 7)}
     roles |= {"joint_pd_1", "joint_pd_2"}
-    assert set(f) == roles == set(design2x6.filters_s)
+    assert set(f) == roles == set(thesis2x6.filters_s)
     orders = {role: order for role, (_, order) in LOWPASS_ROLES.items()}
     for role, (b, a) in f.items():
         assert a[0] == 1.0 and b.shape == a.shape
@@ -165,7 +171,7 @@ def test_filters_roles_gains_and_continuous_forms(arm2x6, design2x6):
             assert a.size == orders[role] + 1
             assert dc_gain(b, a) == pytest.approx(1.0, rel=1e-6)  # qref: direct form round-off
         # every discrete filter is the Tustin image of its continuous form
-        bt, at = tustin(*design2x6.filters_s[role], arm2x6.controller.T)
+        bt, at = tustin(*thesis2x6.filters_s[role], arm2x6.controller.T)
         scale = max(np.abs(at).max(), np.abs(bt).max())
         assert np.abs(b - bt).max() <= 1e-12 * scale, role
         assert np.abs(a - at).max() <= 1e-12 * scale, role
@@ -176,43 +182,44 @@ def test_filters_roles_gains_and_continuous_forms(arm2x6, design2x6):
     np.testing.assert_array_equal(f["motor_model"][0], f["motor_model_1"][0])
 
 
-def test_filter_sections_and_bank(design2x6):
-    T = design2x6.T
+def test_filter_sections_and_bank(thesis2x6):
+    T = thesis2x6.T
     w = np.array([1.0, 10.0, 100.0, 1000.0])
     zi = np.exp(-1j * w * T)
     for role in ("qref", "gm_inverse", "velocity"):
-        sections = design2x6.filter_sections(role)
+        sections = thesis2x6.filter_sections(role)
         h = np.prod(
             [np.polyval(b[::-1], zi) / np.polyval(a[::-1], zi) for b, a in sections], axis=0
         )
         # the truth is the continuous filter at the warped frequency (2/T) tan(wT/2);
         # the sections hit it to round-off (qref's direct form only to ~5e-7)
-        num, den = design2x6.filters_s[role]
+        num, den = thesis2x6.filters_s[role]
         s = 1j * 2.0 / T * np.tan(w * T / 2.0)
         np.testing.assert_allclose(h, np.polyval(num, s) / np.polyval(den, s), rtol=1e-11)
-    assert len(design2x6.filter_sections("qref")) == 4
-    assert len(design2x6.filter_sections("velocity")) == 1
-    bank = design2x6.filter_bank(["qref", "dob"])
+    assert len(thesis2x6.filter_sections("qref")) == 4
+    assert len(thesis2x6.filter_sections("velocity")) == 1
+    bank = thesis2x6.filter_bank(["qref", "dob"])
     assert bank.names == ("qref", "dob") and bank.order == 4
     from tendonarm.control.filters import FilterBank
 
-    chain = FilterBank(design2x6.filter_sections("qref"))
+    chain = FilterBank(thesis2x6.filter_sections("qref"))
     z = chain.new_state()
     y = [filter_chain(chain.b, chain.a, z, 0, 4, 1.0) for _ in range(15000)]
     assert y[-1] == pytest.approx(1.0, abs=1e-12)
     with pytest.raises(KeyError, match="no filter"):
-        design2x6.filter_sections("nope")
+        thesis2x6.filter_sections("nope")
     with pytest.raises(KeyError, match="no filter"):
-        design2x6.filter_bank(["nope"])
+        thesis2x6.filter_bank(["nope"])
 
 
 def test_one_joint_preset():
     p = tendonarm.make("arm1x2")
     d = design_controller(p)
+    f = thesis_filters(p, d)
     assert d.Mn.shape == (1, 1) and d.H.shape == (1, 2) and d.JaT.shape == (2, 2)
     assert d.Mn[0, 0] == pytest.approx(0.03536877089779413, rel=1e-12)  # = cp.Mn(1,1)
     assert d.allocation_rank == 2
-    assert set(k for k in d.filters if k.startswith("joint_pd")) == {"joint_pd_1"}
+    assert set(k for k in f.filters if k.startswith("joint_pd")) == {"joint_pd_1"}
 
 
 def test_too_slow_triple_pole_is_refused():
@@ -232,15 +239,14 @@ def test_design_is_frozen_and_readable(design2x6):
         "medisj",
         "motor PD",
         "joint PD",
-        "qref",
-        "seed's Kd",
+        "thesis's Kd",
     ):
         assert needle in text
     assert "-0 " not in text and " -0\n" not in text
 
 
-def test_plot_returns_a_labelled_figure(design2x6):
-    fig = design2x6.plot()
+def test_plot_returns_a_labelled_figure(thesis2x6):
+    fig = thesis2x6.plot()
     assert isinstance(fig, Figure)
     ax = fig.axes[0]
     assert "rad/s" in ax.get_xlabel() and ax.get_legend() is not None

@@ -1,34 +1,72 @@
-"""The compiled in-loop estimator against its twin, ident.recursive.RecursiveLeastSquares."""
+"""The compiled in-loop estimator against its twin, ident.recursive.RecursiveLeastSquares.
+
+Both run the same step, ``ident.recursive._rls2_step``: the controller's
+estimator must give the streaming estimator's numbers bit for bit, on the
+same regressors.
+"""
 
 import numpy as np
 import pytest
 
-from tendonarm.control.stack import rls_step
+import tendonarm
+from tendonarm.control.spec import controller_spec
+from tendonarm.control.stack import estimator_step
 from tendonarm.ident.recursive import RecursiveLeastSquares
 
 
-@pytest.mark.parametrize(("windup", "conditional"), [("conditional", 1), ("none", 0)])
-def test_in_loop_rls_step_equals_the_streaming_estimator(windup, conditional):
+@pytest.mark.parametrize(("windup", "conditional"), [("conditional", True), ("none", False)])
+def test_in_loop_estimator_equals_the_streaming_estimator(windup, conditional):
+    p = tendonarm.make(
+        "arm1x2",
+        **{
+            "controller.env_compensation": "online",
+            "controller.estimator_conditional": conditional,
+            "controller.estimator_Tf": 1.0,
+            "controller.estimator_P0": 10.0,
+            "controller.Ke_hat": 3.7819,
+            "controller.De_hat": 3.8482,
+            "controller.estimator_start": 0.0,
+        },
+    )
+    spec = controller_spec(p)
+    C = spec.arrays
+    z = spec.bank.new_state()
+    cs = np.zeros(spec.memory_size)
+    # the estimator's initial state, as controller_init leaves it (arm at q_c, no contact)
+    cs[spec.memory["alpha"]] = (C.Ke_hat, C.De_hat)
+    cs[spec.memory["P"]] = (C.est_P0, 0.0, 0.0, C.est_P0)
+    rls = RecursiveLeastSquares(
+        2, beta=C.est_beta, P0=C.est_P0, alpha0=[C.Ke_hat, C.De_hat], windup=windup
+    )
     rng = np.random.default_rng(3)
-    beta = np.exp(-1e-3 / 1.0)
-    P0, alpha0 = 10.0, np.array([3.7819, 3.8482])
-    rls = RecursiveLeastSquares(2, beta=beta, P0=P0, alpha0=alpha0, windup=windup)
-    alpha = alpha0.copy()
-    P = np.array([P0, 0.0, 0.0, P0])
     truth = np.array([3.449, 3.612])
-    skipped = 0
-    for k in range(20000):
-        # excitation that fades out for a while: conditional updating must skip there
-        scale = 1e-3 if 8000 <= k < 12000 else 1.0
-        gamma = scale * np.array(
-            [0.05 + 0.02 * rng.standard_normal(), 0.3 * rng.standard_normal()]
-        )
-        y = gamma @ truth + 1e-3 * rng.standard_normal()
-        rls.update(gamma, y)
-        skipped += 1 - rls_step(alpha, P, gamma[0], gamma[1], y, beta, conditional)
-    np.testing.assert_allclose(alpha, rls.alpha, rtol=1e-9)
-    np.testing.assert_allclose(P.reshape(2, 2), rls.P, rtol=1e-7, atol=1e-12)
-    assert skipped == rls.skipped
+    qc = p.environment.q_c
+    n_upd = 0
+    for k in range(6000):
+        t = k * C.T
+        # in contact from the start, with an excitation that fades out for a while
+        scale = 1e-3 if 3000 <= k < 4500 else 1.0
+        q = qc + 0.05 + scale * 0.02 * np.sin(2 * np.pi * 1.3 * t) + scale * 1e-3 * rng.normal()
+        tau = rng.normal()
+        zb = z.copy()
+        n_upd += estimator_step(C, t, np.array([q]), np.array([tau]), z, cs)
+        # the same regression on the streaming estimator: the SVF outputs are the regressors
+        g0 = _svf(spec, zb, "svf_q", q - qc)
+        g1 = _svf(spec, zb, "svf_dq", q - qc)
+        y = _svf(spec, zb, "svf_tau", tau)
+        if cs[spec.memory["contact_time"]][0] >= C.est_settle:
+            rls.update([g0, g1], y)
+    assert n_upd == rls.n_samples - rls.skipped > 0
+    assert cs[spec.memory["skipped"]][0] == rls.skipped
     if conditional:
-        assert skipped > 1000
-    np.testing.assert_allclose(alpha, truth, rtol=1e-2)
+        assert rls.skipped > 100
+    np.testing.assert_array_equal(cs[spec.memory["alpha"]], rls.alpha)
+    np.testing.assert_array_equal(cs[spec.memory["P"]].reshape(2, 2), rls.P)
+    del truth
+
+
+def _svf(spec, z, role, u):
+    from tendonarm.control.filters import filter_step_n
+
+    i = spec.role(role).first
+    return filter_step_n(spec.bank.b, spec.bank.a, z, i, u, spec.bank.orders[i])

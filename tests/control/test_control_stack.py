@@ -6,6 +6,7 @@ from scipy.signal import lfilter
 
 import tendonarm
 from tendonarm.control.design import design_controller
+from tendonarm.control.spec import controller_spec
 from tendonarm.sim import simulate
 
 SETTLE = 1.0  # [s] transients excluded from the RMS figures
@@ -29,7 +30,7 @@ def tracking_scenario(**changes):
 
 def promised_tension(res):
     """(4.16): the equivalent tension loop promises f = G_F f^d (l follows G_F l^d)."""
-    b, a = design_controller(res.params).filters["gf"]
+    b, a = controller_spec(res.params).tension_response()
     fd = res["f_ref"]
     return np.column_stack(
         [lfilter(b, a, fd[:, i] - fd[0, i]) + fd[0, i] for i in range(fd.shape[1])]
@@ -66,7 +67,7 @@ def test_reaction_force_observer_estimates_the_tension(dob_runs):
 
 
 def test_joint_stiffness_follows_its_reference():
-    """The seed's Figure 5.6 scenario: constant stiffness command cp.medisj, joint 1 moving."""
+    """The thesis's Figure 5.6 scenario: constant stiffness command cp.medisj, joint 1 moving."""
     res = simulate(tendonarm.make("arm2x6").with_changes(**{"environment.kind": "none"}))
     m = res.time >= SETTLE
     s, sd = res["s"][m], res["s_ref"][m]

@@ -1,4 +1,4 @@
-"""The linearized one-joint position loop, q^d -> q, with python-control (seed 5.6, Fig. 5.8).
+"""The linearized one-joint position loop, q^d -> q, with python-control (thesis 5.6, Fig. 5.8).
 
 One joint of inertia ``M`` and viscous friction ``b`` in contact with a
 Kelvin-Voigt environment ``(Ke, De)`` is driven by the joint controller of
@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 import control
-from tendonarm.control.design import design_controller
+from tendonarm.control.spec import controller_spec
 from tendonarm.errors import ParameterError
 from tendonarm.model.params import SystemParams
 
@@ -147,7 +147,9 @@ def joint_loop(
     N = params.n_joints
     if not 0 <= joint < N:
         raise ParameterError(f"joint must be in 0..{N - 1}, got {joint}")
-    d = design_controller(params)
+    spec = controller_spec(params)  # the running controller's gains and filters
+    d = spec.design
+    (Kp, Kd, wc), _, _ = spec.joint_pd()
     env = params.environment
     if Ke is None:
         Ke = env.Ke if env.kind == "joint" and env.joint == joint else 0.0
@@ -159,15 +161,16 @@ def joint_loop(
         inertia=Mjj,
         nominal_inertia=Mjj,
         friction=float(params.arm.friction[joint]),
-        Kp=float(d.joint_Kp[joint]),
-        Kd=float(d.joint_Kd[joint]),
-        wc=float(d.joint_cut[joint]),
+        Kp=float(Kp[joint]),
+        Kd=float(Kd[joint]),
+        wc=float(wc[joint]),
         Ke=float(Ke),
         De=float(De),
         Ke_hat=float(Ke if Ke_hat is None else Ke_hat),
         De_hat=float(De if De_hat is None else De_hat),
-        velocity_cut=float(cp.velocity_cut) if velocity_filter else None,
-        torque_cut=float(cp.fCcut) if torque_lag else None,
+        velocity_cut=spec.role("vel").cut if velocity_filter else None,
+        # G_F, the response the tension pre-filter gives the tension loop
+        torque_cut=spec.role("pref").cut if torque_lag else None,
         feedforward=bool(cp.feedforward if feedforward is None else feedforward),
         qTC=float(cp.qTC),
     )

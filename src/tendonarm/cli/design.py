@@ -1,4 +1,4 @@
-"""``tendonarm design``: print the controller's derived quantities."""
+"""``tendonarm design``: print the running controller's specification and the thesis's filters."""
 
 from __future__ import annotations
 
@@ -9,24 +9,40 @@ import click
 
 @click.command("design")
 @click.argument("source", metavar="[PRESET_OR_TOML]", default="arm2x6", required=False)
-@click.option("--json", "as_json", is_flag=True, help="Print the design as JSON (to_dict).")
+@click.option(
+    "--json",
+    "as_json",
+    is_flag=True,
+    help="Print JSON: the design quantities, 'controller' (the running filters, layouts and "
+    "channels) and 'thesis' (the thesis's set-up filters).",
+)
 @click.option(
     "--exact-motor-kd",
     is_flag=True,
-    help="Motor Kd of the exact triple-pole placement (3 mTC^2 J/mcut - D) instead of the seed's.",
+    help="Motor Kd of the exact triple-pole placement (3 mTC^2 J/mcut - D) instead of the "
+    "thesis's.",
 )
 def design(source: str, as_json: bool, exact_motor_kd: bool) -> None:
-    """Print Mn, H, J_a^T, pinv, Hd, medisj, gains and Tustin filters of a preset or TOML file.
+    """Print Mn, H, J_a^T, pinv, Hd, medisj, gains and the filters of a preset or TOML file.
 
-    For the default preset arm2x6 the numbers are the seed's Appendix B set-up
+    First the design quantities, then the running controller's filter roles
+    (with their cut-offs, orders and origin in the thesis), its memory and
+    log layout, and last, labelled as such, every filter of the thesis's
+    set-up code with what runs it. For the default preset arm2x6 the design
+    quantities and the thesis's filters are the thesis's Appendix B set-up
     (compare with shared/reference/seed_setup.json).
     """
     from tendonarm.config import load_system
     from tendonarm.control.design import design_controller
+    from tendonarm.control.spec import controller_spec
+    from tendonarm.control.thesis import thesis_filters
 
     params = load_system(source)  # ParameterError (one line, exit 2) for a bad name or file
-    result = design_controller(params, exact_motor_kd=exact_motor_kd)
+    spec = controller_spec(params, design_controller(params, exact_motor_kd=exact_motor_kd))
+    thesis = thesis_filters(params, spec.design)
     if as_json:
-        click.echo(json.dumps(result.to_dict(), indent=2, allow_nan=False))
+        out = {**spec.design.to_dict(), "controller": spec.to_dict(), "thesis": thesis.to_dict()}
+        click.echo(json.dumps(out, indent=2, allow_nan=False))
     else:
-        click.echo(result.to_table())
+        lines = [spec.design.to_table(), "", *spec.to_table(), "", *thesis.to_table()]
+        click.echo("\n".join(lines))

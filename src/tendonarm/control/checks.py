@@ -8,7 +8,7 @@ simulator applies the torque computed at ``t_k`` over ``[t_k, t_k+1)``).
 
 **Motor loop** (4.4.2), for each motor i: ``J_i s^2 + D_i s`` from torque to
 angle under the PD with filter ``C_m(s) = (Kp + Kd s) wc/(s + wc)`` with the
-seed's gains (:func:`~tendonarm.control.design.design_controller`). The
+thesis's gains (:func:`~tendonarm.control.design.design_controller`). The
 tension compensation ``r_m f_hat`` is taken as exact, the assumption under
 which the gains place the triple pole ``-mTC`` (the pre-filter ``G_F G_m^-1``
 relies on it too). Three poles per motor.
@@ -40,7 +40,8 @@ import numpy as np
 from scipy.linalg import expm
 
 from tendonarm.control.design import ControllerDesign, design_controller, triple_pole_gains
-from tendonarm.control.filters import lowpass, pd_with_filter, pseudo_derivative, tustin
+from tendonarm.control.filters import pd_with_filter
+from tendonarm.control.spec import ControllerSpec, controller_spec
 from tendonarm.errors import ParameterError
 from tendonarm.model.arm import end_point, end_point_jacobian
 from tendonarm.model.params import SystemParams, as_array
@@ -148,12 +149,12 @@ def motor_loop_poles(
     ----------
     params : SystemParams
     design : ControllerDesign, optional
-        Default ``design_controller(params)`` (the seed's motor gains).
+        Default ``design_controller(params)`` (the thesis's motor gains).
     motor : int
         Index of the motor, 0 .. M-1.
     mTC : float, optional
         Override the motor loop's triple pole [rad/s] (the gains of
-        :func:`~tendonarm.control.design.triple_pole_gains`, seed's form).
+        :func:`~tendonarm.control.design.triple_pole_gains`, thesis's form).
 
     Returns
     -------
@@ -220,8 +221,15 @@ def joint_loop_poles(
     Ke_hat: float | None = None,
     De_hat: float | None = None,
     qTC: float | None = None,
+    spec: ControllerSpec | None = None,
 ) -> np.ndarray:
     """Discrete closed-loop poles of the joint loop (4.4.3) about a configuration.
+
+    The controller's filters are the running controller's
+    (:class:`~tendonarm.control.spec.ControllerSpec`): the joint PD's P and D
+    parts (roles ``qpd_p``, ``qpd_d``), their mixing ``pd_mix``, the velocity
+    estimate (``vel``), and the tension loop's designed response ``G_F``
+    (:meth:`~tendonarm.control.spec.ControllerSpec.tension_response`).
 
     Parameters
     ----------
@@ -242,6 +250,8 @@ def joint_loop_poles(
     qTC : float, optional
         Override the joint loop's triple pole [rad/s]: the gains of
         :func:`~tendonarm.control.design.triple_pole_gains` on ``diag(Mn)``.
+    spec : ControllerSpec, optional
+        Default ``controller_spec(params, design)``.
 
     Returns
     -------
@@ -249,12 +259,9 @@ def joint_loop_poles(
         Arm (2N), G_F (4N), the PD's P and D filters (2N), velocity filter (N).
     """
     cp = params.controller
-    d = design_controller(params) if design is None else design
-    Kp, Kd, wc = d.joint_Kp, d.joint_Kd, d.joint_cut
-    if qTC is not None:
-        Kp, Kd, wc = triple_pole_gains(
-            np.diag(d.Mn), as_array(params.arm.friction), float(qTC), exact=True
-        )
+    spec = controller_spec(params, design) if spec is None else spec
+    d = spec.design
+    _, p_parts, d_parts = spec.joint_pd(qTC)
     T = cp.T
     N = params.n_joints
     G = np.zeros((N, N)) if contact is None else np.asarray(contact, dtype=np.float64)
@@ -271,14 +278,12 @@ def joint_loop_poles(
     Bc = np.vstack([np.zeros((N, N)), Minv])
     Ad, Bd = _zoh(A, Bc, T)
     Cq = np.hstack([np.eye(N), np.zeros((N, N))])
-    Af, Bf, Cf, Df = _block_diag_ss([_ss(lowpass(cp.fCcut, 4, T))] * N)  # G_F (4.16)
-    # the joint PD as the stack runs it: C_P diagonal, C_D mixed by Mn diag(Mn)^-1
-    kp = [_ss(tustin([Kp[j] * wc[j]], [1.0, wc[j]], T)) for j in range(N)]
-    kd = [_ss(tustin([Kd[j] * wc[j], 0.0], [1.0, wc[j]], T)) for j in range(N)]
-    Ap, Bp, Cp, Dp = _block_diag_ss(kp)
-    Ad_, Bd_, Cd_, Dd_ = _block_diag_ss(kd)
-    mix = np.asarray(d.Mn) / np.diag(d.Mn)[None, :]
-    Av, Bv, Cv, Dv = _block_diag_ss([_ss(pseudo_derivative(cp.velocity_cut, T))] * N)
+    Af, Bf, Cf, Df = _block_diag_ss([_ss(spec.tension_response())] * N)  # G_F (4.16)
+    # the joint PD as the step runs it: C_P diagonal, C_D mixed by Mn diag(Mn)^-1
+    Ap, Bp, Cp, Dp = _block_diag_ss([_ss(ba) for ba in p_parts])
+    Ad_, Bd_, Cd_, Dd_ = _block_diag_ss([_ss(ba) for ba in d_parts])
+    mix = spec.arrays.pd_mix
+    Av, Bv, Cv, Dv = _block_diag_ss([_ss(ba) for ba in spec.role("vel").filters])
     # w: torque command = C_P (0 - q) + mix C_D (0 - q) + KeH q + DeH V q;  u = G_F w
     W = {
         "a": (-Dp - mix @ Dd_ + KeH + DeH @ Dv) @ Cq,
@@ -321,17 +326,18 @@ def stability_report(
 ) -> list[LoopCheck]:
     """Every checked loop of ``params``: M motor loops, the joint loop free and in contact."""
     d = design_controller(params) if design is None else design
+    spec = controller_spec(params, d)
     out = [
         LoopCheck(f"motor {i + 1}", motor_loop_poles(params, d, i))
         for i in range(params.n_tendons)
     ]
-    out.append(LoopCheck("joint loop in free motion", joint_loop_poles(params, d)))
+    out.append(LoopCheck("joint loop in free motion", joint_loop_poles(params, spec=spec)))
     for Ke, De in _env_cases(params):
         for G in contact_geometry(params):
             out.append(
                 LoopCheck(
                     f"joint loop in contact (Ke = {Ke:g}, De = {De:g})",
-                    joint_loop_poles(params, d, contact=G, Ke=Ke, De=De),
+                    joint_loop_poles(params, contact=G, Ke=Ke, De=De, spec=spec),
                 )
             )
     return out
@@ -406,6 +412,7 @@ def check_scenario(params: SystemParams) -> None:
             f"{params.motor.torque_limit / r.max():.4g} N"
         )
     d = design_controller(params)
+    spec = controller_spec(params, d)
     for i in range(params.n_tendons):
         rad = _radius(motor_loop_poles(params, d, i))
         if rad >= 1.0 - _TOL:
@@ -425,10 +432,10 @@ def check_scenario(params: SystemParams) -> None:
                     else "no mTC is stable at this T; shorten controller.T"
                 )
             )
-    rad = _radius(joint_loop_poles(params, d))
+    rad = _radius(joint_loop_poles(params, spec=spec))
     if rad >= 1.0 - _TOL:
         best = _largest_stable(
-            lambda v: _safe(lambda: joint_loop_poles(params, d, qTC=v)), cp.qTC, 0.0
+            lambda v: _safe(lambda: joint_loop_poles(params, spec=spec, qTC=v)), cp.qTC, 0.0
         )
         raise ParameterError(
             f"controller.qTC = {cp.qTC:g} rad/s makes the joint loop unstable in free motion "
@@ -439,11 +446,13 @@ def check_scenario(params: SystemParams) -> None:
     for Ke, De in _env_cases(params):
         for G in contact_geometry(params):
             env = dict(contact=G, Ke=Ke, De=De)
-            rad = _radius(joint_loop_poles(params, d, compensation=False, **env))
+            rad = _radius(joint_loop_poles(params, spec=spec, compensation=False, **env))
             if rad >= 1.0 - _TOL:
                 best = _largest_stable(
                     lambda v, env=env: _safe(
-                        lambda: joint_loop_poles(params, d, compensation=False, qTC=v, **env)
+                        lambda: joint_loop_poles(
+                            params, spec=spec, compensation=False, qTC=v, **env
+                        )
                     ),
                     cp.qTC,
                     0.0,
@@ -460,16 +469,16 @@ def check_scenario(params: SystemParams) -> None:
                 )
             if cp.env_compensation == "off":
                 continue
-            rad = _radius(joint_loop_poles(params, d, **env))
+            rad = _radius(joint_loop_poles(params, spec=spec, **env))
             if rad < 1.0 - _TOL:
                 continue
             # blame De_hat if the loop is stable without it, else Ke_hat
-            no_d = _radius(joint_loop_poles(params, d, De_hat=0.0, **env))
+            no_d = _radius(joint_loop_poles(params, spec=spec, De_hat=0.0, **env))
             name = "De_hat" if no_d < 1.0 - _TOL and cp.De_hat > 0 else "Ke_hat"
             value = getattr(cp, name)
 
             def comp_radius(v, env=env, name=name):
-                return _radius(joint_loop_poles(params, d, **env, **{name: v}))
+                return _radius(joint_loop_poles(params, spec=spec, **env, **{name: v}))
 
             best = _largest_stable(comp_radius, value, 0.0)
             raise ParameterError(

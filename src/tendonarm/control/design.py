@@ -3,10 +3,11 @@
 :func:`design_controller` turns a :class:`~tendonarm.model.params.SystemParams`
 into a frozen :class:`ControllerDesign`: the nominal inertia, the stiffness
 map and extended Jacobian of the allocation (4.13, 4.14), the stiffness
-offsets, the PD gains of the motors (4.4.2) and joints (4.4.3), and every
-filter discretized with Tustin at the control period. For the seed's preset
-``arm2x6`` every number equals the seed's own code run in GNU Octave
-(``shared/reference/seed_setup.json``).
+offsets and the PD gains of the motors (4.4.2) and joints (4.4.3). For the
+thesis's preset ``arm2x6`` every number equals the thesis's own code run in
+GNU Octave (``shared/reference/seed_setup.json``). The filters built from
+these numbers are in :mod:`tendonarm.control.spec` (what runs) and
+:mod:`tendonarm.control.thesis` (what the thesis's set-up code computes).
 
 Triple-pole placement. A plant ``J s^2 + b s`` under the PD with filter
 ``C(s) = (Kp + Kd s) wc/(s + wc)`` has the closed-loop polynomial
@@ -15,50 +16,24 @@ Triple-pole placement. A plant ``J s^2 + b s`` under the PD with filter
 
 ``wc = 3 p - b/J``, ``Kd = 3 J p^2 / wc - b``, ``Kp = J p^3 / wc``.
 
-The joint gains (``qTC``) use exactly this. The seed's motor gains (``mTC``)
+The joint gains (``qTC``) use exactly this. The thesis's motor gains (``mTC``)
 omit the ``- b`` in ``Kd`` (erratum, design.md section 5); they are
 reproduced by default, and ``exact_motor_kd=True`` gives the exact placement.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from tendonarm.control.filters import (
-    FilterBank,
-    lowpass,
-    lowpass_s,
-    lowpass_sections,
-    motor_loop_inverse,
-    motor_loop_inverse_sections,
-    motor_velocity_model,
-    pd_with_filter,
-    pseudo_derivative,
-)
 from tendonarm.errors import ParameterError
 from tendonarm.model.arm import mass_matrix
 from tendonarm.model.params import SystemParams, as_array
 from tendonarm.model.routing import extended_jacobian_T, stiffness_map
 
-__all__ = ["LOWPASS_ROLES", "ControllerDesign", "design_controller", "triple_pole_gains"]
-
-# role -> (ControllerParams field of the cut-off, order): the seed's cp.* filters
-LOWPASS_ROLES: dict[str, tuple[str, int]] = {
-    "dob": ("DOBcut", 2),  # cp.DOB_fil
-    "rfob": ("RFOBcut", 2),  # cp.RFOB_fil, G_L of (4.15)
-    "qref": ("qrefcut", 4),  # cp.qreffil
-    "sref": ("srefcut", 4),  # cp.sreffil
-    "fref": ("frefcut", 4),  # cp.freffil
-    "gm": ("mTC", 3),  # cp.Gm, the closed motor loop
-    "gr": ("Grcut", 3),  # cp.Gr
-    "gf": ("fCcut", 4),  # cp.fC, G_F of (4.16)
-    "wrfob": ("WRFOBcut", 3),  # cp.WRFOB_fil
-    "sfil": ("Sfilcut", 2),  # cp.Sfil
-}
+__all__ = ["ControllerDesign", "design_controller", "triple_pole_gains"]
 
 
 def triple_pole_gains(inertia, damping, pole, *, exact: bool = True):
@@ -73,7 +48,7 @@ def triple_pole_gains(inertia, damping, pole, *, exact: bool = True):
     pole : float
         Triple pole [rad/s].
     exact : bool
-        True: ``Kd = 3 J p^2 / wc - b`` (exact placement). False: the seed's
+        True: ``Kd = 3 J p^2 / wc - b`` (exact placement). False: the thesis's
         motor formula without ``- b``.
 
     Returns
@@ -135,15 +110,6 @@ class ControllerDesign:
         Joint PD with filter (``cp.qKp``, ``cp.qKd``, ``cp.qcut``).
     exact_motor_kd : bool
         Whether ``motor_Kd`` is the exact triple-pole placement.
-    filters : dict of str to (b, a)
-        Discrete filters (Tustin at T), coefficients in powers of ``z^-1``.
-        Roles: the low-passes of :data:`LOWPASS_ROLES`; ``gm_inverse``
-        (G_F / G_m); ``motor_model`` (the seed's ``motor1``, motor 1's
-        ``1/(J s + D)``) and ``motor_model_k``, ``motor_pd_k`` for motors
-        k = 1..M; ``joint_pd_j`` for joints j = 1..N; ``velocity`` (the
-        pseudo-derivative at ``controller.velocity_cut``).
-    filters_s : dict of str to (num, den)
-        The same filters in continuous time (descending powers of s).
     """
 
     name: str
@@ -168,9 +134,6 @@ class ControllerDesign:
     joint_Kd: np.ndarray
     joint_cut: np.ndarray
     exact_motor_kd: bool
-    filters: dict[str, tuple[np.ndarray, np.ndarray]] = field(repr=False)
-    filters_s: dict[str, tuple[np.ndarray, np.ndarray]] = field(repr=False)
-    _sections: dict[str, tuple[float, ...]] = field(repr=False, default_factory=dict)
 
     @property
     def n_joints(self) -> int:
@@ -181,33 +144,6 @@ class ControllerDesign:
     def n_tendons(self) -> int:
         """M."""
         return self.H.shape[1]
-
-    def filter_sections(self, role: str) -> list[tuple[np.ndarray, np.ndarray]]:
-        """The filter ``role`` as a cascade of first-order sections (for ``filter_chain``).
-
-        Low-pass roles and ``gm_inverse`` split into first-order sections, each
-        with DC gain 1 to round-off (a slow 4th-order direct form is off by
-        ~5e-7 in float64, see :mod:`tendonarm.control.filters`); any other
-        role is returned as its single direct form.
-        """
-        if role not in self.filters:
-            raise KeyError(f"no filter {role!r}; roles: {', '.join(self.filters)}")
-        spec = self._sections.get(role)
-        if spec is None:
-            return [self.filters[role]]
-        if role == "gm_inverse":
-            mTC, fCcut = spec
-            return motor_loop_inverse_sections(mTC, fCcut, self.T)
-        cut, order = spec
-        return lowpass_sections(cut, int(order), self.T)
-
-    def filter_bank(self, roles: list[str] | None = None) -> FilterBank:
-        """A :class:`~tendonarm.control.filters.FilterBank` of ``roles`` (default: all)."""
-        roles = list(self.filters) if roles is None else list(roles)
-        missing = [r for r in roles if r not in self.filters]
-        if missing:
-            raise KeyError(f"no filter {missing[0]!r}; roles: {', '.join(self.filters)}")
-        return FilterBank([self.filters[r] for r in roles], names=roles)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (lists and floats) with the keys of ``seed_setup.json`` where shared."""
@@ -238,10 +174,6 @@ class ControllerDesign:
             "joint_Kd": lst(self.joint_Kd),
             "joint_cut": lst(self.joint_cut),
             "exact_motor_kd": self.exact_motor_kd,
-            "filters": {k: {"num": lst(b), "den": lst(a)} for k, (b, a) in self.filters.items()},
-            "filters_s": {
-                k: {"num": lst(n), "den": lst(d)} for k, (n, d) in self.filters_s.items()
-            },
         }
 
     def to_table(self) -> str:
@@ -270,7 +202,7 @@ class ControllerDesign:
             f"s_j^d    [Nm/rad]    {_fmt_vec(self.stiffness_ref)}",
             "",
             "motor PD with filter"
-            + (" (exact triple pole)" if self.exact_motor_kd else " (seed's Kd, no - D)"),
+            + (" (exact triple pole)" if self.exact_motor_kd else " (thesis's Kd, no - D)"),
             f"  Kp   [Nm/rad]      {_fmt_vec(self.motor_Kp)}",
             f"  Kd   [Nm s/rad]    {_fmt_vec(self.motor_Kd)}",
             f"  cut  [rad/s]       {_fmt_vec(self.motor_cut)}",
@@ -278,48 +210,11 @@ class ControllerDesign:
             f"  Kp   [Nm/rad]      {_fmt_vec(self.joint_Kp)}",
             f"  Kd   [Nm s/rad]    {_fmt_vec(self.joint_Kd)}",
             f"  cut  [rad/s]       {_fmt_vec(self.joint_cut)}",
-            "",
-            "discrete filters (Tustin), b and a in powers of z^-1:",
         ]
-        width = max(len(k) for k in self.filters)
-        for role, (b, a) in self.filters.items():
-            out.append(f"  {role:<{width}}  b = {_fmt_vec(b)}")
-            out.append(f"  {'':<{width}}  a = {_fmt_vec(a)}")
         return "\n".join(out)
 
     def __str__(self) -> str:
         return self.to_table()
-
-    def plot(self, ax=None, roles: list[str] | None = None):
-        """Magnitude responses of the discrete filters up to Nyquist; returns the Figure.
-
-        Parameters
-        ----------
-        ax : matplotlib Axes, optional
-            Drawn into; a new Figure otherwise.
-        roles : list of str, optional
-            Filters to draw (default: every low-pass and ``gm_inverse``).
-        """
-        from matplotlib.figure import Figure
-
-        if ax is None:
-            fig = Figure(figsize=(7, 4.5))
-            ax = fig.add_subplot()
-        else:
-            fig = ax.figure
-        roles = [*LOWPASS_ROLES, "gm_inverse"] if roles is None else roles
-        w = np.logspace(-1, math.log10(0.999 * math.pi / self.T), 400)
-        zi = np.exp(-1j * w * self.T)
-        for role in roles:
-            b, a = self.filters[role]
-            h = np.polyval(b[::-1], zi) / np.polyval(a[::-1], zi)
-            ax.loglog(w, np.abs(h), label=role)
-        ax.set_xlabel("frequency [rad/s]")
-        ax.set_ylabel("|H(e^{jwT})| [-]")
-        ax.set_title(f"controller filters of {self.name} (Tustin, T = {self.T:g} s)")
-        ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize="small", ncol=2)
-        return fig
 
 
 def _fmt_vec(x) -> str:
@@ -331,16 +226,16 @@ def _fmt_mat(A) -> list[str]:
 
 
 def design_controller(params: SystemParams, *, exact_motor_kd: bool = False) -> ControllerDesign:
-    """Derive the controller of ``params`` as the seed's Appendix B does.
+    """Derive the controller of ``params`` as the thesis's Appendix B does.
 
     Parameters
     ----------
     params : SystemParams
     exact_motor_kd : bool
-        False (default): the seed's motor gains ``mcut = 3 mTC - D/J``,
+        False (default): the thesis's motor gains ``mcut = 3 mTC - D/J``,
         ``Kd = 3 mTC^2 J / mcut``, ``Kp = mTC^3 J / mcut``. True: the exact
         triple-pole placement for ``J s^2 + D s``, ``Kd = 3 mTC^2 J / mcut - D``
-        (the form the seed's joint ``qKd`` has).
+        (the form the thesis's joint ``qKd`` has).
 
     Returns
     -------
@@ -354,7 +249,6 @@ def design_controller(params: SystemParams, *, exact_motor_kd: bool = False) -> 
     """
     cp = params.controller
     T = cp.T
-    N, M = params.n_joints, params.n_tendons
     Jj = params.Jj_array
     q_nom = as_array(cp.nominal_q if cp.nominal_q is not None else params.arm.q0)
     Mn = mass_matrix(params.arm, q_nom)  # (4.5) at the nominal configuration (cp.Mn)
@@ -362,7 +256,7 @@ def design_controller(params: SystemParams, *, exact_motor_kd: bool = False) -> 
     spring = cp.spring
     a2, a3 = as_array(spring.a2), as_array(spring.a3)
     c = a2.copy()  # z = df/dl = a2 (f - a3) = c f + d  (4.8)
-    d = -a2 * a3  # = a1 a2 for the seed's a3 = -a1 (cp.Hd)
+    d = -a2 * a3  # = a1 a2 for the thesis's a3 = -a1 (cp.Hd)
     H = stiffness_map(Jj)  # (4.13)
     JaT = extended_jacobian_T(Jj, c)  # (4.14)
     pinvJaT = np.linalg.pinv(JaT)
@@ -379,34 +273,6 @@ def design_controller(params: SystemParams, *, exact_motor_kd: bool = False) -> 
     b_j = as_array(params.arm.friction)
     qKp, qKd, qcut = triple_pole_gains(Mn_ii, b_j, cp.qTC, exact=True)  # (4.4.3)
     _check_cut("qTC", cp.qTC, qcut, "joint", b_j / Mn_ii)
-
-    cont: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    disc: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    sections: dict[str, tuple[float, ...]] = {}
-    for role, (attr, order) in LOWPASS_ROLES.items():
-        cut = float(getattr(cp, attr))
-        cont[role] = lowpass_s(cut, order)
-        disc[role] = lowpass(cut, order, T)  # section by section: well conditioned
-        sections[role] = (cut, order)
-    # G_F / G_m: the proper inverse of the motor loop (4.4.1, Figure 4.5)
-    num_gf, den_gf = lowpass_s(cp.fCcut, 4)
-    cont["gm_inverse"] = (num_gf * np.poly([-cp.mTC] * 3) / cp.mTC**3, den_gf)
-    disc["gm_inverse"] = motor_loop_inverse(cp.mTC, cp.fCcut, T)
-    sections["gm_inverse"] = (float(cp.mTC), float(cp.fCcut))
-    # the seed's motor1 = c2d(tf(1, [J(1,1) D(1,1)]), T, 'tustin'): torque -> velocity
-    cont["motor_model"] = (np.array([1.0]), np.array([Jm[0], Dm[0]]))
-    disc["motor_model"] = motor_velocity_model(Jm[0], Dm[0], T)
-    for k in range(M):
-        cont[f"motor_model_{k + 1}"] = (np.array([1.0]), np.array([Jm[k], Dm[k]]))
-        disc[f"motor_model_{k + 1}"] = motor_velocity_model(Jm[k], Dm[k], T)
-    for k in range(M):
-        cont[f"motor_pd_{k + 1}"] = _pd_s(mKp[k], mKd[k], mcut[k])
-        disc[f"motor_pd_{k + 1}"] = pd_with_filter(mKp[k], mKd[k], mcut[k], T)
-    for j in range(N):
-        cont[f"joint_pd_{j + 1}"] = _pd_s(qKp[j], qKd[j], qcut[j])
-        disc[f"joint_pd_{j + 1}"] = pd_with_filter(qKp[j], qKd[j], qcut[j], T)
-    cont["velocity"] = (np.array([cp.velocity_cut, 0.0]), np.array([1.0, cp.velocity_cut]))
-    disc["velocity"] = pseudo_derivative(cp.velocity_cut, T)
 
     return ControllerDesign(
         name=params.name,
@@ -431,9 +297,6 @@ def design_controller(params: SystemParams, *, exact_motor_kd: bool = False) -> 
         joint_Kd=qKd,
         joint_cut=qcut,
         exact_motor_kd=bool(exact_motor_kd),
-        filters=disc,
-        filters_s=cont,
-        _sections=sections,
     )
 
 

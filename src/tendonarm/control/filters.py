@@ -18,7 +18,7 @@ compiled controller can call them from its own kernels; with
 ``NUMBA_DISABLE_JIT=1`` the same source runs as plain Python.
 
 Numerics: a direct form of high order with poles near z = 1 is ill-conditioned
-in float64. The seed's reference pre-filter ``(5/(s+5))^4`` at T = 1 ms has
+in float64. The thesis's reference pre-filter ``(5/(s+5))^4`` at T = 1 ms has
 ``sum(a) = 6.2e-10`` from coefficients of size 6, so its realized DC gain is
 ``1 + 4.7e-7`` and its step response settles 7e-7 off. The same filter run as
 a cascade of first-order sections (:func:`lowpass_sections`,
@@ -202,7 +202,7 @@ def lowpass_sections(cut: float, order: int, T: float) -> list[tuple[np.ndarray,
 def motor_velocity_model(J: float, D: float, T: float) -> tuple[np.ndarray, np.ndarray]:
     """Tustin of a motor's torque-to-velocity model ``1 / (J s + D)``.
 
-    This is the seed's ``motor1 = c2d(tf(1, [J D]), T, 'tustin')`` (and its
+    This is the thesis's ``motor1 = c2d(tf(1, [J D]), T, 'tustin')`` (and its
     ``mp.motor``): input motor torque [Nm], output angular velocity [rad/s];
     DC gain ``1/D``. Integrate the output (or use
     :func:`motor_position_model`) for the angle.

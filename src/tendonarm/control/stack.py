@@ -4,16 +4,16 @@ Every control period T the step runs, top to bottom:
 
 1. **Joint angle control** (4.4.3): the reference through its 4th-order
    pre-filter gives ``q^d``; ``tau_j^d = tau_ff(q^d) + C_P (q^d - q) +
-   Mn diag(Mn)^-1 C_D (q^d - q) + tau_env_hat`` with the seed's
+   Mn diag(Mn)^-1 C_D (q^d - q) + tau_env_hat`` with the thesis's
    PD-with-filter per joint ``C_q = C_P + C_D = (Kp + Kd s) wc/(s + wc)``
    (gains from ``Mn_ii``) and the feed-forward of the arm dynamics (4.17).
    The matrix ``Mn diag(Mn)^-1`` (the identity for one joint) on the
    derivative part damps the arm's coupled modes as each joint's design
    assumes, despite the coupling inertia (``M12/M22 = 2.3`` for arm2x6):
-   with the damping applied joint by joint, the seed's gains and the 27 ms
+   with the damping applied joint by joint, the thesis's gains and the 27 ms
    of the tension loop's G_F let the coupled arm oscillate at 5 Hz. The
    proportional part stays diagonal, so the static stiffness of the joint
-   controller is the seed's ``diag(Kp)``.
+   controller is the thesis's ``diag(Kp)``.
 2. **Stiffness** (4.3.5): the commanded joint stiffness ``s_j^d`` through its
    4th-order pre-filter.
 3. **Tension allocation** (4.14): ``f^d = pinv(J_a^T) [tau_j^d; s_j^d - H d]``
@@ -29,7 +29,7 @@ Every control period T the step runs, top to bottom:
    ``theta_m^d = r_m^-1 (l^d - J_j q)``. Then (4.16)
    ``f = G_F f^d - (1 - G_L G_F) f_dis - G_L G_F n``.
 5. **Motor angle control** (4.4.2): ``tau_m = (Kp + Kd s) wc/(s + wc)
-   (theta^d - theta) + r_m f_hat`` with the seed's triple-pole gains, then
+   (theta^d - theta) + r_m f_hat`` with the thesis's triple-pole gains, then
    saturation. The closed loop ``G_m`` (:func:`motor_loop_s`) has the triple
    pole at -mTC and a zero near -mTC/3, so it follows the joint-motion term
    ``-J_j q`` of theta^d without a first-order lag; the pre-filter is the
@@ -37,7 +37,7 @@ Every control period T the step runs, top to bottom:
    angle instead, G_m = (mTC/(s + mTC))^3 and its 7.5 ms lag on ``-J_j q``
    acts on the joints as a damping ten times their friction.)
 
-The seed's 2nd-order ``DOBcut`` = 500 rad/s filter has no place in this
+The thesis's 2nd-order ``DOBcut`` = 500 rad/s filter has no place in this
 structure: the reaction-force observer already is the motor-side disturbance
 observer (it sees every load torque, tension and friction error alike), so
 it is not used; see :mod:`tendonarm.control.design` for every filter.
@@ -49,33 +49,33 @@ simulator's loop; :class:`ControllerArrays` packs the parameters.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
 
 from tendonarm._jit import jit, jit_hot, jit_hot_inline
-from tendonarm.control.design import ControllerDesign, design_controller
 from tendonarm.control.filters import (
-    FilterBank,
     filter_chain_init,
     filter_chain_n,
     filter_init,
     filter_step_n,
-    filtered_derivative,
-    lowpass,
-    lowpass_sections,
-    pd_with_filter,
-    pseudo_derivative,
-    tustin,
 )
+from tendonarm.control.spec import (
+    CONTROLLER_CHANNELS,
+    ENV_COMP_OFF,
+    ENV_COMP_ONLINE,
+    REF_SINE,
+    REF_SQUARE,
+    REF_STEP,
+    SCRATCH_ROWS,
+    SCRATCH_ROWS_TOTAL,
+    ControllerArrays,
+    controller_arrays,
+    controller_channels,
+    memory_size,
+)
+from tendonarm.ident.recursive import WINDUP_SCHEMES, _rls2_step
 from tendonarm.model.arm import link_angles, rnea_kernel, rnea_work
-from tendonarm.model.environment import (
-    ENV_JOINT,
-    ENV_KIND_CODES,
-    ENV_WALL,
-    environment_torque_kernel,
-)
-from tendonarm.model.params import SystemParams, as_array
+from tendonarm.model.environment import ENV_JOINT, ENV_WALL, environment_torque_kernel
 from tendonarm.model.spring import sat_force, sat_inverse
 
 __all__ = [
@@ -85,52 +85,19 @@ __all__ = [
     "controller_channels",
     "controller_init",
     "controller_step",
+    "memory_size",
 ]
 
-REF_HOLD, REF_STEP, REF_SINE, REF_SQUARE = 0, 1, 2, 3
-_REF_CODES = {"hold": REF_HOLD, "step": REF_STEP, "sine": REF_SINE, "square": REF_SQUARE}
-ENV_COMP_OFF, ENV_COMP_FIXED, ENV_COMP_ONLINE = 0, 1, 2
-_ENV_COMP_CODES = {"off": ENV_COMP_OFF, "fixed": ENV_COMP_FIXED, "online": ENV_COMP_ONLINE}
-
-# per-channel groups of the controller log: (name, size key, unit)
-CONTROLLER_CHANNELS = (
-    ("q_ref", "N", "rad"),
-    ("tau_j_ref", "N", "Nm"),
-    ("tau_env_hat", "N", "Nm"),
-    ("dq_hat", "N", "rad/s"),
-    ("s_ref", "S", "Nm/rad"),
-    ("f_ref", "M", "N"),
-    ("f_hat", "M", "N"),
-    ("f_dis_hat", "M", "N"),
-    ("l_ref", "M", "m"),
-    ("theta_m_ref", "M", "rad"),
-    ("z_ref", "M", "N/m"),
-    ("Ke_hat", "1", "Nm/rad"),
-    ("De_hat", "1", "Nm s/rad"),
-    ("P_Ke", "1", "(Nm/rad)^2"),
-    ("P_De", "1", "(Nm s/rad)^2"),
-    ("rls_updating", "1", "-"),
-    ("infeasible", "1", "-"),
+# rows of the step's scratch array, as laid out in control.spec.SCRATCH
+CW_QD, CW_DQD, CW_DDQD, CW_DQH, CW_Y, CW_ENV, CW_UD, CW_FD, CW_TFF = (
+    SCRATCH_ROWS[k]
+    for k in ("q_ref", "dq_ref", "ddq_ref", "dq_hat", "y", "tau_env", "u_d", "f_ref", "tau_ff")
 )
-
-# the step's memory ``cs``: q^d, dq^d of the last step, the last motor torques, then the
-# on-line estimator: alpha = (Ke, De), P (2 x 2, row-major), contact time, update counts
-CS_KE, CS_DE, CS_P, CS_CONTACT, CS_UPDATES, CS_SKIPPED = 0, 1, 2, 6, 7, 8
-CS_ESTIMATOR_SIZE = 9
-
-
-def memory_size(N: int, M: int) -> int:
-    """Length of the controller's memory vector ``cs``."""
-    return 2 * N + M + CS_ESTIMATOR_SIZE
-
-
-# rows of the step's scratch array (see new_scratch): vectors, 5 rows for the RNEA, the
-# sines and cosines of the link angles, and J(q) (2 rows)
-CW_QD, CW_DQD, CW_DDQD, CW_DQH, CW_Y, CW_ENV, CW_UD, CW_FD, CW_TFF, CW_RNEA = range(10)
-CW_SIN = CW_RNEA + 5
-CW_COS = CW_SIN + 1
-CW_JW = CW_COS + 1
-CW_ROWS = CW_JW + 2
+CW_RNEA, CW_SIN, CW_COS, CW_JW = (SCRATCH_ROWS[k] for k in ("rnea", "sin", "cos", "Jw"))
+CW_ROWS = SCRATCH_ROWS_TOTAL
+# the in-loop RLS: no bound on trace(P) (only the thesis's conditional updating, 6.12)
+_RLS_NONE = WINDUP_SCHEMES.index("none")
+_RLS_CONDITIONAL = WINDUP_SCHEMES.index("conditional")
 
 
 @jit
@@ -138,264 +105,6 @@ def new_scratch(N, M):
     """Scratch for :func:`controller_step`, so that the step allocates nothing."""
     S = N * (N + 1) // 2
     return np.zeros((CW_ROWS, max(N + S, M, 2)))
-
-
-class ControllerArrays(NamedTuple):
-    """The controller's parameters as arrays for the compiled step."""
-
-    N: int
-    M: int
-    S: int
-    T: float
-    # references
-    ref_kind: int
-    q_base: np.ndarray
-    q_amp: np.ndarray
-    ref_start: float
-    ref_period: float
-    s_base: np.ndarray
-    s_amp: float
-    s_period: float
-    # allocation (4.14)
-    pinvJaT: np.ndarray  # (M, N + S)
-    null: np.ndarray  # (M, K) orthonormal basis of the null space of J_a^T
-    Hd: np.ndarray  # (S,)
-    f_min: float
-    f_max: float
-    # the controller's spring model (4.6, 4.8)
-    a1: np.ndarray
-    a2: np.ndarray
-    a3: np.ndarray
-    c: np.ndarray
-    d: np.ndarray
-    # routing and motors
-    Jj: np.ndarray
-    r: np.ndarray
-    tau_limit: float
-    # nominal arm for the feed-forward (4.17)
-    mass: np.ndarray
-    length: np.ndarray
-    com: np.ndarray
-    inertia: np.ndarray
-    friction: np.ndarray
-    g: float
-    feedforward: int
-    pd_mix: np.ndarray  # (N, N) Mn diag(Mn)^-1: decouples the joint PDs
-    # switches
-    dob: int
-    ideal_tension: int
-    env_mode: int
-    Ke_hat: float
-    De_hat: float
-    q_c_hat: float
-    env_kind: int
-    env_joint: int
-    env_side: float
-    wall: np.ndarray
-    # on-line estimator (6.1, 6.2): SVF regression tau_f = Ke (q - q_c)_f + De (s q)_f
-    est_beta: float
-    est_P0: float
-    est_start: float
-    est_stop: float
-    est_settle: float
-    est_conditional: int
-    # filter bank and the first row of each role
-    fb: np.ndarray
-    fa: np.ndarray
-    forder: np.ndarray  # (K,) int64, each filter's own order
-    i_qref: int
-    i_sref: int
-    i_qpd: int
-    i_vel: int
-    i_rfob_tau: int
-    i_rfob_th: int
-    i_dob: int
-    i_pref: int
-    i_mp_e: int
-    i_mp_th: int
-    i_svf_q: int
-    i_svf_dq: int
-    i_svf_tau: int
-
-
-def controller_channels(N: int, M: int) -> list[tuple[str, str]]:
-    """Names and units of the controller's logged channels, in column order."""
-    S = N * (N + 1) // 2
-    sizes = {"N": N, "M": M, "S": S, "1": 1}
-    out = []
-    for name, key, unit in CONTROLLER_CHANNELS:
-        n = sizes[key]
-        if n == 1 and key == "1":
-            out.append((name, unit))
-        else:
-            out.extend((f"{name}_{i + 1}", unit) for i in range(n))
-    return out
-
-
-def motor_loop_s(J: float, D: float, Kp: float, Kd: float, wc: float):
-    """The closed motor-angle loop ``G_m(s) = theta / theta^d`` (4.4.2), as (num, den) in s.
-
-    With the PD-with-filter ``C = (Kp + Kd s) wc/(s + wc)`` on the error and the
-    motor ``1/(J s^2 + D s)`` (the tension compensated):
-    ``G_m = wc (Kd s + Kp) / (J s^3 + (D + J wc) s^2 + wc (D + Kd) s + wc Kp)``.
-    With the triple-pole gains its denominator is ``J (s + mTC)^3``; its zero
-    at ``-Kp/Kd`` (about -mTC/3) is why the loop follows a ramp without the
-    first-order lag of ``(mTC/(s + mTC))^3``.
-    """
-    num = np.array([wc * Kd, wc * Kp])
-    den = np.array([J, D + J * wc, wc * (D + Kd), wc * Kp])
-    return num, den
-
-
-def motor_prefilter(J, D, Kp, Kd, wc, fCcut, T):
-    """Tustin of ``G_F G_m^-1`` (4.4.1); G_F = (fCcut/(s + fCcut))^4 makes it proper."""
-    num_m, den_m = motor_loop_s(J, D, Kp, Kd, wc)
-    gf_num = fCcut**4
-    gf_den = np.poly(np.full(4, -fCcut))
-    return tustin(gf_num * den_m, np.polymul(gf_den, num_m), T)
-
-
-def _null_space(A: np.ndarray, rtol: float = 1e-10) -> np.ndarray:
-    _, sv, vt = np.linalg.svd(A)
-    rank = int(np.sum(sv > rtol * sv[0]))
-    return np.ascontiguousarray(vt[rank:].T)
-
-
-def controller_arrays(p: SystemParams, design: ControllerDesign | None = None) -> ControllerArrays:
-    """Pack the controller of ``p`` for the compiled step; ``design`` as from design_controller."""
-    d = design_controller(p) if design is None else design
-    cp = p.controller
-    N, M = p.n_joints, p.n_tendons
-    S = N * (N + 1) // 2
-    T = cp.T
-    Jj = p.Jj_array
-    r = as_array(p.motor.radius)
-    Jm = as_array(p.motor.inertia)
-    Dm = as_array(p.motor.damping)
-    filters: list[tuple[np.ndarray, np.ndarray]] = []
-    names: list[str] = []
-
-    def add(role: str, items) -> int:
-        first = len(filters)
-        for k, ba in enumerate(items):
-            filters.append(ba)
-            names.append(f"{role}_{k + 1}")
-        return first
-
-    # the 4th-order reference filters as cascades of first-order sections: as one
-    # 4th-order filter at 5 rad/s and 1 kHz, float64 leaves a DC error of 5e-7
-    i_qref = add("qref", lowpass_sections(cp.qrefcut, 4, T) * N)
-    i_sref = add("sref", lowpass_sections(cp.srefcut, 4, T) * S)
-    Kp = np.atleast_1d(d.joint_Kp)
-    Kd = np.atleast_1d(d.joint_Kd)
-    wc = np.atleast_1d(d.joint_cut)
-    # the PD as its P and D parts, so that only the D part is decoupled (see step 1)
-    i_qpd = add(
-        "qpd",
-        [tustin([Kp[j] * wc[j]], [1.0, wc[j]], T) for j in range(N)]
-        + [tustin([Kd[j] * wc[j], 0.0], [1.0, wc[j]], T) for j in range(N)],
-    )
-    i_vel = add("vel", [pseudo_derivative(cp.velocity_cut, T)] * N)
-    g_l = lowpass(cp.RFOBcut, 2, T)
-    i_rfob_tau = add("rfob_tau", [g_l] * M)
-    # G_L (J s^2 + D s) = J * s^2 G_L + D * s G_L, both proper
-    s2 = filtered_derivative(cp.RFOBcut, 2, T, 2)
-    s1 = filtered_derivative(cp.RFOBcut, 2, T, 1)
-    i_rfob_th = add("rfob_th", [(Jm[i] * s2[0] + Dm[i] * s1[0], s2[1]) for i in range(M)])
-    i_dob = add("dob", [g_l] * M)
-    mKp = np.atleast_1d(d.motor_Kp)
-    mKd = np.atleast_1d(d.motor_Kd)
-    mcut = np.atleast_1d(d.motor_cut)
-    i_pref = add(
-        "pref",
-        [motor_prefilter(Jm[i], Dm[i], mKp[i], mKd[i], mcut[i], cp.fCcut, T) for i in range(M)],
-    )
-    i_mp_e = add("mp_e", [pd_with_filter(mKp[i], mKd[i], mcut[i], T) for i in range(M)])
-    i_mp_th = i_mp_e  # kept for the layout: the PD acts on the error only
-    # state-variable filter F = wf^2/(s + wf)^2 and s F for the on-line regression
-    wf = cp.estimator_svf_cut
-    i_svf_q = add("svf_q", [lowpass(wf, 2, T)])
-    i_svf_dq = add("svf_dq", [filtered_derivative(wf, 2, T, 1)])
-    i_svf_tau = add("svf_tau", [lowpass(wf, 2, T)])
-    bank = FilterBank(filters, names)
-
-    ref = p.reference
-    q0 = as_array(p.arm.q0)
-    offset = as_array(ref.offset) if ref.offset else np.zeros(N)
-    amp = as_array(ref.amplitude) if ref.amplitude else np.zeros(N)
-    s_base = (
-        as_array(cp.stiffness_ref) if cp.stiffness_ref is not None else np.asarray(d.medisj, float)
-    )
-    env = p.environment
-    spring = cp.spring
-    a1, a2, a3 = as_array(spring.a1), as_array(spring.a2), as_array(spring.a3)
-    return ControllerArrays(
-        N=N,
-        M=M,
-        S=S,
-        T=T,
-        ref_kind=_REF_CODES[ref.kind],
-        q_base=q0 + offset,
-        q_amp=amp,
-        ref_start=ref.start,
-        ref_period=ref.period,
-        s_base=np.ascontiguousarray(s_base),
-        s_amp=ref.stiffness_amplitude,
-        s_period=ref.stiffness_period,
-        pinvJaT=np.ascontiguousarray(d.pinvJaT),
-        null=_null_space(np.asarray(d.JaT)),
-        Hd=np.ascontiguousarray(np.asarray(d.Hd, float)),
-        f_min=float(d.fmin),
-        f_max=float(d.fmax),
-        a1=a1,
-        a2=a2,
-        a3=a3,
-        c=a2.copy(),
-        d=-a2 * a3,
-        Jj=np.ascontiguousarray(Jj),
-        r=r,
-        tau_limit=float(p.motor.torque_limit),
-        mass=as_array(p.arm.mass),
-        length=as_array(p.arm.length),
-        com=as_array(p.arm.com),
-        inertia=as_array(p.arm.inertia),
-        friction=as_array(p.arm.friction),
-        g=p.arm.g if p.arm.gravity else 0.0,
-        feedforward=int(cp.feedforward),
-        pd_mix=np.ascontiguousarray(np.asarray(d.Mn) / np.diag(d.Mn)[None, :]),
-        dob=int(cp.dob),
-        ideal_tension=int(cp.tension_feedback == "ideal"),
-        env_mode=_ENV_COMP_CODES[cp.env_compensation],
-        Ke_hat=cp.Ke_hat,
-        De_hat=cp.De_hat,
-        q_c_hat=env.q_c if cp.q_c_hat is None else cp.q_c_hat,
-        env_kind=ENV_KIND_CODES[env.kind],
-        env_joint=env.joint,
-        env_side=float(env.side),
-        wall=np.array([*env.wall_point, *env.wall_normal]),
-        est_beta=math.exp(-T / cp.estimator_Tf),
-        est_P0=cp.estimator_P0,
-        est_start=cp.estimator_start,
-        est_stop=cp.estimator_stop,
-        est_settle=6.0 / wf,
-        est_conditional=int(cp.estimator_conditional),
-        fb=bank.b,
-        fa=bank.a,
-        forder=bank.orders,
-        i_qref=i_qref,
-        i_sref=i_sref,
-        i_qpd=i_qpd,
-        i_vel=i_vel,
-        i_rfob_tau=i_rfob_tau,
-        i_rfob_th=i_rfob_th,
-        i_dob=i_dob,
-        i_pref=i_pref,
-        i_mp_e=i_mp_e,
-        i_mp_th=i_mp_th,
-        i_svf_q=i_svf_q,
-        i_svf_dq=i_svf_dq,
-        i_svf_tau=i_svf_tau,
-    )
 
 
 # -- compiled pieces ------------------------------------------------------------------------
@@ -565,10 +274,10 @@ def controller_init(C, q0, z, cs, l0):
             C.fb, C.fa, z, C.i_qref + 4 * j, 4, C.q_base[j] + C.q_amp[j] * shape0
         )
         filter_init(C.fb, C.fa, z, C.i_vel + j, q0[j])
-        filter_init(C.fb, C.fa, z, C.i_qpd + j, 0.0)
-        filter_init(C.fb, C.fa, z, C.i_qpd + N + j, 0.0)
-        cs[j] = qd0
-        cs[N + j] = 0.0
+        filter_init(C.fb, C.fa, z, C.i_qpd_p + j, 0.0)
+        filter_init(C.fb, C.fa, z, C.i_qpd_d + j, 0.0)
+        cs[C.m_q_ref_prev + j] = qd0
+        cs[C.m_dq_ref_prev + j] = 0.0
     for s in range(C.S):
         filter_chain_init(C.fb, C.fa, z, C.i_sref + 4 * s, 4, C.s_base[s])
     for i in range(M):
@@ -581,55 +290,21 @@ def controller_init(C, q0, z, cs, l0):
         filter_init(C.fb, C.fa, z, C.i_rfob_th + i, th0)
         filter_init(C.fb, C.fa, z, C.i_dob + i, f0[i])
         filter_init(C.fb, C.fa, z, C.i_pref + i, l0[i])
-        filter_init(C.fb, C.fa, z, C.i_mp_e + i, 0.0)
-        cs[2 * N + i] = tau0
-    e = 2 * N + M
-    cs[e + CS_KE] = C.Ke_hat
-    cs[e + CS_DE] = C.De_hat
-    cs[e + CS_P] = C.est_P0
-    cs[e + CS_P + 1] = 0.0
-    cs[e + CS_P + 2] = 0.0
-    cs[e + CS_P + 3] = C.est_P0
-    cs[e + CS_CONTACT] = 0.0
-    cs[e + CS_UPDATES] = 0.0
-    cs[e + CS_SKIPPED] = 0.0
+        filter_init(C.fb, C.fa, z, C.i_mpd + i, 0.0)
+        cs[C.m_tau_m_prev + i] = tau0
+    cs[C.m_alpha] = C.Ke_hat
+    cs[C.m_alpha + 1] = C.De_hat
+    cs[C.m_P] = C.est_P0
+    cs[C.m_P + 1] = 0.0
+    cs[C.m_P + 2] = 0.0
+    cs[C.m_P + 3] = C.est_P0
+    cs[C.m_contact_time] = 0.0
+    cs[C.m_updates] = 0.0
+    cs[C.m_skipped] = 0.0
     jc = C.env_joint if C.env_kind == ENV_JOINT else 0
     filter_init(C.fb, C.fa, z, C.i_svf_q, q0[jc] - C.q_c_hat)
     filter_init(C.fb, C.fa, z, C.i_svf_dq, q0[jc] - C.q_c_hat)
     filter_init(C.fb, C.fa, z, C.i_svf_tau, 0.0)
-
-
-@jit_hot_inline
-def rls_step(alpha, P, gamma0, gamma1, y, beta, conditional):
-    """One RLS update of two parameters with exponential forgetting (5.2)-(5.4), (6.12).
-
-    ``alpha`` (2,) and ``P`` (4,) row-major are updated in place. The
-    covariance update is the seed's (5.4) with its erratum fixed (k(t), not
-    k(t-1)) and symmetrised, which keeps P positive definite in float64.
-
-    Returns 1 if the update was made, 0 if conditional updating skipped it.
-    """
-    # P gamma and gamma^T P gamma
-    pg0 = P[0] * gamma0 + P[1] * gamma1
-    pg1 = P[2] * gamma0 + P[3] * gamma1
-    gpg = gamma0 * pg0 + gamma1 * pg1
-    if conditional == 1 and gpg <= 2.0 * (1.0 - beta):  # (6.12) not enough excitation
-        return 0
-    den = beta + gpg
-    k0 = pg0 / den  # (5.3) k = P gamma / (beta + gamma^T P gamma)
-    k1 = pg1 / den
-    eps = y - (gamma0 * alpha[0] + gamma1 * alpha[1])  # innovation
-    alpha[0] += k0 * eps  # (5.2)
-    alpha[1] += k1 * eps
-    # (5.4) P = (P - k gamma^T P) / beta, symmetrised
-    p00 = (P[0] - k0 * pg0) / beta
-    p11 = (P[3] - k1 * pg1) / beta
-    p01 = 0.5 * ((P[1] - k0 * pg1) + (P[2] - k1 * pg0)) / beta
-    P[0] = p00
-    P[1] = p01
-    P[2] = p01
-    P[3] = p11
-    return 1
 
 
 @jit_hot_inline
@@ -645,35 +320,43 @@ def estimator_step(C, t, q_m, tau_ext_m, z, cs):
     The measured joint angle and external torque pass through the
     state-variable filter F = wf^2/(s + wf)^2, giving the continuous-time
     regression ``tau_f = Ke (q - q_c)_f + De (s q)_f`` (design.md section 5: the
-    seed's discrete inverted model is badly conditioned at 1 kHz). The RLS
+    thesis's discrete inverted model is badly conditioned at 1 kHz). The RLS
     adapts while ``est_start <= t < est_stop`` and the arm has been in contact
     for longer than the filter's settling time.
 
     Returns 1 if the estimate was updated in this period.
     """
-    N = C.N
-    M = C.M
-    e = 2 * N + M
     j = C.env_joint if C.env_kind == ENV_JOINT else 0
     qc = q_m[j] - C.q_c_hat
     gamma0 = bank_step(C, z, C.i_svf_q, qc)
     gamma1 = bank_step(C, z, C.i_svf_dq, qc)
     y = bank_step(C, z, C.i_svf_tau, tau_ext_m[j])
     if C.env_side * qc > 0.0:
-        cs[e + CS_CONTACT] += C.T
+        cs[C.m_contact_time] += C.T
     else:
-        cs[e + CS_CONTACT] = 0.0
+        cs[C.m_contact_time] = 0.0
     active = t >= C.est_start and (C.est_stop <= 0.0 or t < C.est_stop)
-    if not active or cs[e + CS_CONTACT] < C.est_settle:
+    if not active or cs[C.m_contact_time] < C.est_settle:
         return 0
-    alpha = cs[e + CS_KE : e + CS_KE + 2]
-    P = cs[e + CS_P : e + CS_P + 4]
-    done = rls_step(alpha, P, gamma0, gamma1, y, C.est_beta, C.est_conditional)
-    if done == 1:
-        cs[e + CS_UPDATES] += 1.0
-    else:
-        cs[e + CS_SKIPPED] += 1.0
-    return done
+    a = C.m_alpha
+    p = C.m_P
+    # (5.2)-(5.4), (6.12): the step RecursiveLeastSquares runs (erratum of 5.4 fixed)
+    mode = _RLS_CONDITIONAL if C.est_conditional == 1 else _RLS_NONE
+    _, updated, a0, a1, q00, q01, q11 = _rls2_step(
+        cs[a], cs[a + 1], cs[p], cs[p + 1], cs[p + 3], gamma0, gamma1, y, C.est_beta, mode,
+        2.0 * (1.0 - C.est_beta), 0.0,
+    )  # fmt: skip
+    if not updated:
+        cs[C.m_skipped] += 1.0
+        return 0
+    cs[a] = a0
+    cs[a + 1] = a1
+    cs[p] = q00
+    cs[p + 1] = q01
+    cs[p + 2] = q01
+    cs[p + 3] = q11
+    cs[C.m_updates] += 1.0
+    return 1
 
 
 @jit_hot_inline
@@ -719,20 +402,19 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
     dqd = cw[CW_DQD, :N]
     ddqd = cw[CW_DDQD, :N]
     dq_hat = cw[CW_DQH, :N]
-    e = 2 * N + M
     updating = 0
     if C.env_mode == ENV_COMP_ONLINE:
         updating = estimator_step(C, t, q_m, tau_ext_m, z, cs)
-    Ke_hat = cs[e + CS_KE]
-    De_hat = cs[e + CS_DE]
+    Ke_hat = cs[C.m_alpha]
+    De_hat = cs[C.m_alpha + 1]
     for j in range(N):
         qd[j] = filter_chain_n(
             b, a, z, C.forder, C.i_qref + 4 * j, 4, C.q_base[j] + C.q_amp[j] * shape
         )
-        dqd[j] = (qd[j] - cs[j]) / T
-        ddqd[j] = (dqd[j] - cs[N + j]) / T
-        cs[j] = qd[j]
-        cs[N + j] = dqd[j]
+        dqd[j] = (qd[j] - cs[C.m_q_ref_prev + j]) / T
+        ddqd[j] = (dqd[j] - cs[C.m_dq_ref_prev + j]) / T
+        cs[C.m_q_ref_prev + j] = qd[j]
+        cs[C.m_dq_ref_prev + j] = dqd[j]
         dq_hat[j] = bank_step(C, z, C.i_vel + j, q_m[j])
     y = cw[CW_Y, : N + S]
     if C.feedforward == 1:
@@ -772,25 +454,23 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
     u_d = cw[CW_UD, :N]
     for j in range(N):
         ej = qd[j] - q_m[j]
-        y[j] += bank_step(C, z, C.i_qpd + j, ej)
-        u_d[j] = bank_step(C, z, C.i_qpd + N + j, ej)
+        y[j] += bank_step(C, z, C.i_qpd_p + j, ej)
+        u_d[j] = bank_step(C, z, C.i_qpd_d + j, ej)
     for j in range(N):
         s_d = 0.0
         for k in range(N):
             s_d += C.pd_mix[j, k] * u_d[k]
         y[j] += s_d + tau_env_hat[j] + excite[j]
-        log[j] = qd[j]
-        log[N + j] = y[j]
-        log[2 * N + j] = tau_env_hat[j]
-        log[3 * N + j] = dq_hat[j]
-    o = 4 * N
+        log[C.o_q_ref + j] = qd[j]
+        log[C.o_tau_j_ref + j] = y[j]
+        log[C.o_tau_env_hat + j] = tau_env_hat[j]
+        log[C.o_dq_hat + j] = dq_hat[j]
     # 2. stiffness reference (4.3.5)
     wave = 1.0 + C.s_amp * math.sin(2.0 * math.pi * t / C.s_period)
     for s in range(S):
         sd = filter_chain_n(b, a, z, C.forder, C.i_sref + 4 * s, 4, C.s_base[s] * wave)
-        log[o + s] = sd
+        log[C.o_s_ref + s] = sd
         y[N + s] = sd - C.Hd[s]
-    o += S
     # 3. tension allocation (4.14)
     fd = cw[CW_FD, :M]
     infeasible = allocate_tensions(C, y, fd)
@@ -807,7 +487,7 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
         else:
             # (4.15): f = r^-1 (tau_m - J ddtheta - D dtheta), through G_L, no double difference
             f_hat = (
-                bank_step(C, z, C.i_rfob_tau + i, cs[2 * N + i])
+                bank_step(C, z, C.i_rfob_tau + i, cs[C.m_tau_m_prev + i])
                 - bank_step(C, z, C.i_rfob_th + i, th_m[i])
             ) / C.r[i]
         f_dis = bank_step(C, z, C.i_dob + i, f_a) - f_hat
@@ -818,24 +498,23 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
         for j in range(N):
             thd -= C.Jj[i, j] * q_m[j]
         thd /= C.r[i]
-        u = bank_step(C, z, C.i_mp_e + i, thd - th_m[i]) + C.r[i] * f_hat
+        u = bank_step(C, z, C.i_mpd + i, thd - th_m[i]) + C.r[i] * f_hat
         if u > C.tau_limit:
             u = C.tau_limit
         elif u < -C.tau_limit:
             u = -C.tau_limit
         tau_m[i] = u
-        cs[2 * N + i] = u
-        log[o + i] = fd[i]
-        log[o + M + i] = f_hat
-        log[o + 2 * M + i] = f_dis
-        log[o + 3 * M + i] = ld
-        log[o + 4 * M + i] = thd
-        log[o + 5 * M + i] = C.c[i] * fd[i] + C.d[i]
-    o += 6 * M
-    log[o] = Ke_hat
-    log[o + 1] = De_hat
-    log[o + 2] = cs[e + CS_P]
-    log[o + 3] = cs[e + CS_P + 3]
-    log[o + 4] = float(updating)
-    log[o + 5] = float(infeasible)
+        cs[C.m_tau_m_prev + i] = u
+        log[C.o_f_ref + i] = fd[i]
+        log[C.o_f_hat + i] = f_hat
+        log[C.o_f_dis_hat + i] = f_dis
+        log[C.o_l_ref + i] = ld
+        log[C.o_theta_m_ref + i] = thd
+        log[C.o_z_ref + i] = C.c[i] * fd[i] + C.d[i]
+    log[C.o_Ke_hat] = Ke_hat
+    log[C.o_De_hat] = De_hat
+    log[C.o_P_Ke] = cs[C.m_P]
+    log[C.o_P_De] = cs[C.m_P + 3]
+    log[C.o_rls_updating] = float(updating)
+    log[C.o_infeasible] = float(infeasible)
     return infeasible

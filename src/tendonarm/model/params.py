@@ -7,7 +7,7 @@ Each class validates itself on construction and raises
 :class:`~tendonarm.errors.ParameterError` with a one-line message naming the
 field and the fix.
 
-Symbols follow the seed (Appendix B): ``N`` joints, ``M`` tendons/motors,
+Symbols follow the thesis (Appendix B): ``N`` joints, ``M`` tendons/motors,
 ``Jj`` the (M, N) tendon Jacobian, ``l = r_m theta_m + Jj q`` the spring
 elongations.
 """
@@ -132,14 +132,14 @@ class ArmParams:
         Distance from joint i to the centre of mass of link i, ``l_gi`` [m].
     inertia : tuple of float, shape (N,)
         Moment of inertia of link i about its centre of mass, ``I_i`` [kg m^2].
-        The seed uses ``I = m (L^2 + w^2) / 12`` with ``w = 2 R``
+        The thesis uses ``I = m (L^2 + w^2) / 12`` with ``w = 2 R``
         (:meth:`from_seed_links`).
     friction : tuple of float, shape (N,)
         Joint viscous friction ``b_i`` [Nm s/rad] (``cp.la``).
     q0 : tuple of float, shape (N,)
         Initial joint angles [rad].
     gravity : bool
-        Whether gravity acts in the plane of the arm (``sp.gswi``; the seed's
+        Whether gravity acts in the plane of the arm (``sp.gswi``; the thesis's
         arm moves in a horizontal plane, so False).
     g : float
         Gravitational acceleration [m/s^2].
@@ -172,7 +172,7 @@ class ArmParams:
 
     @classmethod
     def from_seed_links(cls, mass, length, com, friction, pulley_radius, q0, **kw) -> ArmParams:
-        """Links as the seed describes them: ``I = m (L^2 + (2R)^2) / 12`` (``cp.Ja``)."""
+        """Links as the thesis describes them: ``I = m (L^2 + (2R)^2) / 12`` (``cp.Ja``)."""
         m, L, R = (np.asarray(v, dtype=float) for v in (mass, length, pulley_radius))
         inertia = m * (L**2 + (2.0 * R) ** 2) / 12.0
         return cls(
@@ -224,7 +224,7 @@ class MotorParams:
 class SpringParams:
     """Exponential SAT spring ``f_a(l) = a1 exp(a2 l) + a3`` (2.3, 4.6), one per tendon.
 
-    The seed's code takes ``a3 = -a1`` so that an unstretched spring carries
+    The thesis's code takes ``a3 = -a1`` so that an unstretched spring carries
     no force; a slack tendon (``l < 0``) carries none either.
 
     Parameters
@@ -272,13 +272,13 @@ class HysteresisParams:
     Parameters
     ----------
     width : tuple of float, shape (M,)
-        Saturation of the hysteretic force [N]. The seed's plant spring
+        Saturation of the hysteretic force [N]. The thesis's plant spring
         ``mp.SAT`` has a third row (about 5 N) that it keeps when it switches
         the approximation constants; we read it as this width.
     ratio : float
         Small-force slope of ``h_max`` with respect to the backbone force [-].
     rate : float
-        Inverse elongation over which a reversal settles [1/m] (the seed's
+        Inverse elongation over which a reversal settles [1/m] (the thesis's
         ``mp.lfa = 600`` when ``sp.satswi == 2``).
     enabled : bool
         False gives a hysteresis-free plant spring.
@@ -319,7 +319,7 @@ class EnvironmentParams:
     side : {+1, -1}
         Direction of ``q`` in which the environment is met.
     wall_point, wall_normal : tuple of float, shape (2,)
-        Wall geometry [m] (``mp.xye0`` = (0.2, -0.4) in the seed).
+        Wall geometry [m] (``mp.xye0`` = (0.2, -0.4) in the thesis).
     changes : tuple of (time, Ke, De)
         Parameter steps: from ``time`` [s] on, the environment has the new
         ``Ke`` and ``De``. Sorted by time.
@@ -413,7 +413,7 @@ class SensorParams:
 class ControllerParams:
     """The layered tendon controller (chapter 4, Appendix B), period ``T``.
 
-    Cut-off frequencies are in rad/s and named as in the seed (``cp.*``).
+    Cut-off frequencies are in rad/s and named as in the thesis (``cp.*``).
 
     Parameters
     ----------
@@ -426,7 +426,7 @@ class ControllerParams:
         (``cp.fmax``), ``f_min`` to ``sp.flimargin = 0``.
     nominal_q : tuple of float or None
         Configuration at which the nominal inertia ``Mn`` is evaluated; the
-        seed's ``cp.Mn`` takes ``cos q2 = 1/sqrt(2)``, i.e. ``q2 = pi/4``.
+        thesis's ``cp.Mn`` takes ``cos q2 = 1/sqrt(2)``, i.e. ``q2 = pi/4``.
     dob : bool
         Disturbance observer on the spring-approximation error.
     tension_feedback : {"rfob", "ideal"}
@@ -450,10 +450,10 @@ class ControllerParams:
         compensation [rad/s] (design.md section 8: 20 rad/s avoids a noise bias).
     estimator_Tf : float
         Forgetting time constant of the on-line RLS [s]; ``beta = exp(-T/Tf)``
-        (5.6); the seed's beta = 0.9999 is Tf = 10 s.
+        (5.6); the thesis's beta = 0.9999 is Tf = 10 s.
     estimator_P0 : float
         Initial covariance ``P0 = estimator_P0 * I`` of the on-line estimate of
-        (Ke, De) [(Nm/rad)^2, (Nm s/rad)^2]. The seed's 1e-3 belongs to its
+        (Ke, De) [(Nm/rad)^2, (Nm s/rad)^2]. The thesis's 1e-3 belongs to its
         discrete parameters (a0, b0); on (Ke, De) directly it is so confident a
         prior that the estimate hardly moves in 10 s, so the default is 1.
     estimator_start, estimator_stop : float

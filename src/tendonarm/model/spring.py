@@ -15,7 +15,7 @@ own constants) plus a hysteretic force ``h`` with Bouc-Wen-like dynamics::
 
 ``h`` saturates towards +h_max while the spring stretches and towards -h_max
 while it shrinks, so the loop has positive area; its width grows with the
-force and closes at slack, as in the seed's Figure 2.4.
+force and closes at slack, as in the thesis's Figure 2.4.
 """
 
 from __future__ import annotations

@@ -19,6 +19,7 @@ from tendonarm.control.stack import controller_step, new_scratch
 from tendonarm.model.environment import lookup_parameters
 from tendonarm.model.sensors import quantize_scalar
 from tendonarm.sim.plant import (
+    PLANT_CHANNELS,
     WS_ENERGY,
     new_workspace,
     plant_derivative,
@@ -27,26 +28,6 @@ from tendonarm.sim.plant import (
 )
 
 __all__ = ["PLANT_CHANNELS", "run_loop", "run_loop_core"]
-
-# (name, size key, unit) of the plant's logged channels, in column order
-PLANT_CHANNELS = (
-    ("q", "N", "rad"),
-    ("dq", "N", "rad/s"),
-    ("q_meas", "N", "rad"),
-    ("theta_m", "M", "rad"),
-    ("dtheta_m", "M", "rad/s"),
-    ("theta_m_meas", "M", "rad"),
-    ("f", "M", "N"),
-    ("h", "M", "N"),
-    ("tau_m", "M", "Nm"),
-    ("tau_ext", "N", "Nm"),
-    ("tau_ext_meas", "N", "Nm"),
-    ("Ke", "1", "env"),
-    ("De", "1", "env"),
-    ("energy", "1", "J"),
-    ("work", "1", "J"),
-)
-
 
 # rows of run_loop_core's vector scratch V: k1-k4, xt, f, tau_ext, rhs, ddq, q_m, th_m,
 # tau_m, tau_ext_m
@@ -130,28 +111,24 @@ def run_loop_core(
             n_infeasible += controller_step(
                 C, t, q_m, th_m, tau_ext_m, f, excite[k], z, cs, tau_m, row, cw
             )
-        o = 0
+        plog_row = plog[k]
         for j in range(N):
-            plog[k, o + j] = x[j]
-            plog[k, o + N + j] = x[N + j]
-            plog[k, o + 2 * N + j] = q_m[j]
-        o += 3 * N
+            plog_row[P.o_q + j] = x[j]
+            plog_row[P.o_dq + j] = x[N + j]
+            plog_row[P.o_q_meas + j] = q_m[j]
+            plog_row[P.o_tau_ext + j] = tau_ext[j]
+            plog_row[P.o_tau_ext_meas + j] = tau_ext[j] + noise[k, j]
         for i in range(M):
-            plog[k, o + i] = x[2 * N + i]
-            plog[k, o + M + i] = x[2 * N + M + i]
-            plog[k, o + 2 * M + i] = th_m[i]
-            plog[k, o + 3 * M + i] = f[i]
-            plog[k, o + 4 * M + i] = x[2 * N + 2 * M + i]
-            plog[k, o + 5 * M + i] = tau_m[i]
-        o += 6 * M
-        for j in range(N):
-            plog[k, o + j] = tau_ext[j]
-            plog[k, o + N + j] = tau_ext[j] + noise[k, j]
-        o += 2 * N
-        plog[k, o] = Ke
-        plog[k, o + 1] = De
-        plog[k, o + 2] = W[WS_ENERGY, 0]  # from the evaluation at t_k above
-        plog[k, o + 3] = x[n - 1]
+            plog_row[P.o_theta_m + i] = x[2 * N + i]
+            plog_row[P.o_dtheta_m + i] = x[2 * N + M + i]
+            plog_row[P.o_theta_m_meas + i] = th_m[i]
+            plog_row[P.o_f + i] = f[i]
+            plog_row[P.o_h + i] = x[2 * N + 2 * M + i]
+            plog_row[P.o_tau_m + i] = tau_m[i]
+        plog_row[P.o_Ke] = Ke
+        plog_row[P.o_De] = De
+        plog_row[P.o_energy] = W[WS_ENERGY, 0]  # from the evaluation at t_k above
+        plog_row[P.o_work] = x[n - 1]
         # k1 was evaluated at t_k with the previous torque: redo its torque-dependent part
         set_motor_torque(P, x, tau_m, k1, f, W)
         for s in range(n_sub):

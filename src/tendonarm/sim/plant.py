@@ -16,10 +16,9 @@ come in a :class:`PlantArrays` named tuple of arrays.
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 
+from tendonarm import _layout
 from tendonarm._jit import jit, jit_hot, jit_hot_inline
 from tendonarm.model.arm import link_angles, mass_matrix_sc, potential_energy_sc, rnea_sc
 from tendonarm.model.environment import ENV_KIND_CODES, environment_torque_kernel
@@ -27,6 +26,7 @@ from tendonarm.model.params import SystemParams, as_array
 from tendonarm.model.spring import hysteresis_rate_at, sat_force_energy
 
 __all__ = [
+    "PLANT_CHANNELS",
     "PlantArrays",
     "mechanical_energy",
     "new_workspace",
@@ -46,34 +46,41 @@ def new_workspace(N):
     return np.zeros((WS_ROWS, N))
 
 
-class PlantArrays(NamedTuple):
-    """The plant's parameters as arrays for the compiled kernels (see SystemParams)."""
+# (name, size, unit) of the plant's logged channels, in column order; the kernels write
+# group g at column P.o_<g> (see tendonarm._layout)
+PLANT_CHANNELS = (
+    ("q", "N", "rad"),
+    ("dq", "N", "rad/s"),
+    ("q_meas", "N", "rad"),
+    ("theta_m", "M", "rad"),
+    ("dtheta_m", "M", "rad/s"),
+    ("theta_m_meas", "M", "rad"),
+    ("f", "M", "N"),
+    ("h", "M", "N"),
+    ("tau_m", "M", "Nm"),
+    ("tau_ext", "N", "Nm"),
+    ("tau_ext_meas", "N", "Nm"),
+    ("Ke", "1", "env"),
+    ("De", "1", "env"),
+    ("energy", "1", "J"),
+    ("work", "1", "J"),
+)
 
-    N: int
-    M: int
-    mass: np.ndarray
-    length: np.ndarray
-    com: np.ndarray
-    inertia: np.ndarray
-    friction: np.ndarray
-    g: float
-    Jj: np.ndarray
-    r: np.ndarray
-    Jm: np.ndarray
-    Dm: np.ndarray
-    tau_limit: float
-    a1: np.ndarray
-    a2: np.ndarray
-    a3: np.ndarray
-    hyst_width: np.ndarray
-    hyst_ratio: float
-    hyst_rate: float
-    env_kind: int
-    env_joint: int
-    env_side: float
-    env_q_c: float
-    wall: np.ndarray  # (4,): point x, y, normal x, y
-    env_table: np.ndarray  # (K, 3): time, Ke, De
+_PLANT_FIELDS = (
+    "N M mass length com inertia friction g Jj r Jm Dm tau_limit a1 a2 a3 "
+    "hyst_width hyst_ratio hyst_rate env_kind env_joint env_side env_q_c "
+    "wall "  # (4,): point x, y, normal x, y
+    "env_table"  # (K, 3): time, Ke, De
+).split()
+
+#: The plant's parameters as arrays for the compiled kernels (see SystemParams), then
+#: ``o_<channel>``, the first log column of each group of :data:`PLANT_CHANNELS`.
+PlantArrays = _layout.arrays_type(
+    "PlantArrays",
+    (*_PLANT_FIELDS, *(f"o_{name}" for name, _, _ in PLANT_CHANNELS)),
+    __name__,
+    "The plant's parameters as arrays for the compiled kernels (see SystemParams).",
+)
 
 
 def plant_arrays(p: SystemParams) -> PlantArrays:
@@ -107,6 +114,12 @@ def plant_arrays(p: SystemParams) -> PlantArrays:
         env_q_c=float(env.q_c),
         wall=np.array([*env.wall_point, *env.wall_normal], dtype=np.float64),
         env_table=np.ascontiguousarray(env.schedule()),
+        **{
+            f"o_{k}": v
+            for k, v in _layout.offsets(
+                PLANT_CHANNELS, _layout.sizes_of(p.n_joints, p.n_tendons)
+            ).items()
+        },
     )
 
 

@@ -62,7 +62,7 @@ def initial_state(
     With ``pretension`` the motors start where the controller's initial
     tension allocation puts the springs (so the run does not begin with a
     tensioning transient); without it every spring starts at l = 0
-    (``theta_m0 = -r_m^-1 J_j q0``, the seed's ``mp.pretheta``). ``C``, ``z``
+    (``theta_m0 = -r_m^-1 J_j q0``, the thesis's ``mp.pretheta``). ``C``, ``z``
     and ``cs`` (controller arrays, filter state, memory) are initialised in
     place when given.
     """
