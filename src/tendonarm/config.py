@@ -36,7 +36,7 @@ from typing import Any
 
 from tendonarm import presets
 from tendonarm.errors import ParameterError
-from tendonarm.model.params import SpringParams, SystemParams
+from tendonarm.model.params import SpringParams, SystemParams, apply_changes
 
 __all__ = ["load_system", "system_from_dict"]
 
@@ -239,6 +239,12 @@ def _build(cls: type, data: dict[str, Any], prefix: str) -> Any:
 
 
 def _merge(base: Any, data: dict[str, Any], prefix: str) -> Any:
+    """``base`` with the TOML tables ``data`` applied (:func:`apply_changes`, keys named)."""
+    return apply_changes(base, _checked_changes(base, data, prefix), on_error=_renamed)
+
+
+def _checked_changes(base: Any, data: dict[str, Any], prefix: str) -> dict[str, Any]:
+    """``data`` with its keys checked against ``base``'s fields and its values converted."""
     cls = type(base)
     _check_keys(cls, data, prefix)
     hints = _hints(cls)
@@ -246,14 +252,7 @@ def _merge(base: Any, data: dict[str, Any], prefix: str) -> Any:
     for name, value in data.items():
         current = getattr(base, name)
         if dataclasses.is_dataclass(current) and isinstance(value, dict):
-            changes[name] = _merge(current, value, prefix + name + ".")
+            changes[name] = _checked_changes(current, value, prefix + name + ".")
         else:
             changes[name] = _convert(hints[name], value, prefix + name)
-    if isinstance(base, SpringParams) and "a1" in changes and "a3" not in changes:
-        # a3 defaults to -a1 (no force at l = 0): keep following a new a1 unless a3 is given
-        if base.a3 == tuple(-a for a in base.a1):
-            changes["a3"] = None
-    try:
-        return dataclasses.replace(base, **changes)
-    except ParameterError as exc:
-        raise _renamed(exc, cls, prefix) from None
+    return changes

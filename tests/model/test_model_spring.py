@@ -32,7 +32,7 @@ def test_stiffness_affine_in_force_4_8():
     np.testing.assert_allclose(
         APPROX.stiffness(l), APPROX.stiffness_from_force(APPROX.force(l)), rtol=1e-12
     )
-    # c = a2 and d = a1 a2 for a3 = -a1 (the seed's cp.Hd relies on it)
+    # c = a2 and d = a1 a2 for a3 = -a1 (the thesis's cp.Hd relies on it)
     np.testing.assert_allclose(APPROX.d, np.array(P.controller.spring.a1) * P.controller.spring.a2)
 
 
@@ -77,6 +77,7 @@ def test_hysteresis_disabled_gives_backbone():
     np.testing.assert_allclose(f, s.backbone.force(l))
 
 
+@settings(deadline=None)  # the first example compiles the kernels
 @given(st.floats(-0.05, 0.05))
 def test_force_and_energy_from_one_exp_equal_the_separate_kernels(l):
     a1, a2, a3 = 5.0, 187.0, -5.0
@@ -85,6 +86,7 @@ def test_force_and_energy_from_one_exp_equal_the_separate_kernels(l):
     assert abs(e - backbone_energy(l, a1, a2, a3)) <= 1e-15 * max(1.0, abs(e))
 
 
+@settings(deadline=None)  # the first example compiles the kernels
 @given(st.floats(0.0, 200.0), st.floats(-1.0, 1.0), st.floats(-10.0, 10.0))
 def test_hysteresis_rate_uses_tanh_of_the_backbone_force(fb, dl, h):
     width, ratio, rate = 4.0, 0.08, 600.0
@@ -92,3 +94,32 @@ def test_hysteresis_rate_uses_tanh_of_the_backbone_force(fb, dl, h):
     expected = rate * abs(dl) * (np.sign(dl) * hmax - h) if dl > 0 else rate * -dl * (-hmax - h)
     got = hysteresis_rate_at(fb, dl, h, width, ratio, rate)
     assert abs(got - expected) <= 1e-12 * max(1.0, abs(expected))
+
+
+def test_classes_and_kernels_share_the_law():
+    """The NumPy classes and the scalar kernels give the same numbers (one formula, sat_law);
+    only numpy's and libm's exp may differ, by an ulp."""
+    from tendonarm.model.spring import hysteresis_hmax, sat_inverse, sat_stiffness
+
+    l = np.linspace(-0.01, 0.03, 41)
+    a1, a2, a3 = P.plant_spring.a1[0], P.plant_spring.a2[0], P.plant_spring.a3[0]
+    s = ExponentialSpring(P.plant_spring)
+    for k, li in enumerate(l):
+        assert abs(s.force(np.full(6, li))[0] - sat_force(li, a1, a2, a3)) <= 1e-13 * (1 + k)
+        assert abs(s.stiffness(np.full(6, li))[0] - sat_stiffness(li, a1, a2, a3)) <= 1e-12 * (
+            1 + s.stiffness(np.full(6, li))[0]
+        )
+        e = s.energy(np.full(6, li))[0]
+        assert abs(e - backbone_energy(li, a1, a2, a3)) <= 1e-15 * max(1.0, abs(e))
+    f = np.linspace(0.0, 50.0, 11)
+    np.testing.assert_allclose(
+        s.inverse(f[:, None] * np.ones(6))[:, 0],
+        [sat_inverse(v, a1, a2, a3) for v in f],
+        rtol=1e-14,
+        atol=0.0,
+    )
+    width, ratio = PLANT.width[0], P.hysteresis.ratio
+    for li in l[l > 0]:
+        fb = sat_force(li, a1, a2, a3)
+        got = PLANT.h_max(np.full(6, li))[0]
+        assert abs(got - hysteresis_hmax(np.exp(-2 * ratio * fb / width), width)) <= 1e-15 * width

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -33,6 +33,7 @@ __all__ = [
     "SensorParams",
     "SpringParams",
     "SystemParams",
+    "apply_changes",
     "as_array",
 ]
 
@@ -759,44 +760,80 @@ class SystemParams:
         return -(self.Jj_array @ as_array(self.arm.q0)) / as_array(self.motor.radius)
 
     def replace(self, **changes: Any) -> SystemParams:
-        """A copy with top-level fields replaced (``dataclasses.replace``)."""
-        return replace(self, **changes)
+        """A copy with top-level fields replaced; a dict value changes that section's fields.
+
+        Goes through :func:`apply_changes` (its rule for ``a3``).
+        """
+        return apply_changes(self, changes)
 
     def with_changes(self, **dotted: Any) -> SystemParams:
-        """A copy with nested fields replaced, e.g. ``with_changes(**{"environment.Ke": 4.0})``."""
-        groups: dict[str, dict[str, Any]] = {}
-        top: dict[str, Any] = {}
+        """A copy with nested fields replaced, e.g. ``with_changes(**{"environment.Ke": 4.0})``.
+
+        The dotted keys become nested changes for :func:`apply_changes`.
+        """
+        nested: dict[str, Any] = {}
         for key, value in dotted.items():
-            head, _, tail = key.partition(".")
-            if tail:
-                groups.setdefault(head, {})[tail] = value
-            else:
-                top[key] = value
-        for head, sub in groups.items():
-            top[head] = _replace_nested(getattr(self, head), sub)
-        return replace(self, **top)
+            *heads, last = key.split(".")
+            level = nested
+            for head in heads:
+                level = level.setdefault(head, {})
+                if not isinstance(level, dict):
+                    raise ParameterError(f"{key!r}: {head!r} is given both whole and by field")
+            level[last] = value
+        return apply_changes(self, nested)
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON/TOML-ready nested dict of every field."""
         return _to_dict(self)
 
 
-def _replace_nested(obj: Any, changes: dict[str, Any]) -> Any:
-    if isinstance(obj, SpringParams) and "a1" in changes and "a3" not in changes:
-        # a3 = -a1 (no force at zero stretch) follows a1 unless it was set on its own
-        if np.allclose(obj.a3, -np.asarray(obj.a1)):
-            changes = {**changes, "a3": None}
-    groups: dict[str, dict[str, Any]] = {}
+def apply_changes(obj: Any, changes: dict[str, Any], *, on_error=None, _prefix: str = "") -> Any:
+    """A copy of the parameter dataclass ``obj`` with ``changes`` applied, nested by dicts.
+
+    The one way parameters are overridden (:meth:`SystemParams.replace`,
+    :meth:`SystemParams.with_changes`, the TOML scenarios of
+    :mod:`tendonarm.config`). A dict value for a field that holds a parameter
+    dataclass changes that object's fields; any other value replaces the field.
+    One rule couples fields: a spring's ``a3`` follows a new ``a1`` (``a3 =
+    -a1``, no force at zero stretch) when it was ``-a1`` before and is not
+    given itself.
+
+    Parameters
+    ----------
+    obj : dataclass instance
+    changes : dict
+        Field name to new value, or to a dict of changes of that field.
+    on_error : callable, optional
+        ``on_error(exc, cls, prefix) -> Exception``: raised instead of the
+        :class:`~tendonarm.errors.ParameterError` ``exc`` that building class
+        ``cls`` at dotted ``prefix`` gave (the TOML loader names the key).
+
+    Returns
+    -------
+    A new instance of ``type(obj)``, validated.
+    """
     top: dict[str, Any] = {}
-    for key, value in changes.items():
-        head, _, tail = key.partition(".")
-        if tail:
-            groups.setdefault(head, {})[tail] = value
+    for name, value in changes.items():
+        current = getattr(obj, name, None)
+        if isinstance(value, dict) and is_dataclass(current):
+            top[name] = apply_changes(
+                current, value, on_error=on_error, _prefix=f"{_prefix}{name}."
+            )
         else:
-            top[key] = value
-    for head, sub in groups.items():
-        top[head] = _replace_nested(getattr(obj, head), sub)
-    return replace(obj, **top)
+            top[name] = value
+    if (
+        isinstance(obj, SpringParams)
+        and "a1" in top
+        and "a3" not in top
+        and obj.a3 == tuple(-a for a in obj.a1)
+    ):
+        top["a3"] = None  # follows the new a1 (SpringParams' default)
+    try:
+        return replace(obj, **top)
+    except ParameterError as exc:
+        if on_error is None:
+            raise
+        raise on_error(exc, type(obj), _prefix) from None
 
 
 def _to_dict(obj: Any) -> Any:

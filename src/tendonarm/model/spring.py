@@ -34,6 +34,37 @@ __all__ = [
 ]
 
 
+# -- the law, once: plain arithmetic that runs on floats (kernels) and arrays (classes) -------
+@jit
+def sat_law(ex, l, a1, a2, a3):
+    """The SAT law of a taut spring from ``ex = exp(a2 l)``: force, stiffness, energy.
+
+    Returns ``(a1 ex + a3, a1 a2 ex, a1/a2 (ex - 1) + a3 l)``: the force
+    ``f_a(l)`` [N] (before clipping at 0), ``z = df_a/dl`` [N/m] and
+    ``int_0^l f_a`` [J]. The one source of these formulas: the scalar kernels
+    call it with ``math.exp``, the NumPy classes with arrays and ``np.exp``
+    (each keeps its own exp: numpy's differs from libm's by an ulp in a few
+    per cent of arguments, and the logs stay bit for bit as they were).
+    """
+    return a1 * ex + a3, a1 * a2 * ex, a1 / a2 * (ex - 1.0) + a3 * l
+
+
+@jit
+def sat_inverse_ratio(f, a1, a3):
+    """``(f - a3)/a1``: the spring is taut at tension ``f`` iff it exceeds 1; l = ln(it)/a2."""
+    return (f - a3) / a1
+
+
+@jit
+def hysteresis_hmax(e, width):
+    """``h_max = width tanh(v)`` from ``e = exp(-2 v)``, ``v = ratio f_b / width`` [N].
+
+    ``tanh(v) = (1 - e)/(1 + e)``: one exp costs half a tanh, and the absolute
+    error stays at rounding level (width * 1e-16 N).
+    """
+    return width * (1.0 - e) / (1.0 + e)
+
+
 @jit
 def sat_force(l, a1, a2, a3):
     """``f_a(l)`` for one spring [N]; zero when slack (l <= 0) and never negative."""
@@ -44,16 +75,14 @@ def sat_force(l, a1, a2, a3):
 def sat_force_energy(l, a1, a2, a3):
     """``(f_a(l), int_0^l f_b)``: the spring's force [N] and backbone energy [J] from one exp.
 
-    The one source of both formulas (:func:`sat_force` and
-    :func:`backbone_energy` take their half of it); the plant's derivative
-    needs both at every evaluation, and the ``exp`` is a spring's costliest
-    arithmetic.
+    :func:`sat_force` and :func:`backbone_energy` take their half of it; the
+    plant's derivative needs both at every evaluation, and the ``exp`` is a
+    spring's costliest arithmetic.
     """
     if l <= 0.0:
         return 0.0, 0.0
-    ex = math.exp(a2 * l)
-    f = a1 * ex + a3
-    return (f if f > 0.0 else 0.0), a1 / a2 * (ex - 1.0) + a3 * l
+    f, _, e = sat_law(math.exp(a2 * l), l, a1, a2, a3)
+    return (f if f > 0.0 else 0.0), e
 
 
 @jit
@@ -61,13 +90,13 @@ def sat_stiffness(l, a1, a2, a3):
     """``z = df_a/dl = a1 a2 exp(a2 l)`` [N/m] while taut, 0 when slack."""
     if l <= 0.0:
         return 0.0
-    return a1 * a2 * math.exp(a2 * l)
+    return sat_law(math.exp(a2 * l), l, a1, a2, a3)[1]
 
 
 @jit
 def sat_inverse(f, a1, a2, a3):
     """Elongation ``l = ln((f - a3)/a1)/a2`` that gives tension ``f`` [m]; 0 for f <= f_a(0)."""
-    x = (f - a3) / a1
+    x = sat_inverse_ratio(f, a1, a3)
     if x <= 1.0:
         return 0.0
     return math.log(x) / a2
@@ -78,10 +107,7 @@ def hysteresis_rate_at(fb, dl, h, width, ratio, rate):
     """``dh/dt`` [N/s] for a backbone force ``fb`` [N] already computed (the hot loop has it)."""
     if width <= 0.0:
         return 0.0
-    # tanh(v) = (1 - e) / (1 + e), e = exp(-2 v) for v = ratio fb / width >= 0: one exp
-    # costs half a tanh; the absolute error stays at rounding level (width * 1e-16 N)
-    e = math.exp(-2.0 * ratio * fb / width)
-    hmax = width * (1.0 - e) / (1.0 + e)
+    hmax = hysteresis_hmax(math.exp(-2.0 * ratio * fb / width), width)
     if dl > 0.0:
         return rate * dl * (hmax - h)
     return rate * (-dl) * (-hmax - h)
@@ -97,6 +123,12 @@ def hysteresis_rate(l, dl, h, a1, a2, a3, width, ratio, rate):
 def backbone_energy(l, a1, a2, a3):
     """Energy stored in the backbone, ``int_0^l f_b`` [J] (for l > 0 with a3 = -a1)."""
     return sat_force_energy(l, a1, a2, a3)[1]
+
+
+# the formulas as plain Python, for arrays (a compiled call would compile them for arrays)
+_law = getattr(sat_law, "py_func", sat_law)
+_inverse_ratio = getattr(sat_inverse_ratio, "py_func", sat_inverse_ratio)
+_hmax = getattr(hysteresis_hmax, "py_func", hysteresis_hmax)
 
 
 class ExponentialSpring:
@@ -135,18 +167,22 @@ class ExponentialSpring:
         x = np.asarray(x, dtype=np.float64)
         return np.broadcast_to(x, np.broadcast_shapes(x.shape, self.a1.shape))
 
-    def force(self, l) -> np.ndarray:
-        """Tension ``f_a(l)`` [N]; ``l`` shape (..., M) [m]."""
+    def _law(self, l):
+        """``(taut, f, z, E)`` of :func:`sat_law` at ``l`` (slack entries at l = 0)."""
         l = self._broadcast(l)
         taut = l > 0.0
-        f = self.a1 * np.exp(self.a2 * np.where(taut, l, 0.0)) + self.a3
+        lt = np.where(taut, l, 0.0)
+        return (taut, *_law(np.exp(self.a2 * lt), lt, self.a1, self.a2, self.a3))
+
+    def force(self, l) -> np.ndarray:
+        """Tension ``f_a(l)`` [N]; ``l`` shape (..., M) [m]."""
+        taut, f, _, _ = self._law(l)
         return np.where(taut, np.maximum(f, 0.0), 0.0)
 
     def stiffness(self, l) -> np.ndarray:
         """``z(l) = df_a/dl`` [N/m]; zero when slack."""
-        l = self._broadcast(l)
-        taut = l > 0.0
-        return np.where(taut, self.a1 * self.a2 * np.exp(self.a2 * np.where(taut, l, 0.0)), 0.0)
+        taut, _, z, _ = self._law(l)
+        return np.where(taut, z, 0.0)
 
     def stiffness_from_force(self, f) -> np.ndarray:
         """``z = c f + d`` (4.8) [N/m] for a taut spring of tension ``f`` [N]."""
@@ -155,15 +191,13 @@ class ExponentialSpring:
     def inverse(self, f) -> np.ndarray:
         """Elongation giving tension ``f`` [N] -> [m]; 0 for f <= f_a(0)."""
         f = self._broadcast(f)
-        x = (f - self.a3) / self.a1
+        x = _inverse_ratio(f, self.a1, self.a3)
         return np.where(x > 1.0, np.log(np.maximum(x, 1.0)) / self.a2, 0.0)
 
     def energy(self, l) -> np.ndarray:
         """Stored energy ``int_0^l f_a`` [J]."""
-        l = self._broadcast(l)
-        taut = l > 0.0
-        lt = np.where(taut, l, 0.0)
-        return np.where(taut, self.a1 / self.a2 * (np.exp(self.a2 * lt) - 1.0) + self.a3 * lt, 0.0)
+        taut, _, _, e = self._law(l)
+        return np.where(taut, e, 0.0)
 
 
 class HystereticSpring:
@@ -186,8 +220,8 @@ class HystereticSpring:
     def h_max(self, l) -> np.ndarray:
         """Saturation of the hysteretic force at elongation ``l`` [N]."""
         fb = self.backbone.force(l)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            out = self.width * np.tanh(self.hysteresis.ratio * fb / self.width)
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            out = _hmax(np.exp(-2.0 * self.hysteresis.ratio * fb / self.width), self.width)
         return np.where(self.width > 0, out, 0.0)
 
     def force(self, l, h) -> np.ndarray:

@@ -40,17 +40,15 @@ from typing import Any
 import numpy as np
 
 from tendonarm._jit import is_compiled, jit
-from tendonarm.control.stack import controller_arrays, controller_channels, memory_size
+from tendonarm.control.stack import controller_arrays, controller_channels
 from tendonarm.errors import NumericalError, ParameterError
 from tendonarm.model.params import SystemParams
-from tendonarm.model.sensors import draw_force_noise
 from tendonarm.sim.kernel import run_loop
-from tendonarm.sim.plant import plant_arrays
 from tendonarm.sim.simulator import (
     build_result,
-    excitation_signal,
-    initial_state,
+    divergence_error,
     plant_channels,
+    prepare_run,
     state_names,
 )
 
@@ -402,6 +400,40 @@ def simulate_batch(
     -------
     BatchResult
     """
+    params, n_jobs = _checked_runs(params_list, n_jobs, duration, on_error)
+    batch = _Batch(params, keep_logs)
+    started = _time.perf_counter()
+    _run_all(batch.run_one, len(params), n_jobs, progress)
+    wall = _time.perf_counter() - started
+    failed = batch.failed
+    if on_error == "raise" and failed.any():
+        r = int(np.flatnonzero(failed)[0])
+        raise NumericalError(f"run {r} of the batch: {batch.errors[r]}")
+    return BatchResult(
+        channels=tuple(batch.names),
+        units=tuple(batch.units),
+        stats=batch.stats,
+        tracking_rms=batch.tracking,
+        final_state=batch.final_state,
+        n_infeasible=batch.n_inf,
+        n_logged=batch.n_logged,
+        failed=failed,
+        errors=tuple(batch.errors),
+        params=params,
+        wall_time_s=wall,
+        n_jobs=n_jobs,
+        logs=tuple(batch.logs) if batch.logs is not None else None,
+        meta={
+            "compiled": is_compiled(),
+            "state_names": tuple(state_names(params[0])),
+            "controllers_built": batch.cache.built,
+            "chunk_rows": _CHUNK,
+        },
+    )
+
+
+def _checked_runs(params_list, n_jobs, duration, on_error) -> tuple[tuple[SystemParams, ...], int]:
+    """The runs (with ``duration`` applied) and the worker count, or a ParameterError."""
     params = tuple(params_list)
     if not params:
         raise ParameterError("simulate_batch needs at least one parameter set")
@@ -420,107 +452,16 @@ def simulate_batch(
         n_jobs = _default_jobs()
     if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
         raise ParameterError(f"n_jobs must be a positive integer, got {n_jobs!r}")
-    n_jobs = min(n_jobs, len(params))
+    return params, min(n_jobs, len(params))
 
-    p_ch = plant_channels(params[0])
-    c_ch = controller_channels(N, M)
-    names = [c for c, _ in p_ch] + [c for c, _ in c_ch]
-    units = [u for _, u in p_ch] + [u for _, u in c_ch]
-    n_ch = len(names)
-    iq = np.array([names.index(f"q_{j + 1}") for j in range(N)], dtype=np.int64)
-    iqref = np.array([names.index(f"q_ref_{j + 1}") - len(p_ch) for j in range(N)], dtype=np.int64)
-    n_runs = len(params)
-    n_state = 2 * N + 3 * M + 1
-    stats = np.full((n_runs, n_ch, len(STATISTICS)), np.nan)
-    tracking = np.full((n_runs, N), np.nan)
-    final_state = np.full((n_runs, n_state), np.nan)
-    n_inf = np.zeros(n_runs, dtype=np.int64)
-    n_logged = np.zeros(n_runs, dtype=np.int64)
-    failed = np.zeros(n_runs, dtype=bool)
-    errors = [""] * n_runs
-    logs: list | None = [None] * n_runs if keep_logs else None
-    cache = _ControllerCache()
-    local = threading.local()
-    tau_ol = np.zeros((1, M))
-    snames = state_names(params[0])
 
-    def buffers():
-        if not hasattr(local, "plog"):
-            local.plog = np.zeros((_CHUNK, len(p_ch)))
-            local.clog = np.zeros((_CHUNK, len(c_ch)))
-            local.acc = np.empty((5, n_ch))
-            local.track = np.empty(N)
-            local.out = np.empty(4, dtype=np.int64)
-        return local
-
-    def one(r: int) -> None:
-        p = params[r]
-        C = cache.get(p)
-        z = np.zeros((C.fb.shape[0], C.fb.shape[1] - 1))
-        cs = np.zeros(memory_size(N, M))
-        x = initial_state(p, C=C, z=z, cs=cs)
-        n_steps = p.n_steps
-        noise = draw_force_noise(p.sensors, n_steps, N, rng=np.random.default_rng(p.seed))
-        exc = np.ascontiguousarray(excitation_signal(p))
-        b = buffers()
-        plog, clog = b.plog, b.clog
-        if keep_logs:
-            plog = np.zeros((n_steps, len(p_ch)))
-            clog = np.zeros((n_steps, len(c_ch)))
-        acc = b.acc
-        acc[0:2] = 0.0
-        acc[2] = np.inf
-        acc[3] = -np.inf
-        acc[4] = np.nan
-        b.track[:] = 0.0
-        _run_summarized(
-            P=plant_arrays(p),
-            C=C,
-            x=x,
-            n_steps=n_steps,
-            n_sub=p.substeps,
-            joint_step=p.sensors.joint_encoder_step,
-            motor_step=p.sensors.motor_encoder_step,
-            open_loop=0,
-            tau_ol=tau_ol,
-            noise=noise,
-            excite=exc,
-            z=z,
-            cs=cs,
-            plog=plog,
-            clog=clog,
-            acc=acc,
-            iq=iq,
-            iqref=iqref,
-            track=b.track,
-            out=b.out,
-        )
-        rows, k_fail, i_fail, inf = (int(v) for v in b.out)
-        n_logged[r] = rows
-        n_inf[r] = inf
-        final_state[r] = x
-        if rows > 0:
-            stats[r, :, 0] = acc[0] / rows
-            stats[r, :, 1] = np.sqrt(np.maximum(acc[1], 0.0) / rows)
-            stats[r, :, 2:5] = acc[2:5].T
-            tracking[r] = np.sqrt(b.track / rows)
-        if k_fail >= 0:
-            failed[r] = True
-            t_bad = (k_fail + 1) * p.controller.T
-            errors[r] = (
-                f"the simulation diverged: state {snames[i_fail]} became non-finite during "
-                f"the control period ending at t = {t_bad:.3f} s"
-            )
-        if keep_logs:
-            logs[r] = _result(p, plog[:rows], clog[:rows], p_ch, c_ch, inf)
-
-    work = one
+def _run_all(work, n_runs: int, n_jobs: int, progress: bool) -> None:
+    """``work(r)`` for every run, on ``n_jobs`` threads, with an optional progress bar."""
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=n_runs, unit="run", desc="simulate_batch", leave=False)
-    started = _time.perf_counter()
     try:
         if n_jobs == 1:
             for r in range(n_runs):
@@ -539,31 +480,98 @@ def simulate_batch(
     finally:
         if bar is not None:
             bar.close()
-    wall = _time.perf_counter() - started
-    if on_error == "raise" and failed.any():
-        r = int(np.flatnonzero(failed)[0])
-        raise NumericalError(f"run {r} of the batch: {errors[r]}")
-    return BatchResult(
-        channels=tuple(names),
-        units=tuple(units),
-        stats=stats,
-        tracking_rms=tracking,
-        final_state=final_state,
-        n_infeasible=n_inf,
-        n_logged=n_logged,
-        failed=failed,
-        errors=tuple(errors),
-        params=params,
-        wall_time_s=wall,
-        n_jobs=n_jobs,
-        logs=tuple(logs) if logs is not None else None,
-        meta={
-            "compiled": is_compiled(),
-            "state_names": tuple(snames),
-            "controllers_built": cache.built,
-            "chunk_rows": _CHUNK,
-        },
-    )
+
+
+class _Batch:
+    """The runs of one batch, their shared channels and controllers, and their outcomes."""
+
+    def __init__(self, params: tuple[SystemParams, ...], keep_logs: bool):
+        self.params = params
+        self.keep_logs = keep_logs
+        N, M = params[0].n_joints, params[0].n_tendons
+        self.p_ch = plant_channels(params[0])
+        self.c_ch = controller_channels(N, M)
+        self.names = [c for c, _ in self.p_ch] + [c for c, _ in self.c_ch]
+        self.units = [u for _, u in self.p_ch] + [u for _, u in self.c_ch]
+        n_p = len(self.p_ch)
+        self.iq = np.array([self.names.index(f"q_{j + 1}") for j in range(N)], dtype=np.int64)
+        self.iqref = np.array(
+            [self.names.index(f"q_ref_{j + 1}") - n_p for j in range(N)], dtype=np.int64
+        )
+        n_runs, n_ch = len(params), len(self.names)
+        self.stats = np.full((n_runs, n_ch, len(STATISTICS)), np.nan)
+        self.tracking = np.full((n_runs, N), np.nan)
+        self.final_state = np.full((n_runs, 2 * N + 3 * M + 1), np.nan)
+        self.n_inf = np.zeros(n_runs, dtype=np.int64)
+        self.n_logged = np.zeros(n_runs, dtype=np.int64)
+        self.failed = np.zeros(n_runs, dtype=bool)
+        self.errors = [""] * n_runs
+        self.logs: list | None = [None] * n_runs if keep_logs else None
+        self.cache = _ControllerCache()
+        self._local = threading.local()
+
+    def _buffers(self):
+        """This thread's reusable log buffer and accumulators."""
+        b = self._local
+        if not hasattr(b, "plog"):
+            b.plog = np.zeros((_CHUNK, len(self.p_ch)))
+            b.clog = np.zeros((_CHUNK, len(self.c_ch)))
+            b.acc = np.empty((5, len(self.names)))
+            b.track = np.empty(len(self.iq))
+            b.out = np.empty(4, dtype=np.int64)
+        return b
+
+    def run_one(self, r: int) -> None:
+        """Run ``r`` through the compiled driver; record its statistics (thread-safe by row)."""
+        p = self.params[r]
+        run = prepare_run(p, C=self.cache.get(p))
+        b = self._buffers()
+        plog, clog = b.plog, b.clog
+        if self.keep_logs:
+            plog = np.zeros((p.n_steps, len(self.p_ch)))
+            clog = np.zeros((p.n_steps, len(self.c_ch)))
+        acc = b.acc
+        acc[0:2] = 0.0
+        acc[2] = np.inf
+        acc[3] = -np.inf
+        acc[4] = np.nan
+        b.track[:] = 0.0
+        _run_summarized(
+            P=run.P,
+            C=run.C,
+            x=run.x,
+            n_steps=p.n_steps,
+            n_sub=p.substeps,
+            joint_step=p.sensors.joint_encoder_step,
+            motor_step=p.sensors.motor_encoder_step,
+            open_loop=0,
+            tau_ol=run.tau_ol,
+            noise=run.noise,
+            excite=run.excitation,
+            z=run.z,
+            cs=run.cs,
+            plog=plog,
+            clog=clog,
+            acc=acc,
+            iq=self.iq,
+            iqref=self.iqref,
+            track=b.track,
+            out=b.out,
+        )
+        rows, k_fail, i_fail, inf = (int(v) for v in b.out)
+        self.n_logged[r] = rows
+        self.n_inf[r] = inf
+        self.final_state[r] = run.x
+        if rows > 0:
+            self.stats[r, :, 0] = acc[0] / rows
+            self.stats[r, :, 1] = np.sqrt(np.maximum(acc[1], 0.0) / rows)
+            self.stats[r, :, 2:5] = acc[2:5].T
+            self.tracking[r] = np.sqrt(b.track / rows)
+        if k_fail >= 0:
+            self.failed[r] = True
+            self.errors[r] = str(divergence_error(p, k_fail, i_fail))
+        if self.logs is not None:
+            self.logs[r] = _result(p, plog[:rows], clog[:rows], self.p_ch, self.c_ch, inf)
 
 
 def _result(p, plog, clog, p_ch, c_ch, n_infeasible):

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import time as _time
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -17,11 +19,21 @@ from tendonarm.errors import NumericalError, ParameterError
 from tendonarm.model.params import SystemParams, as_array
 from tendonarm.model.routing import stiffness_map
 from tendonarm.model.sensors import draw_force_noise
+from tendonarm.model.spring import ExponentialSpring
 from tendonarm.sim.kernel import PLANT_CHANNELS, run_loop
 from tendonarm.sim.plant import plant_arrays
 from tendonarm.sim.result import SimulationResult
 
-__all__ = ["excitation_signal", "initial_state", "plant_channels", "simulate", "state_names"]
+__all__ = [
+    "RunSetup",
+    "divergence_error",
+    "excitation_signal",
+    "initial_state",
+    "plant_channels",
+    "prepare_run",
+    "simulate",
+    "state_names",
+]
 
 _ENV_UNITS = {"joint": ("Nm/rad", "Nm s/rad"), "wall": ("N/m", "N s/m"), "none": ("-", "-")}
 
@@ -148,44 +160,11 @@ def simulate(
         time and the first non-finite state.
     """
     p = params if duration is None else params.replace(duration=float(duration))
-    N, M = p.n_joints, p.n_tendons
+    run = prepare_run(p, open_loop_torque=open_loop_torque, x0=x0, excitation=excitation, rng=rng)
     n_steps = p.n_steps
-    C = controller_arrays(p)
-    z = np.zeros((C.fb.shape[0], C.fb.shape[1] - 1))
-    cs = np.zeros(memory_size(N, M))
-    x = initial_state(p, C=C, z=z, cs=cs)
-    if x0 is not None:
-        x0 = np.asarray(x0, dtype=np.float64)
-        if x0.shape != x.shape:
-            raise ParameterError(f"x0 must have shape {x.shape} (see state_names), got {x0.shape}")
-        x = x0.copy()
-    open_loop = 0
-    tau_ol = np.zeros((1, M))
-    if open_loop_torque is not None:
-        open_loop = 1
-        tau_ol = np.atleast_2d(np.asarray(open_loop_torque, dtype=np.float64))
-        if tau_ol.shape[1] != M or tau_ol.shape[0] not in (1, n_steps):
-            raise ParameterError(
-                f"open_loop_torque must have shape (M,) or (n_steps, M) = ({n_steps}, {M})"
-            )
-    if excitation is not None:
-        exc = np.asarray(excitation, dtype=np.float64)
-        if exc.shape not in ((n_steps, N), (n_steps,)):
-            raise ParameterError(f"excitation must have shape (n_steps, N) = ({n_steps}, {N})")
-        exc = np.ascontiguousarray(exc.reshape(n_steps, N))
-    else:
-        exc = None  # drawn below from the same seed as the noise
-    gen = np.random.default_rng(p.seed if rng is None else rng)
-    noise = draw_force_noise(p.sensors, n_steps, N, rng=gen)
-    if exc is None:
-        # C-style generators take an int seed (srand); derive one from rng when it is given
-        seed = (
-            p.seed if rng is None else (rng if isinstance(rng, int) else int(gen.integers(2**31)))
-        )
-        exc = excitation_signal(p, rng=seed)
-    P = plant_arrays(p)
-    p_ch = plant_channels(p)
-    c_ch = controller_channels(N, M)
+    P, C, x, z, cs = run.P, run.C, run.x, run.z, run.cs
+    open_loop, tau_ol, noise, exc = run.open_loop, run.tau_ol, run.noise, run.excitation
+    p_ch, c_ch = run.p_ch, run.c_ch
     plog = np.zeros((n_steps, len(p_ch)))
     clog = np.zeros((n_steps, len(c_ch)))
     chunk = max(1, round(chunk_seconds / p.controller.T))
@@ -221,15 +200,7 @@ def simulate(
             )
             n_infeasible += int(status[2])
             if status[0] >= 0:
-                k_bad = k0 + int(status[0])
-                name = state_names(p)[int(status[1])]
-                t_bad = (k_bad + 1) * p.controller.T
-                raise NumericalError(
-                    f"the simulation diverged: state {name} became non-finite during the control "
-                    f"period ending at t = {t_bad:.3f} s; check the gains and parameters",
-                    time=t_bad,
-                    channel=name,
-                )
+                raise divergence_error(p, k0 + int(status[0]), int(status[1]))
             if bar is not None:
                 bar.update(round((k1 - k0) * p.controller.T, 6))
     finally:
@@ -238,6 +209,91 @@ def simulate(
     wall = _time.perf_counter() - started
     meta = {"n_infeasible": n_infeasible, "wall_time_s": wall, "open_loop": bool(open_loop)}
     return build_result(p, plog, clog, p_ch, c_ch, meta)
+
+
+@dataclass(frozen=True, eq=False)
+class RunSetup:
+    """What one closed-loop run starts from (:func:`prepare_run`): arrays, state, inputs.
+
+    ``C``, ``P``: the controller's and plant's arrays; ``x`` (2N + 3M + 1,),
+    ``z``, ``cs``: the plant state, the controller's filter states and memory
+    (updated by the run); ``noise``, ``excitation`` (n_steps, N) [Nm];
+    ``open_loop`` (0/1) and ``tau_ol`` (1 or n_steps, M) [Nm]; ``p_ch``,
+    ``c_ch``: the plant's and controller's log channels (name, unit).
+    """
+
+    params: SystemParams
+    C: Any
+    P: Any
+    x: np.ndarray
+    z: np.ndarray
+    cs: np.ndarray
+    noise: np.ndarray
+    excitation: np.ndarray
+    open_loop: int
+    tau_ol: np.ndarray
+    p_ch: list
+    c_ch: list
+
+
+def prepare_run(
+    p: SystemParams, *, C=None, open_loop_torque=None, x0=None, excitation=None, rng=None
+) -> RunSetup:
+    """The set-up :func:`simulate` and :func:`~tendonarm.sim.batch.simulate_batch` share.
+
+    ``C`` reuses controller arrays already built for ``p``'s controller; the
+    other arguments are :func:`simulate`'s. The sensor noise and the
+    excitation are drawn from ``rng`` (default ``p.seed``) exactly as every
+    run draws them.
+    """
+    N, M = p.n_joints, p.n_tendons
+    n_steps = p.n_steps
+    C = controller_arrays(p) if C is None else C
+    z = np.zeros((C.fb.shape[0], C.fb.shape[1] - 1))
+    cs = np.zeros(memory_size(N, M))
+    x = initial_state(p, C=C, z=z, cs=cs)
+    if x0 is not None:
+        x0 = np.asarray(x0, dtype=np.float64)
+        if x0.shape != x.shape:
+            raise ParameterError(f"x0 must have shape {x.shape} (see state_names), got {x0.shape}")
+        x = x0.copy()
+    open_loop, tau_ol = 0, np.zeros((1, M))
+    if open_loop_torque is not None:
+        open_loop = 1
+        tau_ol = np.atleast_2d(np.asarray(open_loop_torque, dtype=np.float64))
+        if tau_ol.shape[1] != M or tau_ol.shape[0] not in (1, n_steps):
+            raise ParameterError(
+                f"open_loop_torque must have shape (M,) or (n_steps, M) = ({n_steps}, {M})"
+            )
+    gen = np.random.default_rng(p.seed if rng is None else rng)
+    noise = draw_force_noise(p.sensors, n_steps, N, rng=gen)
+    if excitation is not None:
+        exc = np.asarray(excitation, dtype=np.float64)
+        if exc.shape not in ((n_steps, N), (n_steps,)):
+            raise ParameterError(f"excitation must have shape (n_steps, N) = ({n_steps}, {N})")
+        exc = np.ascontiguousarray(exc.reshape(n_steps, N))
+    else:
+        # C-style generators take an int seed (srand); derive one from rng when it is given
+        seed = (
+            p.seed if rng is None else (rng if isinstance(rng, int) else int(gen.integers(2**31)))
+        )
+        exc = np.ascontiguousarray(excitation_signal(p, rng=seed))
+    return RunSetup(
+        p, C, plant_arrays(p), x, z, cs, noise, exc, open_loop, tau_ol,
+        plant_channels(p), controller_channels(N, M),
+    )  # fmt: skip
+
+
+def divergence_error(p: SystemParams, k_bad: int, i_bad: int) -> NumericalError:
+    """The error of a run whose state entry ``i_bad`` became non-finite in period ``k_bad``."""
+    name = state_names(p)[i_bad]
+    t_bad = (k_bad + 1) * p.controller.T
+    return NumericalError(
+        f"the simulation diverged: state {name} became non-finite during the control "
+        f"period ending at t = {t_bad:.3f} s; check the gains and parameters",
+        time=t_bad,
+        channel=name,
+    )
 
 
 def build_result(p, plog, clog, p_ch, c_ch, meta) -> SimulationResult:
@@ -261,8 +317,7 @@ def _with_derived(p, plog, clog, p_ch, c_ch):
     q = plog[:, [idx[f"q_{j + 1}"] for j in range(N)]]
     th = plog[:, [idx[f"theta_m_{i + 1}"] for i in range(M)]]
     l = th * as_array(p.motor.radius) + q @ p.Jj_array.T
-    a1, a2 = as_array(p.plant_spring.a1), as_array(p.plant_spring.a2)
-    z = np.where(l > 0.0, a1 * a2 * np.exp(a2 * np.where(l > 0, l, 0.0)), 0.0)
+    z = ExponentialSpring(p.plant_spring).stiffness(l)  # the plant's backbone
     s = z @ stiffness_map(p.Jj_array).T
     extra = [(f"l_{i + 1}", "m") for i in range(M)] + [(f"z_{i + 1}", "N/m") for i in range(M)]
     extra += [(f"s_{k + 1}", "Nm/rad") for k in range(s.shape[1])]
