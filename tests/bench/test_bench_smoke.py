@@ -22,6 +22,7 @@ from tendonarm.cli import cli
 
 REQUIRED = (
     "closed_loop_realtime_factor",
+    "python_step_us",
     "batch_seconds",
     "rls_ns_per_sample",
     "rls_update_us",

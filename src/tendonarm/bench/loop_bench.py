@@ -3,7 +3,8 @@
 * :func:`bench_closed_loop`: arm2x6 (and arm1x2) under the full controller
   at 1 kHz, one core, compiled; against the same source uncompiled
   (``NUMBA_DISABLE_JIT=1`` in a subprocess, a shorter run scaled) and
-  MuJoCo's plant-only rollout of the equivalent model.
+  MuJoCo's plant-only rollout of the equivalent model; and ``python_step_us``,
+  one round of ``Plant`` and ``Controller`` stepped from Python.
 * :func:`bench_compile`: every kernel's first call in a subprocess with a
   fresh ``NUMBA_CACHE_DIR`` (cold), then again with the same directory (cached).
 * :func:`bench_startup`: ``tendonarm simulate arm1x2 --duration 1`` as a
@@ -39,6 +40,22 @@ def _loop_walls(preset: str, duration: float, repeats: int) -> list[float]:
     p = tendonarm.make(preset)
     simulate(p, duration=0.01)  # compile or load from the cache, not timed
     return [simulate(p, duration=duration).meta["wall_time_s"] for _ in range(repeats)]
+
+
+def _python_round_us(preset: str, n_rounds: int, repeats: int) -> list[float]:
+    """Microseconds per ``plant.step(ctrl.step(plant.measure()))`` from a Python loop."""
+    import tendonarm
+
+    p = tendonarm.make(preset)
+    out = []
+    for _ in range(repeats):
+        plant, ctrl = tendonarm.Plant(p), tendonarm.Controller(p)  # compiled on the first
+        plant.step(ctrl.step(plant.measure()))
+        started = time.perf_counter()
+        for _ in range(n_rounds):
+            plant.step(ctrl.step(plant.measure()))
+        out.append((time.perf_counter() - started) / n_rounds * 1e6)
+    return out
 
 
 def _substeps(preset: str) -> int:
@@ -132,7 +149,28 @@ def bench_closed_loop(quick: bool = False, progress: bool = False) -> list[Figur
         higher_is_better=True,
         note=f"{b1 / round(d1 / 0.001) * 1e6:.2f} us per control period",
     )
-    return [arm2x6, per_period, arm1x2]
+    n_rounds = 1000 if quick else 4000
+    with step("Controller + Plant stepped from Python", progress):
+        rounds = _python_round_us("arm2x6", n_rounds, reps)
+    r_best, r_stat = summarize(rounds)
+    python_step = Figure(
+        "python_step_us",
+        r_best,
+        "us",
+        "one plant.measure() + ctrl.step(m) + plant.step(u) round from Python, arm2x6 "
+        "(the budget of a user's 1 kHz loop on a rig: 1000 us)",
+        f"{r_stat} x {n_rounds} rounds",
+        baselines=(
+            Baseline(
+                "python_step_compiled_loop_us",
+                best / n_periods * 1e6,
+                "the same period inside the compiled loop (simulate)",
+                "measured above in this run",
+            ),
+        ),
+        note="the same compiled kernels, called through their entry points",
+    )
+    return [arm2x6, per_period, arm1x2, python_step]
 
 
 def bench_compile(

@@ -518,3 +518,9 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
     log[C.o_rls_updating] = float(updating)
     log[C.o_infeasible] = float(infeasible)
     return infeasible
+
+
+@jit_hot
+def controller_step_kernel(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, log, cw):
+    """:func:`controller_step` as a kernel of its own (for ``control.controller.Controller``)."""
+    return controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, log, cw)

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from tendonarm._jit import jit, jit_hot
+from tendonarm._jit import jit, jit_hot, jit_hot_inline
 from tendonarm.control.stack import controller_step, new_scratch
 from tendonarm.model.environment import lookup_parameters
 from tendonarm.model.sensors import quantize_scalar
@@ -32,6 +32,89 @@ __all__ = ["PLANT_CHANNELS", "run_loop", "run_loop_core"]
 # rows of run_loop_core's vector scratch V: k1-k4, xt, f, tau_ext, rhs, ddq, q_m, th_m,
 # tau_m, tau_ext_m
 N_VECTORS = 13
+
+
+@jit_hot_inline
+def sample_plant(P, x, tau_m, t, joint_step, motor_step, noise_row, V, Mq, Jw, W):
+    """The plant at ``t`` under the torque ``tau_m`` still held, and what its sensors read.
+
+    One derivative evaluation at ``x`` fills ``V``'s rows (see N_VECTORS):
+    ``k1 = F(x)``, the true tensions ``f``, the environment torque
+    ``tau_ext``, the quantised encoders ``q_m``, ``th_m`` and the force
+    sensor ``tau_ext_m = tau_ext + noise_row`` [Nm]; ``W[WS_ENERGY, 0]`` the
+    mechanical energy. Returns the environment ``(Ke, De)`` in force at ``t``.
+    """
+    N = P.N
+    M = P.M
+    n = x.shape[0]
+    f = V[5, :M]
+    tau_ext = V[6, :N]
+    q_m = V[9, :N]
+    th_m = V[10, :M]
+    tau_ext_m = V[12, :N]
+    Ke, De = lookup_parameters(P.env_table, t)
+    plant_derivative(P, x, tau_m, Ke, De, V[0, :n], f, tau_ext, Mq, Jw, V[7, :N], V[8, :N], W)
+    for j in range(N):
+        q_m[j] = quantize_scalar(x[j], joint_step)
+        tau_ext_m[j] = tau_ext[j] + noise_row[j]
+    for i in range(M):
+        th_m[i] = quantize_scalar(x[2 * N + i], motor_step)
+    return Ke, De
+
+
+@jit_hot_inline
+def log_plant_row(P, x, V, W, Ke, De, row):
+    """Write the plant channels of this period into ``row`` (after :func:`sample_plant`)."""
+    N = P.N
+    M = P.M
+    f = V[5, :M]
+    tau_ext = V[6, :N]
+    q_m = V[9, :N]
+    th_m = V[10, :M]
+    tau_m = V[11, :M]
+    tau_ext_m = V[12, :N]
+    for j in range(N):
+        row[P.o_q + j] = x[j]
+        row[P.o_dq + j] = x[N + j]
+        row[P.o_q_meas + j] = q_m[j]
+        row[P.o_tau_ext + j] = tau_ext[j]
+        row[P.o_tau_ext_meas + j] = tau_ext_m[j]
+    for i in range(M):
+        row[P.o_theta_m + i] = x[2 * N + i]
+        row[P.o_dtheta_m + i] = x[2 * N + M + i]
+        row[P.o_theta_m_meas + i] = th_m[i]
+        row[P.o_f + i] = f[i]
+        row[P.o_h + i] = x[2 * N + 2 * M + i]
+        row[P.o_tau_m + i] = tau_m[i]
+    row[P.o_Ke] = Ke
+    row[P.o_De] = De
+    row[P.o_energy] = W[WS_ENERGY, 0]  # from the evaluation of sample_plant
+    row[P.o_work] = x[x.shape[0] - 1]
+
+
+@jit_hot_inline
+def advance_plant(P, x, tau_m, Ke, De, n_sub, dt, V, Mq, Jw, W):
+    """Hold ``tau_m`` over one period: ``n_sub`` RK4 steps of ``dt`` from ``x`` (in place).
+
+    ``V[0]`` holds ``k1 = F(x)`` from :func:`sample_plant` under the previous
+    torque; its torque-dependent part is redone first. Returns the index of
+    the first non-finite state entry afterwards, or -1.
+    """
+    N = P.N
+    M = P.M
+    n = x.shape[0]
+    k1 = V[0, :n]
+    f = V[5, :M]
+    set_motor_torque(P, x, tau_m, k1, f, W)
+    for s in range(n_sub):
+        rk4_step(
+            P, x, tau_m, Ke, De, dt, k1, V[1, :n], V[2, :n], V[3, :n], V[4, :n], f,
+            V[6, :N], Mq, Jw, V[7, :N], V[8, :N], W, s == 0,
+        )  # fmt: skip
+    for i in range(n):
+        if not math.isfinite(x[i]):
+            return i
+    return -1
 
 
 @jit_hot
@@ -65,22 +148,15 @@ def run_loop_core(
     ``cw`` the matrices (W and cw zero); the other parameters are
     :func:`run_loop`'s. The result goes into ``status`` (3,), as run_loop
     returns it: a kernel without reference counting must not return an
-    array, its caller would free it.
+    array, its caller would free it. Each period: :func:`sample_plant`, the
+    controller (or the open-loop torque), :func:`log_plant_row`,
+    :func:`advance_plant` (what :class:`~tendonarm.sim.steppable.Plant` runs too).
     """
     N = P.N
     M = P.M
     T = C.T
     dt = T / n_sub
-    n = x.shape[0]
-    k1 = V[0, :n]
-    k2 = V[1, :n]
-    k3 = V[2, :n]
-    k4 = V[3, :n]
-    xt = V[4, :n]
     f = V[5, :M]
-    tau_ext = V[6, :N]
-    rhs = V[7, :N]
-    ddq = V[8, :N]
     q_m = V[9, :N]
     th_m = V[10, :M]
     tau_m = V[11, :M]
@@ -92,73 +168,23 @@ def run_loop_core(
     n_infeasible = 0
     for k in range(n_steps):
         t = (k0 + k) * T
-        Ke, De = lookup_parameters(P.env_table, t)
-        # the true tensions and environment torque at t_k (one derivative evaluation)
-        plant_derivative(P, x, tau_m, Ke, De, k1, f, tau_ext, Mq, Jw, rhs, ddq, W)
-        for j in range(N):
-            q_m[j] = quantize_scalar(x[j], joint_step)
-        for i in range(M):
-            th_m[i] = quantize_scalar(x[2 * N + i], motor_step)
-        row = clog[k]
+        Ke, De = sample_plant(P, x, tau_m, t, joint_step, motor_step, noise[k], V, Mq, Jw, W)
         if open_loop == 1:
             kk = k if tau_ol.shape[0] > 1 else 0
             for i in range(M):
                 u = tau_ol[kk, i]
                 tau_m[i] = min(max(u, -P.tau_limit), P.tau_limit)
         else:
-            for j in range(N):
-                tau_ext_m[j] = tau_ext[j] + noise[k, j]
             n_infeasible += controller_step(
-                C, t, q_m, th_m, tau_ext_m, f, excite[k], z, cs, tau_m, row, cw
+                C, t, q_m, th_m, tau_ext_m, f, excite[k], z, cs, tau_m, clog[k], cw
             )
-        plog_row = plog[k]
-        for j in range(N):
-            plog_row[P.o_q + j] = x[j]
-            plog_row[P.o_dq + j] = x[N + j]
-            plog_row[P.o_q_meas + j] = q_m[j]
-            plog_row[P.o_tau_ext + j] = tau_ext[j]
-            plog_row[P.o_tau_ext_meas + j] = tau_ext[j] + noise[k, j]
-        for i in range(M):
-            plog_row[P.o_theta_m + i] = x[2 * N + i]
-            plog_row[P.o_dtheta_m + i] = x[2 * N + M + i]
-            plog_row[P.o_theta_m_meas + i] = th_m[i]
-            plog_row[P.o_f + i] = f[i]
-            plog_row[P.o_h + i] = x[2 * N + 2 * M + i]
-            plog_row[P.o_tau_m + i] = tau_m[i]
-        plog_row[P.o_Ke] = Ke
-        plog_row[P.o_De] = De
-        plog_row[P.o_energy] = W[WS_ENERGY, 0]  # from the evaluation at t_k above
-        plog_row[P.o_work] = x[n - 1]
-        # k1 was evaluated at t_k with the previous torque: redo its torque-dependent part
-        set_motor_torque(P, x, tau_m, k1, f, W)
-        for s in range(n_sub):
-            rk4_step(
-                P,
-                x,
-                tau_m,
-                Ke,
-                De,
-                dt,
-                k1,
-                k2,
-                k3,
-                k4,
-                xt,
-                f,
-                tau_ext,
-                Mq,
-                Jw,
-                rhs,
-                ddq,
-                W,
-                s == 0,
-            )
-        for i in range(n):
-            if not math.isfinite(x[i]):
-                status[0] = k
-                status[1] = i
-                status[2] = n_infeasible
-                return
+        log_plant_row(P, x, V, W, Ke, De, plog[k])
+        bad = advance_plant(P, x, tau_m, Ke, De, n_sub, dt, V, Mq, Jw, W)
+        if bad >= 0:
+            status[0] = k
+            status[1] = bad
+            status[2] = n_infeasible
+            return
     status[2] = n_infeasible
 
 

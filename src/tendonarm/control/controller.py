@@ -1,0 +1,240 @@
+"""``Controller``: the layered controller as a steppable object, for a user's own loop.
+
+The same compiled step that :func:`~tendonarm.sim.simulate` runs
+(:func:`~tendonarm.control.stack.controller_step`), over arrays allocated
+once: each :meth:`Controller.step` copies a :class:`Measurement` into them,
+runs one control period and returns the motor torques. Against a real rig
+the measurement comes from its sensors every control period ``T``; against
+the simulated :class:`~tendonarm.sim.steppable.Plant` the pair gives what
+``simulate`` gives::
+
+    >>> import tendonarm
+    >>> p = tendonarm.make("arm1x2")
+    >>> plant, ctrl = tendonarm.Plant(p), tendonarm.Controller(p)
+    >>> for _ in range(100):
+    ...     plant.step(ctrl.step(plant.measure()))
+    >>> round(plant.t, 6)
+    0.1
+
+A step allocates nothing in the kernel; from Python a call costs a few
+microseconds (``python_step_us`` in ``tendonarm bench``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tendonarm._jit import is_compiled
+from tendonarm.control.spec import ControllerSpec, controller_spec
+from tendonarm.control.stack import controller_init, controller_step_kernel, new_scratch
+from tendonarm.errors import ParameterError
+from tendonarm.model.params import SystemParams, as_array
+
+__all__ = ["Controller", "ControllerState", "Measurement"]
+
+
+@dataclass(frozen=True, eq=False)
+class Measurement:
+    """What the sensors give at one control instant.
+
+    Attributes
+    ----------
+    t : float
+        Time [s].
+    q : ndarray, shape (N,)
+        Joint encoders [rad].
+    theta_m : ndarray, shape (M,)
+        Motor encoders [rad].
+    tau_ext : ndarray, shape (N,)
+        External torque from the force sensor [Nm] (zeros without one; the
+        on-line estimator needs it).
+    f : ndarray, shape (M,), optional
+        Tendon tensions [N] where a tension sensor gives them (the simulated
+        plant gives the true ones); needed only with
+        ``controller.tension_feedback = "ideal"``.
+    """
+
+    t: float
+    q: np.ndarray
+    theta_m: np.ndarray
+    tau_ext: np.ndarray
+    f: np.ndarray | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class ControllerState:
+    """A saved :class:`Controller` state (:meth:`Controller.save_state`); arrays are copies."""
+
+    z: np.ndarray
+    cs: np.ndarray
+    k: int
+    n_infeasible: int
+    log: np.ndarray
+    tau_m: np.ndarray
+
+
+def compiled_entry(kernel, *args):
+    """``kernel``'s compiled entry point for these argument types (the kernel itself uncompiled).
+
+    Calling the entry point skips the dispatcher's type resolution, which for
+    the kernels' parameter tuples (a hundred fields) costs more than the step
+    itself. The caller must always pass arguments of exactly these types.
+    """
+    if not is_compiled():
+        return kernel
+    sig = tuple(kernel.typeof_pyval(a) for a in args)
+    kernel.compile(sig)  # or load it from the cache; nothing runs
+    return kernel.overloads[sig].entry_point
+
+
+class Controller:
+    """The layered controller of ``params`` as an object stepped once per control period.
+
+    Parameters
+    ----------
+    params : SystemParams
+        The controller's parameters, references and excitation are read from it.
+    q0 : array_like, shape (N,), optional
+        Joint angles at rest when the controller starts [rad]; default
+        ``params.arm.q0``. The filters start settled there.
+    excitation : ndarray, shape (n_steps, N), optional
+        Added to the joint torque command, one row per step [Nm]; default the
+        white noise ``params.reference`` describes over ``params.duration``
+        (as :func:`~tendonarm.sim.simulate` draws it). Zero after the last row.
+    rng : int, optional
+        Seed of the default excitation; default ``params.seed``.
+
+    Attributes
+    ----------
+    spec : ControllerSpec
+    k : int
+        Steps taken since the start or the last :meth:`reset`.
+    n_infeasible : int
+        Tension commands that had to be clipped.
+    """
+
+    def __init__(
+        self,
+        params: SystemParams,
+        *,
+        q0: Any = None,
+        excitation: np.ndarray | None = None,
+        rng: int | None = None,
+    ):
+        from tendonarm.sim.simulator import excitation_signal
+
+        self.params = params
+        self.spec: ControllerSpec = controller_spec(params)
+        N, M = params.n_joints, params.n_tendons
+        self._C = self.spec.arrays
+        self._z = self.spec.bank.new_state()
+        self._cs = np.zeros(self.spec.memory_size)
+        self._cw = new_scratch(N, M)
+        self._log = np.zeros(len(self.spec.channels))
+        self._tau = np.zeros(M)
+        self._l0 = np.zeros(M)
+        self._q, self._th, self._te = np.zeros(N), np.zeros(M), np.zeros(N)
+        self._f = np.zeros(M)
+        if excitation is None:
+            excitation = excitation_signal(params, rng=params.seed if rng is None else rng)
+        exc = np.ascontiguousarray(np.asarray(excitation, dtype=np.float64))
+        if exc.ndim != 2 or exc.shape[1] != N:
+            raise ParameterError(f"excitation must have shape (n_steps, N = {N}), got {exc.shape}")
+        self._exc = np.vstack([exc, np.zeros((1, N))])  # the last row: no excitation
+        self._q0 = as_array(params.arm.q0 if q0 is None else q0).copy()
+        self._rows = list(self._exc)  # one view per step's excitation, made once
+        self.reset()
+        # the kernel's arguments; step() sets the time (1) and the excitation row (6)
+        self._argv = [self._C, 0.0, self._q, self._th, self._te, self._f, self._rows[0],
+                      self._z, self._cs, self._tau, self._log, self._cw]  # fmt: skip
+        self._entry = compiled_entry(controller_step_kernel, *self._argv)
+
+    @property
+    def T(self) -> float:
+        """Control period [s]."""
+        return self._C.T
+
+    @property
+    def rest_elongations(self) -> np.ndarray:
+        """Spring elongations the controller wants at rest at ``q0`` [m], shape (M,)."""
+        return self._l0.copy()
+
+    def reset(self, q0: Any = None) -> None:
+        """Start again: filters settled at rest at ``q0`` (default: the constructor's)."""
+        if q0 is not None:
+            self._q0 = as_array(q0).copy()
+        if self._q0.shape != (self.params.n_joints,):
+            raise ParameterError(
+                f"q0 must have {self.params.n_joints} entries, got shape {self._q0.shape}"
+            )
+        self._z[:] = 0.0
+        self._cs[:] = 0.0
+        self._log[:] = 0.0
+        self._tau[:] = 0.0
+        controller_init(self._C, self._q0, self._z, self._cs, self._l0)
+        self.k = 0
+        self.n_infeasible = 0
+
+    def step(self, m: Measurement) -> np.ndarray:
+        """One control period: the measurement in, the saturated motor torques out, (M,) [Nm].
+
+        ``m.t`` is the time of the sample [s] (the references are functions of
+        it); call once per control period.
+        """
+        try:
+            self._q[:] = m.q
+            self._th[:] = m.theta_m
+            self._te[:] = m.tau_ext
+            if m.f is not None:
+                self._f[:] = m.f
+        except ValueError as exc:
+            raise ParameterError(f"measurement of the wrong shape: {exc}") from None
+        t = float(m.t)
+        if not math.isfinite(t):
+            raise ParameterError(f"measurement time must be finite, got {m.t!r}")
+        argv = self._argv
+        argv[1] = t
+        k = self.k
+        argv[6] = self._rows[k] if k < len(self._rows) else self._rows[-1]
+        self.n_infeasible += self._entry(*argv)
+        self.k = k + 1
+        return self._tau.copy()
+
+    @property
+    def signals(self) -> dict[str, float]:
+        """The controller's channels of the last step (:attr:`ControllerSpec.channels`)."""
+        return dict(zip((c for c, _ in self.spec.channels), self._log.tolist(), strict=True))
+
+    @property
+    def log_row(self) -> np.ndarray:
+        """The last step's controller log row (a copy), columns as :attr:`signals`."""
+        return self._log.copy()
+
+    def save_state(self) -> ControllerState:
+        """A copy of everything the next step depends on."""
+        return ControllerState(
+            self._z.copy(),
+            self._cs.copy(),
+            self.k,
+            self.n_infeasible,
+            self._log.copy(),
+            self._tau.copy(),
+        )
+
+    def restore_state(self, state: ControllerState) -> None:
+        """Continue from a state of :meth:`save_state` (of a controller of the same params)."""
+        if state.z.shape != self._z.shape or state.cs.shape != self._cs.shape:
+            raise ParameterError("the saved state belongs to a controller of another layout")
+        self._z[:] = state.z
+        self._cs[:] = state.cs
+        self._log[:] = state.log
+        self._tau[:] = state.tau_m
+        self.k = state.k
+        self.n_infeasible = state.n_infeasible
+
+    def __repr__(self) -> str:
+        return f"Controller({self.params.name!r}, k = {self.k}, t = {self.k * self.T:g} s)"

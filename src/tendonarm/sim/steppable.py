@@ -1,0 +1,192 @@
+"""``Plant``: the simulated tendon arm as a steppable object, one control period per call.
+
+The same compiled pieces the simulator's loop runs
+(:func:`~tendonarm.sim.kernel.sample_plant`,
+:func:`~tendonarm.sim.kernel.log_plant_row`,
+:func:`~tendonarm.sim.kernel.advance_plant`), over arrays allocated once:
+:meth:`Plant.measure` samples the sensors at the current instant,
+:meth:`Plant.step` holds motor torques over one period. Stepped against a
+:class:`~tendonarm.control.controller.Controller` of the same parameters it
+gives what :func:`~tendonarm.sim.simulate` gives, noise and excitation
+included; against a controller of one's own it is a test bench for it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from tendonarm._jit import jit_hot
+from tendonarm.control.controller import Measurement, compiled_entry
+from tendonarm.errors import ParameterError
+from tendonarm.model.params import SystemParams
+from tendonarm.sim.kernel import N_VECTORS, advance_plant, log_plant_row, sample_plant
+from tendonarm.sim.plant import new_workspace, plant_arrays
+from tendonarm.sim.simulator import divergence_error, initial_state, plant_channels, state_names
+
+__all__ = ["Plant"]
+
+_NOISE_BLOCK = 1024  # periods of force-sensor noise drawn at once
+
+
+@jit_hot
+def plant_measure_kernel(P, x, t, joint_step, motor_step, noise_row, V, Mq, Jw, W, env):
+    """:func:`sample_plant` under the held torque ``V[11]``; ``env`` (2,) receives Ke, De."""
+    Ke, De = sample_plant(P, x, V[11, : P.M], t, joint_step, motor_step, noise_row, V, Mq, Jw, W)
+    env[0] = Ke
+    env[1] = De
+    return 0
+
+
+@jit_hot
+def plant_step_kernel(P, x, u, n_sub, dt, V, Mq, Jw, W, env, row):
+    """Saturate ``u`` into the held torque, log the period into ``row``, advance one period.
+
+    Returns the index of the first non-finite state entry, or -1.
+    """
+    tau_m = V[11, : P.M]
+    for i in range(P.M):
+        tau_m[i] = min(max(u[i], -P.tau_limit), P.tau_limit)
+    log_plant_row(P, x, V, W, env[0], env[1], row)
+    return advance_plant(P, x, tau_m, env[0], env[1], n_sub, dt, V, Mq, Jw, W)
+
+
+class Plant:
+    """The plant of ``params`` (arm, tendons, hysteretic springs, motors, environment, sensors).
+
+    Parameters
+    ----------
+    params : SystemParams
+    x0 : array_like, shape (2N + 3M + 1,), optional
+        Initial state (see :func:`~tendonarm.sim.simulator.state_names`);
+        default at rest at ``q0`` with the controller's pretension, as
+        :func:`~tendonarm.sim.simulate` starts.
+    rng : int or numpy.random.Generator, optional
+        Seed of the force sensor's noise; default ``params.seed`` (the same
+        draws as :func:`~tendonarm.sim.simulate`).
+
+    Attributes
+    ----------
+    k : int
+        Control periods stepped.
+    """
+
+    def __init__(self, params: SystemParams, *, x0: Any = None, rng=None):
+        self.params = params
+        N, M = params.n_joints, params.n_tendons
+        self._P = plant_arrays(params)
+        x = initial_state(params)
+        if x0 is not None:
+            x0 = np.asarray(x0, dtype=np.float64)
+            if x0.shape != x.shape:
+                raise ParameterError(f"x0 must have shape {x.shape} (see state_names)")
+            x = x0.copy()
+        self._x = np.ascontiguousarray(x)
+        self._V = np.zeros((N_VECTORS, max(x.size, M, N)))
+        self._Mq = np.zeros((N, N))
+        self._Jw = np.zeros((2, N))
+        self._W = new_workspace(N)
+        self._env = np.zeros(2)
+        self._u = np.zeros(M)
+        self._row = np.zeros(len(plant_channels(params)))
+        self._noise = np.zeros(N)
+        self._noise_block = np.zeros((_NOISE_BLOCK, N))
+        self._gen = np.random.default_rng(params.seed if rng is None else rng)
+        self._noise_scale = (params.sensors.force_noise_std, params.sensors.force_lever)
+        self._T = params.controller.T
+        self._sampled = -1  # the period whose sample V holds
+        self.k = 0
+        self._draw_noise()
+        s = params.sensors
+        steps = (s.joint_encoder_step, s.motor_encoder_step)
+        scratch = (self._V, self._Mq, self._Jw, self._W, self._env)
+        self._measure_args = [self._P, self._x, 0.0, *steps, self._noise, *scratch]
+        self._measure = compiled_entry(plant_measure_kernel, *self._measure_args)
+        dt = self._T / params.substeps
+        self._step_args = (self._P, self._x, self._u, params.substeps, dt, *scratch, self._row)
+        self._step = compiled_entry(plant_step_kernel, *self._step_args)
+        V = self._V  # the rows sample_plant fills: q_m, th_m, tau_ext_m, f
+        self._views = (V[9, :N], V[10, :M], V[12, :N], V[5, :M])
+
+    def _draw_noise(self) -> None:
+        # the draws of draw_force_noise (standard normal * std * lever), a block at a time: the
+        # generator's stream does not depend on how it is split, so the rows are simulate's
+        k = self.k % _NOISE_BLOCK
+        if k == 0:
+            std, lever = self._noise_scale
+            self._noise_block = self._gen.standard_normal(self._noise_block.shape) * std * lever
+        self._noise[:] = self._noise_block[k]
+
+    @property
+    def t(self) -> float:
+        """Time of the current instant ``k T`` [s]."""
+        return self.k * self._T
+
+    @property
+    def T(self) -> float:
+        """Control period [s]."""
+        return self._T
+
+    @property
+    def q(self) -> np.ndarray:
+        """True joint angles [rad], shape (N,) (a copy)."""
+        return self._x[: self.params.n_joints].copy()
+
+    @property
+    def state(self) -> np.ndarray:
+        """The state vector (see :attr:`state_names`), a copy."""
+        return self._x.copy()
+
+    @property
+    def state_names(self) -> list[str]:
+        """Names of the entries of :attr:`state`."""
+        return state_names(self.params)
+
+    def _sample(self) -> None:
+        if self._sampled != self.k:
+            a = self._measure_args
+            a[2] = self.k * self._T
+            self._measure(*a)
+            self._sampled = self.k
+
+    def measure(self) -> Measurement:
+        """The sensors at the current instant: encoders, force sensor, and the true tensions."""
+        self._sample()
+        q, th, te, f = self._views
+        return Measurement(self.t, q.copy(), th.copy(), te.copy(), f.copy())
+
+    def step(self, u: Any) -> None:
+        """Hold the motor torques ``u`` (M,) [Nm], saturated at the limit, for one period.
+
+        Raises
+        ------
+        NumericalError
+            The state became non-finite during the period.
+        """
+        self._sample()  # the period's sample under the previous torque, if not yet measured
+        try:
+            self._u[:] = u
+        except ValueError:
+            raise ParameterError(
+                f"u must be {self.params.n_tendons} motor torques, got shape {np.shape(u)}"
+            ) from None
+        bad = self._step(*self._step_args)
+        if bad >= 0:
+            raise divergence_error(self.params, self.k, bad)
+        self.k += 1
+        self._draw_noise()
+
+    @property
+    def signals(self) -> dict[str, float]:
+        """The plant's channels of the last stepped period (as :func:`simulate` logs them)."""
+        names = (c for c, _ in plant_channels(self.params))
+        return dict(zip(names, self._row.tolist(), strict=True))
+
+    @property
+    def log_row(self) -> np.ndarray:
+        """The last stepped period's plant log row (a copy)."""
+        return self._row.copy()
+
+    def __repr__(self) -> str:
+        return f"Plant({self.params.name!r}, k = {self.k}, t = {self.t:g} s)"

@@ -1,0 +1,89 @@
+"""Controller and Plant stepped from Python against ``simulate``: the same trajectory."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import tendonarm
+from tendonarm.errors import NumericalError, ParameterError
+from tendonarm.sim import simulate
+
+
+def _scenario(name: str):
+    """Noise on the force sensor, white-noise excitation in a window, on-line estimation."""
+    changes = {
+        "sensors.force_noise_std": 0.05,
+        "reference.excitation_std": 0.02,
+        "reference.excitation_start": 0.3,
+        "reference.excitation_stop": 1.8,
+    }
+    if name == "arm1x2":
+        changes |= {"controller.env_compensation": "online", "controller.estimator_start": 0.5}
+    return tendonarm.make(name, **changes).replace(duration=2.0, seed=7)
+
+
+def _stepped(p):
+    plant, ctrl = tendonarm.Plant(p), tendonarm.Controller(p)
+    prow, crow = [], []
+    for _ in range(p.n_steps):
+        plant.step(ctrl.step(plant.measure()))
+        prow.append(plant.log_row)
+        crow.append(ctrl.log_row)
+    return plant, ctrl, np.array(prow), np.array(crow)
+
+
+@pytest.mark.parametrize("name", ["arm1x2", "arm2x6"])
+def test_controller_against_plant_equals_simulate(name):
+    p = _scenario(name)
+    res = simulate(p)
+    plant, ctrl, prow, crow = _stepped(p)
+    n_p = prow.shape[1]
+    ref_p, ref_c = res.data[:, :n_p], res.data[:, n_p : n_p + crow.shape[1]]
+    assert list(plant.signals) == list(res.channels[:n_p])
+    assert list(ctrl.signals) == list(res.channels[n_p : n_p + crow.shape[1]])
+    scale_p = np.maximum(1.0, np.abs(ref_p).max(axis=0))
+    scale_c = np.maximum(1.0, np.abs(ref_c).max(axis=0))
+    assert np.max(np.abs(prow - ref_p) / scale_p) <= 1e-9
+    assert np.max(np.abs(crow - ref_c) / scale_c) <= 1e-9
+    # the scenario exercises what it claims: noise, excitation, the estimator
+    assert np.std(res["tau_ext_meas"] - res["tau_ext"]) > 0.005
+    assert ctrl.n_infeasible == res.meta["n_infeasible"]
+    if name == "arm1x2":
+        assert res["rls_updating"].sum() > 100
+    np.testing.assert_allclose(plant.state[: p.n_joints], res["q"][-1], atol=0.05)
+
+
+def test_state_save_restore_and_reset_replay_the_same_steps():
+    p = _scenario("arm1x2")
+    plant, ctrl = tendonarm.Plant(p), tendonarm.Controller(p)
+    for _ in range(600):
+        plant.step(ctrl.step(plant.measure()))
+    m = plant.measure()
+    saved = ctrl.save_state()
+    u1 = [ctrl.step(m) for _ in range(5)]
+    ctrl.restore_state(saved)
+    u2 = [ctrl.step(m) for _ in range(5)]
+    np.testing.assert_array_equal(u1, u2)
+    ctrl.reset()
+    fresh = tendonarm.Controller(p)
+    m0 = tendonarm.Plant(p).measure()
+    np.testing.assert_array_equal(ctrl.step(m0), fresh.step(m0))
+    assert ctrl.k == 1 and ctrl.signals == fresh.signals
+
+
+def test_bad_input_is_refused_and_divergence_is_reported():
+    p = tendonarm.make("arm1x2")
+    plant, ctrl = tendonarm.Plant(p), tendonarm.Controller(p)
+    with pytest.raises(ParameterError, match="2 motor torques"):
+        plant.step(np.zeros(3))
+    m = plant.measure()
+    bad = tendonarm.Measurement(m.t, np.zeros(2), m.theta_m, m.tau_ext)
+    with pytest.raises(ParameterError, match="wrong shape"):
+        ctrl.step(bad)
+    x = plant.state
+    x[1] = 1e300  # a joint velocity no integration survives
+    wild = tendonarm.Plant(p, x0=x)
+    with pytest.raises(NumericalError, match="diverged"):
+        for _ in range(10):
+            wild.step(np.zeros(2))
