@@ -6,7 +6,8 @@ N(N+1)/2 stiffness entries, ``"1"``) or a fixed count (``"2"``, ``"4"``, or
 an int). The compiled kernels read the first index of every group from
 integer fields of their parameter tuples (``o_<name>``, ``m_<name>``), so a
 group is declared once, here or in the module that owns it, and every index
-follows.
+follows. The scratch rows become compile-time constants of the kernels, so
+the kernel cache must follow this file as if it held an ``@jit``.
 """
 
 from __future__ import annotations

@@ -87,3 +87,22 @@ def test_bad_input_is_refused_and_divergence_is_reported():
     with pytest.raises(NumericalError, match="diverged"):
         for _ in range(10):
             wild.step(np.zeros(2))
+
+
+def test_the_step_kernels_allocate_nothing():
+    """No allocation in the compiled code the objects call (numba's NRT is not even linked)."""
+    from tendonarm._jit import is_compiled
+    from tendonarm.control.stack import controller_step_kernel
+    from tendonarm.sim.steppable import plant_measure_kernel, plant_step_kernel
+
+    if not is_compiled():
+        pytest.skip("inspects compiled code")
+    p = tendonarm.make("arm1x2")
+    plant, ctrl = tendonarm.Plant(p), tendonarm.Controller(p)
+    plant.step(ctrl.step(plant.measure()))
+    for kernel in (controller_step_kernel, plant_measure_kernel, plant_step_kernel):
+        assert kernel.signatures, kernel
+        for sig in kernel.signatures:
+            ir = kernel.inspect_llvm(sig)
+            assert "NRT_MemInfo_alloc" not in ir and "NRT_Allocate" not in ir, kernel
+            assert "NRT_incref" not in ir, kernel  # nor reference counting

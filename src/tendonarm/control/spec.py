@@ -25,6 +25,24 @@ slot is one entry of its layer, a new layer is one more :class:`Layer`; the
 kernel then reads ``C.i_<role>``, ``C.m_<slot>`` and writes
 ``log[C.o_<channel> + k]``. The layouts are compiled into the kernels (as if
 this module held an ``@jit``), so the kernel cache follows this file.
+
+Example: the force-reference pre-filter ``fref`` (the thesis's ``cp.freffil``,
+4th order at ``frefcut``) for each tendon, and a log channel of its output,
+are two entries of the tension layer::
+
+    RoleDecl(
+        name="fref", size="M", sections=4, order=4, cut="frefcut",
+        what="tension reference pre-filter", origin="the thesis's cp.freffil",
+        thesis=("fref",), build=_chain("M", "frefcut"),
+    ),
+    ...
+    channels=(..., ("f_ref_filtered", "M", "N")),
+
+after which ``C.i_fref`` is its first bank row and ``C.o_f_ref_filtered``
+its first log column; the step runs it with
+``filter_chain_n(C.fb, C.fa, z, C.forder, C.i_fref + 4 * i, 4, f)`` and
+``controller_init`` settles it; ``tendonarm design`` lists it, and the
+thesis's ``fref`` is then shown as run.
 """
 
 from __future__ import annotations
@@ -665,7 +683,7 @@ class ControllerSpec:
         offs = _layout.offsets(CONTROLLER_CHANNELS, sizes)
         out += [
             "",
-            "controller log (first column of each group, plant columns first): "
+            "controller log row, first column of each group (in log.csv after the plant's): "
             + ", ".join(f"{n} {offs[n]}" for n, _, _ in CONTROLLER_CHANNELS),
             "memory cs: " + ", ".join(f"{k} [{s.start}:{s.stop}]" for k, s in self.memory.items()),
             "layers: " + "; ".join(f"{layer.name}: {layer.what}" for layer in LAYERS),

@@ -30,7 +30,8 @@ Every control period T the step runs, top to bottom:
    ``f = G_F f^d - (1 - G_L G_F) f_dis - G_L G_F n``.
 5. **Motor angle control** (4.4.2): ``tau_m = (Kp + Kd s) wc/(s + wc)
    (theta^d - theta) + r_m f_hat`` with the thesis's triple-pole gains, then
-   saturation. The closed loop ``G_m`` (:func:`motor_loop_s`) has the triple
+   saturation. The closed loop ``G_m``
+   (:func:`~tendonarm.control.spec.motor_loop_s`) has the triple
    pole at -mTC and a zero near -mTC/3, so it follows the joint-motion term
    ``-J_j q`` of theta^d without a first-order lag; the pre-filter is the
    exact ``G_F G_m^-1`` of that loop. (With the derivative on the measured
@@ -40,10 +41,15 @@ Every control period T the step runs, top to bottom:
 The thesis's 2nd-order ``DOBcut`` = 500 rad/s filter has no place in this
 structure: the reaction-force observer already is the motor-side disturbance
 observer (it sees every load torque, tension and friction error alike), so
-it is not used; see :mod:`tendonarm.control.design` for every filter.
+it is not run; :mod:`tendonarm.control.spec` lists every filter that runs
+(with its origin in the thesis), :mod:`tendonarm.control.thesis` every
+filter of the thesis's set-up code.
 
 All of it is plain numeric Python compiled by numba, called by the
-simulator's loop; :class:`ControllerArrays` packs the parameters.
+simulator's loop and by :class:`~tendonarm.control.controller.Controller`;
+its parameters, bank rows (``C.i_<role>``), memory slots (``C.m_<slot>``)
+and log columns (``C.o_<channel>``) come from
+:class:`~tendonarm.control.spec.ControllerSpec`.
 """
 
 from __future__ import annotations
