@@ -82,7 +82,7 @@ def test_bad_input_is_refused_and_divergence_is_reported():
     with pytest.raises(ParameterError, match="wrong shape"):
         ctrl.step(bad)
     x = plant.state
-    x[1] = 1e300  # a joint velocity no integration survives
+    x[1] = np.nan  # a velocity sensor gone bad (no math range error uncompiled either)
     wild = tendonarm.Plant(p, x0=x)
     with pytest.raises(NumericalError, match="diverged"):
         for _ in range(10):

@@ -34,11 +34,30 @@ __all__ = ["PLANT_CHANNELS", "run_loop", "run_loop_core"]
 N_VECTORS = 13
 
 
-@jit_hot_inline
-def sample_plant(P, x, tau_m, t, joint_step, motor_step, noise_row, V, Mq, Jw, W):
-    """The plant at ``t`` under the torque ``tau_m`` still held, and what its sensors read.
+# the vectors of plant_vectors, by index
+K1, K2, K3, K4, XT, F, TAU_EXT, RHS, DDQ, Q_M, TH_M, TAU_M, TAU_EXT_M = range(N_VECTORS)
 
-    One derivative evaluation at ``x`` fills ``V``'s rows (see N_VECTORS):
+
+@jit_hot_inline
+def plant_vectors(P, x, V):
+    """The rows of ``V`` as the period's vectors, made once (a tuple, indexed by K1 .. TAU_EXT_M).
+
+    k1-k4, xt: RK4 stages and trial state (n,); f: tensions (M,); tau_ext,
+    rhs, ddq (N,); q_m (N,), th_m (M,): the encoders; tau_m (M,): the held
+    motor torques; tau_ext_m (N,): the force sensor.
+    """
+    N = P.N
+    M = P.M
+    n = x.shape[0]
+    return (V[0, :n], V[1, :n], V[2, :n], V[3, :n], V[4, :n], V[5, :M], V[6, :N], V[7, :N],
+            V[8, :N], V[9, :N], V[10, :M], V[11, :M], V[12, :N])  # fmt: skip
+
+
+@jit_hot_inline
+def sample_plant(P, x, t, joint_step, motor_step, noise_row, vec, Mq, Jw, W):
+    """The plant at ``t`` under the torque ``vec[TAU_M]`` still held, and what its sensors read.
+
+    One derivative evaluation at ``x`` fills ``vec`` (:func:`plant_vectors`):
     ``k1 = F(x)``, the true tensions ``f``, the environment torque
     ``tau_ext``, the quantised encoders ``q_m``, ``th_m`` and the force
     sensor ``tau_ext_m = tau_ext + noise_row`` [Nm]; ``W[WS_ENERGY, 0]`` the
@@ -46,14 +65,14 @@ def sample_plant(P, x, tau_m, t, joint_step, motor_step, noise_row, V, Mq, Jw, W
     """
     N = P.N
     M = P.M
-    n = x.shape[0]
-    f = V[5, :M]
-    tau_ext = V[6, :N]
-    q_m = V[9, :N]
-    th_m = V[10, :M]
-    tau_ext_m = V[12, :N]
+    tau_ext = vec[TAU_EXT]
+    q_m = vec[Q_M]
+    th_m = vec[TH_M]
+    tau_ext_m = vec[TAU_EXT_M]
     Ke, De = lookup_parameters(P.env_table, t)
-    plant_derivative(P, x, tau_m, Ke, De, V[0, :n], f, tau_ext, Mq, Jw, V[7, :N], V[8, :N], W)
+    plant_derivative(
+        P, x, vec[TAU_M], Ke, De, vec[K1], vec[F], tau_ext, Mq, Jw, vec[RHS], vec[DDQ], W
+    )
     for j in range(N):
         q_m[j] = quantize_scalar(x[j], joint_step)
         tau_ext_m[j] = tau_ext[j] + noise_row[j]
@@ -63,16 +82,16 @@ def sample_plant(P, x, tau_m, t, joint_step, motor_step, noise_row, V, Mq, Jw, W
 
 
 @jit_hot_inline
-def log_plant_row(P, x, V, W, Ke, De, row):
+def log_plant_row(P, x, vec, W, Ke, De, row):
     """Write the plant channels of this period into ``row`` (after :func:`sample_plant`)."""
     N = P.N
     M = P.M
-    f = V[5, :M]
-    tau_ext = V[6, :N]
-    q_m = V[9, :N]
-    th_m = V[10, :M]
-    tau_m = V[11, :M]
-    tau_ext_m = V[12, :N]
+    f = vec[F]
+    tau_ext = vec[TAU_EXT]
+    q_m = vec[Q_M]
+    th_m = vec[TH_M]
+    tau_m = vec[TAU_M]
+    tau_ext_m = vec[TAU_EXT_M]
     for j in range(N):
         row[P.o_q + j] = x[j]
         row[P.o_dq + j] = x[N + j]
@@ -93,25 +112,23 @@ def log_plant_row(P, x, V, W, Ke, De, row):
 
 
 @jit_hot_inline
-def advance_plant(P, x, tau_m, Ke, De, n_sub, dt, V, Mq, Jw, W):
-    """Hold ``tau_m`` over one period: ``n_sub`` RK4 steps of ``dt`` from ``x`` (in place).
+def advance_plant(P, x, Ke, De, n_sub, dt, vec, Mq, Jw, W):
+    """Hold ``vec[TAU_M]`` over one period: ``n_sub`` RK4 steps of ``dt`` from ``x`` (in place).
 
-    ``V[0]`` holds ``k1 = F(x)`` from :func:`sample_plant` under the previous
-    torque; its torque-dependent part is redone first. Returns the index of
-    the first non-finite state entry afterwards, or -1.
+    ``vec[K1]`` holds ``k1 = F(x)`` from :func:`sample_plant` under the
+    previous torque; its torque-dependent part is redone first. Returns the
+    index of the first non-finite state entry afterwards, or -1.
     """
-    N = P.N
-    M = P.M
-    n = x.shape[0]
-    k1 = V[0, :n]
-    f = V[5, :M]
+    tau_m = vec[TAU_M]
+    k1 = vec[K1]
+    f = vec[F]
     set_motor_torque(P, x, tau_m, k1, f, W)
     for s in range(n_sub):
         rk4_step(
-            P, x, tau_m, Ke, De, dt, k1, V[1, :n], V[2, :n], V[3, :n], V[4, :n], f,
-            V[6, :N], Mq, Jw, V[7, :N], V[8, :N], W, s == 0,
+            P, x, tau_m, Ke, De, dt, k1, vec[K2], vec[K3], vec[K4], vec[XT], f, vec[TAU_EXT],
+            Mq, Jw, vec[RHS], vec[DDQ], W, s == 0,
         )  # fmt: skip
-    for i in range(n):
+    for i in range(x.shape[0]):
         if not math.isfinite(x[i]):
             return i
     return -1
@@ -152,15 +169,15 @@ def run_loop_core(
     controller (or the open-loop torque), :func:`log_plant_row`,
     :func:`advance_plant` (what :class:`~tendonarm.sim.steppable.Plant` runs too).
     """
-    N = P.N
     M = P.M
     T = C.T
     dt = T / n_sub
-    f = V[5, :M]
-    q_m = V[9, :N]
-    th_m = V[10, :M]
-    tau_m = V[11, :M]
-    tau_ext_m = V[12, :N]
+    vec = plant_vectors(P, x, V)
+    f = vec[F]
+    q_m = vec[Q_M]
+    th_m = vec[TH_M]
+    tau_m = vec[TAU_M]
+    tau_ext_m = vec[TAU_EXT_M]
     for i in range(3):
         status[i] = -1
     for i in range(M):
@@ -168,7 +185,7 @@ def run_loop_core(
     n_infeasible = 0
     for k in range(n_steps):
         t = (k0 + k) * T
-        Ke, De = sample_plant(P, x, tau_m, t, joint_step, motor_step, noise[k], V, Mq, Jw, W)
+        Ke, De = sample_plant(P, x, t, joint_step, motor_step, noise[k], vec, Mq, Jw, W)
         if open_loop == 1:
             kk = k if tau_ol.shape[0] > 1 else 0
             for i in range(M):
@@ -178,8 +195,8 @@ def run_loop_core(
             n_infeasible += controller_step(
                 C, t, q_m, th_m, tau_ext_m, f, excite[k], z, cs, tau_m, clog[k], cw
             )
-        log_plant_row(P, x, V, W, Ke, De, plog[k])
-        bad = advance_plant(P, x, tau_m, Ke, De, n_sub, dt, V, Mq, Jw, W)
+        log_plant_row(P, x, vec, W, Ke, De, plog[k])
+        bad = advance_plant(P, x, Ke, De, n_sub, dt, vec, Mq, Jw, W)
         if bad >= 0:
             status[0] = k
             status[1] = bad

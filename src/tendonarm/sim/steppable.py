@@ -21,7 +21,14 @@ from tendonarm._jit import jit_hot
 from tendonarm.control.controller import Measurement, compiled_entry
 from tendonarm.errors import ParameterError
 from tendonarm.model.params import SystemParams
-from tendonarm.sim.kernel import N_VECTORS, advance_plant, log_plant_row, sample_plant
+from tendonarm.sim.kernel import (
+    N_VECTORS,
+    TAU_M,
+    advance_plant,
+    log_plant_row,
+    plant_vectors,
+    sample_plant,
+)
 from tendonarm.sim.plant import new_workspace, plant_arrays
 from tendonarm.sim.simulator import divergence_error, initial_state, plant_channels, state_names
 
@@ -32,8 +39,10 @@ _NOISE_BLOCK = 1024  # periods of force-sensor noise drawn at once
 
 @jit_hot
 def plant_measure_kernel(P, x, t, joint_step, motor_step, noise_row, V, Mq, Jw, W, env):
-    """:func:`sample_plant` under the held torque ``V[11]``; ``env`` (2,) receives Ke, De."""
-    Ke, De = sample_plant(P, x, V[11, : P.M], t, joint_step, motor_step, noise_row, V, Mq, Jw, W)
+    """:func:`sample_plant` under the held torque; ``env`` (2,) receives Ke, De."""
+    Ke, De = sample_plant(
+        P, x, t, joint_step, motor_step, noise_row, plant_vectors(P, x, V), Mq, Jw, W
+    )
     env[0] = Ke
     env[1] = De
     return 0
@@ -45,11 +54,12 @@ def plant_step_kernel(P, x, u, n_sub, dt, V, Mq, Jw, W, env, row):
 
     Returns the index of the first non-finite state entry, or -1.
     """
-    tau_m = V[11, : P.M]
+    vec = plant_vectors(P, x, V)
+    tau_m = vec[TAU_M]
     for i in range(P.M):
         tau_m[i] = min(max(u[i], -P.tau_limit), P.tau_limit)
-    log_plant_row(P, x, V, W, env[0], env[1], row)
-    return advance_plant(P, x, tau_m, env[0], env[1], n_sub, dt, V, Mq, Jw, W)
+    log_plant_row(P, x, vec, W, env[0], env[1], row)
+    return advance_plant(P, x, env[0], env[1], n_sub, dt, vec, Mq, Jw, W)
 
 
 class Plant:
