@@ -122,7 +122,9 @@ def proper_tf(draw):
 def test_tustin_is_the_warped_frequency_map(tf):
     """H_d(e^{jwT}) = H_c(j (2/T) tan(wT/2)) for the bilinear map (no prewarp).
 
-    Absolute slack 1e-10 of the peak gain: near a zero at s = 0 the direct form cancels.
+    Besides 1e-9 relative, the round-off of the direct form itself: its
+    coefficients and their sums carry ``eps sum|b|`` and ``eps sum|a|``, which
+    near a zero at s = 0 (B(z) ~ 0) or slow poles (A(z) ~ 0) is all there is.
     """
     num, den = tf
     b, a = tustin(num, den, T)
@@ -130,9 +132,10 @@ def test_tustin_is_the_warped_frequency_map(tf):
     w = np.array([0.0, 1.0, 10.0, 100.0, 1000.0, 2500.0])
     s = 1j * (2.0 / T) * np.tan(w * T / 2.0)
     hc = np.polyval(num, s) / np.polyval(den, s)
-    np.testing.assert_allclose(
-        freq_response(b, a, w), hc, rtol=1e-9, atol=1e-10 * np.abs(hc).max()
-    )
+    A = np.abs(np.polyval(a[::-1], np.exp(-1j * w * T)))
+    roundoff = 100 * np.finfo(float).eps * (np.abs(b).sum() + np.abs(hc) * np.abs(a).sum()) / A
+    err = np.abs(freq_response(b, a, w) - hc)
+    assert np.all(err <= 1e-9 * np.abs(hc) + roundoff), (err, roundoff)
 
 
 def test_seed_tustin_coefficients(seed_setup):
