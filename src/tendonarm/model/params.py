@@ -7,7 +7,7 @@ Each class validates itself on construction and raises
 :class:`~tendonarm.errors.ParameterError` with a one-line message naming the
 field and the fix.
 
-Symbols follow the seed (Appendix B): ``N`` joints, ``M`` tendons/motors,
+Symbols follow the thesis (Appendix B): ``N`` joints, ``M`` tendons/motors,
 ``Jj`` the (M, N) tendon Jacobian, ``l = r_m theta_m + Jj q`` the spring
 elongations.
 """
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -33,6 +33,7 @@ __all__ = [
     "SensorParams",
     "SpringParams",
     "SystemParams",
+    "apply_changes",
     "as_array",
 ]
 
@@ -132,14 +133,14 @@ class ArmParams:
         Distance from joint i to the centre of mass of link i, ``l_gi`` [m].
     inertia : tuple of float, shape (N,)
         Moment of inertia of link i about its centre of mass, ``I_i`` [kg m^2].
-        The seed uses ``I = m (L^2 + w^2) / 12`` with ``w = 2 R``
+        The thesis uses ``I = m (L^2 + w^2) / 12`` with ``w = 2 R``
         (:meth:`from_seed_links`).
     friction : tuple of float, shape (N,)
         Joint viscous friction ``b_i`` [Nm s/rad] (``cp.la``).
     q0 : tuple of float, shape (N,)
         Initial joint angles [rad].
     gravity : bool
-        Whether gravity acts in the plane of the arm (``sp.gswi``; the seed's
+        Whether gravity acts in the plane of the arm (``sp.gswi``; the thesis's
         arm moves in a horizontal plane, so False).
     g : float
         Gravitational acceleration [m/s^2].
@@ -172,7 +173,7 @@ class ArmParams:
 
     @classmethod
     def from_seed_links(cls, mass, length, com, friction, pulley_radius, q0, **kw) -> ArmParams:
-        """Links as the seed describes them: ``I = m (L^2 + (2R)^2) / 12`` (``cp.Ja``)."""
+        """Links as the thesis describes them: ``I = m (L^2 + (2R)^2) / 12`` (``cp.Ja``)."""
         m, L, R = (np.asarray(v, dtype=float) for v in (mass, length, pulley_radius))
         inertia = m * (L**2 + (2.0 * R) ** 2) / 12.0
         return cls(
@@ -224,7 +225,7 @@ class MotorParams:
 class SpringParams:
     """Exponential SAT spring ``f_a(l) = a1 exp(a2 l) + a3`` (2.3, 4.6), one per tendon.
 
-    The seed's code takes ``a3 = -a1`` so that an unstretched spring carries
+    The thesis's code takes ``a3 = -a1`` so that an unstretched spring carries
     no force; a slack tendon (``l < 0``) carries none either.
 
     Parameters
@@ -272,13 +273,13 @@ class HysteresisParams:
     Parameters
     ----------
     width : tuple of float, shape (M,)
-        Saturation of the hysteretic force [N]. The seed's plant spring
+        Saturation of the hysteretic force [N]. The thesis's plant spring
         ``mp.SAT`` has a third row (about 5 N) that it keeps when it switches
         the approximation constants; we read it as this width.
     ratio : float
         Small-force slope of ``h_max`` with respect to the backbone force [-].
     rate : float
-        Inverse elongation over which a reversal settles [1/m] (the seed's
+        Inverse elongation over which a reversal settles [1/m] (the thesis's
         ``mp.lfa = 600`` when ``sp.satswi == 2``).
     enabled : bool
         False gives a hysteresis-free plant spring.
@@ -319,7 +320,7 @@ class EnvironmentParams:
     side : {+1, -1}
         Direction of ``q`` in which the environment is met.
     wall_point, wall_normal : tuple of float, shape (2,)
-        Wall geometry [m] (``mp.xye0`` = (0.2, -0.4) in the seed).
+        Wall geometry [m] (``mp.xye0`` = (0.2, -0.4) in the thesis).
     changes : tuple of (time, Ke, De)
         Parameter steps: from ``time`` [s] on, the environment has the new
         ``Ke`` and ``De``. Sorted by time.
@@ -430,7 +431,7 @@ class SensorParams:
 class ControllerParams:
     """The layered tendon controller (chapter 4, Appendix B), period ``T``.
 
-    Cut-off frequencies are in rad/s and named as in the seed (``cp.*``).
+    Cut-off frequencies are in rad/s and named as in the thesis (``cp.*``).
 
     Parameters
     ----------
@@ -443,7 +444,7 @@ class ControllerParams:
         (``cp.fmax``), ``f_min`` to ``sp.flimargin = 0``.
     nominal_q : tuple of float or None
         Configuration at which the nominal inertia ``Mn`` is evaluated; the
-        seed's ``cp.Mn`` takes ``cos q2 = 1/sqrt(2)``, i.e. ``q2 = pi/4``.
+        thesis's ``cp.Mn`` takes ``cos q2 = 1/sqrt(2)``, i.e. ``q2 = pi/4``.
     dob : bool
         Disturbance observer on the spring-approximation error.
     tension_feedback : {"rfob", "ideal"}
@@ -467,10 +468,10 @@ class ControllerParams:
         compensation [rad/s] (design.md section 8: 20 rad/s avoids a noise bias).
     estimator_Tf : float
         Forgetting time constant of the on-line RLS [s]; ``beta = exp(-T/Tf)``
-        (5.6); the seed's beta = 0.9999 is Tf = 10 s.
+        (5.6); the thesis's beta = 0.9999 is Tf = 10 s.
     estimator_P0 : float
         Initial covariance ``P0 = estimator_P0 * I`` of the on-line estimate of
-        (Ke, De) [(Nm/rad)^2, (Nm s/rad)^2]. The seed's 1e-3 belongs to its
+        (Ke, De) [(Nm/rad)^2, (Nm s/rad)^2]. The thesis's 1e-3 belongs to its
         discrete parameters (a0, b0); on (Ke, De) directly it is so confident a
         prior that the estimate hardly moves in 10 s, so the default is 1.
     estimator_start, estimator_stop : float
@@ -784,44 +785,80 @@ class SystemParams:
         return -(self.Jj_array @ as_array(self.arm.q0)) / as_array(self.motor.radius)
 
     def replace(self, **changes: Any) -> SystemParams:
-        """A copy with top-level fields replaced (``dataclasses.replace``)."""
-        return replace(self, **changes)
+        """A copy with top-level fields replaced; a dict value changes that section's fields.
+
+        Goes through :func:`apply_changes` (its rule for ``a3``).
+        """
+        return apply_changes(self, changes)
 
     def with_changes(self, **dotted: Any) -> SystemParams:
-        """A copy with nested fields replaced, e.g. ``with_changes(**{"environment.Ke": 4.0})``."""
-        groups: dict[str, dict[str, Any]] = {}
-        top: dict[str, Any] = {}
+        """A copy with nested fields replaced, e.g. ``with_changes(**{"environment.Ke": 4.0})``.
+
+        The dotted keys become nested changes for :func:`apply_changes`.
+        """
+        nested: dict[str, Any] = {}
         for key, value in dotted.items():
-            head, _, tail = key.partition(".")
-            if tail:
-                groups.setdefault(head, {})[tail] = value
-            else:
-                top[key] = value
-        for head, sub in groups.items():
-            top[head] = _replace_nested(getattr(self, head), sub)
-        return replace(self, **top)
+            *heads, last = key.split(".")
+            level = nested
+            for head in heads:
+                level = level.setdefault(head, {})
+                if not isinstance(level, dict):
+                    raise ParameterError(f"{key!r}: {head!r} is given both whole and by field")
+            level[last] = value
+        return apply_changes(self, nested)
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON/TOML-ready nested dict of every field."""
         return _to_dict(self)
 
 
-def _replace_nested(obj: Any, changes: dict[str, Any]) -> Any:
-    if isinstance(obj, SpringParams) and "a1" in changes and "a3" not in changes:
-        # a3 = -a1 (no force at zero stretch) follows a1 unless it was set on its own
-        if np.allclose(obj.a3, -np.asarray(obj.a1)):
-            changes = {**changes, "a3": None}
-    groups: dict[str, dict[str, Any]] = {}
+def apply_changes(obj: Any, changes: dict[str, Any], *, on_error=None, _prefix: str = "") -> Any:
+    """A copy of the parameter dataclass ``obj`` with ``changes`` applied, nested by dicts.
+
+    The one way parameters are overridden (:meth:`SystemParams.replace`,
+    :meth:`SystemParams.with_changes`, the TOML scenarios of
+    :mod:`tendonarm.config`). A dict value for a field that holds a parameter
+    dataclass changes that object's fields; any other value replaces the field.
+    One rule couples fields: a spring's ``a3`` follows a new ``a1`` (``a3 =
+    -a1``, no force at zero stretch) when it was ``-a1`` before and is not
+    given itself.
+
+    Parameters
+    ----------
+    obj : dataclass instance
+    changes : dict
+        Field name to new value, or to a dict of changes of that field.
+    on_error : callable, optional
+        ``on_error(exc, cls, prefix) -> Exception``: raised instead of the
+        :class:`~tendonarm.errors.ParameterError` ``exc`` that building class
+        ``cls`` at dotted ``prefix`` gave (the TOML loader names the key).
+
+    Returns
+    -------
+    A new instance of ``type(obj)``, validated.
+    """
     top: dict[str, Any] = {}
-    for key, value in changes.items():
-        head, _, tail = key.partition(".")
-        if tail:
-            groups.setdefault(head, {})[tail] = value
+    for name, value in changes.items():
+        current = getattr(obj, name, None)
+        if isinstance(value, dict) and is_dataclass(current):
+            top[name] = apply_changes(
+                current, value, on_error=on_error, _prefix=f"{_prefix}{name}."
+            )
         else:
-            top[key] = value
-    for head, sub in groups.items():
-        top[head] = _replace_nested(getattr(obj, head), sub)
-    return replace(obj, **top)
+            top[name] = value
+    if (
+        isinstance(obj, SpringParams)
+        and "a1" in top
+        and "a3" not in top
+        and obj.a3 == tuple(-a for a in obj.a1)
+    ):
+        top["a3"] = None  # follows the new a1 (SpringParams' default)
+    try:
+        return replace(obj, **top)
+    except ParameterError as exc:
+        if on_error is None:
+            raise
+        raise on_error(exc, type(obj), _prefix) from None
 
 
 def _to_dict(obj: Any) -> Any:
