@@ -68,7 +68,24 @@ from tendonarm.control.filters import (
     pseudo_derivative,
     tustin,
 )
-from tendonarm.model.arm import link_angles, rnea_kernel, rnea_work
+from tendonarm.control.force import (
+    contact_state,
+    controller_model,
+    default_press_point,
+    joint_disturbance_observer,
+    normal_force_from_torque,
+    penetration,
+    press_target,
+    two_link_ik,
+)
+from tendonarm.errors import ParameterError
+from tendonarm.model.arm import (
+    end_point_jacobian_sc,
+    end_point_kernel,
+    link_angles,
+    rnea_kernel,
+    rnea_work,
+)
 from tendonarm.model.environment import (
     ENV_JOINT,
     ENV_KIND_CODES,
@@ -111,17 +128,25 @@ CONTROLLER_CHANNELS = (
     ("P_De", "1", "(Nm s/rad)^2"),
     ("rls_updating", "1", "-"),
     ("infeasible", "1", "-"),
+    ("F_ref", "1", "N"),
+    ("F_n_hat", "1", "N"),
+    ("F_n_used", "1", "N"),
+    ("contact", "1", "-"),
+    ("d_ref", "1", "m"),
+    ("infeasible_excess", "1", "N"),
 )
 
 # the step's memory ``cs``: q^d, dq^d of the last step, the last motor torques, then the
 # on-line estimator: alpha = (Ke, De), P (2 x 2, row-major), contact time, update counts
 CS_KE, CS_DE, CS_P, CS_CONTACT, CS_UPDATES, CS_SKIPPED = 0, 1, 2, 6, 7, 8
 CS_ESTIMATOR_SIZE = 9
+# then the force loop's: contact detected, the force integral [N], the last f_hat (M)
+CF_CONTACT, CF_INT, CF_FHAT = 0, 1, 2
 
 
 def memory_size(N: int, M: int) -> int:
     """Length of the controller's memory vector ``cs``."""
-    return 2 * N + M + CS_ESTIMATOR_SIZE
+    return 2 * N + M + CS_ESTIMATOR_SIZE + CF_FHAT + M
 
 
 # rows of the step's scratch array (see new_scratch): vectors, 5 rows for the RNEA, the
@@ -130,7 +155,11 @@ CW_QD, CW_DQD, CW_DDQD, CW_DQH, CW_Y, CW_ENV, CW_UD, CW_FD, CW_TFF, CW_RNEA = ra
 CW_SIN = CW_RNEA + 5
 CW_COS = CW_SIN + 1
 CW_JW = CW_COS + 1
-CW_ROWS = CW_JW + 2
+# the workspace observer's filtered acceleration, velocity and disturbance torque
+CW_ODD = CW_JW + 2
+CW_OD = CW_ODD + 1
+CW_OTAU = CW_OD + 1
+CW_ROWS = CW_OTAU + 1
 
 
 @jit
@@ -216,6 +245,25 @@ class ControllerArrays(NamedTuple):
     i_svf_q: int
     i_svf_dq: int
     i_svf_tau: int
+    # the interaction layer (tendonarm.control.force)
+    task_space: int  # a wall or object: the observer runs, the RLS works in task space
+    force_on: int
+    force_obs: int  # 1: the force loop and the RLS use the observer's F_n_hat
+    F_ref: float
+    F_start: float
+    F_thr: float
+    F_rel: float
+    F_Ki: float
+    qmargin: float
+    elbow: float
+    press: np.ndarray  # (2,) the surface point pressed at [m]
+    start_xy: np.ndarray  # (2,) the end point at q0 [m]
+    i_fref: int
+    i_sfil: int
+    i_ftau: int
+    i_wdd: int
+    i_wd: int
+    i_wf: int
 
 
 def controller_channels(N: int, M: int) -> list[tuple[str, str]]:
@@ -263,6 +311,7 @@ def _null_space(A: np.ndarray, rtol: float = 1e-10) -> np.ndarray:
 
 def controller_arrays(p: SystemParams, design: ControllerDesign | None = None) -> ControllerArrays:
     """Pack the controller of ``p`` for the compiled step; ``design`` as from design_controller."""
+    p = controller_model(p)  # the controller's own model: off by model_error
     d = design_controller(p) if design is None else design
     cp = p.controller
     N, M = p.n_joints, p.n_tendons
@@ -317,6 +366,13 @@ def controller_arrays(p: SystemParams, design: ControllerDesign | None = None) -
     i_svf_q = add("svf_q", [lowpass(wf, 2, T)])
     i_svf_dq = add("svf_dq", [filtered_derivative(wf, 2, T, 1)])
     i_svf_tau = add("svf_tau", [lowpass(wf, 2, T)])
+    # the interaction layer: reference pre-filter, force sensor, force loop, observer (4.18)
+    i_fref = add("fref", lowpass_sections(cp.frefcut, 4, T))
+    i_sfil = add("sfil", [lowpass(cp.Sfilcut, 2, T)])
+    i_ftau = add("ftau", [lowpass(cp.ftaucut, 2, T)])
+    i_wdd = add("wrfob_dd", [filtered_derivative(cp.WRFOBcut, 3, T, 2)] * N)
+    i_wd = add("wrfob_d", [filtered_derivative(cp.WRFOBcut, 3, T, 1)] * N)
+    i_wf = add("wrfob_f", [lowpass(cp.WRFOBcut, 3, T)] * N)
     bank = FilterBank(filters, names)
 
     ref = p.reference
@@ -327,6 +383,16 @@ def controller_arrays(p: SystemParams, design: ControllerDesign | None = None) -
         as_array(cp.stiffness_ref) if cp.stiffness_ref is not None else np.asarray(d.medisj, float)
     )
     env = p.environment
+    task_space = env.kind in ("wall", "object")
+    wall = np.array([*env.wall_point, *env.wall_normal])
+    force = p.force
+    start_xy = end_point_kernel(q0, as_array(p.arm.length)) if N >= 1 else np.zeros(2)
+    press = np.zeros(2)
+    if force.enabled:
+        try:
+            press = default_press_point(wall, start_xy, as_array(p.arm.length), force.qmargin)
+        except ValueError as exc:
+            raise ParameterError(f"force.reference: {exc}") from None
     spring = cp.spring
     a1, a2, a3 = as_array(spring.a1), as_array(spring.a2), as_array(spring.a3)
     return ControllerArrays(
@@ -369,10 +435,10 @@ def controller_arrays(p: SystemParams, design: ControllerDesign | None = None) -
         Ke_hat=cp.Ke_hat,
         De_hat=cp.De_hat,
         q_c_hat=env.q_c if cp.q_c_hat is None else cp.q_c_hat,
-        env_kind=ENV_KIND_CODES[env.kind],
+        env_kind=ENV_WALL if env.kind == "object" else ENV_KIND_CODES[env.kind],
         env_joint=env.joint,
         env_side=float(env.side),
-        wall=np.array([*env.wall_point, *env.wall_normal]),
+        wall=wall,
         est_beta=math.exp(-T / cp.estimator_Tf),
         est_P0=cp.estimator_P0,
         est_start=cp.estimator_start,
@@ -395,6 +461,24 @@ def controller_arrays(p: SystemParams, design: ControllerDesign | None = None) -
         i_svf_q=i_svf_q,
         i_svf_dq=i_svf_dq,
         i_svf_tau=i_svf_tau,
+        task_space=int(task_space),
+        force_on=int(force.enabled),
+        force_obs=int(cp.force_estimate == "observer"),
+        F_ref=float(force.reference),
+        F_start=float(force.start),
+        F_thr=float(force.threshold),
+        F_rel=float(force.release_level),
+        F_Ki=float(force.integral_gain),
+        qmargin=float(force.qmargin),
+        elbow=1.0 if N < 2 or q0[1] >= 0.0 else -1.0,
+        press=press,
+        start_xy=np.ascontiguousarray(start_xy),
+        i_fref=i_fref,
+        i_sfil=i_sfil,
+        i_ftau=i_ftau,
+        i_wdd=i_wdd,
+        i_wd=i_wd,
+        i_wf=i_wf,
     )
 
 
@@ -416,6 +500,12 @@ def reference_shape(kind, t, start, period):
 
 @jit_hot_inline
 def allocate_tensions(C, y, f):
+    """:func:`allocate_tensions_excess` as a flag: 1 if the command was infeasible, else 0."""
+    return 1 if allocate_tensions_excess(C, y, f) != 0.0 else 0
+
+
+@jit_hot_inline
+def allocate_tensions_excess(C, y, f):
     """Tension command ``f`` (M,) for ``y = [tau_j^d; s_j^d - H d]`` within the limits.
 
     The minimum-norm solution ``pinv(J_a^T) y`` is moved along the null
@@ -428,7 +518,9 @@ def allocate_tensions(C, y, f):
     product) never reaches the motors: every tension is then set to the
     middle of the range and the command counts as infeasible.
 
-    Returns 1 if the command was infeasible (had to be clipped), else 0.
+    Returns how far the command was from feasible [N]: the largest clipped
+    amount, positive above ``f_max``, negative below ``f_min``, 0 for a
+    feasible command, inf for a non-finite one.
     """
     M = C.M
     K = C.null.shape[1]
@@ -445,7 +537,7 @@ def allocate_tensions(C, y, f):
     if not finite:
         for i in range(M):
             f[i] = 0.5 * (lo + hi)
-        return 1
+        return math.inf
     if K == 1:
         lam_lo = -1e300
         lam_hi = 1e300
@@ -492,16 +584,18 @@ def allocate_tensions(C, y, f):
                     lam += C.null[i, k] * (ci - fi)
                 for i in range(M):
                     f[i] += lam * C.null[i, k]
-    infeasible = 0
+    excess = 0.0
     tol = 1e-9 * (1.0 + hi)
     for i in range(M):
-        if f[i] < lo - tol or f[i] > hi + tol:
-            infeasible = 1
+        if f[i] > hi + tol and f[i] - hi > abs(excess):
+            excess = f[i] - hi
+        elif f[i] < lo - tol and lo - f[i] > abs(excess):
+            excess = f[i] - lo
         if f[i] < lo:
             f[i] = lo
         elif f[i] > hi:
             f[i] = hi
-    return infeasible
+    return excess
 
 
 @jit_hot_inline
@@ -527,7 +621,39 @@ def environment_estimate(C, q, dq, Ke, De, out, sn, cn, Jw):
         De,
         out,
         Jw,
+        0.0,
+        0.0,
     )
+
+
+@jit_hot_inline
+def reference_contact_torque(C, qd, dqd, q, Ke, De, out, sn, cn, Jw):
+    """``tau_env_hat`` (N,) of the force task: the contact force of the reference, along n.
+
+    The model's normal force ``F = Ke d + De dd`` at the reference ``(qd,
+    dqd)`` (the penetration the force loop asks for), applied along the
+    surface normal through the Jacobian at the measured ``q``, so that the
+    fed-forward force stays normal to the surface however far the arm is
+    from its reference. ``sn``, ``cn`` (N,) and ``Jw`` (2, N) are scratch.
+    """
+    N = C.N
+    link_angles(qd, sn, cn)
+    end_point_jacobian_sc(sn, cn, C.length, Jw)
+    px = 0.0
+    py = 0.0
+    vx = 0.0
+    vy = 0.0
+    for i in range(N):
+        px += C.length[i] * cn[i]
+        py += C.length[i] * sn[i]
+        vx += Jw[0, i] * dqd[i]
+        vy += Jw[1, i] * dqd[i]
+    d, dd = penetration(px, py, vx, vy, C.wall)
+    F = Ke * d + De * dd if d > 0.0 else 0.0
+    link_angles(q, sn, cn)
+    end_point_jacobian_sc(sn, cn, C.length, Jw)
+    for i in range(N):
+        out[i] = -(Jw[0, i] * C.wall[2] + Jw[1, i] * C.wall[3]) * F
 
 
 @jit
@@ -561,9 +687,12 @@ def controller_init(C, q0, z, cs, l0):
     _initial_tensions(C, q0, 0.0, f0)
     shape0 = reference_shape(C.ref_kind, 0.0, C.ref_start, C.ref_period)
     for j in range(N):
-        qd0 = filter_chain_init(
-            C.fb, C.fa, z, C.i_qref + 4 * j, 4, C.q_base[j] + C.q_amp[j] * shape0
-        )
+        u0 = C.q_base[j] + C.q_amp[j] * shape0
+        if C.force_on == 1:
+            u0 = C.start_xy[j]  # the force task filters its end-point reference (x, y)
+        qd0 = filter_chain_init(C.fb, C.fa, z, C.i_qref + 4 * j, 4, u0)
+        if C.force_on == 1:
+            qd0 = q0[j]
         filter_init(C.fb, C.fa, z, C.i_vel + j, q0[j])
         filter_init(C.fb, C.fa, z, C.i_qpd + j, 0.0)
         filter_init(C.fb, C.fa, z, C.i_qpd + N + j, 0.0)
@@ -594,9 +723,40 @@ def controller_init(C, q0, z, cs, l0):
     cs[e + CS_UPDATES] = 0.0
     cs[e + CS_SKIPPED] = 0.0
     jc = C.env_joint if C.env_kind == ENV_JOINT else 0
-    filter_init(C.fb, C.fa, z, C.i_svf_q, q0[jc] - C.q_c_hat)
-    filter_init(C.fb, C.fa, z, C.i_svf_dq, q0[jc] - C.q_c_hat)
+    x0 = q0[jc] - C.q_c_hat
+    if C.task_space == 1:
+        x0 = task_penetration(C, q0)
+    filter_init(C.fb, C.fa, z, C.i_svf_q, x0)
+    filter_init(C.fb, C.fa, z, C.i_svf_dq, x0)
     filter_init(C.fb, C.fa, z, C.i_svf_tau, 0.0)
+    fo = e + CS_ESTIMATOR_SIZE
+    cs[fo + CF_CONTACT] = 0.0
+    cs[fo + CF_INT] = 0.0
+    filter_chain_init(C.fb, C.fa, z, C.i_fref, 4, 0.0)
+    filter_init(C.fb, C.fa, z, C.i_sfil, 0.0)
+    filter_init(C.fb, C.fa, z, C.i_ftau, 0.0)
+    for i in range(M):
+        cs[fo + CF_FHAT + i] = f0[i]
+    for j in range(N):
+        filter_init(C.fb, C.fa, z, C.i_wdd + j, q0[j])
+        filter_init(C.fb, C.fa, z, C.i_wd + j, q0[j])
+        jf = 0.0
+        for i in range(M):
+            jf += C.Jj[i, j] * f0[i]
+        filter_init(C.fb, C.fa, z, C.i_wf + j, jf)
+
+
+@jit_hot_inline
+def task_penetration(C, q):
+    """Penetration [m] of the end point at ``q`` (N,) into the controller's surface ``C.wall``."""
+    px = 0.0
+    py = 0.0
+    phi = 0.0
+    for i in range(q.shape[0]):
+        phi += q[i]
+        px += C.length[i] * math.cos(phi)
+        py += C.length[i] * math.sin(phi)
+    return -((px - C.wall[0]) * C.wall[2] + (py - C.wall[1]) * C.wall[3])
 
 
 @jit_hot_inline
@@ -639,15 +799,19 @@ def bank_step(C, z, i, u):
 
 
 @jit_hot_inline
-def estimator_step(C, t, q_m, tau_ext_m, z, cs):
+def estimator_step(C, t, q_m, tau_ext_m, F_n, z, cs):
     """The on-line environment estimator of chapter 6, every control period.
 
     The measured joint angle and external torque pass through the
     state-variable filter F = wf^2/(s + wf)^2, giving the continuous-time
     regression ``tau_f = Ke (q - q_c)_f + De (s q)_f`` (design.md section 5: the
-    seed's discrete inverted model is badly conditioned at 1 kHz). The RLS
-    adapts while ``est_start <= t < est_stop`` and the arm has been in contact
-    for longer than the filter's settling time.
+    seed's discrete inverted model is badly conditioned at 1 kHz). Against a
+    task-space contact (wall or object) the regression is the contact's own,
+    ``F_n,f = Ke d_f + De (s d)_f`` with the penetration ``d`` of the
+    measured end point along the normal and the contact force ``F_n`` [N]
+    (sensor or observer): Ke [N/m], De [N s/m]. The RLS adapts while
+    ``est_start <= t < est_stop`` and the arm has been in contact for longer
+    than the filter's settling time.
 
     Returns 1 if the estimate was updated in this period.
     """
@@ -655,11 +819,18 @@ def estimator_step(C, t, q_m, tau_ext_m, z, cs):
     M = C.M
     e = 2 * N + M
     j = C.env_joint if C.env_kind == ENV_JOINT else 0
-    qc = q_m[j] - C.q_c_hat
+    if C.task_space == 1:
+        qc = task_penetration(C, q_m)
+        y_in = F_n
+        side = 1.0
+    else:
+        qc = q_m[j] - C.q_c_hat
+        y_in = tau_ext_m[j]
+        side = C.env_side
     gamma0 = bank_step(C, z, C.i_svf_q, qc)
     gamma1 = bank_step(C, z, C.i_svf_dq, qc)
-    y = bank_step(C, z, C.i_svf_tau, tau_ext_m[j])
-    if C.env_side * qc > 0.0:
+    y = bank_step(C, z, C.i_svf_tau, y_in)
+    if side * qc > 0.0:
         cs[e + CS_CONTACT] += C.T
     else:
         cs[e + CS_CONTACT] = 0.0
@@ -677,7 +848,7 @@ def estimator_step(C, t, q_m, tau_ext_m, z, cs):
 
 
 @jit_hot_inline
-def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, log, cw):
+def controller_step(C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, tau_m, log, cw):
     """One control period: measurements in, saturated motor torques ``tau_m`` (M,) out.
 
     Parameters
@@ -689,6 +860,8 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
         Joint and motor encoder readings [rad].
     tau_ext_m : ndarray, shape (N,)
         External torque from the force sensor [Nm] (on-line estimation).
+    F_n_m : float
+        The force sensor's normal contact force of a task-space contact [N].
     f_true : ndarray, shape (M,)
         True tensions [N], used only with the ideal tension sensor.
     excite : ndarray, shape (N,)
@@ -720,15 +893,58 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
     ddqd = cw[CW_DDQD, :N]
     dq_hat = cw[CW_DQH, :N]
     e = 2 * N + M
+    fo = e + CS_ESTIMATOR_SIZE
+    # 0. the contact force: the workspace reaction-force observer (4.18) and the sensor
+    F_hat = 0.0
+    F_used = 0.0
+    if C.task_space == 1:
+        tau_dis = cw[CW_OTAU, :N]
+        joint_disturbance_observer(
+            b, a, C.forder, z, C.i_wdd, C.i_wd, C.i_wf, q_m, cs[fo + CF_FHAT : fo + CF_FHAT + M],
+            C.Jj, C.mass, C.length, C.com, C.inertia, C.friction, C.g,
+            cw[CW_RNEA : CW_RNEA + 5, :N], cw[CW_ODD, :N], cw[CW_OD, :N], tau_dis,
+        )  # fmt: skip
+        Jw = cw[CW_JW : CW_JW + 2, :N]
+        link_angles(q_m, cw[CW_SIN, :N], cw[CW_COS, :N])
+        end_point_jacobian_sc(cw[CW_SIN, :N], cw[CW_COS, :N], C.length, Jw)
+        # the environment's torque on the arm is -tau_ext: tau_ext_hat = -tau_dis
+        F_hat = -normal_force_from_torque(tau_dis, Jw, C.wall[2], C.wall[3])
+        F_sensor = bank_step(C, z, C.i_sfil, F_n_m)
+        F_used = F_hat if C.force_obs == 1 else F_sensor
     updating = 0
     if C.env_mode == ENV_COMP_ONLINE:
-        updating = estimator_step(C, t, q_m, tau_ext_m, z, cs)
+        F_rls = F_hat if C.force_obs == 1 else F_n_m
+        updating = estimator_step(C, t, q_m, tau_ext_m, F_rls, z, cs)
     Ke_hat = cs[e + CS_KE]
     De_hat = cs[e + CS_DE]
+    # the force task: approach, detect the contact, press (tendonarm.control.force)
+    f_r = 0.0
+    depth = 0.0
+    contact = 0
+    if C.force_on == 1:
+        active = t >= C.F_start
+        f_r = filter_chain_n(b, a, z, C.forder, C.i_fref, 4, C.F_ref if active else 0.0)
+        F_loop = bank_step(C, z, C.i_ftau, F_used)
+        contact = contact_state(int(cs[fo + CF_CONTACT]), F_loop, C.F_thr, C.F_rel)
+        cs[fo + CF_CONTACT] = float(contact)
+        if contact == 1 and active and C.F_Ki > 0.0:
+            f_i = cs[fo + CF_INT] + T * C.F_Ki * (f_r - F_loop)
+            # anti wind-up: the integral never asks for more than the reference itself
+            cs[fo + CF_INT] = min(max(f_i, -C.F_ref), C.F_ref)
+        depth = (f_r + cs[fo + CF_INT]) / (Ke_hat if Ke_hat > 1e-9 else 1e-9)
+        tx = C.start_xy[0]
+        ty = C.start_xy[1]
+        if active:
+            tx, ty = press_target(C.wall, C.press[0], C.press[1], depth)
+        px = filter_chain_n(b, a, z, C.forder, C.i_qref, 4, tx)
+        py = filter_chain_n(b, a, z, C.forder, C.i_qref + 4, 4, ty)
+        qd[0], qd[1] = two_link_ik(px, py, C.length[0], C.length[1], C.elbow, C.qmargin)
+    else:
+        for j in range(N):
+            qd[j] = filter_chain_n(
+                b, a, z, C.forder, C.i_qref + 4 * j, 4, C.q_base[j] + C.q_amp[j] * shape
+            )
     for j in range(N):
-        qd[j] = filter_chain_n(
-            b, a, z, C.forder, C.i_qref + 4 * j, 4, C.q_base[j] + C.q_amp[j] * shape
-        )
         dqd[j] = (qd[j] - cs[j]) / T
         ddqd[j] = (dqd[j] - cs[N + j]) / T
         cs[j] = qd[j]
@@ -757,7 +973,15 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
     tau_env_hat = cw[CW_ENV, :N]
     for j in range(N):
         tau_env_hat[j] = 0.0
-    if C.env_mode != ENV_COMP_OFF:
+    if C.env_mode != ENV_COMP_OFF and C.force_on == 1:
+        # the force task compensates the contact along its reference: Ke_hat d_ref =
+        # F_ref + F_I is fed forward however far the compliant position loop lags (at the
+        # measured state a Ke_hat above Ke + the loop's stiffness would be positive feedback)
+        reference_contact_torque(
+            C, qd, dqd, q_m, Ke_hat, De_hat, tau_env_hat,
+            cw[CW_SIN, :N], cw[CW_COS, :N], cw[CW_JW : CW_JW + 2, :N],
+        )  # fmt: skip
+    elif C.env_mode != ENV_COMP_OFF:
         environment_estimate(
             C,
             q_m,
@@ -793,7 +1017,8 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
     o += S
     # 3. tension allocation (4.14)
     fd = cw[CW_FD, :M]
-    infeasible = allocate_tensions(C, y, fd)
+    excess = allocate_tensions_excess(C, y, fd)
+    infeasible = 1 if excess != 0.0 else 0
     # 4. equivalent tension control (4.4.1) and 5. motor angle control (4.4.2)
     for i in range(M):
         l_m = C.r[i] * th_m[i]
@@ -810,6 +1035,7 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
                 bank_step(C, z, C.i_rfob_tau + i, cs[2 * N + i])
                 - bank_step(C, z, C.i_rfob_th + i, th_m[i])
             ) / C.r[i]
+        cs[fo + CF_FHAT + i] = f_hat  # for the next period's workspace observer
         f_dis = bank_step(C, z, C.i_dob + i, f_a) - f_hat
         comp = f_dis if C.dob == 1 else 0.0
         ld = sat_inverse(fd[i] + comp, C.a1[i], C.a2[i], C.a3[i])
@@ -838,4 +1064,10 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
     log[o + 3] = cs[e + CS_P + 3]
     log[o + 4] = float(updating)
     log[o + 5] = float(infeasible)
+    log[o + 6] = f_r
+    log[o + 7] = F_hat
+    log[o + 8] = F_used
+    log[o + 9] = float(contact)
+    log[o + 10] = depth
+    log[o + 11] = excess
     return infeasible

@@ -27,6 +27,7 @@ __all__ = [
     "ArmParams",
     "ControllerParams",
     "EnvironmentParams",
+    "ForceParams",
     "HysteresisParams",
     "MotorParams",
     "ReferenceParams",
@@ -310,6 +311,10 @@ class EnvironmentParams:
         ``wall_normal`` (pointing out of the wall); penetration ``d`` of the
         end point gives ``F = -(Ke d + De dd) n`` [N], Ke [N/m], De [N s/m],
         mapped to the joints by the arm Jacobian (4.4).
+        ``"object"``: the same contact on a movable body (the seed's
+        ``mp.object = 1/(Me s + De)``): the surface moves with the body,
+        of mass ``object_mass`` with viscous damping ``object_damping`` to
+        ground; the seed's 1e6 values make it practically fixed.
     Ke, De : float
         Stiffness and damping at ``t = 0``.
     q_c : float
@@ -323,9 +328,12 @@ class EnvironmentParams:
     changes : tuple of (time, Ke, De)
         Parameter steps: from ``time`` [s] on, the environment has the new
         ``Ke`` and ``De``. Sorted by time.
+    object_mass, object_damping : float
+        Mass [kg] of the movable object and its viscous damping to ground
+        [N s/m] (``mp.Me``, ``mp.De``), read by ``kind = "object"`` only.
     """
 
-    kind: Literal["none", "joint", "wall"] = "none"
+    kind: Literal["none", "joint", "wall", "object"] = "none"
     Ke: float = 0.0
     De: float = 0.0
     q_c: float = 0.0
@@ -334,9 +342,13 @@ class EnvironmentParams:
     wall_point: tuple[float, ...] = (0.2, -0.4)
     wall_normal: tuple[float, ...] = (0.0, 1.0)
     changes: tuple[tuple[float, float, float], ...] = ()
+    object_mass: float = 1e6
+    object_damping: float = 1e6
 
     def __post_init__(self) -> None:
-        _choice(self, "kind", ("none", "joint", "wall"))
+        _choice(self, "kind", ("none", "joint", "wall", "object"))
+        _scalar(self, "object_mass", min_value=0.0, strict=True)
+        _scalar(self, "object_damping", min_value=0.0)
         _scalar(self, "Ke", min_value=0.0)
         _scalar(self, "De", min_value=0.0)
         _scalar(self, "q_c")
@@ -394,19 +406,25 @@ class SensorParams:
         Standard deviation of the force sensor's white noise [N].
     force_lever : float
         Lever arm from the joint to the force sensor [m]: the logged
-        external torque is ``tau_ext = F * force_lever`` [Nm].
+        external torque is ``tau_ext = F * force_lever`` [Nm]; the force
+        sensor of a task-space contact reads ``F_n`` plus the same noise in N.
+    joint_encoder_noise : float
+        Standard deviation of white noise on the joint encoders before their
+        quantisation [rad] (the seed's ``sp.noise``), seeded by ``seed``.
     """
 
     joint_encoder_step: float = 2.0 * math.pi / 40000.0
     motor_encoder_step: float = 2.0 * math.pi / 65536.0
     force_noise_std: float = 0.0
     force_lever: float = 0.2455
+    joint_encoder_noise: float = 0.0
 
     def __post_init__(self) -> None:
         _scalar(self, "joint_encoder_step", min_value=0.0)
         _scalar(self, "motor_encoder_step", min_value=0.0)
         _scalar(self, "force_noise_std", min_value=0.0)
         _scalar(self, "force_lever", min_value=0.0, strict=True)
+        _scalar(self, "joint_encoder_noise", min_value=0.0)
 
 
 @dataclass(frozen=True)
@@ -463,6 +481,24 @@ class ControllerParams:
         Bandwidth of the state-variable filter of the on-line regression [rad/s].
     estimator_conditional : bool
         Conditional updating against wind-up (6.12).
+    WRFOBcut, Sfilcut, ftaucut, frefcut : float
+        The interaction layer's filters [rad/s] (:mod:`tendonarm.control.force`):
+        the workspace reaction-force observer's 3rd-order low-pass, the force
+        sensor's 2nd-order low-pass, the 2nd-order low-pass of the force the
+        force loop uses, and the 4th-order pre-filter of the force reference.
+    Grcut, DOBcut : float
+        The seed's ``cp.Gr`` and ``cp.DOB_fil`` have no place in this
+        controller (see :mod:`tendonarm.control.stack`); any value other
+        than the seed's is refused rather than ignored.
+    force_estimate : {"sensor", "observer"}
+        What the force loop and a task-space on-line estimate use as the
+        contact force: the force sensor or the workspace reaction-force
+        observer (the seed's ``sp.fsensor``).
+    model_error : float
+        Relative model mismatch (the seed's ``sp.wm``): the controller's link
+        masses and inertias, joint frictions and motor inertias and
+        viscosities are each scaled by ``1 - model_error * randn`` with one
+        seeded normal draw per group (``SystemParams.seed``); 0: exact model.
     """
 
     spring: SpringParams
@@ -496,6 +532,9 @@ class ControllerParams:
     estimator_stop: float = 0.0
     estimator_svf_cut: float = 20.0
     estimator_conditional: bool = True
+    ftaucut: float = 50.0
+    force_estimate: Literal["sensor", "observer"] = "sensor"
+    model_error: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.spring, SpringParams):
@@ -514,6 +553,7 @@ class ControllerParams:
             "qrefcut",
             "srefcut",
             "velocity_cut",
+            "ftaucut",
         ):
             _scalar(self, name, min_value=0.0, strict=True)
             if getattr(self, name) * self.T >= math.pi:
@@ -547,6 +587,20 @@ class ControllerParams:
         _scalar(self, "estimator_stop", min_value=0.0)
         _scalar(self, "estimator_svf_cut", min_value=0.0, strict=True)
         _flag(self, "estimator_conditional")
+        _choice(self, "force_estimate", ("sensor", "observer"))
+        _scalar(self, "model_error", min_value=0.0)
+        if self.model_error >= 0.5:
+            raise ParameterError(
+                f"ControllerParams.model_error = {self.model_error} must be below 0.5 "
+                "(a relative error; the seed's sp.wm uses 0.05)"
+            )
+        for name, seed_value in (("Grcut", 300.0), ("DOBcut", 500.0)):
+            if getattr(self, name) != seed_value:
+                raise ParameterError(
+                    f"ControllerParams.{name} has no effect in this controller (the seed's "
+                    f"filter has no place in its structure, see tendonarm.control.stack); "
+                    "remove the key"
+                )
 
 
 @dataclass(frozen=True)
@@ -614,6 +668,71 @@ class ReferenceParams:
 
 
 @dataclass(frozen=True)
+class ForceParams:
+    """The force task of a run: approach, detect the contact, press with ``reference``.
+
+    Parameters
+    ----------
+    reference : float
+        Contact force to press with [N] (the seed's ``sp.Fref``); 0: no force task.
+    start : float
+        Time from which the arm approaches and presses [s].
+    threshold : float
+        Contact detection [N] (``sp.Fthr``): pressing begins when the force
+        estimate exceeds it; it must be below ``reference``.
+    release : float or None
+        The force below which the contact counts as lost [N] (hysteresis);
+        default ``threshold / 2``.
+    integral_gain : float
+        Gain of the integral on the force error [1/s] (``cp.FKi``): the
+        position reference moves by ``integral_gain / Ke_hat`` metres per
+        second and newton of error (parallel force/position control).
+    qmargin : float
+        Margin of the elbow from its singular, stretched configuration [rad]
+        (``sp.qmargin``): a target that needs ``|q_2| < qmargin`` is held at it.
+    """
+
+    reference: float = 0.0
+    start: float = 0.5
+    threshold: float = 1.0
+    release: float | None = None
+    integral_gain: float = 0.0
+    qmargin: float = 0.08
+
+    def __post_init__(self) -> None:
+        _scalar(self, "reference", min_value=0.0)
+        _scalar(self, "start", min_value=0.0)
+        _scalar(self, "threshold", min_value=0.0, strict=True)
+        if self.release is not None:
+            _scalar(self, "release", min_value=0.0)
+        _scalar(self, "integral_gain", min_value=0.0)
+        _scalar(self, "qmargin", min_value=0.0)
+        if self.qmargin >= 1.0:
+            raise ParameterError(f"ForceParams.qmargin = {self.qmargin} rad must be below 1 rad")
+        if self.release_level >= self.threshold:
+            raise ParameterError(
+                f"ForceParams.release ({self.release_level} N) must be below threshold "
+                f"({self.threshold} N): that is the hysteresis of the contact detection"
+            )
+        if self.enabled and self.reference <= self.threshold:
+            raise ParameterError(
+                f"ForceParams.threshold ({self.threshold} N) must be below reference "
+                f"({self.reference} N): pressing with less than the threshold is never "
+                "detected as contact; lower force.threshold"
+            )
+
+    @property
+    def enabled(self) -> bool:
+        """Whether the run has a force task (``reference > 0``)."""
+        return self.reference > 0.0
+
+    @property
+    def release_level(self) -> float:
+        """The release force of the contact detection [N]."""
+        return 0.5 * self.threshold if self.release is None else float(self.release)
+
+
+@dataclass(frozen=True)
 class SystemParams:
     """Everything a simulation needs: plant, environment, sensors, controller, run.
 
@@ -631,6 +750,8 @@ class SystemParams:
     sensors : SensorParams
     controller : ControllerParams
     reference : ReferenceParams
+    force : ForceParams
+        The force task (off unless ``force.reference > 0``).
     duration : float
         Length of a run [s]; a whole number of control periods.
     substeps : int
@@ -655,6 +776,7 @@ class SystemParams:
     environment: EnvironmentParams = field(default_factory=EnvironmentParams)
     sensors: SensorParams = field(default_factory=SensorParams)
     reference: ReferenceParams = field(default_factory=ReferenceParams)
+    force: ForceParams = field(default_factory=ForceParams)
     duration: float = 5.0
     substeps: int = 1
     seed: int = 0
@@ -706,6 +828,7 @@ class SystemParams:
             raise ParameterError(
                 f"ControllerParams.stiffness_ref must have N(N+1)/2 = {N * (N + 1) // 2} entries"
             )
+        _check_interaction(self)
         _scalar(self, "duration", min_value=0.0, strict=True)
         n_steps = self.duration / self.controller.T
         if abs(n_steps - round(n_steps)) > 1e-6:
@@ -779,6 +902,56 @@ class SystemParams:
     def to_dict(self) -> dict[str, Any]:
         """A JSON/TOML-ready nested dict of every field."""
         return _to_dict(self)
+
+
+def _check_interaction(p: SystemParams) -> None:
+    """Refuse a force task or an on-line estimate the scenario cannot carry out."""
+    env = p.environment
+    cp = p.controller
+    if cp.env_compensation == "online" and env.kind == "none":
+        raise ParameterError(
+            'controller.env_compensation = "online" has no contact to estimate: the '
+            'environment kind is "none"; give an environment or use "off"'
+        )
+    task_space = env.kind in ("wall", "object")
+    if cp.force_estimate == "observer" and not task_space:
+        raise ParameterError(
+            'controller.force_estimate = "observer" estimates a task-space contact force; '
+            f'the environment kind is "{env.kind}": use a "wall" or "object"'
+        )
+    f = p.force
+    if not f.enabled:
+        return
+    if not task_space or p.arm.n_joints != 2:
+        raise ParameterError(
+            "force.reference needs a planar two-joint arm and a task-space contact "
+            f'(environment kind "wall" or "object"), got {p.arm.n_joints} joint(s) and '
+            f'"{env.kind}"'
+        )
+    if p.reference.kind != "hold" or p.reference.amplitude or p.reference.offset:
+        raise ParameterError(
+            "force.reference sets the joint reference itself (approach, then press): set "
+            'reference.kind = "hold" without amplitude or offset'
+        )
+    if cp.env_compensation == "fixed" and cp.Ke_hat <= 0.0:
+        raise ParameterError(
+            "force.reference places the position reference Fref/Ke_hat beyond the surface: "
+            "give controller.Ke_hat > 0 [N/m]"
+        )
+    if cp.env_compensation == "off" and cp.Ke_hat <= 0.0:
+        raise ParameterError(
+            "force.reference needs a stiffness estimate for its position reference Fref/Ke_hat: "
+            "give controller.Ke_hat > 0 [N/m]"
+        )
+    if cp.env_compensation == "online" and cp.Ke_hat <= 0.0:
+        raise ParameterError(
+            'controller.env_compensation = "online" starts from controller.Ke_hat: give a '
+            "start value > 0 [N/m]"
+        )
+    if f.start >= p.duration:
+        raise ParameterError(
+            f"force.start = {f.start} s is not before the end of the run ({p.duration} s)"
+        )
 
 
 def _replace_nested(obj: Any, changes: dict[str, Any]) -> Any:

@@ -13,7 +13,7 @@ import numpy as np
 from tendonarm._jit import jit_hot
 from tendonarm.model.params import SensorParams
 
-__all__ = ["draw_force_noise", "quantize"]
+__all__ = ["draw_force_noise", "quantize", "sensor_noise"]
 
 
 @jit_hot
@@ -48,3 +48,25 @@ def draw_force_noise(
     return (
         gen.standard_normal((n_steps, n_channels)) * sensors.force_noise_std * sensors.force_lever
     )
+
+
+def sensor_noise(
+    sensors: SensorParams, n_steps: int, N: int, rng=None, seed: int = 0
+) -> np.ndarray:
+    """Every sensor's noise of a run, shape (n_steps, 2N + 1), as the loop takes it.
+
+    Columns: the force sensor's noise converted to torque [Nm] (N, drawn by
+    :func:`draw_force_noise` from ``rng``), the same noise in newtons for
+    the normal force ``F_n`` of a task-space contact (1) and the joint
+    encoders' white noise [rad] (N; ``joint_encoder_noise``, drawn from its
+    own generator seeded by ``seed`` so that switching it on leaves the other
+    draws as they were).
+    """
+    torque = draw_force_noise(sensors, n_steps, N, rng=rng)
+    out = np.zeros((n_steps, 2 * N + 1))
+    out[:, :N] = torque
+    out[:, N] = torque[:, 0] / sensors.force_lever
+    if sensors.joint_encoder_noise > 0.0:
+        gen = np.random.default_rng([seed, 1])
+        out[:, N + 1 :] = gen.standard_normal((n_steps, N)) * sensors.joint_encoder_noise
+    return out

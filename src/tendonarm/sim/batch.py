@@ -43,7 +43,7 @@ from tendonarm._jit import is_compiled, jit
 from tendonarm.control.stack import controller_arrays, controller_channels, memory_size
 from tendonarm.errors import NumericalError, ParameterError
 from tendonarm.model.params import SystemParams
-from tendonarm.model.sensors import draw_force_noise
+from tendonarm.model.sensors import sensor_noise
 from tendonarm.sim.kernel import run_loop
 from tendonarm.sim.plant import plant_arrays
 from tendonarm.sim.simulator import (
@@ -430,7 +430,7 @@ def simulate_batch(
     iq = np.array([names.index(f"q_{j + 1}") for j in range(N)], dtype=np.int64)
     iqref = np.array([names.index(f"q_ref_{j + 1}") - len(p_ch) for j in range(N)], dtype=np.int64)
     n_runs = len(params)
-    n_state = 2 * N + 3 * M + 1
+    n_state = len(state_names(params[0]))
     stats = np.full((n_runs, n_ch, len(STATISTICS)), np.nan)
     tracking = np.full((n_runs, N), np.nan)
     final_state = np.full((n_runs, n_state), np.nan)
@@ -460,7 +460,7 @@ def simulate_batch(
         cs = np.zeros(memory_size(N, M))
         x = initial_state(p, C=C, z=z, cs=cs)
         n_steps = p.n_steps
-        noise = draw_force_noise(p.sensors, n_steps, N, rng=np.random.default_rng(p.seed))
+        noise = sensor_noise(p.sensors, n_steps, N, rng=np.random.default_rng(p.seed), seed=p.seed)
         exc = np.ascontiguousarray(excitation_signal(p))
         b = buffers()
         plog, clog = b.plog, b.clog

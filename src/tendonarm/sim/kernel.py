@@ -1,7 +1,7 @@
 """The fixed-step closed loop, compiled: controller every T, plant integrated inside.
 
-At each control instant ``t_k = k T`` the loop measures the plant (quantised
-encoders, noisy force sensor), runs the controller (or takes an open-loop
+At each control instant ``t_k = k T`` the loop measures the plant (noisy,
+quantised encoders, noisy force sensor), runs the controller (or takes an open-loop
 torque), logs every channel, then holds the motor torques (zero-order hold)
 while ``n_sub`` RK4 steps integrate the plant over the period. It stops at
 the first non-finite state and reports the step and the state index, so a
@@ -16,10 +16,11 @@ import numpy as np
 
 from tendonarm._jit import jit, jit_hot
 from tendonarm.control.stack import controller_step, new_scratch
-from tendonarm.model.environment import lookup_parameters
+from tendonarm.model.environment import ENV_OBJECT, lookup_parameters
 from tendonarm.model.sensors import quantize_scalar
 from tendonarm.sim.plant import (
     WS_ENERGY,
+    WS_FN,
     new_workspace,
     plant_derivative,
     rk4_step,
@@ -45,6 +46,9 @@ PLANT_CHANNELS = (
     ("De", "1", "env"),
     ("energy", "1", "J"),
     ("work", "1", "J"),
+    ("F_n", "1", "N"),
+    ("F_n_meas", "1", "N"),
+    ("object_s", "1", "m"),
 )
 
 
@@ -115,7 +119,9 @@ def run_loop_core(
         # the true tensions and environment torque at t_k (one derivative evaluation)
         plant_derivative(P, x, tau_m, Ke, De, k1, f, tau_ext, Mq, Jw, rhs, ddq, W)
         for j in range(N):
-            q_m[j] = quantize_scalar(x[j], joint_step)
+            q_m[j] = quantize_scalar(x[j] + noise[k, N + 1 + j], joint_step)
+        F_n = W[WS_FN, 0]
+        F_n_m = F_n + noise[k, N]
         for i in range(M):
             th_m[i] = quantize_scalar(x[2 * N + i], motor_step)
         row = clog[k]
@@ -128,7 +134,7 @@ def run_loop_core(
             for j in range(N):
                 tau_ext_m[j] = tau_ext[j] + noise[k, j]
             n_infeasible += controller_step(
-                C, t, q_m, th_m, tau_ext_m, f, excite[k], z, cs, tau_m, row, cw
+                C, t, q_m, th_m, tau_ext_m, F_n_m, f, excite[k], z, cs, tau_m, row, cw
             )
         o = 0
         for j in range(N):
@@ -152,6 +158,9 @@ def run_loop_core(
         plog[k, o + 1] = De
         plog[k, o + 2] = W[WS_ENERGY, 0]  # from the evaluation at t_k above
         plog[k, o + 3] = x[n - 1]
+        plog[k, o + 4] = F_n
+        plog[k, o + 5] = F_n_m
+        plog[k, o + 6] = x[2 * N + 3 * M] if P.env_kind == ENV_OBJECT else 0.0
         # k1 was evaluated at t_k with the previous torque: redo its torque-dependent part
         set_motor_torque(P, x, tau_m, k1, f, W)
         for s in range(n_sub):
@@ -210,7 +219,7 @@ def run_loop(
     ----------
     P : PlantArrays
     C : ControllerArrays
-    x : ndarray, shape (2N + 3M + 1,)
+    x : ndarray, shape (2N + 3M + 1,), 2 more with a movable object
     k0 : int
         Index of the first period (time ``k0 T``), so that a run can be split in chunks.
     n_steps, n_sub : int
@@ -220,8 +229,10 @@ def run_loop(
     open_loop : int
         1: apply ``tau_ol[k]`` instead of the controller.
     tau_ol : ndarray, shape (n_steps, M) or (1, M)
-    noise : ndarray, shape (n_steps, N)
-        Force-sensor noise already converted to torque [Nm].
+    noise : ndarray, shape (n_steps, 2N + 1)
+        Sensor noise: the force sensor's converted to torque [Nm] (N
+        columns), the same in newtons on the normal force ``F_n`` [N] (1),
+        the joint encoders' [rad] (N); see ``sensor_noise``.
     excite : ndarray, shape (n_steps, N)
         Excitation added to the joint torque command [Nm].
     z, cs : ndarray

@@ -1,12 +1,15 @@
 """The plant as one compiled ODE: arm, tendons, hysteretic springs, motors, environment.
 
-State vector ``x`` (length ``2N + 3M + 1``)::
+State vector ``x`` (length ``2N + 3M + 1``, plus 2 with a movable object)::
 
-    x = [q (N), dq (N), theta_m (M), dtheta_m (M), h (M), W]
+    x = [q (N), dq (N), theta_m (M), dtheta_m (M), h (M), (s, v), W]
 
-``h`` is each spring's hysteretic force [N] and ``W`` the work done on the
-mechanical system by every non-conservative force (motor torques, viscous
-friction, the environment and the hysteresis) [J], integrated alongside the
+``h`` is each spring's hysteretic force [N], ``s`` and ``v`` the movable
+object's displacement along ``-n`` [m] and its velocity [m/s] (environment
+kind ``"object"`` only), and ``W`` the work done on the mechanical system
+(arm, motors and object) by every non-conservative force (motor torques,
+viscous friction, the contact, the object's damping and the hysteresis) [J],
+integrated alongside the
 state so that ``E_mech(t) - W(t)`` is constant up to integration error: the
 power balance, checked in the tests.
 
@@ -22,7 +25,12 @@ import numpy as np
 
 from tendonarm._jit import jit, jit_hot, jit_hot_inline
 from tendonarm.model.arm import link_angles, mass_matrix_sc, potential_energy_sc, rnea_sc
-from tendonarm.model.environment import ENV_KIND_CODES, environment_torque_kernel
+from tendonarm.model.environment import (
+    ENV_KIND_CODES,
+    ENV_OBJECT,
+    environment_torque_kernel,
+    object_acceleration,
+)
 from tendonarm.model.params import SystemParams, as_array
 from tendonarm.model.spring import hysteresis_rate_at, sat_force_energy
 
@@ -36,8 +44,8 @@ __all__ = [
 ]
 
 # rows of the scratch array W (shape (WS_ROWS, N)): 0-6 dynamics scratch, then these
-WS_ZERO, WS_BIAS, WS_POWER, WS_SIN, WS_COS, WS_ENERGY = 7, 8, 9, 10, 11, 12
-WS_ROWS = 13
+WS_ZERO, WS_BIAS, WS_POWER, WS_SIN, WS_COS, WS_ENERGY, WS_FN = 7, 8, 9, 10, 11, 12, 13
+WS_ROWS = 14
 
 
 @jit
@@ -74,6 +82,8 @@ class PlantArrays(NamedTuple):
     env_q_c: float
     wall: np.ndarray  # (4,): point x, y, normal x, y
     env_table: np.ndarray  # (K, 3): time, Ke, De
+    obj_mass: float  # the movable object (ENV_OBJECT): mass [kg], damping to ground [N s/m]
+    obj_damping: float
 
 
 def plant_arrays(p: SystemParams) -> PlantArrays:
@@ -107,6 +117,8 @@ def plant_arrays(p: SystemParams) -> PlantArrays:
         env_q_c=float(env.q_c),
         wall=np.array([*env.wall_point, *env.wall_normal], dtype=np.float64),
         env_table=np.ascontiguousarray(env.schedule()),
+        obj_mass=float(env.object_mass),
+        obj_damping=float(env.object_damping),
     )
 
 
@@ -138,10 +150,12 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W):
     environment torque at ``x``; ``Mq``, ``Jw``, ``rhs``, ``ddq`` and ``W``
     (:func:`new_workspace`, its zero row kept zero) are scratch, so that the
     hot loop allocates nothing; ``W[WS_ENERGY, 0]`` receives the mechanical
-    energy at ``x`` (:func:`mechanical_energy`) [J].
+    energy at ``x`` (:func:`mechanical_energy`) [J] and ``W[WS_FN, 0]`` the normal
+    contact force of a task-space contact [N].
     """
     N = P.N
     M = P.M
+    n = x.shape[0]
     q = x[0:N]
     dq = x[N : 2 * N]
     power = 0.0
@@ -174,7 +188,12 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W):
     sn = W[WS_SIN]
     cn = W[WS_COS]
     link_angles(q, sn, cn)
-    environment_torque_kernel(
+    s_obj = 0.0
+    v_obj = 0.0
+    if P.env_kind == ENV_OBJECT:
+        s_obj = x[2 * N + 3 * M]
+        v_obj = x[2 * N + 3 * M + 1]
+    F_n = environment_torque_kernel(
         P.env_kind,
         P.env_joint,
         P.env_side,
@@ -189,7 +208,16 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W):
         De,
         tau_ext,
         Jw,
+        s_obj,
+        v_obj,
     )
+    W[WS_FN, 0] = F_n
+    if P.env_kind == ENV_OBJECT:
+        # the arm pushes the object with F_n along -n; its energy and its damping's power
+        dx[2 * N + 3 * M] = v_obj
+        dx[2 * N + 3 * M + 1] = object_acceleration(F_n, v_obj, P.obj_mass, P.obj_damping)
+        energy += 0.5 * P.obj_mass * v_obj * v_obj
+        power += F_n * v_obj - P.obj_damping * v_obj * v_obj
     bias = W[WS_BIAS]
     rnea_sc(sn, cn, dq, W[WS_ZERO], P.mass, P.length, P.com, P.inertia, P.g, W, bias)
     mass_matrix_sc(sn, cn, P.mass, P.length, P.com, P.inertia, Mq, W)
@@ -209,7 +237,7 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W):
         dx[N + j] = ddq[j]
     # the motors' power last, so that set_motor_torque can redo it exactly
     W[WS_POWER, 0] = power
-    dx[2 * N + 3 * M] = power + motor_power(P, x, tau_m)
+    dx[n - 1] = power + motor_power(P, x, tau_m)
 
 
 @jit_hot_inline
@@ -237,7 +265,7 @@ def set_motor_torque(P, x, tau_m, dx, f, W):
     for i in range(M):
         dth = x[2 * N + M + i]
         dx[2 * N + M + i] = (tau_m[i] - P.Dm[i] * dth - P.r[i] * f[i]) / P.Jm[i]
-    dx[2 * N + 3 * M] = W[WS_POWER, 0] + motor_power(P, x, tau_m)
+    dx[x.shape[0] - 1] = W[WS_POWER, 0] + motor_power(P, x, tau_m)
 
 
 @jit_hot

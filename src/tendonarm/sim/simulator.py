@@ -16,7 +16,7 @@ from tendonarm.control.stack import (
 from tendonarm.errors import NumericalError, ParameterError
 from tendonarm.model.params import SystemParams, as_array
 from tendonarm.model.routing import stiffness_map
-from tendonarm.model.sensors import draw_force_noise
+from tendonarm.model.sensors import sensor_noise
 from tendonarm.sim.kernel import PLANT_CHANNELS, run_loop
 from tendonarm.sim.plant import plant_arrays
 from tendonarm.sim.result import SimulationResult
@@ -50,6 +50,7 @@ def state_names(p: SystemParams) -> list[str]:
         + [f"theta_m_{i + 1}" for i in range(M)]
         + [f"dtheta_m_{i + 1}" for i in range(M)]
         + [f"h_{i + 1}" for i in range(M)]
+        + (["object_s", "object_v"] if p.environment.kind == "object" else [])
         + ["work"]
     )
 
@@ -73,7 +74,7 @@ def initial_state(
     q0 = as_array(p.arm.q0)
     l0 = np.zeros(M)
     controller_init(C, q0, z, cs, l0)
-    x = np.zeros(2 * N + 3 * M + 1)
+    x = np.zeros(len(state_names(p)))
     x[:N] = q0
     x[2 * N : 2 * N + M] = p.theta_m0
     if pretension:
@@ -176,7 +177,7 @@ def simulate(
     else:
         exc = None  # drawn below from the same seed as the noise
     gen = np.random.default_rng(p.seed if rng is None else rng)
-    noise = draw_force_noise(p.sensors, n_steps, N, rng=gen)
+    noise = sensor_noise(p.sensors, n_steps, N, rng=gen, seed=p.seed)
     if exc is None:
         # C-style generators take an int seed (srand); derive one from rng when it is given
         seed = (

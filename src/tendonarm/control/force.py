@@ -1,0 +1,224 @@
+"""The interaction layer's pure pieces: observer, kinematics and the force loop's logic.
+
+The force task (:class:`~tendonarm.model.params.ForceParams`, the seed's
+Appendix B ``sp.Fref``, ``sp.Fthr``, ``cp.FKi``, ``sp.xy_marg``,
+``sp.qmargin``) is indirect force control through the identified stiffness
+(chapter 3.5.2): the end-point reference is placed
+
+    d_ref = (F_ref_f + F_I) / Ke_hat
+
+beyond the contact surface along ``-n``, where ``F_ref_f`` is the force
+reference through its 4th-order pre-filter (``frefcut``) and ``F_I`` an
+optional integral of the force error (``FKi``, parallel force/position
+control). With a stiffness estimate equal to the object's, a position loop
+that reaches its reference and the compensation of the contact torque, the
+contact force is ``Ke d_ref = F_ref``; the integral removes what a wrong
+``Ke_hat`` leaves.
+
+Sensorless, the contact force comes from the workspace reaction-force
+observer: the joint disturbance (4.18)
+
+    tau_dis = M(q) ddq + C(q, dq) dq + g(q) + b dq + J_j^T f
+
+from the measured motion (filtered derivatives through the 3rd-order
+``WRFOBcut`` low-pass G_W, so nothing is differentiated twice) and the
+tension estimates ``f_hat`` (the RFOB's, (4.15)), is the torque the
+environment exerts on the arm, ``-tau_ext``; the end-point force along the
+normal follows from ``tau_ext = -J(q)^T n F_n`` by least squares.
+
+Everything here is plain numeric Python compiled by numba; the controller's
+step (:mod:`tendonarm.control.stack`) calls it every period.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tendonarm._jit import jit_hot_inline
+from tendonarm.control.filters import filter_step_n
+from tendonarm.model.arm import rnea_work
+
+__all__ = [
+    "contact_state",
+    "controller_model",
+    "default_press_point",
+    "joint_disturbance_observer",
+    "normal_force_from_torque",
+    "penetration",
+    "press_target",
+    "reach_limit",
+    "two_link_ik",
+]
+
+
+@jit_hot_inline
+def two_link_ik(x, y, L1, L2, elbow, qmargin):
+    """Joint angles ``(q1, q2)`` [rad] that put a two-link arm's end point at ``(x, y)`` [m].
+
+    ``elbow`` (+1 or -1) chooses the branch (the sign of ``q2``). A target
+    beyond reach, or one that needs the elbow within ``qmargin`` [rad] of
+    the stretched (singular) configuration, is held at ``|q2| = qmargin``
+    in the direction of the target: the closest configuration allowed.
+    """
+    c2 = (x * x + y * y - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
+    cmax = math.cos(qmargin)
+    if c2 > cmax:
+        c2 = cmax
+    elif c2 < -1.0:
+        c2 = -1.0
+    q2 = elbow * math.acos(c2)
+    q1 = math.atan2(y, x) - math.atan2(L2 * math.sin(q2), L1 + L2 * math.cos(q2))
+    return q1, q2
+
+
+@jit_hot_inline
+def penetration(px, py, vx, vy, wall):
+    """Penetration ``d`` [m] and its rate [m/s] of the point (px, py) into the surface ``wall``.
+
+    ``wall`` (4,): a point of the surface and its outward unit normal. ``d``
+    is negative outside.
+    """
+    d = -((px - wall[0]) * wall[2] + (py - wall[1]) * wall[3])
+    dd = -(vx * wall[2] + vy * wall[3])
+    return d, dd
+
+
+@jit_hot_inline
+def normal_force_from_torque(tau_ext, Jw, nx, ny):
+    """Normal force ``F_n`` [N] that best explains ``tau_ext`` (N,) [Nm] at the end point.
+
+    ``tau_ext = -J^T n F_n`` (the arm presses along ``-n``), solved by least
+    squares: ``F_n = -(J^T n) . tau_ext / |J^T n|^2``; ``Jw`` (2, N) is the
+    end-point Jacobian. Returns 0 where ``J^T n`` vanishes (a singular arm
+    cannot feel the normal force in its joints).
+    """
+    num = 0.0
+    den = 0.0
+    for j in range(tau_ext.shape[0]):
+        a = Jw[0, j] * nx + Jw[1, j] * ny
+        num -= a * tau_ext[j]
+        den += a * a
+    if den < 1e-12:
+        return 0.0
+    return num / den
+
+
+@jit_hot_inline
+def contact_state(in_contact, F, threshold, release):
+    """Contact detection with hysteresis: 1 from ``F > threshold`` until ``F < release``."""
+    if in_contact == 1:
+        return 0 if F < release else 1
+    return 1 if F > threshold else 0
+
+
+@jit_hot_inline
+def press_target(wall, point_x, point_y, depth):
+    """The end-point reference ``depth`` [m] beyond the surface point, along ``-n``."""
+    return point_x - depth * wall[2], point_y - depth * wall[3]
+
+
+def reach_limit(length: np.ndarray, qmargin: float) -> float:
+    """Largest distance [m] from the base that a two-link arm reaches with ``|q2| >= qmargin``."""
+    L1, L2 = float(length[0]), float(length[1])
+    return math.sqrt(L1 * L1 + L2 * L2 + 2.0 * L1 * L2 * math.cos(qmargin))
+
+
+def default_press_point(
+    wall: np.ndarray, start: np.ndarray, length: np.ndarray, qmargin: float, fraction: float = 0.8
+) -> np.ndarray:
+    """The surface point the force task presses at, shape (2,) [m].
+
+    The point of the surface nearest to the arm's start position, moved
+    along the surface towards the foot of the base's perpendicular until it
+    lies within ``fraction`` of the reach (the seed's ``mp.xye0`` =
+    (0.2, -0.4) m is 0.447 m from the base of a 0.4455 m arm). Raises
+    ``ValueError`` if the surface is beyond that reach altogether.
+    """
+    w = np.asarray(wall[:2], dtype=float)
+    n = np.asarray(wall[2:4], dtype=float)
+    tangent = np.array([-n[1], n[0]])
+    foot = np.dot(w, n) * n  # the surface point nearest to the base
+    r = fraction * reach_limit(length, qmargin)
+    dist = float(np.linalg.norm(foot))
+    if dist >= r:
+        raise ValueError(
+            f"the contact surface is {dist:.3f} m from the arm's base, beyond {r:.3f} m "
+            f"({fraction:.0%} of the reach): move it closer"
+        )
+    along = float(np.dot(np.asarray(start, dtype=float) - foot, tangent))
+    half = math.sqrt(r * r - dist * dist)
+    along = min(max(along, -half), half)
+    return foot + along * tangent
+
+
+@jit_hot_inline
+def joint_disturbance_observer(
+    fb, fa, forder, z, i_dd, i_d, i_f, q, f_hat, Jj, mass, length, com, inertia, friction, g,
+    work, ddq_f, dq_f, tau_dis,
+):  # fmt: skip
+    """Fill ``tau_dis`` (N,) with the filtered joint disturbance (4.18) [Nm].
+
+    ``tau_dis = M(q) s^2 G_W q + C(q, s G_W q) s G_W q + g(q) + b s G_W q +
+    G_W (J_j^T f_hat)``: the torque the environment exerts on the arm, seen
+    through the observer's low-pass G_W (filters ``i_dd + j``, ``i_d + j``,
+    ``i_f + j`` of the bank ``fb``, ``fa``: ``s^2 G_W``, ``s G_W``, ``G_W``).
+    ``q`` (N,) are the measured joint angles [rad], ``f_hat`` (M,) the
+    tension estimates [N], ``Jj`` (M, N) the tendon Jacobian (4.2: the
+    tendons' joint torque is ``-J_j^T f``); the arm's nominal model
+    ``mass`` ... ``g``; ``work`` (>= 5, N), ``ddq_f``, ``dq_f`` (N,) scratch.
+    The environment torque on the arm is ``-tau_ext``, so
+    ``tau_ext_hat = -tau_dis``.
+    """
+    N = q.shape[0]
+    for j in range(N):
+        ddq_f[j] = filter_step_n(fb, fa, z, i_dd + j, q[j], forder[i_dd + j])
+        dq_f[j] = filter_step_n(fb, fa, z, i_d + j, q[j], forder[i_d + j])
+    rnea_work(q, dq_f, ddq_f, mass, length, com, inertia, g, work, tau_dis)
+    for j in range(N):
+        jf = 0.0
+        for i in range(f_hat.shape[0]):
+            jf += Jj[i, j] * f_hat[i]
+        tau_dis[j] += friction[j] * dq_f[j] + filter_step_n(
+            fb, fa, z, i_f + j, jf, forder[i_f + j]
+        )
+
+
+def controller_model(p):
+    """``p`` with the controller's model off by ``controller.model_error`` (the seed's ``sp.wm``).
+
+    The seed perturbs the plant (``mp.ma = cp.ma (1 - 0.05 randn sp.wm)``, and
+    likewise the link inertias, joint frictions, motor inertias and
+    viscosities, one draw per group); here the plant keeps the preset's
+    values and the controller's copy is perturbed, which is the same
+    mismatch. The draws are seeded by ``p.seed``. Returns ``p`` itself when
+    ``model_error`` is 0.
+
+    Parameters
+    ----------
+    p : SystemParams
+
+    Returns
+    -------
+    SystemParams
+        What the controller believes the arm and motors to be.
+    """
+    e = p.controller.model_error
+    if e == 0.0:
+        return p
+    r = np.random.default_rng([p.seed, 3]).standard_normal(5)
+    arm, motor = p.arm, p.motor
+
+    def scaled(values, k):
+        return tuple(float(v) * (1.0 - e * r[k]) for v in values)
+
+    return p.with_changes(
+        **{
+            "arm.mass": scaled(arm.mass, 0),
+            "arm.inertia": scaled(arm.inertia, 1),
+            "arm.friction": scaled(arm.friction, 2),
+            "motor.inertia": scaled(motor.inertia, 3),
+            "motor.damping": scaled(motor.damping, 4),
+        }
+    )
