@@ -5,15 +5,27 @@ Appendix B ``sp.Fref``, ``sp.Fthr``, ``cp.FKi``, ``sp.xy_marg``,
 ``sp.qmargin``) is indirect force control through the identified stiffness
 (chapter 3.5.2): the end-point reference is placed
 
-    d_ref = (F_ref_f + F_I) / Ke_hat
+    d_ref = F_ref_f / Ke_hat
 
-beyond the contact surface along ``-n``, where ``F_ref_f`` is the force
-reference through its 4th-order pre-filter (``frefcut``) and ``F_I`` an
-optional integral of the force error (``FKi``, parallel force/position
-control). With a stiffness estimate equal to the object's, a position loop
-that reaches its reference and the compensation of the contact torque, the
-contact force is ``Ke d_ref = F_ref``; the integral removes what a wrong
-``Ke_hat`` leaves.
+beyond the contact surface along ``-n`` (the seed's ``sp.xy_marg =
+sp.Fref / mp.Kae``), where ``F_ref_f`` is the force reference through its
+4th-order pre-filter (``frefcut``). The compensation of the contact torque
+is the environment model evaluated along that reference, ``Ke_hat d(q^d) +
+De_hat dd(q^d)``, applied along the normal through the Jacobian at the
+measured angles, plus ``F_I``, the integral of the force error (``FKi``,
+parallel force/position control) fed forward directly. With a stiffness
+estimate equal to the object's the arm's reference and the object meet at
+``F_ref``; a wrong ``Ke_hat`` leaves the compliant position loop (about 3 to
+10 N/m at the end point for arm2x6) holding the difference, and the
+integral removes it. The seed's compensation at the measured state would,
+with ``Ke_hat`` above the object's ``Ke`` plus that loop's stiffness, be a
+positive feedback.
+
+The approach is the same reference from the start position, through the
+joint reference's 4th-order pre-filter (``qrefcut``) applied to the end
+point's x and y, and the inverse kinematics of the two-link arm; the
+contact is detected when the force estimate passes ``threshold``, with
+hysteresis (``release``); the integral runs only in contact.
 
 Sensorless, the contact force comes from the workspace reaction-force
 observer: the joint disturbance (4.18)
@@ -22,7 +34,11 @@ observer: the joint disturbance (4.18)
 
 from the measured motion (filtered derivatives through the 3rd-order
 ``WRFOBcut`` low-pass G_W, so nothing is differentiated twice) and the
-tension estimates ``f_hat`` (the RFOB's, (4.15)), is the torque the
+tension estimates ``f_a(l) - f_dis_hat`` (the controller's spring model at
+the measured elongation, corrected by the disturbance observer's estimate
+of its error; the RFOB's ``f_hat`` of (4.15) lags by G_L, which at an impact
+leaves the arm's deceleration unexplained: 13 % RMS error against 6 % in
+E6), is the torque the
 environment exerts on the arm, ``-tau_ext``; the end-point force along the
 normal follows from ``tau_ext = -J(q)^T n F_n`` by least squares.
 

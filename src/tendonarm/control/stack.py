@@ -627,14 +627,15 @@ def environment_estimate(C, q, dq, Ke, De, out, sn, cn, Jw):
 
 
 @jit_hot_inline
-def reference_contact_torque(C, qd, dqd, q, Ke, De, out, sn, cn, Jw):
+def reference_contact_torque(C, qd, dqd, q, Ke, De, F_int, out, sn, cn, Jw):
     """``tau_env_hat`` (N,) of the force task: the contact force of the reference, along n.
 
     The model's normal force ``F = Ke d + De dd`` at the reference ``(qd,
-    dqd)`` (the penetration the force loop asks for), applied along the
-    surface normal through the Jacobian at the measured ``q``, so that the
-    fed-forward force stays normal to the surface however far the arm is
-    from its reference. ``sn``, ``cn`` (N,) and ``Jw`` (2, N) are scratch.
+    dqd)`` (the penetration the force loop asks for) plus the force
+    integral ``F_int`` [N], applied along the surface normal through the
+    Jacobian at the measured ``q``, so that the fed-forward force stays
+    normal to the surface however far the arm is from its reference.
+    ``sn``, ``cn`` (N,) and ``Jw`` (2, N) are scratch.
     """
     N = C.N
     link_angles(qd, sn, cn)
@@ -649,7 +650,7 @@ def reference_contact_torque(C, qd, dqd, q, Ke, De, out, sn, cn, Jw):
         vx += Jw[0, i] * dqd[i]
         vy += Jw[1, i] * dqd[i]
     d, dd = penetration(px, py, vx, vy, C.wall)
-    F = Ke * d + De * dd if d > 0.0 else 0.0
+    F = F_int + (Ke * d + De * dd if d > 0.0 else 0.0)
     link_angles(q, sn, cn)
     end_point_jacobian_sc(sn, cn, C.length, Jw)
     for i in range(N):
@@ -931,7 +932,9 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, ta
             f_i = cs[fo + CF_INT] + T * C.F_Ki * (f_r - F_loop)
             # anti wind-up: the integral never asks for more than the reference itself
             cs[fo + CF_INT] = min(max(f_i, -C.F_ref), C.F_ref)
-        depth = (f_r + cs[fo + CF_INT]) / (Ke_hat if Ke_hat > 1e-9 else 1e-9)
+        elif contact == 0:
+            cs[fo + CF_INT] = 0.0
+        depth = f_r / (Ke_hat if Ke_hat > 1e-9 else 1e-9)
         tx = C.start_xy[0]
         ty = C.start_xy[1]
         if active:
@@ -973,12 +976,14 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, ta
     tau_env_hat = cw[CW_ENV, :N]
     for j in range(N):
         tau_env_hat[j] = 0.0
-    if C.env_mode != ENV_COMP_OFF and C.force_on == 1:
+    if C.force_on == 1:
         # the force task compensates the contact along its reference: Ke_hat d_ref =
         # F_ref + F_I is fed forward however far the compliant position loop lags (at the
         # measured state a Ke_hat above Ke + the loop's stiffness would be positive feedback)
+        # without a contact model ("off") only the force integral is fed forward
+        on = 0.0 if C.env_mode == ENV_COMP_OFF else 1.0
         reference_contact_torque(
-            C, qd, dqd, q_m, Ke_hat, De_hat, tau_env_hat,
+            C, qd, dqd, q_m, on * Ke_hat, on * De_hat, cs[fo + CF_INT], tau_env_hat,
             cw[CW_SIN, :N], cw[CW_COS, :N], cw[CW_JW : CW_JW + 2, :N],
         )  # fmt: skip
     elif C.env_mode != ENV_COMP_OFF:
@@ -1035,8 +1040,11 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, ta
                 bank_step(C, z, C.i_rfob_tau + i, cs[2 * N + i])
                 - bank_step(C, z, C.i_rfob_th + i, th_m[i])
             ) / C.r[i]
-        cs[fo + CF_FHAT + i] = f_hat  # for the next period's workspace observer
         f_dis = bank_step(C, z, C.i_dob + i, f_a) - f_hat
+        # the workspace observer's tension (next period): the spring model at the measured
+        # elongation, corrected by the DOB's estimate of its error; unlike f_hat it has no
+        # G_L lag, which at an impact would leave the arm's deceleration unexplained
+        cs[fo + CF_FHAT + i] = f_a - f_dis
         comp = f_dis if C.dob == 1 else 0.0
         ld = sat_inverse(fd[i] + comp, C.a1[i], C.a2[i], C.a3[i])
         ld_f = bank_step(C, z, C.i_pref + i, ld)  # G_F G_m^-1

@@ -23,7 +23,12 @@ from tendonarm.sim.result import SimulationResult
 
 __all__ = ["excitation_signal", "initial_state", "plant_channels", "simulate", "state_names"]
 
-_ENV_UNITS = {"joint": ("Nm/rad", "Nm s/rad"), "wall": ("N/m", "N s/m"), "none": ("-", "-")}
+_ENV_UNITS = {
+    "joint": ("Nm/rad", "Nm s/rad"),
+    "wall": ("N/m", "N s/m"),
+    "object": ("N/m", "N s/m"),
+    "none": ("-", "-"),
+}
 
 
 def plant_channels(p: SystemParams) -> list[tuple[str, str]]:
