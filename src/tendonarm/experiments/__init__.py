@@ -9,6 +9,7 @@ E2    2x6 arm, old vs identified compensation            5.5, Table 5.3, Fig. 5.
 E3    q^d -> q with and without feedback of tau_env      5.6, Table 5.4, Fig. 5.8-5.10
 E4    Bartlett test: C rand() vs Lagged Fibonacci        6.2.3-6.2.4, Fig. 6.8
 E5    on-line RLS: none vs conventional vs proposed      6.2.5, Fig. 6.9-6.14
+E6    2x6 arm pressing an object with a force            Appendix B, 3.5
 ====  =================================================  ===========================
 
 Every ``run_*(quick=False, rng=None, progress=None)`` returns a frozen result
@@ -30,6 +31,7 @@ from tendonarm.experiments.e2 import E2Result, run_e2
 from tendonarm.experiments.e3 import E3Result, run_e3
 from tendonarm.experiments.e4 import E4Result, run_e4
 from tendonarm.experiments.e5 import E5Result, run_e5
+from tendonarm.experiments.e6 import E6Result, run_e6
 from tendonarm.experiments.t1 import T1Result, run_t1
 
 __all__ = [
@@ -39,6 +41,7 @@ __all__ = [
     "E3Result",
     "E4Result",
     "E5Result",
+    "E6Result",
     "ExperimentResult",
     "ExperimentSpec",
     "Progress",
@@ -49,6 +52,7 @@ __all__ = [
     "run_e3",
     "run_e4",
     "run_e5",
+    "run_e6",
     "run_t1",
     "select",
 ]
@@ -73,6 +77,7 @@ EXPERIMENTS: dict[str, ExperimentSpec] = {
         ExperimentSpec("E3", E3Result.title, E3Result.seed_ref, run_e3),
         ExperimentSpec("E4", E4Result.title, E4Result.seed_ref, run_e4),
         ExperimentSpec("E5", E5Result.title, E5Result.seed_ref, run_e5),
+        ExperimentSpec("E6", E6Result.title, E6Result.seed_ref, run_e6),
     )
 }
 
