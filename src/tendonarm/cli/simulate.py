@@ -72,3 +72,5 @@ def simulate(
             f"{n_inf} infeasible tension commands; wrote {out}/log.csv, log.json"
             + ("" if no_figures else ", figures/*.png")
         )
+        for note in res.meta.get("notes", ()):
+            click.echo(f"note: {note}")

@@ -919,6 +919,27 @@ def _check_interaction(p: SystemParams) -> None:
             'controller.force_estimate = "observer" estimates a task-space contact force; '
             f'the environment kind is "{env.kind}": use a "wall" or "object"'
         )
+    # a filter that would act on nothing is refused, not ignored
+    idle = []
+    if not task_space:
+        idle += [("WRFOBcut", 200.0, "the workspace observer needs a wall or object")]
+    if not task_space or cp.force_estimate == "observer":
+        idle += [("Sfilcut", 500.0, "it filters the task-space force sensor the loop reads")]
+    if not p.force.enabled:
+        idle += [
+            ("frefcut", 100.0, "it pre-filters force.reference"),
+            ("ftaucut", 50.0, "it filters the force the force task reads"),
+        ]
+    for name, seed_value, why in idle:
+        if getattr(cp, name) != seed_value:
+            raise ParameterError(
+                f"controller.{name} has no effect in this scenario ({why}); remove the key"
+            )
+    if cp.q_c_hat is not None and env.kind != "joint":
+        raise ParameterError(
+            f'controller.q_c_hat is the contact angle of a "joint" environment; the '
+            f'environment kind is "{env.kind}": remove the key'
+        )
     f = p.force
     if not f.enabled:
         return

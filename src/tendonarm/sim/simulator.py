@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time as _time
+import warnings
 
 import numpy as np
 
@@ -243,7 +244,14 @@ def simulate(
             bar.close()
     wall = _time.perf_counter() - started
     meta = {"n_infeasible": n_infeasible, "wall_time_s": wall, "open_loop": bool(open_loop)}
-    return build_result(p, plog, clog, p_ch, c_ch, meta)
+    result = build_result(p, plog, clog, p_ch, c_ch, meta)
+    from tendonarm.control.force_report import run_notes
+
+    result.meta["notes"] = notes = run_notes(result) if not open_loop else []
+    for note in notes:
+        if not note[0].isdigit():  # the estimator's and the force task's, not the count
+            warnings.warn(note, RuntimeWarning, stacklevel=2)
+    return result
 
 
 def build_result(p, plog, clog, p_ch, c_ch, meta) -> SimulationResult:

@@ -1,0 +1,188 @@
+"""The interaction layer's pure pieces (tendonarm.control.force) against independent references."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import signal
+
+import tendonarm
+from tendonarm.control.filters import FilterBank, filtered_derivative, lowpass
+from tendonarm.control.force import (
+    contact_state,
+    controller_model,
+    default_press_point,
+    joint_disturbance_observer,
+    normal_force_from_torque,
+    reach_limit,
+    two_link_ik,
+)
+from tendonarm.model.arm import end_point, end_point_jacobian, rnea_kernel
+from tendonarm.model.params import as_array
+
+ARM = tendonarm.make("arm2x6").arm
+L = as_array(ARM.length)
+
+
+def test_ik_round_trip_through_forward_kinematics():
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        q = np.array([rng.uniform(-math.pi, math.pi), rng.uniform(0.2, 2.8)])
+        x, y = end_point(ARM, q)
+        q1, q2 = two_link_ik(x, y, L[0], L[1], 1.0, 0.08)
+        np.testing.assert_allclose(end_point(ARM, np.array([q1, q2])), (x, y), atol=1e-12)
+        assert q2 > 0.0
+
+
+def test_ik_holds_an_unreachable_target_at_the_margin():
+    q1, q2 = two_link_ik(1.0, 0.0, L[0], L[1], 1.0, 0.08)
+    assert q2 == pytest.approx(0.08)
+    p = end_point(ARM, np.array([q1, q2]))
+    assert np.hypot(*p) == pytest.approx(reach_limit(L, 0.08))
+    assert math.atan2(p[1], p[0]) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_jacobian_matches_finite_differences():
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        q = rng.uniform(-2, 2, 2)
+        J = end_point_jacobian(ARM, q)
+        h = 1e-6
+        Jfd = np.column_stack(
+            [(end_point(ARM, q + h * e) - end_point(ARM, q - h * e)) / (2 * h) for e in np.eye(2)]
+        )
+        np.testing.assert_allclose(J, Jfd, atol=1e-8)
+
+
+def test_normal_force_is_recovered_from_its_joint_torque():
+    q = np.array([-1.5, 1.3])
+    J = end_point_jacobian(ARM, q)
+    n = np.array([-1.0, 0.0])
+    for F in (0.0, 0.3, 2.0, -1.0):
+        tau_ext = -(J.T @ n) * F  # the arm presses along -n
+        assert normal_force_from_torque(tau_ext, J, n[0], n[1]) == pytest.approx(F, abs=1e-12)
+
+
+def test_contact_detection_has_hysteresis():
+    forces = [0.0, 0.9, 1.1, 0.8, 0.6, 0.4, 0.7, 1.2]
+    state, seen = 0, []
+    for F in forces:
+        state = contact_state(state, F, 1.0, 0.5)
+        seen.append(state)
+    assert seen == [0, 0, 1, 1, 1, 0, 0, 1]
+
+
+def test_press_point_is_on_the_surface_and_within_reach():
+    wall = np.array([0.2, -0.4, -1.0, 0.0])
+    start = end_point(ARM, np.array(ARM.q0))
+    p = default_press_point(wall, start, L, 0.08)
+    assert p[0] == pytest.approx(0.2)
+    assert np.hypot(*p) == pytest.approx(0.8 * reach_limit(L, 0.08))
+    assert p[1] < 0.0  # on the start's side
+    with pytest.raises(ValueError, match="beyond"):
+        default_press_point(np.array([0.5, 0.0, -1.0, 0.0]), start, L, 0.08)
+
+
+def _observer(q, f_hat, Jj, arm, cut=200.0, T=1e-3):
+    """Run joint_disturbance_observer over a trajectory q (n, N), tensions f_hat (n, M)."""
+    N = q.shape[1]
+    bank = FilterBank(
+        [filtered_derivative(cut, 3, T, 2)] * N
+        + [filtered_derivative(cut, 3, T, 1)] * N
+        + [lowpass(cut, 3, T)] * N,
+        [f"f{i}" for i in range(3 * N)],
+    )
+    z = np.zeros((bank.b.shape[0], bank.b.shape[1] - 1))
+    from tendonarm.control.filters import filter_init
+
+    for j in range(N):
+        filter_init(bank.b, bank.a, z, j, q[0, j])
+        filter_init(bank.b, bank.a, z, N + j, q[0, j])
+        filter_init(bank.b, bank.a, z, 2 * N + j, float(Jj[:, j] @ f_hat[0]))
+    out = np.zeros_like(q)
+    work = np.zeros((7, N))
+    a, b_ = np.zeros(N), np.zeros(N)
+    args = [as_array(x) for x in (arm.mass, arm.length, arm.com, arm.inertia, arm.friction)]
+    for k in range(q.shape[0]):
+        tau = np.zeros(N)
+        joint_disturbance_observer(
+            bank.b, bank.a, bank.orders, z, 0, N, 2 * N, q[k], f_hat[k], Jj, *args, 0.0,
+            work, a, b_, tau,
+        )  # fmt: skip
+        out[k] = tau
+    return out
+
+
+def test_observer_sees_no_disturbance_in_free_motion_and_the_contact_torque_otherwise():
+    p = tendonarm.make("arm2x6")
+    arm = p.arm
+    Jj = p.Jj_array
+    T = 1e-3
+    t = np.arange(3000) * T
+    w = 2 * np.pi * 0.7
+    q = np.column_stack((-1.5 + 0.3 * np.sin(w * t), 1.2 + 0.2 * np.cos(w * t)))
+    dq = np.column_stack((0.3 * w * np.cos(w * t), -0.2 * w * np.sin(w * t)))
+    ddq = np.column_stack((-0.3 * w**2 * np.sin(w * t), -0.2 * w**2 * np.cos(w * t)))
+    args = [as_array(x) for x in (arm.mass, arm.length, arm.com, arm.inertia)]
+    b = as_array(arm.friction)
+    tau_ext = np.column_stack((0.3 * np.ones_like(t), -0.1 * np.ones_like(t)))
+    # tendon tensions that drive this motion against tau_ext (4.2, the arm's dynamics):
+    # -Jj^T f = M ddq + h + b dq + tau_ext, taken with the minimum-norm f (plus a pretension)
+    need = (
+        np.array([rnea_kernel(q[k], dq[k], ddq[k], *args, 0.0) for k in range(t.size)])
+        + b * dq
+        + tau_ext
+    )
+    f = -need @ np.linalg.pinv(Jj) + 20.0
+    assert np.allclose(-f @ Jj, need)
+    tau_dis = _observer(q, f, Jj, arm)
+    settled = t > 0.2
+    # tau_dis = -tau_ext through the 3rd-order 200 rad/s filter: 15 ms delay on a 0.7 Hz motion
+    err = tau_dis[settled] + tau_ext[settled]
+    assert np.max(np.abs(err)) < 0.02 * np.max(np.abs(need))
+    assert np.mean(tau_dis[settled], axis=0) == pytest.approx(-tau_ext[0], abs=2e-3)
+
+
+def test_controller_model_error_is_seeded_and_scales_every_group():
+    p = tendonarm.make("arm2x6")
+    assert controller_model(p) is p
+    a = controller_model(p.with_changes(**{"controller.model_error": 0.05}))
+    b = controller_model(p.with_changes(**{"controller.model_error": 0.05}))
+    c = controller_model(p.with_changes(**{"controller.model_error": 0.05}).replace(seed=7))
+    assert a == b and a != c
+    for group, name in (("arm", "mass"), ("arm", "inertia"), ("arm", "friction"),
+                        ("motor", "inertia"), ("motor", "damping")):  # fmt: skip
+        ratio = np.asarray(getattr(getattr(a, group), name)) / np.asarray(
+            getattr(getattr(p, group), name)
+        )
+        assert np.allclose(ratio, ratio[0])  # one draw per group, as the seed's randn
+        assert ratio[0] != 1.0 and abs(ratio[0] - 1.0) < 0.05 * 5
+    assert a.arm.length == p.arm.length  # geometry is not perturbed (mp.La = cp.La)
+
+
+def test_force_reference_prefilter_is_the_seeds_4th_order_100_rads():
+    from tendonarm.sim import simulate
+
+    p = tendonarm.make(
+        "arm2x6",
+        **{
+            "reference.kind": "hold",
+            "reference.amplitude": (),
+            "force.reference": 2.0,
+            "force.start": 0.1,
+            "controller.env_compensation": "fixed",
+            "controller.Ke_hat": 1000.0,
+            "controller.De_hat": 10.0,
+            "duration": 0.2,
+        },
+    )
+    with pytest.warns(RuntimeWarning, match="never detected its contact"):
+        res = simulate(p)  # 0.1 s of approach: no contact yet, which the run says
+    F_ref = res["F_ref"].ravel()
+    k0 = 100
+    sys = signal.cont2discrete(([1e8], np.poly([-100.0] * 4)), 1e-3, method="bilinear")
+    _, y = signal.dlsim((sys[0].ravel(), sys[1], 1e-3), 2.0 * np.ones(100))
+    np.testing.assert_allclose(F_ref[k0:], y.ravel(), atol=1e-9)
+    assert np.all(F_ref[:k0] == 0.0)
