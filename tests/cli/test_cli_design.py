@@ -41,7 +41,7 @@ def test_default_preset_is_arm2x6_and_table_is_readable():
     assert "running controller filters" in default.output
     # the thesis's filters the running controller does not use say so
     thesis = default.output[default.output.index("the thesis's set-up filters") :]
-    for role in ("dob", "fref", "gr", "wrfob", "sfil", "gm", "gm_inverse", "motor_model"):
+    for role in ("dob", "gr", "gm", "gm_inverse", "motor_model"):
         line = next(ln for ln in thesis.splitlines() if ln.split()[:1] == [role])
         assert line.rstrip().endswith("[NOT RUN]"), line
     line = next(ln for ln in thesis.splitlines() if ln.split()[:1] == ["rfob"])

@@ -49,8 +49,8 @@ def test_quick_run_writes_the_whole_report(full_quick):
         "rms_error_proposed",
     } <= set(data["E5"])
     assert data["meta"]["quick"] is True
-    assert set(data["meta"]["wall_time_s"]) == {"T1", "E1", "E2", "E3", "E4", "E5"}
-    for rid in ("E1", "E2", "E3", "E4", "E5"):
+    assert set(data["meta"]["wall_time_s"]) == {"T1", "E1", "E2", "E3", "E4", "E5", "E6"}
+    for rid in ("E1", "E2", "E3", "E4", "E5", "E6"):
         assert all(data[rid]["checks"].values()), (rid, data[rid]["checks"])
     assert "E5: 2/2 checks passed" in res.output
 

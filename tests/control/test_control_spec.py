@@ -109,8 +109,9 @@ def test_one_step_writes_every_log_column_and_memory_slot(spec, params):
     th = (l0 - params.Jj_array @ q0) / np.asarray(params.motor.radius)
     tau = np.zeros(M)
     controller_step(
-        C, 0.0, q0, th, np.zeros(N), np.zeros(M), np.zeros(N), z, cs, tau, log, new_scratch(N, M)
-    )
+        C, 0.0, q0, th, np.zeros(N), 0.0, np.zeros(M), np.zeros(N), z, cs, tau, log,
+        new_scratch(N, M),
+    )  # fmt: skip
     assert np.all(np.isfinite(log)), [
         c for (c, _), v in zip(spec.channels, log, strict=True) if np.isnan(v)
     ]
@@ -130,7 +131,7 @@ def test_thesis_filters_are_labelled_with_what_runs_them(params, spec):
     thesis = thesis_filters(params, spec.design)
     families = {thesis_family for r in ROLES for thesis_family in r.thesis}
     assert families <= {k.rstrip("_0123456789") for k in thesis.filters} | {"motor_pd"}
-    not_run = {"dob", "fref", "gr", "wrfob", "sfil", "gm", "gm_inverse", "motor_model"}
+    not_run = {"dob", "gr", "gm", "gm_inverse", "motor_model"}  # fref, wrfob, sfil: force layer
     for role in thesis.filters:
         assert (thesis.running_as(role) == []) == (role.rstrip("_0123456789") in not_run), role
     # the running "dob" role is the RFOB's G_L on f_a, not the thesis's DOBcut filter

@@ -36,6 +36,14 @@ REQUIRED = {
         "rms_error_conventional",
         "rms_error_proposed",
     },
+    "E6": {
+        "force_error_percent",
+        "observer_rms_error_percent",
+        "Ke_hat_final",
+        "Ke_true",
+        "peak_force_at_impact_N",
+        "model_mismatch",
+    },
 }
 
 
@@ -52,7 +60,7 @@ def results():
 
 
 def test_registry_order_and_selection():
-    assert list(EXPERIMENTS) == ["T1", "E1", "E2", "E3", "E4", "E5"]
+    assert list(EXPERIMENTS) == ["T1", "E1", "E2", "E3", "E4", "E5", "E6"]
     assert [s.id for s in select("e5, E1")] == ["E1", "E5"]
     assert [s.id for s in select(None)] == list(EXPERIMENTS)
     with pytest.raises(TendonarmError, match="unknown experiment E9"):

@@ -80,6 +80,8 @@ def test_compiled_kernel_equals_the_numpy_formulation():
                 env.De,
                 out,
                 np.empty((2, arm.n_joints)),
+                0.0,
+                0.0,
             )
             np.testing.assert_allclose(
                 out, environment_torque(env, arm, q, dq), rtol=1e-12, atol=1e-12

@@ -400,7 +400,7 @@ def bank_step(C, z, i, u):
 
 
 @jit_hot_inline
-def estimator_step(C, t, q_m, tau_ext_m, F_n, z, cs):
+def estimator_step(C, t, q_m, tau_ext_m, z, cs, F_n=0.0):
     """The on-line environment estimator of chapter 6, every control period.
 
     The measured joint angle and external torque pass through the
@@ -522,7 +522,7 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, ta
     updating = 0
     if C.env_mode == ENV_COMP_ONLINE:
         F_rls = F_hat if C.force_obs == 1 else F_n_m
-        updating = estimator_step(C, t, q_m, tau_ext_m, F_rls, z, cs)
+        updating = estimator_step(C, t, q_m, tau_ext_m, z, cs, F_rls)
     Ke_hat = cs[C.m_alpha]
     De_hat = cs[C.m_alpha + 1]
     # the force task: approach, detect the contact, press (tendonarm.control.force)

@@ -6,8 +6,9 @@ its code does, so that ``tendonarm design`` can be checked against the
 thesis's code run in GNU Octave (``shared/reference/seed_setup.json``).
 
 This is **not** the running controller: several of these filters are not run
-at all (``dob`` at ``DOBcut``, ``fref``, ``gr``, ``wrfob``, ``sfil``, ``gm``,
-``gm_inverse``, ``motor_model``), and the others run in another form (the
+at all (``dob`` at ``DOBcut``, ``gr``, ``gm``, ``gm_inverse``, ``motor_model``;
+``fref``, ``wrfob`` and ``sfil`` run in the interaction layer,
+:mod:`tendonarm.control.force`), and the others run in another form (the
 joint PD split into its P and D parts, the pre-filter ``G_F G_m^-1`` of the
 exact motor loop instead of ``gm_inverse``). The running filters are the
 roles of :class:`~tendonarm.control.spec.ControllerSpec`; each of them names

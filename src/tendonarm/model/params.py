@@ -940,6 +940,23 @@ def _check_interaction(p: SystemParams) -> None:
             f'controller.q_c_hat is the contact angle of a "joint" environment; the '
             f'environment kind is "{env.kind}": remove the key'
         )
+    if cp.q_c_hat is not None and cp.env_compensation == "off":
+        raise ParameterError(
+            'controller.q_c_hat has no effect with env_compensation = "off" (nothing '
+            "compensates or estimates the contact): remove the key"
+        )
+    if env.kind == "object":
+        # RK4 is stable for |lambda| dt below about 2.8: the object's own modes
+        dt = cp.T / p.substeps
+        rate = max(env.object_damping / env.object_mass, math.sqrt(env.Ke / env.object_mass))
+        if rate * dt > 2.5:
+            raise ParameterError(
+                f"the object's dynamics are too fast for the integrator: object_damping / "
+                f"object_mass = {env.object_damping / env.object_mass:.3g} 1/s and "
+                f"sqrt(Ke / object_mass) = {math.sqrt(env.Ke / env.object_mass):.3g} rad/s at "
+                f"a step of {dt:g} s; raise substeps to {math.ceil(rate * cp.T / 2.5)} or the "
+                "object's mass"
+            )
     f = p.force
     if not f.enabled:
         return
