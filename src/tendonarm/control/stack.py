@@ -37,6 +37,14 @@ Every control period T the step runs, top to bottom:
    angle instead, G_m = (mTC/(s + mTC))^3 and its 7.5 ms lag on ``-J_j q``
    acts on the joints as a damping ten times their friction.)
 
+Against a task-space contact (a wall or an object) the step first runs the
+interaction layer of :mod:`tendonarm.control.force`: the workspace
+reaction-force observer (4.18) gives ``F_n_hat``, the on-line estimate
+regresses the contact force on the end point's penetration, and with
+``[force]`` the end-point reference goes ``F_ref / Ke_hat`` beyond the
+surface (inverse kinematics into ``q^d``), the contact force of that
+reference and the force integral taking the place of ``tau_env_hat``.
+
 The thesis's 2nd-order ``DOBcut`` = 500 rad/s filter has no place in this
 structure: the reaction-force observer already is the motor-side disturbance
 observer (it sees every load torque, tension and friction error alike), so
