@@ -691,3 +691,13 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, ta
     log[C.o_d_ref] = depth
     log[C.o_infeasible_excess] = excess
     return infeasible
+
+
+@jit_hot
+def controller_step_kernel(
+    C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, tau_m, log, cw
+):
+    """:func:`controller_step` as a kernel of its own (for ``control.controller.Controller``)."""
+    return controller_step(
+        C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, tau_m, log, cw
+    )
