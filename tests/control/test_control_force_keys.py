@@ -188,3 +188,15 @@ def test_tensions_and_motor_torques_stay_within_their_limits(F_ref, Ke, De):
     assert res.meta["n_infeasible"] == 0
     F = res["F_n"][res.time >= 4.0]
     assert abs(F.mean() - F_ref) < 0.05 * F_ref  # and it presses as asked
+
+
+def test_the_online_estimate_sees_the_wall_in_task_space_or_says_why_not():
+    # the preset's square reference drives the end point into its wall (Ke = 1000 N/m)
+    p = tendonarm.make("arm2x6", **{"controller.env_compensation": "online", "duration": 6.0})
+    with pytest.warns(RuntimeWarning, match="raise controller.estimator_P0"):
+        res = simulate(p)  # P0 = 1 (N/m)^2: the conditional update (6.12) never fires
+    assert res["Ke_hat"][-1] == 0.0
+    res = simulate(p.with_changes(**{"controller.estimator_P0": 1e6}))
+    assert res["rls_updating"].sum() > 500
+    assert res["Ke_hat"][-1] == pytest.approx(1000.0, rel=0.02)
+    assert res["De_hat"][-1] == pytest.approx(10.0, rel=0.3)  # 12.5 by 6 s, 10.7 by 10 s

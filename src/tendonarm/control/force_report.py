@@ -66,13 +66,31 @@ def estimator_notes(res) -> list[str]:
     updates = int(np.asarray(res["rls_updating"]).sum())
     if updates > 0:
         return []
-    unit = "N/m" if p.environment.kind in ("wall", "object") else "Nm/rad"
+    task = p.environment.kind in ("wall", "object")
+    unit = "N/m" if task else "Nm/rad"
+    t = res.time
+    contact = np.asarray(res["F_n"] if task else res["tau_ext"]).reshape(t.size, -1)
+    seen = (np.abs(contact).max(axis=1) > 0.0) & (t >= cp.estimator_start)
+    if cp.estimator_stop > 0.0:
+        seen &= t < cp.estimator_stop
+    settle = 6.0 / cp.estimator_svf_cut
+    if seen.sum() * cp.T > settle:
+        why = (
+            f"the arm was in contact for {seen.sum() * cp.T:.2f} s but conditional updating "
+            "(6.12) skipped every update: gamma^T P gamma stayed below 2 (1 - beta); raise "
+            "controller.estimator_P0 (of the order of Ke^2: "
+            + ("1e6 for 1000 N/m" if task else "1 for a few Nm/rad")
+            + ") or the excitation"
+        )
+    else:
+        why = (
+            f"the arm was never in contact for longer than the filter's settling time "
+            f"{settle:.2f} s within the estimation window; bring it into contact (reference, "
+            f"force.reference) after controller.estimator_start = {cp.estimator_start:g} s"
+        )
     return [
-        "the on-line estimate never updated (the arm was never in contact longer than the "
-        f"filter's settling time, or the excitation was too small for 6.12): Ke_hat and "
-        f"De_hat stayed at their start values {cp.Ke_hat:g} {unit} and {cp.De_hat:g}; "
-        "bring the arm into contact (reference, force.reference) after "
-        f"controller.estimator_start = {cp.estimator_start:g} s"
+        f"the on-line estimate never updated: Ke_hat and De_hat stayed at their start values "
+        f"{cp.Ke_hat:g} {unit} and {cp.De_hat:g}; {why}"
     ]
 
 
