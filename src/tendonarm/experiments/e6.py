@@ -285,7 +285,10 @@ class E6Result(ExperimentResult):
         t = self.t
         out = {}
         fig, axes = new_figure(1, 2, figsize=(10.0, 4.4))
-        for ax, runs, name in ((axes[0], self.runs, "DOB on"), (axes[1], self.runs_no_dob, "off")):
+        for ax, runs, name in (
+            (axes[0], self.runs, "DOB on"),
+            (axes[1], self.runs_no_dob, "DOB off"),
+        ):
             for k, r in runs.items():
                 ax.plot(r.xy[:, 0], r.xy[:, 1], lw=1.2, label=LABELS[k])
             ax.axvline(self.surface_x, color="k", lw=1.5, label="object surface")
@@ -311,7 +314,10 @@ class E6Result(ExperimentResult):
         out["fig_e6_stiffness"] = fig
 
         fig, axes = new_figure(2, 1, figsize=(9.0, 6.0), sharex=True, sharey=True)
-        for ax, runs, name in ((axes[0], self.runs, "DOB on"), (axes[1], self.runs_no_dob, "off")):
+        for ax, runs, name in (
+            (axes[0], self.runs, "DOB on"),
+            (axes[1], self.runs_no_dob, "DOB off"),
+        ):
             ax.plot(t, runs["proposed"].F_ref, "k--", lw=1.0, label="F_ref (pre-filtered)")
             for k, r in runs.items():
                 ax.plot(t, r.F_n, lw=1.0, label=LABELS[k])
