@@ -31,12 +31,12 @@ from tendonarm.sim.plant import (
 __all__ = ["PLANT_CHANNELS", "run_loop", "run_loop_core"]
 
 # rows of run_loop_core's vector scratch V: k1-k4, xt, f, tau_ext, rhs, ddq, q_m, th_m,
-# tau_m, tau_ext_m (N) followed by the force sensor's F_n_m (at column N)
-N_VECTORS = 13
+# tau_m, tau_ext_m, F_n_m (the force sensor's normal force, one entry)
+N_VECTORS = 14
 
 
 # the vectors of plant_vectors, by index
-K1, K2, K3, K4, XT, F, TAU_EXT, RHS, DDQ, Q_M, TH_M, TAU_M, TAU_EXT_M = range(N_VECTORS)
+K1, K2, K3, K4, XT, F, TAU_EXT, RHS, DDQ, Q_M, TH_M, TAU_M, TAU_EXT_M, F_N_M = range(N_VECTORS)
 
 
 @jit_hot_inline
@@ -45,13 +45,13 @@ def plant_vectors(P, x, V):
 
     k1-k4, xt: RK4 stages and trial state (n,); f: tensions (M,); tau_ext,
     rhs, ddq (N,); q_m (N,), th_m (M,): the encoders; tau_m (M,): the held
-    motor torques; tau_ext_m (N,): the force sensor.
+    motor torques; tau_ext_m (N,): the force sensor; F_n_m (1,): its normal force.
     """
     N = P.N
     M = P.M
     n = x.shape[0]
     return (V[0, :n], V[1, :n], V[2, :n], V[3, :n], V[4, :n], V[5, :M], V[6, :N], V[7, :N],
-            V[8, :N], V[9, :N], V[10, :M], V[11, :M], V[12, :N])  # fmt: skip
+            V[8, :N], V[9, :N], V[10, :M], V[11, :M], V[12, :N], V[13, :1])  # fmt: skip
 
 
 @jit_hot_inline
@@ -61,8 +61,8 @@ def sample_plant(P, x, t, joint_step, motor_step, noise_row, vec, Mq, Jw, W):
     One derivative evaluation at ``x`` fills ``vec`` (:func:`plant_vectors`):
     ``k1 = F(x)``, the true tensions ``f``, the environment torque
     ``tau_ext``, the quantised encoders ``q_m``, ``th_m`` and the force
-    sensor ``tau_ext_m = tau_ext + noise_row`` [Nm] and, at ``V[12, N]``, its
-    normal force ``F_n_m`` [N] of a task-space contact; ``W[WS_ENERGY, 0]``
+    sensor ``tau_ext_m = tau_ext + noise_row`` [Nm] and its normal force
+    ``F_n_m`` [N] of a task-space contact; ``W[WS_ENERGY, 0]``
     the mechanical energy, ``W[WS_FN, 0]`` the true normal force. The encoders
     read ``x + noise_row[N + 1:]`` (see ``sensor_noise``). Returns the
     environment ``(Ke, De)`` in force at ``t``.
@@ -80,7 +80,7 @@ def sample_plant(P, x, t, joint_step, motor_step, noise_row, vec, Mq, Jw, W):
     for j in range(N):
         q_m[j] = quantize_scalar(x[j] + noise_row[N + 1 + j], joint_step)
         tau_ext_m[j] = tau_ext[j] + noise_row[j]
-    V[12, N] = W[WS_FN, 0] + noise_row[N]
+    vec[F_N_M][0] = W[WS_FN, 0] + noise_row[N]
     for i in range(M):
         th_m[i] = quantize_scalar(x[2 * N + i], motor_step)
     return Ke, De
@@ -115,7 +115,7 @@ def log_plant_row(P, x, vec, W, Ke, De, row):
     row[P.o_energy] = W[WS_ENERGY, 0]  # from the evaluation of sample_plant
     row[P.o_work] = x[x.shape[0] - 1]
     row[P.o_F_n] = W[WS_FN, 0]
-    row[P.o_F_n_meas] = V[12, N]
+    row[P.o_F_n_meas] = vec[F_N_M][0]
     row[P.o_object_s] = x[2 * N + 3 * M] if P.env_kind == ENV_OBJECT else 0.0
 
 
@@ -200,8 +200,9 @@ def run_loop_core(
                 u = tau_ol[kk, i]
                 tau_m[i] = min(max(u, -P.tau_limit), P.tau_limit)
         else:
+            F_n_m = vec[F_N_M][0]
             n_infeasible += controller_step(
-                C, t, q_m, th_m, tau_ext_m, V[12, N], f, excite[k], z, cs, tau_m, clog[k], cw
+                C, t, q_m, th_m, tau_ext_m, F_n_m, f, excite[k], z, cs, tau_m, clog[k], cw
             )
         log_plant_row(P, x, vec, W, Ke, De, plog[k])
         bad = advance_plant(P, x, Ke, De, n_sub, dt, vec, Mq, Jw, W)

@@ -121,7 +121,7 @@ class Plant:
         self._step = compiled_entry(plant_step_kernel, *self._step_args)
         V = self._V  # the rows sample_plant fills: q_m, th_m, tau_ext_m, f
         self._views = (V[9, :N], V[10, :M], V[12, :N], V[5, :M])
-        self._F_n = V[12, N : N + 1]  # the force sensor's normal force, after tau_ext_m
+        self._F_n = V[13, :1]  # the force sensor's normal force F_n_m
 
     def _draw_noise(self) -> None:
         # the draws of draw_force_noise (standard normal * std * lever), a block at a time: the
