@@ -56,6 +56,9 @@ class Measurement:
         Tendon tensions [N] where a tension sensor gives them (the simulated
         plant gives the true ones); needed only with
         ``controller.tension_feedback = "ideal"``.
+    F_n : float
+        Normal contact force of a task-space contact from the force sensor [N]
+        (the force task and the task-space on-line estimate read it).
     """
 
     t: float
@@ -63,6 +66,7 @@ class Measurement:
     theta_m: np.ndarray
     tau_ext: np.ndarray
     f: np.ndarray | None = None
+    F_n: float = 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -148,8 +152,8 @@ class Controller:
         self._q0 = as_array(params.arm.q0 if q0 is None else q0).copy()
         self._rows = list(self._exc)  # one view per step's excitation, made once
         self.reset()
-        # the kernel's arguments; step() sets the time (1) and the excitation row (6)
-        self._argv = [self._C, 0.0, self._q, self._th, self._te, self._f, self._rows[0],
+        # the kernel's arguments; step() sets the time (1), F_n (5) and the excitation row (7)
+        self._argv = [self._C, 0.0, self._q, self._th, self._te, 0.0, self._f, self._rows[0],
                       self._z, self._cs, self._tau, self._log, self._cw]  # fmt: skip
         self._entry = compiled_entry(controller_step_kernel, *self._argv)
 
@@ -198,8 +202,9 @@ class Controller:
             raise ParameterError(f"measurement time must be finite, got {m.t!r}")
         argv = self._argv
         argv[1] = t
+        argv[5] = float(m.F_n)
         k = self.k
-        argv[6] = self._rows[k] if k < len(self._rows) else self._rows[-1]
+        argv[7] = self._rows[k] if k < len(self._rows) else self._rows[-1]
         self.n_infeasible += self._entry(*argv)
         self.k = k + 1
         return self._tau.copy()

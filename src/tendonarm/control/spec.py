@@ -66,7 +66,10 @@ from tendonarm.control.filters import (
     pseudo_derivative,
     tustin,
 )
-from tendonarm.model.environment import ENV_KIND_CODES
+from tendonarm.control.force import controller_model, default_press_point
+from tendonarm.errors import ParameterError
+from tendonarm.model.arm import end_point_kernel
+from tendonarm.model.environment import ENV_KIND_CODES, ENV_WALL
 from tendonarm.model.params import SystemParams, as_array
 
 __all__ = [
@@ -400,8 +403,79 @@ _ESTIMATOR = Layer(
 
 _FLAGS = Layer(name="flags", what="status of the step", channels=(("infeasible", "1", "-"),))
 
+
+def _wrfob_instance(k):
+    """s^k G_W, G_W = (w/(s + w))^3: the workspace observer's filters (tendonarm.control.force)."""
+
+    def one(c, _):
+        w = c.cp.WRFOBcut
+        num, den = lowpass_s(w, 3)
+        cont = (np.concatenate((num, np.zeros(k))), den)
+        if k:
+            return filtered_derivative(w, 3, c.T, k), cont
+        return lowpass(w, 3, c.T), cont
+
+    return one
+
+
+_INTERACTION = Layer(
+    name="interaction",
+    what="the interaction layer (tendonarm.control.force): workspace reaction-force observer "
+    "(4.18), force reference, contact detection, force integral",
+    roles=(
+        RoleDecl(
+            name="fref", size="1", sections=4, order=4, cut="frefcut",
+            what="force reference pre-filter F_ref",
+            origin="the thesis's cp.freffil, run as 4 first-order sections",
+            thesis=("fref",), build=_chain("1", "frefcut"),
+        ),
+        RoleDecl(
+            name="sfil", size="1", sections=1, order=2, cut="Sfilcut",
+            what="low-pass of the force sensor's F_n",
+            origin="the thesis's cp.Sfil (its place is ours: the sensor the force loop reads)",
+            thesis=("sfil",), build=_each("1", _lowpass_instance("Sfilcut", 2)),
+        ),
+        RoleDecl(
+            name="ftau", size="1", sections=1, order=2, cut="ftaucut",
+            what="low-pass of the force the force loop detects and integrates",
+            origin="the thesis's cp.fraufil (ftaucut)",
+            thesis=(), build=_each("1", _lowpass_instance("ftaucut", 2)),
+        ),
+        RoleDecl(
+            name="wrfob_dd", size="N", sections=1, order=3, cut="WRFOBcut",
+            what="workspace observer, s^2 G_W q (the filtered acceleration of 4.18)",
+            origin="the thesis's cp.WRFOB_fil on the joint angles",
+            thesis=("wrfob",), build=_each("N", _wrfob_instance(2)),
+        ),
+        RoleDecl(
+            name="wrfob_d", size="N", sections=1, order=3, cut="WRFOBcut",
+            what="workspace observer, s G_W q (the filtered velocity of 4.18)",
+            origin="the thesis's cp.WRFOB_fil on the joint angles",
+            thesis=("wrfob",), build=_each("N", _wrfob_instance(1)),
+        ),
+        RoleDecl(
+            name="wrfob_f", size="N", sections=1, order=3, cut="WRFOBcut",
+            what="workspace observer, G_W J_j^T f (the tendons' torque in 4.18)",
+            origin="the thesis's cp.WRFOB_fil on the tension estimates",
+            thesis=("wrfob",), build=_each("N", _wrfob_instance(0)),
+        ),
+    ),
+    channels=(
+        ("F_ref", "1", "N"),
+        ("F_n_hat", "1", "N"),
+        ("F_n_used", "1", "N"),
+        ("contact", "1", "-"),
+        ("d_ref", "1", "m"),
+        ("infeasible_excess", "1", "N"),
+    ),
+    # contact detected, the force integral [N], the observer's tensions of the last period
+    memory=(("force_contact", "1"), ("force_int", "1"), ("f_obs", "M")),
+)  # fmt: skip
+
 #: The controller, layer by layer: its filter roles, log channels and memory slots.
-LAYERS: tuple[Layer, ...] = (_JOINT, _STIFFNESS, _ALLOCATION, _TENSION, _ESTIMATOR, _FLAGS)
+LAYERS: tuple[Layer, ...] = (
+    _JOINT, _STIFFNESS, _ALLOCATION, _TENSION, _ESTIMATOR, _FLAGS, _INTERACTION,
+)  # fmt: skip
 
 #: (name, size, unit) of the controller's log groups, in column order.
 CONTROLLER_CHANNELS = tuple(ch for layer in LAYERS for ch in layer.channels)
@@ -415,6 +489,7 @@ ROLES: tuple[RoleDecl, ...] = tuple(r for layer in LAYERS for r in layer.roles)
 SCRATCH = (
     ("q_ref", 1), ("dq_ref", 1), ("ddq_ref", 1), ("dq_hat", 1), ("y", 1), ("tau_env", 1),
     ("u_d", 1), ("f_ref", 1), ("tau_ff", 1), ("rnea", 5), ("sin", 1), ("cos", 1), ("Jw", 2),
+    ("obs_ddq", 1), ("obs_dq", 1), ("obs_tau", 1),
 )  # fmt: skip
 SCRATCH_ROWS = _layout.offsets(SCRATCH, {})
 SCRATCH_ROWS_TOTAL = _layout.total(SCRATCH, {})
@@ -434,6 +509,8 @@ _PARAMETERS = (
     "dob ideal_tension env_mode Ke_hat De_hat q_c_hat env_kind env_joint env_side wall",
     # on-line estimator (6.1, 6.2)
     "est_beta est_P0 est_start est_stop est_settle est_conditional",
+    # the interaction layer (tendonarm.control.force)
+    "task_space force_on force_obs F_ref F_start F_thr F_rel F_Ki qmargin elbow press start_xy",
     # the filter bank: coefficients and each filter's own order
     "fb fa forder",
 )
@@ -745,7 +822,31 @@ def _parameters(p: SystemParams, d: ControllerDesign) -> dict[str, Any]:
     )
     env = p.environment
     a1, a2, a3 = (as_array(v) for v in (cp.spring.a1, cp.spring.a2, cp.spring.a3))
-    return dict(
+    wall = np.array([*env.wall_point, *env.wall_normal])
+    force = p.force
+    length = as_array(p.arm.length)
+    start_xy = np.ascontiguousarray(end_point_kernel(q0, length))
+    press = np.zeros(2)
+    if force.enabled:
+        try:
+            press = default_press_point(wall, start_xy, length, force.qmargin)
+        except ValueError as exc:
+            raise ParameterError(f"force.reference: {exc}") from None
+    interaction = dict(
+        task_space=int(env.kind in ("wall", "object")),
+        force_on=int(force.enabled),
+        force_obs=int(cp.force_estimate == "observer"),
+        F_ref=float(force.reference),
+        F_start=float(force.start),
+        F_thr=float(force.threshold),
+        F_rel=float(force.release_level),
+        F_Ki=float(force.integral_gain),
+        qmargin=float(force.qmargin),
+        elbow=1.0 if N < 2 or q0[1] >= 0.0 else -1.0,
+        press=press,
+        start_xy=start_xy,
+    )
+    return interaction | dict(
         N=N, M=p.n_tendons, S=N * (N + 1) // 2, T=cp.T,
         ref_kind=REF_CODES[ref.kind], q_base=q0 + offset, q_amp=amp, ref_start=ref.start,
         ref_period=ref.period, s_base=np.ascontiguousarray(s_base),
@@ -763,8 +864,8 @@ def _parameters(p: SystemParams, d: ControllerDesign) -> dict[str, Any]:
         dob=int(cp.dob), ideal_tension=int(cp.tension_feedback == "ideal"),
         env_mode=ENV_COMP_CODES[cp.env_compensation], Ke_hat=cp.Ke_hat, De_hat=cp.De_hat,
         q_c_hat=env.q_c if cp.q_c_hat is None else cp.q_c_hat,
-        env_kind=ENV_KIND_CODES[env.kind], env_joint=env.joint, env_side=float(env.side),
-        wall=np.array([*env.wall_point, *env.wall_normal]),
+        env_kind=ENV_WALL if env.kind == "object" else ENV_KIND_CODES[env.kind],
+        env_joint=env.joint, env_side=float(env.side), wall=wall,
         est_beta=math.exp(-cp.T / cp.estimator_Tf), est_P0=cp.estimator_P0,
         est_start=cp.estimator_start, est_stop=cp.estimator_stop,
         est_settle=6.0 / cp.estimator_svf_cut, est_conditional=int(cp.estimator_conditional),
@@ -786,6 +887,7 @@ def controller_spec(
     -------
     ControllerSpec
     """
+    params = controller_model(params)  # the controller's own model: off by model_error
     d = design_controller(params) if design is None else design
     N, M = params.n_joints, params.n_tendons
     sizes = _layout.sizes_of(N, M)

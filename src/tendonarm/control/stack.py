@@ -38,6 +38,14 @@ Every control period T the step runs, top to bottom:
    angle instead, G_m = (mTC/(s + mTC))^3 and its 7.5 ms lag on ``-J_j q``
    acts on the joints as a damping ten times their friction.)
 
+Against a task-space contact (a wall or an object) the step first runs the
+interaction layer of :mod:`tendonarm.control.force`: the workspace
+reaction-force observer (4.18) gives ``F_n_hat``, the on-line estimate
+regresses the contact force on the end point's penetration, and with
+``[force]`` the end-point reference goes ``F_ref / Ke_hat`` beyond the
+surface (inverse kinematics into ``q^d``), the contact force of that
+reference and the force integral taking the place of ``tau_env_hat``.
+
 The thesis's 2nd-order ``DOBcut`` = 500 rad/s filter has no place in this
 structure: the reaction-force observer already is the motor-side disturbance
 observer (it sees every load torque, tension and friction error alike), so
@@ -65,6 +73,14 @@ from tendonarm.control.filters import (
     filter_init,
     filter_step_n,
 )
+from tendonarm.control.force import (
+    contact_state,
+    joint_disturbance_observer,
+    normal_force_from_torque,
+    penetration,
+    press_target,
+    two_link_ik,
+)
 from tendonarm.control.spec import (
     CONTROLLER_CHANNELS,
     ENV_COMP_OFF,
@@ -80,7 +96,7 @@ from tendonarm.control.spec import (
     memory_size,
 )
 from tendonarm.ident.recursive import WINDUP_SCHEMES, _rls2_step
-from tendonarm.model.arm import link_angles, rnea_kernel, rnea_work
+from tendonarm.model.arm import end_point_jacobian_sc, link_angles, rnea_kernel, rnea_work
 from tendonarm.model.environment import ENV_JOINT, ENV_WALL, environment_torque_kernel
 from tendonarm.model.spring import sat_force, sat_inverse
 
@@ -100,6 +116,7 @@ CW_QD, CW_DQD, CW_DDQD, CW_DQH, CW_Y, CW_ENV, CW_UD, CW_FD, CW_TFF = (
     for k in ("q_ref", "dq_ref", "ddq_ref", "dq_hat", "y", "tau_env", "u_d", "f_ref", "tau_ff")
 )
 CW_RNEA, CW_SIN, CW_COS, CW_JW = (SCRATCH_ROWS[k] for k in ("rnea", "sin", "cos", "Jw"))
+CW_ODD, CW_OD, CW_OTAU = (SCRATCH_ROWS[k] for k in ("obs_ddq", "obs_dq", "obs_tau"))
 CW_ROWS = SCRATCH_ROWS_TOTAL
 # the in-loop RLS: no bound on trace(P) (only the thesis's conditional updating, 6.12)
 _RLS_NONE = WINDUP_SCHEMES.index("none")
@@ -131,6 +148,12 @@ def reference_shape(kind, t, start, period):
 
 @jit_hot_inline
 def allocate_tensions(C, y, f):
+    """:func:`allocate_tensions_excess` as a flag: 1 if the command was infeasible, else 0."""
+    return 1 if allocate_tensions_excess(C, y, f) != 0.0 else 0
+
+
+@jit_hot_inline
+def allocate_tensions_excess(C, y, f):
     """Tension command ``f`` (M,) for ``y = [tau_j^d; s_j^d - H d]`` within the limits.
 
     The minimum-norm solution ``pinv(J_a^T) y`` is moved along the null
@@ -143,7 +166,9 @@ def allocate_tensions(C, y, f):
     product) never reaches the motors: every tension is then set to the
     middle of the range and the command counts as infeasible.
 
-    Returns 1 if the command was infeasible (had to be clipped), else 0.
+    Returns how far the command was from feasible [N]: the largest clipped
+    amount, positive above ``f_max``, negative below ``f_min``, 0 for a
+    feasible command, inf for a non-finite one.
     """
     M = C.M
     K = C.null.shape[1]
@@ -160,7 +185,7 @@ def allocate_tensions(C, y, f):
     if not finite:
         for i in range(M):
             f[i] = 0.5 * (lo + hi)
-        return 1
+        return math.inf
     if K == 1:
         lam_lo = -1e300
         lam_hi = 1e300
@@ -207,16 +232,18 @@ def allocate_tensions(C, y, f):
                     lam += C.null[i, k] * (ci - fi)
                 for i in range(M):
                     f[i] += lam * C.null[i, k]
-    infeasible = 0
+    excess = 0.0
     tol = 1e-9 * (1.0 + hi)
     for i in range(M):
-        if f[i] < lo - tol or f[i] > hi + tol:
-            infeasible = 1
+        if f[i] > hi + tol and f[i] - hi > abs(excess):
+            excess = f[i] - hi
+        elif f[i] < lo - tol and lo - f[i] > abs(excess):
+            excess = f[i] - lo
         if f[i] < lo:
             f[i] = lo
         elif f[i] > hi:
             f[i] = hi
-    return infeasible
+    return excess
 
 
 @jit_hot_inline
@@ -242,7 +269,53 @@ def environment_estimate(C, q, dq, Ke, De, out, sn, cn, Jw):
         De,
         out,
         Jw,
+        0.0,
+        0.0,
     )
+
+
+@jit_hot_inline
+def reference_contact_torque(C, qd, dqd, q, Ke, De, F_int, out, sn, cn, Jw):
+    """``tau_env_hat`` (N,) of the force task: the contact force of the reference, along n.
+
+    The model's normal force ``F = Ke d + De dd`` at the reference ``(qd,
+    dqd)`` (the penetration the force loop asks for) plus the force
+    integral ``F_int`` [N], applied along the surface normal through the
+    Jacobian at the measured ``q``, so that the fed-forward force stays
+    normal to the surface however far the arm is from its reference.
+    ``sn``, ``cn`` (N,) and ``Jw`` (2, N) are scratch.
+    """
+    N = C.N
+    link_angles(qd, sn, cn)
+    end_point_jacobian_sc(sn, cn, C.length, Jw)
+    px = 0.0
+    py = 0.0
+    vx = 0.0
+    vy = 0.0
+    for i in range(N):
+        px += C.length[i] * cn[i]
+        py += C.length[i] * sn[i]
+        vx += Jw[0, i] * dqd[i]
+        vy += Jw[1, i] * dqd[i]
+    d, dd = penetration(px, py, vx, vy, C.wall)
+    F = F_int + (Ke * d + De * dd if d > 0.0 else 0.0)
+    link_angles(q, sn, cn)
+    end_point_jacobian_sc(sn, cn, C.length, Jw)
+    for i in range(N):
+        out[i] = -(Jw[0, i] * C.wall[2] + Jw[1, i] * C.wall[3]) * F
+
+
+@jit_hot_inline
+def task_penetration(C, q):
+    """Penetration [m] of the end point at ``q`` (N,) into the controller's surface ``C.wall``."""
+    px = 0.0
+    py = 0.0
+    phi = 0.0
+    for i in range(q.shape[0]):
+        phi += q[i]
+        px += C.length[i] * math.cos(phi)
+        py += C.length[i] * math.sin(phi)
+    return -((px - C.wall[0]) * C.wall[2] + (py - C.wall[1]) * C.wall[3])
 
 
 @jit
@@ -276,9 +349,12 @@ def controller_init(C, q0, z, cs, l0):
     _initial_tensions(C, q0, 0.0, f0)
     shape0 = reference_shape(C.ref_kind, 0.0, C.ref_start, C.ref_period)
     for j in range(N):
-        qd0 = filter_chain_init(
-            C.fb, C.fa, z, C.i_qref + 4 * j, 4, C.q_base[j] + C.q_amp[j] * shape0
-        )
+        u0 = C.q_base[j] + C.q_amp[j] * shape0
+        if C.force_on == 1:
+            u0 = C.start_xy[j]  # the force task filters its end-point reference (x, y)
+        qd0 = filter_chain_init(C.fb, C.fa, z, C.i_qref + 4 * j, 4, u0)
+        if C.force_on == 1:
+            qd0 = q0[j]
         filter_init(C.fb, C.fa, z, C.i_vel + j, q0[j])
         filter_init(C.fb, C.fa, z, C.i_qpd_p + j, 0.0)
         filter_init(C.fb, C.fa, z, C.i_qpd_d + j, 0.0)
@@ -308,9 +384,27 @@ def controller_init(C, q0, z, cs, l0):
     cs[C.m_updates] = 0.0
     cs[C.m_skipped] = 0.0
     jc = C.env_joint if C.env_kind == ENV_JOINT else 0
-    filter_init(C.fb, C.fa, z, C.i_svf_q, q0[jc] - C.q_c_hat)
-    filter_init(C.fb, C.fa, z, C.i_svf_dq, q0[jc] - C.q_c_hat)
+    x0 = q0[jc] - C.q_c_hat
+    if C.task_space == 1:
+        x0 = task_penetration(C, q0)
+    filter_init(C.fb, C.fa, z, C.i_svf_q, x0)
+    filter_init(C.fb, C.fa, z, C.i_svf_dq, x0)
     filter_init(C.fb, C.fa, z, C.i_svf_tau, 0.0)
+    # the interaction layer
+    cs[C.m_force_contact] = 0.0
+    cs[C.m_force_int] = 0.0
+    filter_chain_init(C.fb, C.fa, z, C.i_fref, 4, 0.0)
+    filter_init(C.fb, C.fa, z, C.i_sfil, 0.0)
+    filter_init(C.fb, C.fa, z, C.i_ftau, 0.0)
+    for i in range(M):
+        cs[C.m_f_obs + i] = f0[i]
+    for j in range(N):
+        filter_init(C.fb, C.fa, z, C.i_wrfob_dd + j, q0[j])
+        filter_init(C.fb, C.fa, z, C.i_wrfob_d + j, q0[j])
+        jf = 0.0
+        for i in range(M):
+            jf += C.Jj[i, j] * f0[i]
+        filter_init(C.fb, C.fa, z, C.i_wrfob_f + j, jf)
 
 
 @jit_hot_inline
@@ -320,24 +414,35 @@ def bank_step(C, z, i, u):
 
 
 @jit_hot_inline
-def estimator_step(C, t, q_m, tau_ext_m, z, cs):
+def estimator_step(C, t, q_m, tau_ext_m, z, cs, F_n=0.0):
     """The on-line environment estimator of chapter 6, every control period.
 
     The measured joint angle and external torque pass through the
     state-variable filter F = wf^2/(s + wf)^2, giving the continuous-time
     regression ``tau_f = Ke (q - q_c)_f + De (s q)_f`` (design.md section 5: the
-    thesis's discrete inverted model is badly conditioned at 1 kHz). The RLS
-    adapts while ``est_start <= t < est_stop`` and the arm has been in contact
-    for longer than the filter's settling time.
+    thesis's discrete inverted model is badly conditioned at 1 kHz). Against a
+    task-space contact (wall or object) the regression is the contact's own,
+    ``F_n,f = Ke d_f + De (s d)_f`` with the penetration ``d`` of the
+    measured end point along the normal and the contact force ``F_n`` [N]
+    (sensor or observer): Ke [N/m], De [N s/m]. The RLS adapts while
+    ``est_start <= t < est_stop`` and the arm has been in contact for longer
+    than the filter's settling time.
 
     Returns 1 if the estimate was updated in this period.
     """
     j = C.env_joint if C.env_kind == ENV_JOINT else 0
-    qc = q_m[j] - C.q_c_hat
+    if C.task_space == 1:
+        qc = task_penetration(C, q_m)
+        y_in = F_n
+        side = 1.0
+    else:
+        qc = q_m[j] - C.q_c_hat
+        y_in = tau_ext_m[j]
+        side = C.env_side
     gamma0 = bank_step(C, z, C.i_svf_q, qc)
     gamma1 = bank_step(C, z, C.i_svf_dq, qc)
-    y = bank_step(C, z, C.i_svf_tau, tau_ext_m[j])
-    if C.env_side * qc > 0.0:
+    y = bank_step(C, z, C.i_svf_tau, y_in)
+    if side * qc > 0.0:
         cs[C.m_contact_time] += C.T
     else:
         cs[C.m_contact_time] = 0.0
@@ -366,7 +471,7 @@ def estimator_step(C, t, q_m, tau_ext_m, z, cs):
 
 
 @jit_hot_inline
-def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, log, cw):
+def controller_step(C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, tau_m, log, cw):
     """One control period: measurements in, saturated motor torques ``tau_m`` (M,) out.
 
     Parameters
@@ -378,6 +483,8 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
         Joint and motor encoder readings [rad].
     tau_ext_m : ndarray, shape (N,)
         External torque from the force sensor [Nm] (on-line estimation).
+    F_n_m : float
+        The force sensor's normal contact force of a task-space contact [N].
     f_true : ndarray, shape (M,)
         True tensions [N], used only with the ideal tension sensor.
     excite : ndarray, shape (N,)
@@ -408,15 +515,60 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
     dqd = cw[CW_DQD, :N]
     ddqd = cw[CW_DDQD, :N]
     dq_hat = cw[CW_DQH, :N]
+    # 0. the contact force: the workspace reaction-force observer (4.18) and the sensor
+    F_hat = 0.0
+    F_used = 0.0
+    if C.task_space == 1:
+        tau_dis = cw[CW_OTAU, :N]
+        joint_disturbance_observer(
+            b, a, C.forder, z, C.i_wrfob_dd, C.i_wrfob_d, C.i_wrfob_f, q_m,
+            cs[C.m_f_obs : C.m_f_obs + M], C.Jj, C.mass, C.length, C.com, C.inertia,
+            C.friction, C.g, cw[CW_RNEA : CW_RNEA + 5, :N], cw[CW_ODD, :N], cw[CW_OD, :N],
+            tau_dis,
+        )  # fmt: skip
+        Jw = cw[CW_JW : CW_JW + 2, :N]
+        link_angles(q_m, cw[CW_SIN, :N], cw[CW_COS, :N])
+        end_point_jacobian_sc(cw[CW_SIN, :N], cw[CW_COS, :N], C.length, Jw)
+        # the environment's torque on the arm is -tau_ext: tau_ext_hat = -tau_dis
+        F_hat = -normal_force_from_torque(tau_dis, Jw, C.wall[2], C.wall[3])
+        F_sensor = bank_step(C, z, C.i_sfil, F_n_m)
+        F_used = F_hat if C.force_obs == 1 else F_sensor
     updating = 0
     if C.env_mode == ENV_COMP_ONLINE:
-        updating = estimator_step(C, t, q_m, tau_ext_m, z, cs)
+        F_rls = F_hat if C.force_obs == 1 else F_n_m
+        updating = estimator_step(C, t, q_m, tau_ext_m, z, cs, F_rls)
     Ke_hat = cs[C.m_alpha]
     De_hat = cs[C.m_alpha + 1]
+    # the force task: approach, detect the contact, press (tendonarm.control.force)
+    f_r = 0.0
+    depth = 0.0
+    contact = 0
+    if C.force_on == 1:
+        active = t >= C.F_start
+        f_r = filter_chain_n(b, a, z, C.forder, C.i_fref, 4, C.F_ref if active else 0.0)
+        F_loop = bank_step(C, z, C.i_ftau, F_used)
+        contact = contact_state(int(cs[C.m_force_contact]), F_loop, C.F_thr, C.F_rel)
+        cs[C.m_force_contact] = float(contact)
+        if contact == 1 and active and C.F_Ki > 0.0:
+            f_i = cs[C.m_force_int] + T * C.F_Ki * (f_r - F_loop)
+            # anti wind-up: the integral never asks for more than the reference itself
+            cs[C.m_force_int] = min(max(f_i, -C.F_ref), C.F_ref)
+        elif contact == 0:
+            cs[C.m_force_int] = 0.0
+        depth = f_r / (Ke_hat if Ke_hat > 1e-9 else 1e-9)
+        tx = C.start_xy[0]
+        ty = C.start_xy[1]
+        if active:
+            tx, ty = press_target(C.wall, C.press[0], C.press[1], depth)
+        px = filter_chain_n(b, a, z, C.forder, C.i_qref, 4, tx)
+        py = filter_chain_n(b, a, z, C.forder, C.i_qref + 4, 4, ty)
+        qd[0], qd[1] = two_link_ik(px, py, C.length[0], C.length[1], C.elbow, C.qmargin)
+    else:
+        for j in range(N):
+            qd[j] = filter_chain_n(
+                b, a, z, C.forder, C.i_qref + 4 * j, 4, C.q_base[j] + C.q_amp[j] * shape
+            )
     for j in range(N):
-        qd[j] = filter_chain_n(
-            b, a, z, C.forder, C.i_qref + 4 * j, 4, C.q_base[j] + C.q_amp[j] * shape
-        )
         dqd[j] = (qd[j] - cs[C.m_q_ref_prev + j]) / T
         ddqd[j] = (dqd[j] - cs[C.m_dq_ref_prev + j]) / T
         cs[C.m_q_ref_prev + j] = qd[j]
@@ -445,7 +597,17 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
     tau_env_hat = cw[CW_ENV, :N]
     for j in range(N):
         tau_env_hat[j] = 0.0
-    if C.env_mode != ENV_COMP_OFF:
+    if C.force_on == 1:
+        # the force task compensates the contact along its reference: Ke_hat d_ref =
+        # F_ref is fed forward however far the compliant position loop lags (at the
+        # measured state a Ke_hat above Ke + the loop's stiffness would be positive
+        # feedback), with the force integral; without a contact model ("off") only that
+        on = 0.0 if C.env_mode == ENV_COMP_OFF else 1.0
+        reference_contact_torque(
+            C, qd, dqd, q_m, on * Ke_hat, on * De_hat, cs[C.m_force_int], tau_env_hat,
+            cw[CW_SIN, :N], cw[CW_COS, :N], cw[CW_JW : CW_JW + 2, :N],
+        )  # fmt: skip
+    elif C.env_mode != ENV_COMP_OFF:
         environment_estimate(
             C,
             q_m,
@@ -479,7 +641,8 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
         y[N + s] = sd - C.Hd[s]
     # 3. tension allocation (4.14)
     fd = cw[CW_FD, :M]
-    infeasible = allocate_tensions(C, y, fd)
+    excess = allocate_tensions_excess(C, y, fd)
+    infeasible = 1 if excess != 0.0 else 0
     # 4. equivalent tension control (4.4.1) and 5. motor angle control (4.4.2)
     for i in range(M):
         l_m = C.r[i] * th_m[i]
@@ -497,6 +660,10 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
                 - bank_step(C, z, C.i_rfob_th + i, th_m[i])
             ) / C.r[i]
         f_dis = bank_step(C, z, C.i_dob + i, f_a) - f_hat
+        # the workspace observer's tension (next period): the spring model at the measured
+        # elongation, corrected by the DOB's estimate of its error; unlike f_hat it has no
+        # G_L lag, which at an impact would leave the arm's deceleration unexplained
+        cs[C.m_f_obs + i] = f_a - f_dis
         comp = f_dis if C.dob == 1 else 0.0
         ld = sat_inverse(fd[i] + comp, C.a1[i], C.a2[i], C.a3[i])
         ld_f = bank_step(C, z, C.i_pref + i, ld)  # G_F G_m^-1
@@ -523,10 +690,20 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, lo
     log[C.o_P_De] = cs[C.m_P + 3]
     log[C.o_rls_updating] = float(updating)
     log[C.o_infeasible] = float(infeasible)
+    log[C.o_F_ref] = f_r
+    log[C.o_F_n_hat] = F_hat
+    log[C.o_F_n_used] = F_used
+    log[C.o_contact] = float(contact)
+    log[C.o_d_ref] = depth
+    log[C.o_infeasible_excess] = excess
     return infeasible
 
 
 @jit_hot
-def controller_step_kernel(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, log, cw):
+def controller_step_kernel(
+    C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, tau_m, log, cw
+):
     """:func:`controller_step` as a kernel of its own (for ``control.controller.Controller``)."""
-    return controller_step(C, t, q_m, th_m, tau_ext_m, f_true, excite, z, cs, tau_m, log, cw)
+    return controller_step(
+        C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, tau_m, log, cw
+    )

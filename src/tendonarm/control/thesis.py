@@ -3,11 +3,12 @@
 :func:`thesis_filters` discretizes every filter the thesis's set-up defines
 (``cp.DOB_fil``, ``cp.RFOB_fil``, ``cp.qreffil``, ..., ``motor1``) exactly as
 its code does, so that ``tendonarm design`` can be checked against the
-thesis's code run in GNU Octave (``shared/reference/seed_setup.json``).
+thesis's code run in GNU Octave (``tests/data/reference/seed_setup.json``).
 
 This is **not** the running controller: several of these filters are not run
-at all (``dob`` at ``DOBcut``, ``fref``, ``gr``, ``wrfob``, ``sfil``, ``gm``,
-``gm_inverse``, ``motor_model``), and the others run in another form (the
+at all (``dob`` at ``DOBcut``, ``gr``, ``gm``, ``gm_inverse``, ``motor_model``;
+``fref``, ``wrfob`` and ``sfil`` run in the interaction layer,
+:mod:`tendonarm.control.force`), and the others run in another form (the
 joint PD split into its P and D parts, the pre-filter ``G_F G_m^-1`` of the
 exact motor loop instead of ``gm_inverse``). The running filters are the
 roles of :class:`~tendonarm.control.spec.ControllerSpec`; each of them names

@@ -501,7 +501,7 @@ class _Batch:
         n_runs, n_ch = len(params), len(self.names)
         self.stats = np.full((n_runs, n_ch, len(STATISTICS)), np.nan)
         self.tracking = np.full((n_runs, N), np.nan)
-        self.final_state = np.full((n_runs, 2 * N + 3 * M + 1), np.nan)
+        self.final_state = np.full((n_runs, len(state_names(params[0]))), np.nan)
         self.n_inf = np.zeros(n_runs, dtype=np.int64)
         self.n_logged = np.zeros(n_runs, dtype=np.int64)
         self.failed = np.zeros(n_runs, dtype=bool)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time as _time
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -18,7 +19,7 @@ from tendonarm.control.stack import (
 from tendonarm.errors import NumericalError, ParameterError
 from tendonarm.model.params import SystemParams, as_array
 from tendonarm.model.routing import stiffness_map
-from tendonarm.model.sensors import draw_force_noise
+from tendonarm.model.sensors import sensor_noise
 from tendonarm.model.spring import ExponentialSpring
 from tendonarm.sim.kernel import PLANT_CHANNELS, run_loop
 from tendonarm.sim.plant import plant_arrays
@@ -35,7 +36,12 @@ __all__ = [
     "state_names",
 ]
 
-_ENV_UNITS = {"joint": ("Nm/rad", "Nm s/rad"), "wall": ("N/m", "N s/m"), "none": ("-", "-")}
+_ENV_UNITS = {
+    "joint": ("Nm/rad", "Nm s/rad"),
+    "wall": ("N/m", "N s/m"),
+    "object": ("N/m", "N s/m"),
+    "none": ("-", "-"),
+}
 
 
 def plant_channels(p: SystemParams) -> list[tuple[str, str]]:
@@ -73,6 +79,7 @@ def state_names(p: SystemParams) -> list[str]:
         + [f"theta_m_{i + 1}" for i in range(M)]
         + [f"dtheta_m_{i + 1}" for i in range(M)]
         + [f"h_{i + 1}" for i in range(M)]
+        + (["object_s", "object_v"] if p.environment.kind == "object" else [])
         + ["work"]
     )
 
@@ -110,7 +117,7 @@ def initial_state(
     q0 = as_array(p.arm.q0)
     l0 = np.zeros(M)
     controller_init(C, q0, z, cs, l0)
-    x = np.zeros(2 * N + 3 * M + 1)
+    x = np.zeros(len(state_names(p)))
     x[:N] = q0
     x[2 * N : 2 * N + M] = p.theta_m0
     if pretension:
@@ -233,7 +240,14 @@ def simulate(
             bar.close()
     wall = _time.perf_counter() - started
     meta = {"n_infeasible": n_infeasible, "wall_time_s": wall, "open_loop": bool(open_loop)}
-    return build_result(p, plog, clog, p_ch, c_ch, meta)
+    result = build_result(p, plog, clog, p_ch, c_ch, meta)
+    from tendonarm.control.force_report import run_notes
+
+    result.meta["notes"] = notes = run_notes(result) if not open_loop else []
+    for note in notes:
+        if not note[0].isdigit():  # the estimator's and the force task's, not the count
+            warnings.warn(note, RuntimeWarning, stacklevel=2)
+    return result
 
 
 @dataclass(frozen=True, eq=False)
@@ -242,7 +256,8 @@ class RunSetup:
 
     ``C``, ``P``: the controller's and plant's arrays; ``x`` (2N + 3M + 1,),
     ``z``, ``cs``: the plant state, the controller's filter states and memory
-    (updated by the run); ``noise``, ``excitation`` (n_steps, N) [Nm];
+    (updated by the run); ``noise`` (n_steps, 2N + 1) (see ``sensor_noise``),
+    ``excitation`` (n_steps, N) [Nm];
     ``open_loop`` (0/1) and ``tau_ol`` (1 or n_steps, M) [Nm]; ``p_ch``,
     ``c_ch``: the plant's and controller's log channels (name, unit).
     """
@@ -291,7 +306,7 @@ def prepare_run(
                 f"open_loop_torque must have shape (M,) or (n_steps, M) = ({n_steps}, {M})"
             )
     gen = np.random.default_rng(p.seed if rng is None else rng)
-    noise = draw_force_noise(p.sensors, n_steps, N, rng=gen)
+    noise = sensor_noise(p.sensors, n_steps, N, rng=gen, seed=p.seed)
     if excitation is not None:
         exc = np.asarray(excitation, dtype=np.float64)
         if exc.shape not in ((n_steps, N), (n_steps,)):

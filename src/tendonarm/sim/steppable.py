@@ -100,9 +100,12 @@ class Plant:
         self._env = np.zeros(2)
         self._u = np.zeros(M)
         self._row = np.zeros(len(plant_channels(params)))
-        self._noise = np.zeros(N)
+        self._noise = np.zeros(2 * N + 1)  # the loop's noise row (see sensor_noise)
         self._noise_block = np.zeros((_NOISE_BLOCK, N))
+        self._enc_block = np.zeros((_NOISE_BLOCK, N))
         self._gen = np.random.default_rng(params.seed if rng is None else rng)
+        self._enc_gen = np.random.default_rng([params.seed, 1])
+        self._enc_std = params.sensors.joint_encoder_noise
         self._noise_scale = (params.sensors.force_noise_std, params.sensors.force_lever)
         self._T = params.controller.T
         self._sampled = -1  # the period whose sample V holds
@@ -118,6 +121,7 @@ class Plant:
         self._step = compiled_entry(plant_step_kernel, *self._step_args)
         V = self._V  # the rows sample_plant fills: q_m, th_m, tau_ext_m, f
         self._views = (V[9, :N], V[10, :M], V[12, :N], V[5, :M])
+        self._F_n = V[13, :1]  # the force sensor's normal force F_n_m
 
     def _draw_noise(self) -> None:
         # the draws of draw_force_noise (standard normal * std * lever), a block at a time: the
@@ -126,7 +130,13 @@ class Plant:
         if k == 0:
             std, lever = self._noise_scale
             self._noise_block = self._gen.standard_normal(self._noise_block.shape) * std * lever
-        self._noise[:] = self._noise_block[k]
+            if self._enc_std > 0.0:
+                self._enc_block = self._enc_gen.standard_normal(self._enc_block.shape)
+                self._enc_block *= self._enc_std
+        N = self.params.n_joints
+        self._noise[:N] = self._noise_block[k]
+        self._noise[N] = self._noise_block[k, 0] / self._noise_scale[1]
+        self._noise[N + 1 :] = self._enc_block[k]
 
     @property
     def t(self) -> float:
@@ -164,7 +174,7 @@ class Plant:
         """The sensors at the current instant: encoders, force sensor, and the true tensions."""
         self._sample()
         q, th, te, f = self._views
-        return Measurement(self.t, q.copy(), th.copy(), te.copy(), f.copy())
+        return Measurement(self.t, q.copy(), th.copy(), te.copy(), f.copy(), float(self._F_n[0]))
 
     def step(self, u: Any) -> None:
         """Hold the motor torques ``u`` (M,) [Nm], saturated at the limit, for one period.
