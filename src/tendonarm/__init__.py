@@ -37,6 +37,8 @@ _LAZY = {
     "bartlett_test": "tendonarm.ident",
     "synthetic_contact_log": "tendonarm.ident",
     "read_log": "tendonarm.io.logs",
+    "load": "tendonarm.sim.logged",
+    "sweep": "tendonarm.sweep",
 }
 
 

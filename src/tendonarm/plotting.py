@@ -272,17 +272,25 @@ def save_simulation_figures(res, directory: str | Path) -> list[Path]:
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     figs = {
-        "overview.png": plot_simulation(res),
-        "joint_tracking.png": plot_tracking(res),
-        "tensions.png": plot_tensions(res),
-        "spring_stiffness.png": plot_stiffness(res),
-        "joint_stiffness.png": plot_stiffness(res, springs=False),
+        "overview.png": plot_simulation,
+        "joint_tracking.png": plot_tracking,
+        "tensions.png": plot_tensions,
+        "spring_stiffness.png": plot_stiffness,
+        "joint_stiffness.png": lambda r: plot_stiffness(r, springs=False),
     }
     if res.params.environment.kind != "none":
-        figs["environment.png"] = plot_environment(res)
+        figs["environment.png"] = plot_environment
     if res.params.hysteresis.enabled:
-        figs["spring_hysteresis.png"] = plot_hysteresis_loop(res.params)
-    return [save_figure(fig, directory / name) for name, fig in figs.items()]
+        figs["spring_hysteresis.png"] = lambda r: plot_hysteresis_loop(r.params)
+    import gc
+
+    paths = []
+    for name, draw in figs.items():
+        paths.append(save_figure(draw(res), directory / name))
+        # a Figure is a web of reference cycles: collect it (and its rendered canvas) now,
+        # so that the figures of a run never hold more memory than one of them
+        gc.collect()
+    return paths
 
 
 def plot_hysteresis_loop(params, ax=None, *, tendon: int = 0, l_max: float | None = None):

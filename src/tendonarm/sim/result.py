@@ -151,23 +151,14 @@ class SimulationResult:
 
     def sidecar(self) -> dict[str, Any]:
         """The ``log.json`` content: parameters, channel units, versions, run facts."""
-        import numba
-        import scipy
+        return sidecar_dict(self.params, self.channels, self.units, self.meta)
 
-        return {
-            "format": "tendonarm-log/1",
-            "time": {"column": "time", "unit": "s", "T": self.params.controller.T},
-            "channels": {c: u for c, u in zip(self.channels, self.units, strict=True)},
-            "params": self.params.to_dict(),
-            "meta": {k: v for k, v in self.meta.items() if _jsonable(v)},
-            "versions": {
-                "tendonarm": __version__,
-                "python": platform.python_version(),
-                "numpy": np.__version__,
-                "scipy": scipy.__version__,
-                "numba": numba.__version__,
-            },
-        }
+    @staticmethod
+    def load(directory: str | Path) -> SimulationResult:
+        """Open the log folder ``directory`` lazily (see :func:`tendonarm.load`)."""
+        from tendonarm.sim.logged import load
+
+        return load(directory)
 
     def save(self, directory: str | Path, *, figures: bool = True) -> Path:
         """Write ``log.csv``, ``log.json`` and (optionally) ``figures/*.png`` into ``directory``.
@@ -191,6 +182,27 @@ class SimulationResult:
         from tendonarm.plotting import plot_simulation
 
         return plot_simulation(self, fig=fig)
+
+
+def sidecar_dict(params: SystemParams, channels, units, meta: dict[str, Any]) -> dict[str, Any]:
+    """The ``log.json`` content of a run: parameters, channel units, versions, run facts."""
+    import numba
+    import scipy
+
+    return {
+        "format": "tendonarm-log/1",
+        "time": {"column": "time", "unit": "s", "T": params.controller.T},
+        "channels": {c: u for c, u in zip(channels, units, strict=True)},
+        "params": params.to_dict(),
+        "meta": {k: v for k, v in meta.items() if _jsonable(v)},
+        "versions": {
+            "tendonarm": __version__,
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "scipy": scipy.__version__,
+            "numba": numba.__version__,
+        },
+    }
 
 
 def _jsonable(v: Any) -> bool:

@@ -113,7 +113,8 @@ def simulate(
     rng=None,
     progress: bool = False,
     chunk_seconds: float = 1.0,
-) -> SimulationResult:
+    sink=None,
+):
     """Simulate ``params`` for ``duration`` seconds under the layered controller.
 
     Parameters
@@ -136,10 +137,17 @@ def simulate(
         Show a progress bar (tqdm) on stderr.
     chunk_seconds : float
         The compiled loop runs in chunks of this length between progress updates.
+    sink : object, optional
+        Streams the log instead of keeping it (:class:`tendonarm.sim.stream.LogSink`):
+        the loop then writes into one chunk-long buffer, ``sink(k0, plog, clog)``
+        receives every chunk (plant and controller rows from period ``k0``) and
+        ``sink.finish(meta)`` gives the return value, so memory does not grow
+        with the duration.
 
     Returns
     -------
     SimulationResult
+        (or what ``sink.finish`` returns)
 
     Raises
     ------
@@ -176,8 +184,13 @@ def simulate(
     else:
         exc = None  # drawn below from the same seed as the noise
     gen = np.random.default_rng(p.seed if rng is None else rng)
-    noise = draw_force_noise(p.sensors, n_steps, N, rng=gen)
-    if exc is None:
+    # a streamed run draws the noise chunk by chunk from the same generator (the same
+    # numbers), and needs no zero excitation of the whole run, so that its memory does not
+    # grow with the duration; with rng given the excitation's seed is drawn after the noise
+    by_chunk = sink is not None and rng is None
+    noise = None if by_chunk else draw_force_noise(p.sensors, n_steps, N, rng=gen)
+    no_exc = by_chunk and exc is None and p.reference.excitation_std <= 0.0
+    if exc is None and not no_exc:
         # C-style generators take an int seed (srand); derive one from rng when it is given
         seed = (
             p.seed if rng is None else (rng if isinstance(rng, int) else int(gen.integers(2**31)))
@@ -186,9 +199,10 @@ def simulate(
     P = plant_arrays(p)
     p_ch = plant_channels(p)
     c_ch = controller_channels(N, M)
-    plog = np.zeros((n_steps, len(p_ch)))
-    clog = np.zeros((n_steps, len(c_ch)))
     chunk = max(1, round(chunk_seconds / p.controller.T))
+    rows = n_steps if sink is None else min(chunk, n_steps)
+    plog = np.zeros((rows, len(p_ch)))
+    clog = np.zeros((rows, len(c_ch)))
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -201,6 +215,7 @@ def simulate(
     try:
         for k0 in range(0, n_steps, chunk):
             k1 = min(n_steps, k0 + chunk)
+            o = k0 if sink is None else 0  # where this chunk goes in the log buffers
             status = run_loop(
                 P,
                 C,
@@ -212,12 +227,12 @@ def simulate(
                 p.sensors.motor_encoder_step,
                 open_loop,
                 tau_ol[k0:k1] if tau_ol.shape[0] > 1 else tau_ol,
-                noise[k0:k1],
-                exc[k0:k1],
+                draw_force_noise(p.sensors, k1 - k0, N, gen) if by_chunk else noise[k0:k1],
+                np.zeros((k1 - k0, N)) if no_exc else exc[k0:k1],
                 z,
                 cs,
-                plog[k0:k1],
-                clog[k0:k1],
+                plog[o : o + k1 - k0],
+                clog[o : o + k1 - k0],
             )
             n_infeasible += int(status[2])
             if status[0] >= 0:
@@ -230,6 +245,8 @@ def simulate(
                     time=t_bad,
                     channel=name,
                 )
+            if sink is not None:
+                sink(k0, plog[: k1 - k0], clog[: k1 - k0])
             if bar is not None:
                 bar.update(round((k1 - k0) * p.controller.T, 6))
     finally:
@@ -237,6 +254,8 @@ def simulate(
             bar.close()
     wall = _time.perf_counter() - started
     meta = {"n_infeasible": n_infeasible, "wall_time_s": wall, "open_loop": bool(open_loop)}
+    if sink is not None:
+        return sink.finish(meta)
     return build_result(p, plog, clog, p_ch, c_ch, meta)
 
 
