@@ -26,6 +26,11 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
         "design",
         "Print the controller's derived design quantities.",
     ),
+    "sweep": (
+        "tendonarm.cli.sweep",
+        "sweep",
+        "Run a scenario over a grid of parameters and seeds (dask).",
+    ),
     "identify": ("tendonarm.cli.identify", "identify", "Identify Ke and De from a CSV log."),
     "reproduce": ("tendonarm.cli.reproduce", "reproduce", "Reproduce the thesis's experiments."),
     "bench": ("tendonarm.cli.bench", "bench", "Measure speed against baselines."),
