@@ -14,7 +14,7 @@ def test_simulate_writes_the_log_and_every_figure(tmp_path):
     out = tmp_path / "run"
     r = CliRunner().invoke(cli, ["simulate", "arm1x2", "--duration", "0.2", "--out", str(out)])
     assert r.exit_code == 0, r.output
-    assert (out / "log.csv").is_file() and (out / "log.json").is_file()
+    assert (out / "log.parquet").is_file() and (out / "log.json").is_file()
     names = {p.stem for p in (out / "figures").glob("*.png")}
     assert names == {
         "overview",

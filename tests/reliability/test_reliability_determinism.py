@@ -40,7 +40,7 @@ def runs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("determinism")
     s1 = _scenario(tmp, "arm1x2", 0.5)
     s2 = _scenario(tmp, "arm2x6", 0.3)
-    common = ("--no-figures", "--quiet")
+    common = ("--no-figures", "--quiet", "--format", "csv")
     jobs = {
         "a": (("simulate", str(s1), "--seed", "7", "--out", str(tmp / "a"), *common), tmp),
         "b": (("simulate", str(s1), "--seed", "7", "--out", str(tmp / "b"), *common), tmp),

@@ -70,7 +70,7 @@ def previous(tmp_path_factory):
     run = tendonarm("simulate", "arm2x6", "--duration", "0.2", "--out", "out", "--quiet", cwd=tmp)
     assert run.returncode == 0, run.stderr
     snap = _snapshot(tmp / "out")
-    assert {"log.csv", "log.json"} <= set(snap) and any(k.startswith("figures/") for k in snap)
+    assert {"log.parquet", "log.json"} <= set(snap) and any(k.startswith("figures/") for k in snap)
     return snap
 
 
