@@ -38,7 +38,7 @@ _LAZY = {
     "synthetic_contact_log": "tendonarm.ident",
     "read_log": "tendonarm.io.logs",
     "load": "tendonarm.sim.logged",
-    "sweep": "tendonarm.sweep",
+    "sweep": "tendonarm.sweeps",
 }
 
 

@@ -62,7 +62,7 @@ def sweep(
     if block_size is not None and block_size < 1:
         raise ParameterError(f"--block-size must be a positive integer, got {block_size}")
     os.environ.setdefault("ARROW_DEFAULT_MEMORY_POOL", "system")
-    from tendonarm.sweep import sweep as run
+    from tendonarm.sweeps import sweep as run
 
     df = run(
         source,

@@ -7,8 +7,8 @@
 4
 """
 
-from tendonarm.sweep.plan import METRICS, Run, parse_grid, plan_runs, row_of_result, run_id
-from tendonarm.sweep.run import SweepIncomplete, run_block, sweep
+from tendonarm.sweeps.plan import METRICS, Run, parse_grid, plan_runs, row_of_result, run_id
+from tendonarm.sweeps.run import SweepIncomplete, run_block, sweep
 
 __all__ = [
     "METRICS",

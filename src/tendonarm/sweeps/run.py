@@ -1,6 +1,6 @@
 """Run a sweep on dask.distributed, a block of scenarios per task, resumable.
 
-The client plans every run (:mod:`tendonarm.sweep.plan`), leaves out those
+The client plans every run (:mod:`tendonarm.sweeps.plan`), leaves out those
 whose key is already in the output folder, cuts the rest into blocks and
 submits one task per block. A task runs its block through the compiled batch
 driver (:func:`~tendonarm.sim.batch.simulate_batch`, one thread) and returns
@@ -27,7 +27,7 @@ from typing import Any
 from tendonarm.errors import ParameterError, TendonarmError
 from tendonarm.io.atomic import atomic_file, write_text_atomic
 from tendonarm.model.params import SystemParams
-from tendonarm.sweep.plan import METRICS, Run, parse_grid, plan_runs, row_of_batch
+from tendonarm.sweeps.plan import METRICS, Run, parse_grid, plan_runs, row_of_batch
 
 __all__ = ["SweepIncomplete", "run_block", "sweep"]
 
@@ -248,7 +248,7 @@ def sweep(
         wall_time_s=time.perf_counter() - started,
     )
     if out_dir is not None and figure and len(df):
-        from tendonarm.sweep.figure import plot_sweep, save_summary
+        from tendonarm.sweeps.figure import plot_sweep, save_summary
 
         save_summary(plot_sweep(df, list(grid), units=_units(base, grid)), out_dir / "summary.png")
     if lost:
