@@ -24,9 +24,9 @@ from tendonarm.bench.harness import BenchReport, Figure, package_snapshot, run_p
 __all__ = ["IN_PROCESS", "PARTS", "measure", "run_benchmarks"]
 
 #: benchmark parts in report order
-PARTS = ("closed_loop", "batch", "rls", "offline", "compile", "startup")
+PARTS = ("closed_loop", "batch", "rls", "offline", "sweep", "compile", "startup", "end_to_end")
 #: the parts measured inside one Python process
-IN_PROCESS = ("closed_loop", "batch", "rls", "offline")
+IN_PROCESS = ("closed_loop", "batch", "rls", "offline", "sweep")
 
 
 def measure(
@@ -61,6 +61,10 @@ def measure(
             figures += ident_bench.bench_offline(quick, progress)
         else:
             notes.append("tendonarm.ident.offline is not available: fits not measured")
+    if "sweep" in parts:
+        from tendonarm.bench import scale_bench
+
+        figures += scale_bench.bench_sweep(quick, progress)
     return figures, notes
 
 
@@ -110,7 +114,7 @@ def run_benchmarks(
     with package_snapshot() as env:
         if "compile" in parts:
             report.add(*loop_bench.bench_compile(quick, progress, env))
-        elif isolated and (inproc or "startup" in parts):
+        elif isolated and (inproc or "startup" in parts or "end_to_end" in parts):
             with step("compiling the kernels of the frozen copy (not measured)", progress):
                 run_probe("compile", env=env)
         if inproc:
@@ -136,6 +140,10 @@ def run_benchmarks(
             report.figures[0:0] = figures
         if "startup" in parts:
             report.add(*loop_bench.bench_startup(quick, progress, env))
+        if "end_to_end" in parts:
+            from tendonarm.bench import scale_bench
+
+            report.add(*scale_bench.bench_end_to_end(quick, progress, env))
     if isolated:
         report.notes.append(
             "measured on a frozen copy of the sources with its own kernel cache (compiled once "

@@ -21,7 +21,8 @@ __all__ = ["bench"]
     "only",
     multiple=True,
     metavar="PART",
-    help="Run only these parts (repeatable): closed_loop, batch, rls, offline, compile, startup.",
+    help="Run only these parts (repeatable): closed_loop, batch, rls, offline, sweep, compile, "
+    "startup, end_to_end.",
 )
 @click.option(
     "--batch-runs",
