@@ -21,7 +21,7 @@ from tendonarm.errors import LogFormatError
 from tendonarm.io.columnar import LogReader, log_file
 from tendonarm.sim.result import SimulationResult
 
-__all__ = ["LoggedResult", "load"]
+__all__ = ["LoggedResult", "load", "read_log_folder"]
 
 
 class LoggedResult(SimulationResult):
@@ -175,3 +175,83 @@ def load(directory: str | Path) -> LoggedResult:
         The folder holds no log, or its files are unreadable.
     """
     return LoggedResult(directory)
+
+
+def read_log_folder(
+    directory: str | Path,
+    time: str = "time",
+    angle: str = "q_meas_1",
+    torque: str = "tau_ext_meas_1",
+    *,
+    degrees: bool = False,
+    resample: bool = False,
+    rtol: float | None = None,
+):
+    """An identification :class:`~tendonarm.io.logs.Log` from a folder ``simulate`` wrote.
+
+    Reads only the three columns (Parquet or CSV) and checks them as
+    :func:`~tendonarm.io.logs.read_log` checks a CSV file: finite, enough
+    samples, uniform sampling (or ``resample``), angle and torque not constant.
+
+    Parameters
+    ----------
+    directory : str or Path
+    time, angle, torque : str
+        Channel names: time [s], the measured joint angle [rad] and the measured
+        external torque [Nm] (default joint 1's).
+    degrees, resample, rtol
+        As in :func:`~tendonarm.io.logs.read_log`.
+
+    Raises
+    ------
+    LogFormatError
+        One line naming the problem and what to do.
+    """
+    from tendonarm.io.logs import MIN_SAMPLES, SAMPLING_RTOL, Log, check_uniform, resample_uniform
+
+    res = load(directory)
+    for role, name in (("angle", angle), ("torque", torque)):
+        if name not in res.channels:
+            shown = ", ".join(c for c in res.channels if c.startswith(("q", "tau")))
+            raise LogFormatError(
+                f"{res.path}: channel {name!r} ({role}) not found; choose one of {shown} "
+                f"with --{role}"
+            )
+    if time != "time":
+        raise LogFormatError(f"{res.path}: the time column of a simulate log is 'time'")
+    block = res._reader.columns(["time", angle, torque])
+    t, q, tau = block[:, 0], block[:, 1], block[:, 2]
+    bad = ~np.isfinite(block).all(axis=1)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise LogFormatError(f"{res.path}: row {i + 1} holds NaN or inf; the run diverged there")
+    if t.size < MIN_SAMPLES:
+        raise LogFormatError(
+            f"{res.path} has only {t.size} samples; at least {MIN_SAMPLES} are needed"
+        )
+    if degrees:
+        q = np.deg2rad(q)
+    resampled = False
+    try:
+        check_uniform(t, SAMPLING_RTOL if rtol is None else rtol, what=str(res.path))
+    except LogFormatError:
+        if not resample:
+            raise
+        t, q, tau = resample_uniform(t, q, tau)
+        resampled = True
+    for name, x, unit in ((angle, q, "rad"), (torque, tau, "Nm")):
+        if float(np.ptp(x)) == 0.0:
+            raise LogFormatError(
+                f"{res.path}: channel {name!r} is constant ({x[0]:.6g} {unit}): no excitation, "
+                "Ke and De cannot be identified from it"
+            )
+    return Log(
+        t=t,
+        q=q,
+        tau=tau,
+        path=res.path,
+        columns=(time, angle, torque),
+        header=("time", *res.channels),
+        resampled=resampled,
+        n_raw=int(block.shape[0]),
+    )
