@@ -101,8 +101,9 @@ def _merge(out: Path, plan: list[Run], done: dict[str, dict], meta: dict) -> lis
         _write_rows(out / RESULTS, _uniform(rows), meta)
     parts = out / PARTS
     if parts.is_dir():
-        for f in parts.glob("*.parquet"):
-            f.unlink()
+        for f in parts.iterdir():  # the saved blocks, and temporary files of a killed sweep
+            if f.is_file():
+                f.unlink()
         with contextlib.suppress(OSError):
             parts.rmdir()
     return [done[r.run_id] for r in plan if r.run_id in done]
@@ -283,7 +284,7 @@ def _execute(base, todo, duration, workers, scheduler, out_dir, done, progress, 
 
     from tendonarm.sim.startup import announce_compilation
 
-    if scheduler is None:
+    if scheduler is None and progress:
         announce_compilation("sweep")  # the local workers share this machine's cache
     client, cluster = _client(workers, scheduler)
     lost: list[Run] = []
