@@ -69,3 +69,12 @@ def test_cold_cache_is_announced_and_a_warm_one_is_not(tmp_path):
     warm = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert warm.stdout.strip() == "False" and MESSAGE not in warm.stderr
     assert cold_kernels() == []  # loaded in this process
+
+
+def test_same_seed_gives_a_byte_identical_parquet_log(tmp_path):
+    for name in ("a", "b"):
+        r = _run("simulate", "arm1x2", "--duration", "0.5", "--seed", "3", "--out", name,
+                 "--no-figures", "--quiet", cwd=tmp_path)  # fmt: skip
+        assert r.returncode == 0, r.stderr
+    a, b = ((tmp_path / k / "log.parquet").read_bytes() for k in "ab")
+    assert len(a) > 10_000 and a == b

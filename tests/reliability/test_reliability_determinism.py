@@ -87,6 +87,8 @@ def test_compiled_and_plain_python_cli_runs_agree(runs, tmp_path, key, name, dur
         "p",
         "--no-figures",
         "--quiet",
+        "--format",
+        "csv",
         cwd=tmp_path,
         env={"NUMBA_DISABLE_JIT": "1"},
     )

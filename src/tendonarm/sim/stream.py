@@ -151,8 +151,11 @@ class LogSink:
         if self.writer is None:  # a run of zero chunks cannot happen (n_steps >= 1)
             raise ParameterError("nothing was simulated")
         self.close()
+        from tendonarm._jit import is_compiled
+
         self.meta = {
             **meta,
+            "compiled": is_compiled(),
             "log_every": self.log_every,
             "logged_rows": self.writer.rows,
             "format": self.fmt,
@@ -163,7 +166,6 @@ class LogSink:
 
     def figure_result(self):
         """The envelope of every channel as a :class:`SimulationResult` (for the figures)."""
-        from tendonarm._jit import is_compiled
         from tendonarm.sim.result import SimulationResult
 
         if self.envelope is None:
@@ -175,7 +177,7 @@ class LogSink:
             channels=self.names,
             units=self.units,
             params=self.params,
-            meta={**self.meta, "compiled": is_compiled(), "envelope_bucket": self.envelope.bucket},
+            meta={**self.meta, "envelope_bucket": self.envelope.bucket},
         )
 
 
