@@ -29,6 +29,8 @@ REQUIRED = (
     "ls_fit_ms",
     "compile_cold_s",
     "compile_cached_s",
+    "sweep_overhead_ratio",
+    "simulate_end_to_end_realtime_factor",
 )
 
 

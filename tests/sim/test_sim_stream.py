@@ -127,3 +127,31 @@ def test_envelope_keeps_every_extreme_in_order():
     short = Envelope(10, 1)
     short.add(t[:10], x[:10, :1])
     np.testing.assert_array_equal(short.result()[1], x[:10, :1])
+
+
+def test_a_figure_from_the_envelope_looks_like_the_one_from_the_full_log():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from tendonarm.plotting import plot_tensions, plot_tracking
+
+    p = tendonarm.make("arm1x2").with_changes(
+        **{"reference.excitation_std": 0.05, "reference.kind": "sine", "reference.period": 2.0}
+    )
+    full = simulate(p, duration=60.0)
+    env = Envelope(full.n_steps, len(full.channels))
+    env.add(full.time, full.data)
+    t, d = env.result()
+    small = SimulationResult(t, d, full.channels, full.units, full.params, full.meta)
+    assert small.n_steps <= 2000 < full.n_steps
+
+    def pixels(fig):
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        return np.asarray(canvas.buffer_rgba())[..., :3].astype(int)
+
+    a, b = pixels(plot_tracking(full)), pixels(plot_tracking(small))
+    differ = np.abs(a - b).max(axis=2) > 64
+    assert differ.mean() < 0.005  # the same picture, up to anti-aliasing
+    # dashed lines over a dense band differ in their dash phase; the extremes do not
+    fa, fb = plot_tensions(full), plot_tensions(small)
+    assert [x.get_ylim() for x in fa.axes] == [x.get_ylim() for x in fb.axes]
