@@ -114,7 +114,7 @@ def simulate(
     progress: bool = False,
     chunk_seconds: float = 1.0,
     sink=None,
-):
+) -> SimulationResult:
     """Simulate ``params`` for ``duration`` seconds under the layered controller.
 
     Parameters
@@ -147,7 +147,7 @@ def simulate(
     Returns
     -------
     SimulationResult
-        (or what ``sink.finish`` returns)
+        With ``sink``: what ``sink.finish`` returns (the streamed run's envelope).
 
     Raises
     ------

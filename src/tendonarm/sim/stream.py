@@ -165,19 +165,23 @@ class LogSink:
         return self.figure_result()
 
     def figure_result(self):
-        """The envelope of every channel as a :class:`SimulationResult` (for the figures)."""
+        """The envelope of every channel as a :class:`SimulationResult` (for the figures).
+
+        Without an envelope (``envelope=False``) it holds no samples.
+        """
         from tendonarm.sim.result import SimulationResult
 
-        if self.envelope is None:
-            return None
-        t, d = self.envelope.result()
+        if self.envelope is None:  # no figures: a result without samples
+            t, d = np.zeros(0), np.zeros((0, len(self.names)))
+        else:
+            t, d = self.envelope.result()
         return SimulationResult(
             time=t,
             data=d,
             channels=self.names,
             units=self.units,
             params=self.params,
-            meta={**self.meta, "envelope_bucket": self.envelope.bucket},
+            meta={**self.meta, "envelope_bucket": self.envelope.bucket if self.envelope else 0},
         )
 
 
