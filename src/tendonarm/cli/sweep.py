@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import click
@@ -64,18 +65,27 @@ def sweep(
     os.environ.setdefault("ARROW_DEFAULT_MEMORY_POOL", "system")
     from tendonarm.sweeps import sweep as run
 
-    df = run(
-        source,
-        list(grid),
-        seeds=seeds,
-        duration=duration,
-        workers=workers,
-        scheduler=scheduler,
-        out=out,
-        progress=not quiet,
-        block_size=block_size,
-        figure=not no_figure,
-    )
+    try:
+        df = run(
+            source,
+            list(grid),
+            seeds=seeds,
+            duration=duration,
+            workers=workers,
+            scheduler=scheduler,
+            out=out,
+            progress=not quiet,
+            block_size=block_size,
+            figure=not no_figure,
+        )
+    except KeyboardInterrupt:
+        # unlike other commands a sweep keeps what it finished: say so, and how to resume
+        click.echo(
+            f"interrupted; the finished runs are saved in {out}, run the same command to "
+            "complete the sweep",
+            err=True,
+        )
+        sys.exit(130)
     if not quiet:
         n_div = int(df["diverged"].sum())
         a = df.attrs
