@@ -164,3 +164,10 @@ def test_cli_sweep_killed_half_way_resumes(tmp_path):
     assert f"{24 - 2 * kept} simulated now, {2 * kept} found" in again.stdout
     table = pq.read_table(tmp_path / "out" / "results.parquet")
     assert table.num_rows == 24 and len(set(table.column("run_id").to_pylist())) == 24
+
+
+def test_a_grid_key_without_effect_is_refused():
+    free = tendonarm.make("arm1x2").with_changes(**{"environment.kind": "none"})
+    with pytest.raises(ParameterError, match="has no effect"):
+        parse_grid(free, {"environment.Ke": [1.0, 2.0]})
+    assert parse_grid(free, {"environment.kind": ["joint"], "environment.Ke": [1.0]})

@@ -130,6 +130,16 @@ def parse_grid(base: SystemParams, grid: dict[str, Any] | list[str]) -> dict[str
         if key == "seed":
             raise ParameterError("seed is not a grid key; use --seeds N")
         old = _current(base, key)
+        if (
+            key.startswith("environment.")
+            and key != "environment.kind"
+            and base.environment.kind == "none"
+            and "environment.kind" not in grid
+        ):
+            raise ParameterError(
+                f"--grid {key} has no effect: the scenario touches no environment "
+                "(environment.kind = 'none')"
+            )
         values = list(values) if isinstance(values, list | tuple | np.ndarray) else [values]
         if not values:
             raise ParameterError(f"--grid {key} has no values")
