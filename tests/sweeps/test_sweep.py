@@ -26,7 +26,7 @@ ONLINE = {"environment.Ke": KE, "controller.env_compensation": ["online"]}
 @pytest.fixture(scope="module")
 def cluster():
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as c:  # fmt: skip
+                      dashboard_address=":0") as c:  # fmt: skip
         yield c
 
 
@@ -96,7 +96,7 @@ def test_killing_a_worker_loses_no_finished_row(tmp_path):
     and the rerun runs only what is missing (none, if dask moved the block to the other)."""
     grid = {"environment.Ke": list(np.linspace(1.0, 9.0, 24))}
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as c, Client(c) as client:  # fmt: skip
+                      dashboard_address=":0") as c, Client(c) as client:  # fmt: skip
         victim = _worker_pids(client)[0]
         parts = tmp_path / ".parts"
         saved: dict[str, bytes] = {}
