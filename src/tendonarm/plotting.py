@@ -285,11 +285,17 @@ def save_simulation_figures(res, directory: str | Path) -> list[Path]:
     import gc
 
     paths = []
-    for name, draw in figs.items():
-        paths.append(save_figure(draw(res), directory / name))
-        # a Figure is a web of reference cycles: collect it (and its rendered canvas) now,
-        # so that the figures of a run never hold more memory than one of them
-        gc.collect()
+    # a Figure is a web of reference cycles that only the collector frees: collect each one
+    # (and its rendered canvas) once saved, so that the figures of a run never hold more
+    # memory than one of them. Freezing what exists first (numba, matplotlib: a million
+    # objects) makes each collection scan only the figure's objects (ms, not 0.2 s).
+    gc.freeze()
+    try:
+        for name, draw in figs.items():
+            paths.append(save_figure(draw(res), directory / name))
+            gc.collect()
+    finally:
+        gc.unfreeze()
     return paths
 
 
