@@ -26,8 +26,8 @@ from tendonarm.bench.harness import Baseline, Figure, package_snapshot
 __all__ = ["bench_end_to_end", "bench_sweep"]
 
 
-def _run(cmd: list[str], cwd: str, env: dict[str, str]) -> tuple[float, float]:
-    """Wall time [s] and peak resident memory [MB] of one process."""
+def _run(cmd: list[str], cwd: str, env: dict[str, str]) -> tuple[float, float, float]:
+    """Wall time [s], peak resident memory [MB] and CPU time [s] of one process."""
     t0 = time.perf_counter()
     proc = subprocess.Popen(
         cmd,
@@ -42,7 +42,7 @@ def _run(cmd: list[str], cwd: str, env: dict[str, str]) -> tuple[float, float]:
     err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd[2:])} failed: {err.strip()[-300:]}")
-    return wall, usage.ru_maxrss / 1024.0
+    return wall, usage.ru_maxrss / 1024.0, usage.ru_utime + usage.ru_stime
 
 
 def bench_end_to_end(
@@ -63,19 +63,20 @@ def bench_end_to_end(
         tempfile.TemporaryDirectory(prefix="tendonarm-bench-") as tmp,
     ):
         _run([*cmd, "--duration", "1", "--out", "warm"], tmp, env)  # loads the kernels once
-        a = [_run([*cmd, "--duration", f"{short:g}", "--out", "a"], tmp, env)[0]]
-        b = [_run([*cmd, "--duration", f"{short + 60:g}", "--out", "b"], tmp, env)[0]]
-        for _ in range(reps - 1):
-            a.append(_run([*cmd, "--duration", f"{short:g}", "--out", "a"], tmp, env)[0])
-            b.append(_run([*cmd, "--duration", f"{short + 60:g}", "--out", "b"], tmp, env)[0])
+        a, b = [], []
+        for _ in range(reps):
+            a.append(_run([*cmd, "--duration", f"{short:g}", "--out", "a"], tmp, env))
+            b.append(_run([*cmd, "--duration", f"{short + 60:g}", "--out", "b"], tmp, env))
         if not quick:
-            wall, rss = _run([*cmd, "--duration", "600", "--out", "long"], tmp, env)
+            wall, rss, _ = _run([*cmd, "--duration", "600", "--out", "long"], tmp, env)
             size = (Path(tmp) / "long" / "log.parquet").stat().st_size / 1e6
             note = (
                 f"; --duration 600: {wall:.1f} s wall, peak RSS {rss:.0f} MB, "
                 f"log.parquet {size:.0f} MB (targets 20 s, 300 MB, 150 MB)"
             )
-    extra = max(min(b) - min(a), 1e-3)
+    extra = max(min(r[0] for r in b) - min(r[0] for r in a), 1e-3)
+    # on a shared machine the wall times carry the other users' load; the CPU time does not
+    extra_cpu = min(r[2] for r in b) - min(r[2] for r in a)
     return [
         Figure(
             "simulate_end_to_end_realtime_factor",
@@ -87,10 +88,16 @@ def bench_end_to_end(
             higher_is_better=True,
             target=60.0,
             baselines=(
-                Baseline("simulate_short_s", min(a), f"`--duration {short:g}` wall time"),
-                Baseline("simulate_long_s", min(b), f"`--duration {short + 60:g}` wall time"),
+                Baseline(
+                    "simulate_short_s", min(r[0] for r in a), f"`--duration {short:g}` wall time"
+                ),
+                Baseline(
+                    "simulate_long_s",
+                    min(r[0] for r in b),
+                    f"`--duration {short + 60:g}` wall time",
+                ),
             ),
-            note=f"60 s more cost {extra:.2f} s" + note,
+            note=f"60 s more cost {extra:.2f} s wall, {extra_cpu:.2f} s CPU" + note,
         )
     ]
 
