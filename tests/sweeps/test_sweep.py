@@ -96,8 +96,9 @@ def test_killing_a_worker_loses_no_finished_row(tmp_path):
     and the rerun runs only what is missing (none, if dask moved the block to the other)."""
     grid = {"environment.Ke": list(np.linspace(1.0, 9.0, 24))}
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=":0") as c, Client(c) as client:  # fmt: skip
-        victim = _worker_pids(client)[0]
+                      dashboard_address=":0") as c:  # fmt: skip
+        with Client(c) as client:
+            victim = _worker_pids(client)[0]
         parts = tmp_path / ".parts"
         saved: dict[str, bytes] = {}
 
@@ -122,7 +123,8 @@ def test_killing_a_worker_loses_no_finished_row(tmp_path):
             ran = None
         killer.join()
         assert saved, "the sweep finished before a worker could be killed"
-        assert victim not in _worker_pids(client)  # it really died (the nanny started another)
+        with Client(c) as client:  # it really died (the nanny started another)
+            assert victim not in _worker_pids(client)
         rerun = tendonarm.sweep("arm1x2", grid, duration=8.0, scheduler=c.scheduler_address,
                                 out=tmp_path, block_size=2, figure=False)  # fmt: skip
     assert len(rerun) == 24 and rerun["run_id"].is_unique

@@ -118,7 +118,12 @@ def _uniform(rows: list[dict]) -> list[dict]:
 
 
 def _client(workers: int | None, scheduler: str | None):
-    """A dask client: of a new LocalCluster of ``workers`` processes, or at ``scheduler``."""
+    """``(client, cluster)``: of a new LocalCluster of ``workers`` processes, or at ``scheduler``.
+
+    ``cluster`` is None for a client of a running scheduler and False when the
+    client is this process's own default client of that scheduler (reused, since
+    two synchronous clients of one process can trip over each other's event loop).
+    """
     import logging
 
     from distributed import Client, LocalCluster
@@ -126,8 +131,16 @@ def _client(workers: int | None, scheduler: str | None):
     if scheduler is not None:
         if workers is not None:
             raise ParameterError("give --workers (a local cluster) or --scheduler, not both")
+        try:  # this process's own client of that scheduler, if it has one (not closed after)
+            from distributed import default_client
+
+            mine = default_client()
+            if mine.scheduler.address == scheduler and mine.status == "running":
+                return mine, False
+        except ValueError:
+            pass
         try:
-            return Client(scheduler, timeout="10s"), None
+            return Client(scheduler, timeout="10s", set_as_default=False), None
         except (OSError, TimeoutError) as exc:
             raise ParameterError(
                 f"cannot reach the dask scheduler at {scheduler} ({exc}); start one with "
@@ -146,7 +159,7 @@ def _client(workers: int | None, scheduler: str | None):
         dashboard_address=":0",
         silence_logs=logging.ERROR,
     )
-    return Client(cluster), cluster
+    return Client(cluster, set_as_default=False), cluster
 
 
 def _n_slots(client) -> int:
@@ -302,7 +315,7 @@ def _execute(base, todo, duration, workers, scheduler, out_dir, done, progress, 
             from tqdm.auto import tqdm
 
             bar = tqdm(total=len(todo), unit="run", desc=f"sweep {base.name}", file=sys.stderr)
-        for fut in as_completed(futures):
+        for fut in as_completed(futures, loop=client.loop):
             b = futures[fut]
             try:
                 rows = fut.result()
@@ -320,8 +333,9 @@ def _execute(base, todo, duration, workers, scheduler, out_dir, done, progress, 
     finally:
         if bar is not None:
             bar.close()
-        client.close()
-        if cluster is not None:
+        if cluster is not False:  # False: the caller's client, left open
+            client.close()
+        if cluster:
             cluster.close()
     return lost
 
