@@ -35,16 +35,16 @@ def _write_png(fig, path: Path) -> None:
 def _read_simulate_folder(folder: Path):
     """The measured contact channels of a ``tendonarm simulate`` output folder.
 
-    Reads ``log.json`` (the environment and the channel names) and ``log.csv``:
+    Reads ``log.json`` (the environment and the channel names) and the log
+    (``log.parquet`` or ``log.csv``, through :func:`tendonarm.sim.logged.read_log_folder`):
     for a joint contact the measured angle ``q_meas_<j>`` and torque
     ``tau_ext_meas_<j>`` of the contact joint (sign-flipped for a contact on the
     negative side, so that the contact is entered towards +q); for a Cartesian
     object the measured normal force ``F_n_meas`` and the ``penetration``.
-    Returns ``(t, q, tau, columns, T)``. (The one place that knows the folder's
-    layout: the Parquet logs of the sweep module are to be read here too.)
+    Returns ``(t, q, tau, columns, data)``.
     """
     from tendonarm.errors import LogFormatError
-    from tendonarm.io.logs import read_log
+    from tendonarm.sim.logged import read_log_folder
 
     side_car = folder / "log.json"
     if not side_car.is_file():
@@ -76,7 +76,7 @@ def _read_simulate_folder(folder: Path):
             f"{side_car}: the {kind} contact needs the channels {', '.join(missing)}, which this "
             "log does not have"
         )
-    data = read_log(folder / "log.csv", time_col, angle, torque)
+    data = read_log_folder(folder, time_col, angle, torque)
     return data.t, sign * data.q, sign * data.tau, (time_col, angle, torque), data
 
 

@@ -13,7 +13,7 @@ import numpy as np
 from tendonarm._jit import jit_hot
 from tendonarm.model.params import SensorParams
 
-__all__ = ["draw_force_noise", "quantize", "sensor_noise"]
+__all__ = ["SensorNoiseStream", "draw_force_noise", "quantize", "sensor_noise"]
 
 
 @jit_hot
@@ -50,6 +50,54 @@ def draw_force_noise(
     )
 
 
+class SensorNoiseStream:
+    """Every sensor's noise of a run, drawn a block at a time (:func:`sensor_noise`'s rows).
+
+    A generator's stream does not depend on how its draws are split, so
+    ``draw(n1)`` then ``draw(n2)`` gives the rows ``sensor_noise(..., n1 + n2)``
+    gives: a streamed run then needs no noise array of its whole duration.
+
+    Parameters
+    ----------
+    sensors : SensorParams
+    N : int
+        Number of joints.
+    rng : int, numpy.random.Generator or None
+        Seed or generator of the force sensor's noise.
+    seed : int
+        Seed of the joint encoders' noise (its own generator).
+    """
+
+    def __init__(self, sensors: SensorParams, N: int, rng=None, seed: int = 0):
+        self.sensors = sensors
+        self.N = N
+        self._gen = np.random.default_rng(rng)
+        enc = sensors.joint_encoder_noise > 0.0
+        self._enc_gen = np.random.default_rng([seed, 1]) if enc else None
+
+    def draw(self, n_steps: int) -> np.ndarray:
+        """The next ``n_steps`` rows, shape (n_steps, 2N + 1) (see :func:`sensor_noise`).
+
+        Parameters
+        ----------
+        n_steps : int
+            Number of control periods.
+
+        Returns
+        -------
+        ndarray, shape (n_steps, 2N + 1)
+            Force noise as torque [Nm] (N), as normal force [N] (1), encoder noise [rad] (N).
+        """
+        N, s = self.N, self.sensors
+        torque = draw_force_noise(s, n_steps, N, rng=self._gen)
+        out = np.zeros((n_steps, 2 * N + 1))
+        out[:, :N] = torque
+        out[:, N] = torque[:, 0] / s.force_lever
+        if self._enc_gen is not None:
+            out[:, N + 1 :] = self._enc_gen.standard_normal((n_steps, N)) * s.joint_encoder_noise
+        return out
+
+
 def sensor_noise(
     sensors: SensorParams, n_steps: int, N: int, rng=None, seed: int = 0
 ) -> np.ndarray:
@@ -60,13 +108,22 @@ def sensor_noise(
     the normal force ``F_n`` of a task-space contact (1) and the joint
     encoders' white noise [rad] (N; ``joint_encoder_noise``, drawn from its
     own generator seeded by ``seed`` so that switching it on leaves the other
-    draws as they were).
+    draws as they were). :class:`SensorNoiseStream` draws the same rows a
+    block at a time.
+
+    Parameters
+    ----------
+    sensors : SensorParams
+    n_steps : int
+    N : int
+        Number of joints.
+    rng : int, numpy.random.Generator or None
+        Seed or generator of the force sensor's noise.
+    seed : int
+        Seed of the joint encoders' noise.
+
+    Returns
+    -------
+    ndarray, shape (n_steps, 2N + 1)
     """
-    torque = draw_force_noise(sensors, n_steps, N, rng=rng)
-    out = np.zeros((n_steps, 2 * N + 1))
-    out[:, :N] = torque
-    out[:, N] = torque[:, 0] / sensors.force_lever
-    if sensors.joint_encoder_noise > 0.0:
-        gen = np.random.default_rng([seed, 1])
-        out[:, N + 1 :] = gen.standard_normal((n_steps, N)) * sensors.joint_encoder_noise
-    return out
+    return SensorNoiseStream(sensors, N, rng=rng, seed=seed).draw(n_steps)

@@ -200,23 +200,24 @@ class SimulationResult:
         dict
             JSON-ready; ``format`` is ``"tendonarm-log/1"``.
         """
-        import numba
-        import scipy
+        return sidecar_dict(self.params, self.channels, self.units, self.meta)
 
-        return {
-            "format": "tendonarm-log/1",
-            "time": {"column": "time", "unit": "s", "T": self.params.controller.T},
-            "channels": {c: u for c, u in zip(self.channels, self.units, strict=True)},
-            "params": self.params.to_dict(),
-            "meta": {k: v for k, v in self.meta.items() if _jsonable(v)},
-            "versions": {
-                "tendonarm": __version__,
-                "python": platform.python_version(),
-                "numpy": np.__version__,
-                "scipy": scipy.__version__,
-                "numba": numba.__version__,
-            },
-        }
+    @staticmethod
+    def load(directory: str | Path) -> SimulationResult:
+        """Open the log folder ``directory`` lazily (see :func:`tendonarm.load`).
+
+        Parameters
+        ----------
+        directory : str or Path
+            A folder written by ``tendonarm simulate`` (``log.parquet`` or ``log.csv``).
+
+        Returns
+        -------
+        SimulationResult
+        """
+        from tendonarm.sim.logged import load
+
+        return load(directory)
 
     def save(self, directory: str | Path, *, figures: bool = True) -> Path:
         """Write ``log.csv``, ``log.json`` and (optionally) ``figures/*.png`` into ``directory``.
@@ -262,6 +263,40 @@ class SimulationResult:
         from tendonarm.plotting import plot_simulation
 
         return plot_simulation(self, fig=fig)
+
+
+def sidecar_dict(params: SystemParams, channels, units, meta: dict[str, Any]) -> dict[str, Any]:
+    """The ``log.json`` content of a run: parameters, channel units, versions, run facts.
+
+    Parameters
+    ----------
+    params : SystemParams
+    channels, units : sequence of str
+        The logged channels and their units.
+    meta : dict
+        Run facts; entries that are not JSON-ready are left out.
+
+    Returns
+    -------
+    dict
+    """
+    import numba
+    import scipy
+
+    return {
+        "format": "tendonarm-log/1",
+        "time": {"column": "time", "unit": "s", "T": params.controller.T},
+        "channels": {c: u for c, u in zip(channels, units, strict=True)},
+        "params": params.to_dict(),
+        "meta": {k: v for k, v in meta.items() if _jsonable(v)},
+        "versions": {
+            "tendonarm": __version__,
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "scipy": scipy.__version__,
+            "numba": numba.__version__,
+        },
+    }
 
 
 def _jsonable(v: Any) -> bool:

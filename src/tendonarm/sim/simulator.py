@@ -19,7 +19,7 @@ from tendonarm.control.stack import (
 from tendonarm.errors import NumericalError, ParameterError
 from tendonarm.model.params import SystemParams, as_array
 from tendonarm.model.routing import stiffness_map
-from tendonarm.model.sensors import sensor_noise
+from tendonarm.model.sensors import SensorNoiseStream, sensor_noise
 from tendonarm.model.spring import ExponentialSpring
 from tendonarm.sim.kernel import PLANT_CHANNELS, run_loop
 from tendonarm.sim.plant import plant_arrays
@@ -157,6 +157,7 @@ def simulate(
     rng=None,
     progress: bool = False,
     chunk_seconds: float = 1.0,
+    sink=None,
 ) -> SimulationResult:
     """Simulate ``params`` for ``duration`` seconds under the layered controller.
 
@@ -180,10 +181,17 @@ def simulate(
         Show a progress bar (tqdm) on stderr.
     chunk_seconds : float
         The compiled loop runs in chunks of this length between progress updates.
+    sink : object, optional
+        Streams the log instead of keeping it (:class:`tendonarm.sim.stream.LogSink`):
+        the loop then writes into one chunk-long buffer, ``sink(k0, plog, clog)``
+        receives every chunk (plant and controller rows from period ``k0``) and
+        ``sink.finish(meta)`` gives the return value, so memory does not grow
+        with the duration.
 
     Returns
     -------
     SimulationResult
+        With ``sink``: what ``sink.finish`` returns (the streamed run's envelope).
 
     Raises
     ------
@@ -192,14 +200,21 @@ def simulate(
         time and the first non-finite state.
     """
     p = params if duration is None else params.replace(duration=float(duration))
-    run = prepare_run(p, open_loop_torque=open_loop_torque, x0=x0, excitation=excitation, rng=rng)
+    # a streamed run draws its noise chunk by chunk (the same numbers) and has no zero
+    # excitation of its whole duration, so that its memory does not grow with the duration;
+    # with ``rng`` given the excitation's seed is drawn after the noise, so it draws up front
+    stream = sink is not None and rng is None
+    run = prepare_run(
+        p, open_loop_torque=open_loop_torque, x0=x0, excitation=excitation, rng=rng, stream=stream
+    )
     n_steps = p.n_steps
     P, C, x, z, cs = run.P, run.C, run.x, run.z, run.cs
-    open_loop, tau_ol, noise, exc = run.open_loop, run.tau_ol, run.noise, run.excitation
+    open_loop, tau_ol = run.open_loop, run.tau_ol
     p_ch, c_ch = run.p_ch, run.c_ch
-    plog = np.zeros((n_steps, len(p_ch)))
-    clog = np.zeros((n_steps, len(c_ch)))
     chunk = max(1, round(chunk_seconds / p.controller.T))
+    rows = n_steps if sink is None else min(chunk, n_steps)
+    plog = np.zeros((rows, len(p_ch)))
+    clog = np.zeros((rows, len(c_ch)))
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -212,6 +227,7 @@ def simulate(
     try:
         for k0 in range(0, n_steps, chunk):
             k1 = min(n_steps, k0 + chunk)
+            o = k0 if sink is None else 0  # where this chunk goes in the log buffers
             status = run_loop(
                 P,
                 C,
@@ -223,16 +239,17 @@ def simulate(
                 p.sensors.motor_encoder_step,
                 open_loop,
                 tau_ol[k0:k1] if tau_ol.shape[0] > 1 else tau_ol,
-                noise[k0:k1],
-                exc[k0:k1],
+                *run.inputs(k0, k1),
                 z,
                 cs,
-                plog[k0:k1],
-                clog[k0:k1],
+                plog[o : o + k1 - k0],
+                clog[o : o + k1 - k0],
             )
             n_infeasible += int(status[2])
             if status[0] >= 0:
                 raise divergence_error(p, k0 + int(status[0]), int(status[1]))
+            if sink is not None:
+                sink(k0, plog[: k1 - k0], clog[: k1 - k0])
             if bar is not None:
                 bar.update(round((k1 - k0) * p.controller.T, 6))
     finally:
@@ -240,6 +257,8 @@ def simulate(
             bar.close()
     wall = _time.perf_counter() - started
     meta = {"n_infeasible": n_infeasible, "wall_time_s": wall, "open_loop": bool(open_loop)}
+    if sink is not None:
+        return sink.finish(meta)
     result = build_result(p, plog, clog, p_ch, c_ch, meta)
     from tendonarm.control.force_report import run_notes
 
@@ -257,7 +276,8 @@ class RunSetup:
     ``C``, ``P``: the controller's and plant's arrays; ``x`` (2N + 3M + 1,),
     ``z``, ``cs``: the plant state, the controller's filter states and memory
     (updated by the run); ``noise`` (n_steps, 2N + 1) (see ``sensor_noise``),
-    ``excitation`` (n_steps, N) [Nm];
+    or a :class:`~tendonarm.model.sensors.SensorNoiseStream` that draws it chunk
+    by chunk; ``excitation`` (n_steps, N) [Nm], or None for none;
     ``open_loop`` (0/1) and ``tau_ol`` (1 or n_steps, M) [Nm]; ``p_ch``,
     ``c_ch``: the plant's and controller's log channels (name, unit).
     """
@@ -268,24 +288,57 @@ class RunSetup:
     x: np.ndarray
     z: np.ndarray
     cs: np.ndarray
-    noise: np.ndarray
-    excitation: np.ndarray
+    noise: np.ndarray | SensorNoiseStream
+    excitation: np.ndarray | None
     open_loop: int
     tau_ol: np.ndarray
     p_ch: list
     c_ch: list
 
+    def inputs(self, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray]:
+        """The noise and excitation rows of periods ``k0 .. k1 - 1``, as the loop takes them.
+
+        Parameters
+        ----------
+        k0, k1 : int
+            First and one-past-last control period; a stream is read in order.
+
+        Returns
+        -------
+        noise : ndarray, shape (k1 - k0, 2N + 1)
+        excitation : ndarray, shape (k1 - k0, N) [Nm]
+        """
+        if isinstance(self.noise, SensorNoiseStream):
+            noise = self.noise.draw(k1 - k0)
+        else:
+            noise = self.noise[k0:k1]
+        if self.excitation is None:
+            return noise, np.zeros((k1 - k0, self.params.n_joints))
+        return noise, self.excitation[k0:k1]
+
 
 def prepare_run(
-    p: SystemParams, *, C=None, open_loop_torque=None, x0=None, excitation=None, rng=None
+    p: SystemParams,
+    *,
+    C=None,
+    open_loop_torque=None,
+    x0=None,
+    excitation=None,
+    rng=None,
+    stream: bool = False,
 ) -> RunSetup:
     """The set-up :func:`simulate` and :func:`~tendonarm.sim.batch.simulate_batch` share.
 
     ``C`` reuses controller arrays already built for ``p``'s controller; the
     other arguments are :func:`simulate`'s. The sensor noise and the
     excitation are drawn from ``rng`` (default ``p.seed``) exactly as every
-    run draws them.
+    run draws them. With ``stream`` (only with ``rng`` None) the noise is a
+    :class:`~tendonarm.model.sensors.SensorNoiseStream` and a run without
+    excitation gets ``excitation = None``: nothing of the run's length is
+    allocated (:meth:`RunSetup.inputs` gives the same rows).
     """
+    if stream and rng is not None:
+        raise ValueError("prepare_run: stream=True draws from p.seed; rng must be None")
     N, M = p.n_joints, p.n_tendons
     n_steps = p.n_steps
     C = controller_arrays(p) if C is None else C
@@ -306,12 +359,17 @@ def prepare_run(
                 f"open_loop_torque must have shape (M,) or (n_steps, M) = ({n_steps}, {M})"
             )
     gen = np.random.default_rng(p.seed if rng is None else rng)
-    noise = sensor_noise(p.sensors, n_steps, N, rng=gen, seed=p.seed)
+    if stream:
+        noise = SensorNoiseStream(p.sensors, N, rng=gen, seed=p.seed)
+    else:
+        noise = sensor_noise(p.sensors, n_steps, N, rng=gen, seed=p.seed)
     if excitation is not None:
         exc = np.asarray(excitation, dtype=np.float64)
         if exc.shape not in ((n_steps, N), (n_steps,)):
             raise ParameterError(f"excitation must have shape (n_steps, N) = ({n_steps}, {N})")
         exc = np.ascontiguousarray(exc.reshape(n_steps, N))
+    elif stream and p.reference.excitation_std <= 0.0:
+        exc = None
     else:
         # C-style generators take an int seed (srand); derive one from rng when it is given
         seed = (
