@@ -114,3 +114,14 @@ def test_an_unwritable_cache_folder_warns_once_and_the_kernels_still_run(tmp_pat
     value, path, warned = out.stdout.split()
     assert float(value) == pytest.approx(5.0 * (math.exp(187.0 * 0.01) - 1.0), rel=1e-12)
     assert path == "None" and warned == "1"  # one warning for all the module's kernels
+
+
+def test_the_cache_key_covers_every_module_a_kernel_reads_globals_from():
+    """Layout constants live in modules without kernels (control/spec.py, _layout.py): a
+    change there must start a fresh cache, since a kernel freezes the globals it reads."""
+    from tendonarm import _jit
+
+    names = {p.relative_to(_jit._PACKAGE).as_posix() for p in _jit._kernel_sources()}
+    assert {"control/stack.py", "sim/kernel.py", "_jit.py"} <= names  # kernels and this one
+    assert {"_layout.py", "control/spec.py", "model/params.py"} <= names  # imported by them
+    assert not {"cli/simulate.py", "report/html.py", "__init__.py"} & names  # no kernel reads

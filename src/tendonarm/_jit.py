@@ -8,7 +8,8 @@ compare the two.
 
 The on-disk cache lives in ``$NUMBA_CACHE_DIR`` when set (read-only
 installs), else in ``~/.cache/tendonarm/numba``, in a sub-folder named after a
-hash of the package's kernel sources (every module with an ``@jit``).
+hash of the package's kernel sources (every module with an ``@jit`` and every
+module of the package they import from, transitively).
 numba invalidates a cached kernel only when
 its own file changes, not when a kernel it calls from another module does;
 the hash makes any source change start a fresh cache instead of running a
@@ -25,6 +26,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import re
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -47,15 +49,61 @@ F = TypeVar("F", bound=Callable[..., Any])
 _PACKAGE = Path(__file__).resolve().parent
 
 
+_IMPORT = re.compile(
+    rb"^\s*(?:from\s+tendonarm((?:\.\w+)*)\s+import\s+([\w\s,()]+)|import\s+tendonarm((?:\.\w+)+))",
+    re.MULTILINE,
+)
+
+
+def _module_file(dotted: str) -> Path | None:
+    """The file of the module ``tendonarm<dotted>``, if it is one (not a package)."""
+    if not dotted:
+        return None
+    candidate = _PACKAGE.joinpath(*dotted.strip(".").split(".")).with_suffix(".py")
+    # packages' __init__ files only re-export: a kernel reads the defining module's globals
+    return candidate if candidate.is_file() else None
+
+
+def _imported_files(text: bytes) -> set[Path]:
+    """The package's modules that ``text`` imports from (``from tendonarm.x import y`` ...)."""
+    out: set[Path] = set()
+    for m in _IMPORT.finditer(text):
+        dotted = (m.group(1) or m.group(3) or b"").decode()
+        names = m.group(2).decode() if m.group(2) else ""
+        for name in re.findall(r"\w+", names):  # ``from tendonarm.a import b``: b may be a module
+            f = _module_file(f"{dotted}.{name}")
+            if f is not None:
+                out.add(f)
+        f = _module_file(dotted)
+        if f is not None:
+            out.add(f)
+    return out
+
+
+def _kernel_sources() -> list[Path]:
+    """The files whose change can change compiled code, sorted.
+
+    The modules that hold kernels, this one, and every module of the package they
+    import from, transitively: a kernel freezes the globals it reads (the controller's
+    layout constants, say) at compile time, and numba's own cache check sees only the
+    kernel's file.
+    """
+    todo = [p for p in _PACKAGE.rglob("*.py") if p.name == "_jit.py" or b"@jit" in p.read_bytes()]
+    seen: set[Path] = set()
+    while todo:
+        path = todo.pop()
+        if path not in seen:
+            seen.add(path)
+            todo.extend(_imported_files(path.read_bytes()) - seen)
+    return sorted(seen)
+
+
 @functools.cache
 def _source_hash() -> str:
-    # only the modules that hold kernels (and this one) can change compiled code
     h = hashlib.sha1()
-    for path in sorted(_PACKAGE.rglob("*.py")):
-        text = path.read_bytes()
-        if b"@jit" in text or path.name == "_jit.py":
-            h.update(path.relative_to(_PACKAGE).as_posix().encode())
-            h.update(text)
+    for path in _kernel_sources():
+        h.update(path.relative_to(_PACKAGE).as_posix().encode())
+        h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
 
