@@ -90,7 +90,10 @@ def test_bad_input_is_refused_and_divergence_is_reported():
 
 
 def test_the_step_kernels_allocate_nothing():
-    """No allocation in the compiled code the objects call (numba's NRT is not even linked)."""
+    """The kernels the objects call are compiled without numba's runtime (``_nrt=False``),
+    under which numba refuses any allocation (and does no reference counting)."""
+    import numba
+
     from tendonarm._jit import is_compiled
     from tendonarm.control.stack import controller_step_kernel
     from tendonarm.sim.steppable import plant_measure_kernel, plant_step_kernel
@@ -101,8 +104,12 @@ def test_the_step_kernels_allocate_nothing():
     plant, ctrl = tendonarm.Plant(p), tendonarm.Controller(p)
     plant.step(ctrl.step(plant.measure()))
     for kernel in (controller_step_kernel, plant_measure_kernel, plant_step_kernel):
-        assert kernel.signatures, kernel
-        for sig in kernel.signatures:
-            ir = kernel.inspect_llvm(sig)
-            assert "NRT_MemInfo_alloc" not in ir and "NRT_Allocate" not in ir, kernel
-            assert "NRT_incref" not in ir, kernel  # nor reference counting
+        assert kernel.signatures, kernel  # compiled for the objects' arguments
+        assert kernel.targetoptions["_nrt"] is False, kernel
+
+    @numba.njit(_nrt=False)
+    def allocates(n):
+        return np.empty(n).sum()
+
+    with pytest.raises(numba.core.errors.TypingError):
+        allocates(3)
