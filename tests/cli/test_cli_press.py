@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 import subprocess
 import sys
 from pathlib import Path
@@ -10,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import tendonarm
 from tendonarm.cli import cli
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "press_object.toml"
@@ -25,12 +25,10 @@ def _run(args, cwd):
     )
 
 
-def _mean_force(log: Path, t0: float) -> float:
-    with log.open() as fh:
-        rows = list(csv.DictReader(fh))
-    t = np.array([float(r["time"]) for r in rows])
-    F = np.array([float(r["F_n"]) for r in rows])
-    return float(F[t >= t0].mean())
+def _mean_force(folder: Path, t0: float) -> float:
+    res = tendonarm.load(folder)  # the log.parquet simulate wrote
+    F = np.asarray(res["F_n"], dtype=float).ravel()
+    return float(F[np.asarray(res.time) >= t0].mean())
 
 
 @pytest.mark.parametrize(("estimate", "tolerance"), [("sensor", 0.05), ("observer", 0.10)])
@@ -43,7 +41,7 @@ def test_the_example_presses_with_its_reference(tmp_path, estimate, tolerance):
     p = _run(["simulate", str(scenario), "--out", "out", "--no-figures", "--quiet"], tmp_path)
     assert p.returncode == 0, p.stderr
     # the last 2 s of the 8 s run: within 5 % (sensor) / 10 % (observer) of 2 N
-    F = _mean_force(tmp_path / "out" / "log.csv", 6.0)
+    F = _mean_force(tmp_path / "out", 6.0)
     assert abs(F - 2.0) < tolerance * 2.0, F
 
 

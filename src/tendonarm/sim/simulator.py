@@ -258,12 +258,13 @@ def simulate(
     wall = _time.perf_counter() - started
     meta = {"n_infeasible": n_infeasible, "wall_time_s": wall, "open_loop": bool(open_loop)}
     if sink is not None:
-        return sink.finish(meta)
-    result = build_result(p, plog, clog, p_ch, c_ch, meta)
-    from tendonarm.control.force_report import run_notes
+        result = sink.finish(meta)  # with the notes of the whole run
+    else:
+        from tendonarm.control.force_report import run_notes
 
-    result.meta["notes"] = notes = run_notes(result) if not open_loop else []
-    for note in notes:
+        result = build_result(p, plog, clog, p_ch, c_ch, meta)
+        result.meta["notes"] = run_notes(result) if not open_loop else []
+    for note in result.meta["notes"]:
         if not note[0].isdigit():  # the estimator's and the force task's, not the count
             warnings.warn(note, RuntimeWarning, stacklevel=2)
     return result

@@ -104,6 +104,9 @@ class LogSink:
         self.units: tuple[str, ...] = ()
         self.keep: list[int] = []
         self._ch = None
+        from tendonarm.control.force_report import RunNotes
+
+        self.run_notes = RunNotes(params)  # the notes of the whole run, not of the kept rows
 
     def _open(self, p_ch, c_ch) -> None:
         from tendonarm.sim.simulator import _with_derived
@@ -133,6 +136,7 @@ class LogSink:
         if self.writer is None:
             self._ch = (plant_channels(p), controller_channels(p.n_joints, p.n_tendons))
             self._open(*self._ch)
+        self._add_to_notes(k0, plog, clog)
         first = (-k0) % self.log_every
         rows = slice(first, None, self.log_every)
         data, _ = _with_derived(p, plog[rows], clog[rows], *self._ch)
@@ -140,6 +144,19 @@ class LogSink:
         self.writer.write(t, data if len(self.keep) == data.shape[1] else data[:, self.keep])
         if self.envelope is not None:
             self.envelope.add(t, data)
+
+    def _add_to_notes(self, k0: int, plog: np.ndarray, clog: np.ndarray) -> None:
+        from tendonarm.sim.result import SimulationResult
+
+        p_ch, c_ch = self._ch
+        chunk = SimulationResult(
+            time=(k0 + np.arange(plog.shape[0])) * self.params.controller.T,
+            data=np.hstack([plog, clog]),
+            channels=tuple(c for c, _ in (*p_ch, *c_ch)),
+            units=tuple(u for _, u in (*p_ch, *c_ch)),
+            params=self.params,
+        )
+        self.run_notes.add(chunk)
 
     def close(self) -> None:
         """Close the log file (also after an interrupt)."""
@@ -159,6 +176,7 @@ class LogSink:
             "log_every": self.log_every,
             "logged_rows": self.writer.rows,
             "format": self.fmt,
+            "notes": [] if meta.get("open_loop") else self.run_notes.notes(),
         }
         if self.fmt == "parquet":
             self.meta["precision"] = self.precision
