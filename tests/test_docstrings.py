@@ -36,18 +36,7 @@ PACKAGES = (
 # Violations waiting for the rewrite of their module on another branch (issue #14, items
 # 1-3, branch issue14-spec): documenting them here would collide with that rewrite. Each
 # is an expected failure until then; remove the entry once its docstring complies.
-PENDING = {
-    # ControllerDesign loses filter_sections/filter_bank to the controller specification
-    "tendonarm.ControllerDesign.filter_sections": "control/design.py is rewritten (issue14-spec)",
-    "tendonarm.ControllerDesign.filter_bank": "control/design.py is rewritten (issue14-spec)",
-    "tendonarm.ControllerDesign.to_dict": "control/design.py is rewritten (issue14-spec)",
-    "tendonarm.ControllerDesign.to_table": "control/design.py is rewritten (issue14-spec)",
-    # one function for nested overrides replaces these (issue #14, item 2)
-    "tendonarm.SystemParams.replace": "params.py overrides are rewritten (issue14-spec)",
-    "tendonarm.SystemParams.with_changes": "params.py overrides are rewritten (issue14-spec)",
-    "tendonarm.SystemParams.to_dict": "params.py overrides are rewritten (issue14-spec)",
-    "tendonarm.ArmParams.from_seed_links": "its docstring line is reworded on issue14-spec",
-}
+PENDING: dict[str, str] = {}  # public names allowed to lag, with the reason (none now)
 
 # numpydoc section headers: a title line underlined with dashes
 _SECTION = re.compile(r"^(?P<title>[A-Z][A-Za-z ]+)\n-{3,}\s*$", re.MULTILINE)

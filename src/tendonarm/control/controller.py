@@ -168,7 +168,13 @@ class Controller:
         return self._l0.copy()
 
     def reset(self, q0: Any = None) -> None:
-        """Start again: filters settled at rest at ``q0`` (default: the constructor's)."""
+        """Start again: filters settled at rest at ``q0``.
+
+        Parameters
+        ----------
+        q0 : array_like, shape (N,), optional
+            Joint angles to start from [rad]; default the constructor's.
+        """
         if q0 is not None:
             self._q0 = as_array(q0).copy()
         if self._q0.shape != (self.params.n_joints,):
@@ -184,10 +190,18 @@ class Controller:
         self.n_infeasible = 0
 
     def step(self, m: Measurement) -> np.ndarray:
-        """One control period: the measurement in, the saturated motor torques out, (M,) [Nm].
+        """One control period: the measurement in, the saturated motor torques out.
 
-        ``m.t`` is the time of the sample [s] (the references are functions of
-        it); call once per control period.
+        Parameters
+        ----------
+        m : Measurement
+            The sample of this period; ``m.t`` is its time [s] (the references
+            are functions of it). Call once per control period.
+
+        Returns
+        -------
+        ndarray, shape (M,)
+            Motor torques [Nm], within the torque limit.
         """
         try:
             self._q[:] = m.q
@@ -220,7 +234,13 @@ class Controller:
         return self._log.copy()
 
     def save_state(self) -> ControllerState:
-        """A copy of everything the next step depends on."""
+        """A copy of everything the next step depends on.
+
+        Returns
+        -------
+        ControllerState
+            For :meth:`restore_state`.
+        """
         return ControllerState(
             self._z.copy(),
             self._cs.copy(),
@@ -231,7 +251,13 @@ class Controller:
         )
 
     def restore_state(self, state: ControllerState) -> None:
-        """Continue from a state of :meth:`save_state` (of a controller of the same params)."""
+        """Continue from a state of :meth:`save_state`.
+
+        Parameters
+        ----------
+        state : ControllerState
+            Saved by a controller of the same parameters.
+        """
         if state.z.shape != self._z.shape or state.cs.shape != self._cs.shape:
             raise ParameterError("the saved state belongs to a controller of another layout")
         self._z[:] = state.z

@@ -146,7 +146,13 @@ class ControllerDesign:
         return self.H.shape[1]
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict (lists and floats) with the keys of ``seed_setup.json`` where shared."""
+        """The design as JSON-ready lists and floats.
+
+        Returns
+        -------
+        dict
+            With the keys of ``tests/data/reference/seed_setup.json`` where shared.
+        """
 
         def lst(x):
             return np.asarray(x, dtype=np.float64).tolist()
@@ -177,7 +183,12 @@ class ControllerDesign:
         }
 
     def to_table(self) -> str:
-        """A readable multi-line summary (what ``tendonarm design`` prints)."""
+        """A readable multi-line summary (what ``tendonarm design`` prints).
+
+        Returns
+        -------
+        str
+        """
         N, M = self.n_joints, self.n_tendons
         S = N * (N + 1) // 2
         out = [

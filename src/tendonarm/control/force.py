@@ -1,13 +1,13 @@
 """The interaction layer's pure pieces: observer, kinematics and the force loop's logic.
 
-The force task (:class:`~tendonarm.model.params.ForceParams`, the seed's
+The force task (:class:`~tendonarm.model.params.ForceParams`, the thesis's
 Appendix B ``sp.Fref``, ``sp.Fthr``, ``cp.FKi``, ``sp.xy_marg``,
 ``sp.qmargin``) is indirect force control through the identified stiffness
 (chapter 3.5.2): the end-point reference is placed
 
     d_ref = F_ref_f / Ke_hat
 
-beyond the contact surface along ``-n`` (the seed's ``sp.xy_marg =
+beyond the contact surface along ``-n`` (the thesis's ``sp.xy_marg =
 sp.Fref / mp.Kae``), where ``F_ref_f`` is the force reference through its
 4th-order pre-filter (``frefcut``). The compensation of the contact torque
 is the environment model evaluated along that reference, ``Ke_hat d(q^d) +
@@ -148,7 +148,7 @@ def default_press_point(
 
     The point of the surface nearest to the arm's start position, moved
     along the surface towards the foot of the base's perpendicular until it
-    lies within ``fraction`` of the reach (the seed's ``mp.xye0`` =
+    lies within ``fraction`` of the reach (the thesis's ``mp.xye0`` =
     (0.2, -0.4) m is 0.447 m from the base of a 0.4455 m arm). Raises
     ``ValueError`` if the surface is beyond that reach altogether.
     """
@@ -202,7 +202,7 @@ def joint_disturbance_observer(
 
 
 def controller_model(p):
-    """``p`` with the controller's model off by ``controller.model_error`` (the seed's ``sp.wm``).
+    """``p`` with the controller's model off by ``controller.model_error`` (the thesis's ``sp.wm``).
 
     The seed perturbs the plant (``mp.ma = cp.ma (1 - 0.05 randn sp.wm)``, and
     likewise the link inertias, joint frictions, motor inertias and

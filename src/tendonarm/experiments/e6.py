@@ -1,9 +1,9 @@
 """E6 (Appendix B's interaction experiment, chapter 3.5): the 2x6 arm presses an object.
 
-The arm starts at the seed's ``sp.preq`` = (-90, 10) deg, approaches the
+The arm starts at the thesis's ``sp.preq`` = (-90, 10) deg, approaches the
 object in position control from 0.5 s, detects the contact (``sp.Fthr`` =
 1 N) and presses with ``F_ref`` = 2 N until 8 s (:mod:`tendonarm.control.force`).
-The object is the seed's ``mp.object``: a Kelvin-Voigt contact on a body of
+The object is the thesis's ``mp.object``: a Kelvin-Voigt contact on a body of
 ``mp.Me`` = 1e6 kg with ``mp.De`` = 1e6 N s/m to ground, its surface the
 plane x = 0.2 m through ``mp.xye0``. Its Ke and De are E5's joint-level
 values seen at the end of link 1 (the force sensor's lever 0.2455 m of
@@ -47,7 +47,7 @@ from tendonarm.sim import simulate
 
 __all__ = ["CONTROLLERS", "E6Result", "e6_params", "run_e6"]
 
-LEVER = 0.2455  # [m] the force sensor's lever of chapters 5-6 (the seed's cp.La(1))
+LEVER = 0.2455  # [m] the force sensor's lever of chapters 5-6 (the thesis's cp.La(1))
 KE_TRUE, DE_TRUE = 3.4490 / LEVER**2, 3.6120 / LEVER**2  # E5's truth in task space
 KE_OFF, DE_OFF = 3.7819 / LEVER**2, 3.8482 / LEVER**2  # E5's off-line estimate
 KE_OLD, DE_OLD = 1000.0, 10.0  # Table 5.3 "old"
@@ -180,7 +180,11 @@ class E6Result(ExperimentResult):
     t : ndarray
         Time [s].
     f_limits : tuple of float
-        The tension limits [f_min, f_max] [N]; ``tau_limit`` the motor torque limit [Nm].
+        The tension limits [f_min, f_max] [N].
+    tau_limit : float
+        The motor torque limit [Nm].
+    surface_x : float
+        Where the object's surface is along x [m] (for the end-point figure).
     """
 
     runs: dict[str, E6Run]
@@ -388,6 +392,10 @@ def run_e6(quick: bool = False, rng: Any = None, progress: Progress | None = Non
         Seed of the sensor noise and of the model mismatch's draws.
     progress : callable, optional
         Called with the completed fraction.
+
+    Returns
+    -------
+    E6Result
     """
     seed = seed_int(rng)
     n_total = 2 * len(CONTROLLERS) + 2

@@ -16,7 +16,7 @@ over after the start-up zeroing) must be removed first.
    torque held constant, as in a quasi-static ramp, fails this). Otherwise the log
    is one continuous contact.
 2. **Offset and noise** of the free-motion torque: median and 1.4826 MAD.
-3. **Hysteresis threshold** on the offset-corrected torque (the seed's
+3. **Hysteresis threshold** on the offset-corrected torque (the thesis's
    ``sp.Fthr``, a fixed 1 N there): contact begins above ``threshold_on`` and ends
    below ``threshold_off``. The default ``threshold_on`` is six noise standard
    deviations, at least 3 % of the 99th percentile of the corrected torque;

@@ -8,7 +8,7 @@ Three estimators, each returning an
 - :func:`fit_least_squares`: least squares on state-variable-filtered signals,
   ``tau_f = Ke q_f + De (s q)_f (- Ke q_c)`` (:mod:`tendonarm.ident.regressors`);
 - :func:`fit_recursive`: recursive least squares run over the log, on the SVF
-  regression (``"svf-rls"``) or on the seed's discrete inverted model with its
+  regression (``"svf-rls"``) or on the thesis's discrete inverted model with its
   erratum corrected (``"rls"``).
 
 The environment model is ``tau = Ke (q - q_c) + De dq``. With ``offset=False``
@@ -418,7 +418,7 @@ def fit_output_error(
 ) -> IdentificationResult:
     """Output-error fit of the environment, started from the least-squares estimate.
 
-    ``domain="angle"`` is the seed's method (MATLAB ``ident`` on the inverse
+    ``domain="angle"`` is the thesis's method (MATLAB ``ident`` on the inverse
     model): the angle is simulated from the measured torque through
     ``q = q_c + 1/(De s + Ke) tau`` and ``sum (q - q_sim)^2`` is minimized with
     :func:`scipy.optimize.least_squares` over (Ke, De[, q_c]). The simulation
@@ -597,7 +597,7 @@ def fit_recursive(
         Time [s] (uniform), angle [rad], torque [Nm].
     method : {"svf-rls", "rls"}
         ``"svf-rls"``: the continuous-time SVF regression (alpha = Ke, De directly).
-        ``"rls"``: the seed's discrete inverted model, erratum corrected,
+        ``"rls"``: the thesis's discrete inverted model, erratum corrected,
         ``q(t) = a0 q(t-1) + b0 tau(t-1)``; Ke and De follow from
         :func:`~tendonarm.ident.regressors.discrete_to_physical` and are badly
         conditioned at 1 kHz (``details["sensitivity"]``).
@@ -609,7 +609,7 @@ def fit_recursive(
         Anti-wind-up scheme of :class:`~tendonarm.ident.recursive.RecursiveLeastSquares`.
         The default ``"bounded"`` keeps exponential forgetting (so a change of the
         environment within the log is tracked at the pace Tf sets) and caps
-        ``trace(P)``; the seed's ``"conditional"`` updating skips about half of the
+        ``trace(P)``; the thesis's ``"conditional"`` updating skips about half of the
         steps for two parameters in steady state (``gamma^T P gamma`` averages
         ``n (1 - beta)``, its threshold is ``2 (1 - beta)``) and, since skipped steps
         forget nothing, tracks 2-3 times slower; ``"directional"`` forgets only

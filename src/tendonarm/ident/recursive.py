@@ -8,7 +8,7 @@ The estimator minimizes ``J(alpha, t) = 1/2 sum_i beta^(t-i) [y(i) - gamma(i)^T 
     alpha(t) = alpha(t-1) + k(t) eps(t)                               (6.1)
     P(t)     = [I - k(t) gamma(t)^T] P(t-1) / beta                    (6.3)
 
-Erratum (5.4): the seed's chapter 5 writes ``k(t-1)`` in the covariance update;
+Erratum (5.4): the thesis's chapter 5 writes ``k(t-1)`` in the covariance update;
 the correct gain is ``k(t)``, as in its own (6.3).
 
 Numerics. In floating point (6.3) loses symmetry and positive definiteness over
@@ -28,7 +28,7 @@ P grows like beta^-t in the directions that are not excited (6.2.2); when the
 excitation returns, the huge gain makes the estimate jump.
 
 - ``"none"``: plain exponential forgetting (for comparison).
-- ``"conditional"``: the seed's conditional updating: alpha and P are updated
+- ``"conditional"``: the thesis's conditional updating: alpha and P are updated
   only when ``gamma^T P gamma > 2 (1 - beta)`` (6.12); otherwise both are kept
   and the step is counted as skipped.
 - ``"directional"``: directional forgetting (Kulhavy 1987; Bittanti, Bolzern &
@@ -97,7 +97,7 @@ def forgetting_factor(Tf: float, T: float) -> float:
 
     Examples
     --------
-    Table 5.1 of the seed (T = 1 ms):
+    Table 5.1 of the thesis (T = 1 ms):
 
     >>> [round(forgetting_factor(Tf, 1e-3), 4) for Tf in (0.1, 1.0, 10.0)]
     [0.99, 0.999, 0.9999]
@@ -535,7 +535,7 @@ class RecursiveLeastSquares:
         Initial covariance: a scalar means ``P0 * I`` (the seed: 1e-3); a matrix
         must be symmetric positive definite.
     alpha0 : array_like, shape (n,), optional
-        Initial estimate (default zeros; the seed starts from the off-line result).
+        Initial estimate (default zeros; the thesis starts from the off-line result).
     windup : {"conditional", "directional", "bounded", "none"}
         Anti-wind-up scheme (module docstring).
     P_max : float, optional

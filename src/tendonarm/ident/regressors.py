@@ -37,9 +37,9 @@ Two linear-in-the-parameters forms of the Kelvin-Voigt contact
 
        q(t) = a0 q(t-1) + (1 - a0)/Ke tau(t-1),    a0 = exp(-Ke T / De),
 
-   (the seed writes ``b0 = 1/De`` and ``tau(t)``: dimensionally wrong). With an
+   (the thesis writes ``b0 = 1/De`` and ``tau(t)``: dimensionally wrong). With an
    offset, ``q - q_c`` obeys the same law, adding the regressor 1 with
-   coefficient ``(1 - a0) q_c``. At T = 1 ms and the seed's environment
+   coefficient ``(1 - a0) q_c``. At T = 1 ms and the thesis's environment
    (Ke = 3.78, De = 3.85) ``a0 = 0.99902``, and ``Ke = (1 - a0)/b0`` is badly
    conditioned: its relative condition number ``a0 / (1 - a0)`` is about 1000,
    so a 1e-5 error in a0 is a 1 % error in Ke (:func:`discrete_sensitivity`).

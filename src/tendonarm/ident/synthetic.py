@@ -141,13 +141,13 @@ def synthetic_contact_log(
     duration : float
         Length of the log [s].
     T : float
-        Sample time [s] (1 ms: the seed's 1 kHz).
+        Sample time [s] (1 ms: the thesis's 1 kHz).
     snr_db : float or None
         Signal-to-noise ratio of the torque [dB]: ``10 log10(var(tau) / var(noise))``
         with ``var(tau)`` the variance of the noise-free torque (its static preload
         is not counted as signal). None: no noise.
     encoder_step : float
-        Quantization step of the angle [rad] (2 pi / 40000: the seed's joint
+        Quantization step of the angle [rad] (2 pi / 40000: the thesis's joint
         encoder); 0 for an ideal encoder. The angle is rounded to the nearest step.
     excitation : {"multisine", "random"}
         ``"multisine"``: periodic multisine with equal-amplitude lines on the grid

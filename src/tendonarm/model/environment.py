@@ -7,13 +7,13 @@ Sign convention: ``tau_ext`` is the torque the arm exerts on the environment
     tau_ext = Ke (q - q_c) + De dq    while q > q_c,   0 otherwise,
 
 which is exactly the model identified in chapters 5 and 6. Note that a
-Kelvin-Voigt contact can pull while leaving the surface quickly; the seed's
+Kelvin-Voigt contact can pull while leaving the surface quickly; the thesis's
 model does too, and identification relies on it, so it is kept.
 
 In task space the contact acts along the surface normal ``n`` (pointing out
 of the surface, towards the arm). With the end point ``p``, the surface
 point ``w`` and the surface displaced by ``s`` along ``-n`` (the movable
-object of the seed's ``mp.object = 1/(Me s + De)``), the penetration and
+object of the thesis's ``mp.object = 1/(Me s + De)``), the penetration and
 the normal force are::
 
     d = -(p - w) . n - s,    F_n = Ke d + De dd    while d > 0,

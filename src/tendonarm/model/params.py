@@ -174,7 +174,21 @@ class ArmParams:
 
     @classmethod
     def from_seed_links(cls, mass, length, com, friction, pulley_radius, q0, **kw) -> ArmParams:
-        """Links as the thesis describes them: ``I = m (L^2 + (2R)^2) / 12`` (``cp.Ja``)."""
+        """Links as the thesis describes them: ``I = m (L^2 + (2R)^2) / 12`` (``cp.Ja``).
+
+        Parameters
+        ----------
+        mass, length, com, friction, pulley_radius, q0 : sequence of float, (N,)
+            Link masses [kg], lengths [m], centre-of-mass distances [m], joint
+            viscous frictions [Nm s/rad], joint pulley radii R [m] (the link
+            width is 2R) and initial joint angles [rad].
+        **kw
+            Other :class:`ArmParams` fields.
+
+        Returns
+        -------
+        ArmParams
+        """
         m, L, R = (np.asarray(v, dtype=float) for v in (mass, length, pulley_radius))
         inertia = m * (L**2 + (2.0 * R) ** 2) / 12.0
         return cls(
@@ -312,10 +326,10 @@ class EnvironmentParams:
         ``wall_normal`` (pointing out of the wall); penetration ``d`` of the
         end point gives ``F = -(Ke d + De dd) n`` [N], Ke [N/m], De [N s/m],
         mapped to the joints by the arm Jacobian (4.4).
-        ``"object"``: the same contact on a movable body (the seed's
+        ``"object"``: the same contact on a movable body (the thesis's
         ``mp.object = 1/(Me s + De)``): the surface moves with the body,
         of mass ``object_mass`` with viscous damping ``object_damping`` to
-        ground; the seed's 1e6 values make it practically fixed.
+        ground; the thesis's 1e6 values make it practically fixed.
     Ke, De : float
         Stiffness and damping at ``t = 0``.
     q_c : float
@@ -428,7 +442,7 @@ class SensorParams:
         sensor of a task-space contact reads ``F_n`` plus the same noise in N.
     joint_encoder_noise : float
         Standard deviation of white noise on the joint encoders before their
-        quantisation [rad] (the seed's ``sp.noise``), seeded by ``seed``.
+        quantisation [rad] (the thesis's ``sp.noise``), seeded by ``seed``.
     """
 
     joint_encoder_step: float = 2.0 * math.pi / 40000.0
@@ -615,12 +629,12 @@ class ControllerParams:
         if self.model_error >= 0.5:
             raise ParameterError(
                 f"ControllerParams.model_error = {self.model_error} must be below 0.5 "
-                "(a relative error; the seed's sp.wm uses 0.05)"
+                "(a relative error; the thesis's sp.wm uses 0.05)"
             )
         for name, seed_value in (("Grcut", 300.0), ("DOBcut", 500.0)):
             if getattr(self, name) != seed_value:
                 raise ParameterError(
-                    f"ControllerParams.{name} has no effect in this controller (the seed's "
+                    f"ControllerParams.{name} has no effect in this controller (the thesis's "
                     f"filter has no place in its structure, see tendonarm.control.stack); "
                     "remove the key"
                 )
@@ -697,7 +711,7 @@ class ForceParams:
     Parameters
     ----------
     reference : float
-        Contact force to press with [N] (the seed's ``sp.Fref``); 0: no force task.
+        Contact force to press with [N] (the thesis's ``sp.Fref``); 0: no force task.
     start : float
         Time from which the arm approaches and presses [s].
     threshold : float
@@ -908,6 +922,16 @@ class SystemParams:
         """A copy with top-level fields replaced; a dict value changes that section's fields.
 
         Goes through :func:`apply_changes` (its rule for ``a3``).
+
+        Parameters
+        ----------
+        **changes
+            Field names and values; a dict value changes fields of that section.
+
+        Returns
+        -------
+        SystemParams
+            Validated.
         """
         return apply_changes(self, changes)
 
@@ -915,6 +939,16 @@ class SystemParams:
         """A copy with nested fields replaced, e.g. ``with_changes(**{"environment.Ke": 4.0})``.
 
         The dotted keys become nested changes for :func:`apply_changes`.
+
+        Parameters
+        ----------
+        **dotted
+            Dotted field names (``"controller.spring.a1"``) and values.
+
+        Returns
+        -------
+        SystemParams
+            Validated.
         """
         nested: dict[str, Any] = {}
         for key, value in dotted.items():
@@ -928,7 +962,13 @@ class SystemParams:
         return apply_changes(self, nested)
 
     def to_dict(self) -> dict[str, Any]:
-        """A JSON/TOML-ready nested dict of every field."""
+        """Every field, as a nested dict.
+
+        Returns
+        -------
+        dict
+            JSON- and TOML-ready (lists, floats, strings).
+        """
         return _to_dict(self)
 
 

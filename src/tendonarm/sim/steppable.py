@@ -171,13 +171,25 @@ class Plant:
             self._sampled = self.k
 
     def measure(self) -> Measurement:
-        """The sensors at the current instant: encoders, force sensor, and the true tensions."""
+        """The sensors at the current instant: encoders, force sensor, and the true tensions.
+
+        Returns
+        -------
+        Measurement
+            Time [s], ``q`` (N,) [rad], ``theta_m`` (M,) [rad], ``tau_ext`` (N,) [Nm],
+            the true tensions ``f`` (M,) [N] and the normal force [N].
+        """
         self._sample()
         q, th, te, f = self._views
         return Measurement(self.t, q.copy(), th.copy(), te.copy(), f.copy(), float(self._F_n[0]))
 
     def step(self, u: Any) -> None:
-        """Hold the motor torques ``u`` (M,) [Nm], saturated at the limit, for one period.
+        """Hold the motor torques ``u``, saturated at the limit, for one control period.
+
+        Parameters
+        ----------
+        u : array_like, shape (M,)
+            Motor torques [Nm].
 
         Raises
         ------
