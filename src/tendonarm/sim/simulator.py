@@ -215,13 +215,7 @@ def simulate(
     rows = n_steps if sink is None else min(chunk, n_steps)
     plog = np.zeros((rows, len(p_ch)))
     clog = np.zeros((rows, len(c_ch)))
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(
-            total=round(p.duration, 6), unit="sim s", desc=f"simulate {p.name}", leave=False
-        )
+    bar = _progress_bar(p) if progress else None
     started = _time.perf_counter()
     n_infeasible = 0
     try:
@@ -268,6 +262,12 @@ def simulate(
         if not note[0].isdigit():  # the estimator's and the force task's, not the count
             warnings.warn(note, RuntimeWarning, stacklevel=2)
     return result
+
+
+def _progress_bar(p: SystemParams):
+    from tqdm.auto import tqdm
+
+    return tqdm(total=round(p.duration, 6), unit="sim s", desc=f"simulate {p.name}", leave=False)
 
 
 @dataclass(frozen=True, eq=False)
