@@ -197,6 +197,37 @@ def _no_contact(threshold, on, peak, min_duration) -> TendonarmError:
     )
 
 
+def _check_mode_and_threshold(mode: str, threshold: float | None) -> None:
+    """Refuse an unknown ``--contact`` mode or an impossible ``--contact-threshold``."""
+    if mode not in CONTACT_MODES:
+        raise TendonarmError(f"contact must be one of {', '.join(CONTACT_MODES)}, got {mode!r}")
+    if threshold is not None and not (math.isfinite(threshold) and threshold > 0):
+        raise TendonarmError(
+            f"--contact-threshold must be a positive torque [Nm], got {threshold}"
+        )
+    if threshold is not None and mode == "all":
+        raise TendonarmError("--contact-threshold applies to --contact auto, not --contact all")
+
+
+def _not_separated_by_the_angle(q, in_contact, direction) -> str | None:
+    """Why the torque's contacts are not contacts by the angle (or None when they are)."""
+    below = float(np.mean(q[~in_contact] < np.median(q[in_contact])))
+    if below < _CONSISTENT_SHARE:
+        return (
+            f"only {100 * below:.0f} % of the low-torque samples lie at smaller angles than "
+            "the median angle in contact, so the torque does not separate into contact and "
+            "free motion by the angle"
+        )
+    way = abs(float(np.mean(direction[~in_contact])))
+    if way > _ONE_WAY_SHARE:
+        return (
+            f"the joint moves one way in {100 * way:.0f} % of the low-torque samples; free "
+            "motion goes both ways, a torque that follows the direction of motion is "
+            "friction, not contact"
+        )
+    return None
+
+
 def segment_contacts(
     t: Any,
     q: Any,
@@ -235,14 +266,7 @@ def segment_contacts(
         For an unknown mode, a threshold that is not a positive number, or one
         that no sample exceeds (no contact at all).
     """
-    if mode not in CONTACT_MODES:
-        raise TendonarmError(f"contact must be one of {', '.join(CONTACT_MODES)}, got {mode!r}")
-    if threshold is not None and not (math.isfinite(threshold) and threshold > 0):
-        raise TendonarmError(
-            f"--contact-threshold must be a positive torque [Nm], got {threshold}"
-        )
-    if threshold is not None and mode == "all":
-        raise TendonarmError("--contact-threshold applies to --contact auto, not --contact all")
+    _check_mode_and_threshold(mode, threshold)
     t = np.asarray(t, dtype=float)
     q = np.asarray(q, dtype=float)
     tau = np.asarray(tau, dtype=float)
@@ -295,24 +319,9 @@ def segment_contacts(
             new[a:b] = True
         if np.count_nonzero(~new) < n_min:
             return whole(["continuous contact: the torque never returns to its free level"])
-        below = float(np.mean(q[~new] < np.median(q[new])))
-        if below < _CONSISTENT_SHARE:
-            return whole(
-                [
-                    f"continuous contact: only {100 * below:.0f} % of the low-torque samples "
-                    "lie at smaller angles than the median angle in contact, so the torque "
-                    "does not separate into contact and free motion by the angle"
-                ]
-            )
-        way = abs(float(np.mean(direction[~new])))
-        if way > _ONE_WAY_SHARE:
-            return whole(
-                [
-                    f"continuous contact: the joint moves one way in {100 * way:.0f} % of the "
-                    "low-torque samples; free motion goes both ways, a torque that follows the "
-                    "direction of motion is friction, not contact"
-                ]
-            )
+        why = _not_separated_by_the_angle(q, new, direction)
+        if why is not None:
+            return whole([f"continuous contact: {why}"])
         converged = np.array_equal(new, mask)
         mask = new
         segments = kept
