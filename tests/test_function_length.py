@@ -10,13 +10,6 @@ LIMIT = 120
 # the compiled step: one control period of the controller, and the simulator's loop around it
 # (plain numeric code numba compiles; split, it would pass arrays across calls it must inline)
 COMPILED_STEP = {("control/stack.py", "controller_step"), ("sim/kernel.py", "run_loop_core")}
-# longer functions in files other issues own and are reworking (issue #12: ident, #13: io);
-# each entry must still be too long, so that the list shrinks as they are split
-OWNED_ELSEWHERE = {
-    ("ident/offline.py", "fit_output_error"): "issue #12",
-    ("ident/offline.py", "fit_recursive"): "issue #12",
-    ("io/logs.py", "read_log"): "issue #13",
-}
 
 
 def _lengths():
@@ -30,12 +23,6 @@ def _lengths():
 
 def test_no_function_is_longer_than_120_lines():
     lengths = dict(_lengths())
-    too_long = {
-        key: n
-        for key, n in lengths.items()
-        if n > LIMIT and key not in COMPILED_STEP and key not in OWNED_ELSEWHERE
-    }
+    too_long = {key: n for key, n in lengths.items() if n > LIMIT and key not in COMPILED_STEP}
     assert not too_long, f"functions over {LIMIT} lines: {too_long}"
     assert COMPILED_STEP <= set(lengths)
-    fixed = {key for key in OWNED_ELSEWHERE if lengths.get(key, 0) <= LIMIT}
-    assert not fixed, f"no longer too long, drop them from OWNED_ELSEWHERE: {fixed}"

@@ -55,9 +55,6 @@ METHODS = ("oe", "ls", "svf-rls", "rls")
 #: After a detected change the covariance is that of this much data [s] (fit_recursive).
 RESET_WINDOW = 0.0005
 
-#: After a detected change the covariance is that of this much data [s] (fit_recursive).
-RESET_WINDOW = 0.0005
-
 
 # --------------------------------------------------------------------------- inputs
 
@@ -476,6 +473,29 @@ def fit_output_error(
         raise TendonarmError(f"domain must be 'auto', 'angle' or 'torque', got {domain!r}")
     ctx = _Context(t, q, tau, resample)
     reg, alpha = _ls(ctx, offset, svf_cut, "central")
+    domain, start, theta0, lower, x_scale = _oe_start(ctx, alpha, offset, domain)
+    residual, q_s = _oe_residual(ctx, reg, offset, domain)
+    sol = _oe_minimize(residual, theta0, lower, x_scale)
+    Ke, De, q_c, stds = _oe_estimate(ctx, reg, sol, offset, domain)
+    details: dict[str, Any] = {
+        "domain": domain,
+        "start": start,
+        "svf_cut": reg.svf_cut,
+        "nfev": int(sol.nfev),
+        "optimizer_status": int(sol.status),
+        "time_constant": De / Ke if Ke > 0 else math.nan,
+    }
+    if domain == "angle":
+        details["fit_percent_angle"] = nrmse_fit(q_s, q_s - sol.fun)  # q_sim = q - r
+    return _result(ctx, "oe", Ke, De, q_c, stds, details)
+
+
+def _oe_start(ctx: _Context, alpha: np.ndarray, offset: bool, domain: str):
+    """The domain ``"auto"`` resolves to, and the optimizer's start from the LS estimate.
+
+    Returns ``(domain, start, theta0, lower, x_scale)``: ``start`` the (Ke, De,
+    q_c) reported in ``details["start"]``, the rest for :func:`_oe_minimize`.
+    """
     Ke0, De0, qc0 = rg.svf_to_physical(alpha, offset)
     Ke0 = float(Ke0)
     De0 = float(De0)
@@ -492,6 +512,17 @@ def fit_output_error(
     x_scale = np.array(
         [Ke0, max(De0, Ke0 * ctx.T)] + ([max(np.std(ctx.q), 1e-6)] if offset else [])
     )
+    start = {"Ke": Ke0, "De": De0, "q_c": None if not offset else float(qc0)}
+    return domain, start, theta0, lower, x_scale
+
+
+def _oe_residual(ctx: _Context, reg: rg.Regression, offset: bool, domain: str):
+    """The residual of (Ke, De[, q_c]) in ``domain``, and the compared angle (angle domain).
+
+    Angle domain: measured minus simulated angle on the compared range, shape
+    (n,) [rad]. Torque domain: the SVF-filtered torque minus its model, on the
+    SVF's valid rows [Nm]; the angle returned is then None.
+    """
     sl = ctx.sl
     if domain == "angle":
         m = rg.central_derivative(ctx.tau, ctx.T)
@@ -506,18 +537,23 @@ def fit_output_error(
             _oe_simulate(tau_s, m_s, a, c0, c1, c2, c3, q_s[0] - qc, buf)
             return q_s - qc - buf
 
-    else:
-        G, y_f = reg.valid()
+        return residual, q_s
+    G, y_f = reg.valid()
 
-        def residual(th):
-            r = y_f - th[0] * G[:, 0] - th[1] * G[:, 1]
-            if offset:
-                r += th[0] * th[2] * G[:, 2]  # alpha_2 = -Ke q_c
-            return r
+    def residual(th):
+        r = y_f - th[0] * G[:, 0] - th[1] * G[:, 1]
+        if offset:
+            r += th[0] * th[2] * G[:, 2]  # alpha_2 = -Ke q_c
+        return r
 
+    return residual, None
+
+
+def _oe_minimize(residual, theta0: list, lower: list, x_scale: np.ndarray):
+    """:func:`scipy.optimize.least_squares` (trf, 3-point Jacobian) from theta0, bounded below."""
     import scipy.optimize  # here, not at the top: 0.25 s of every import
 
-    sol = scipy.optimize.least_squares(
+    return scipy.optimize.least_squares(
         residual,
         np.array(theta0),
         jac="3-point",
@@ -529,6 +565,10 @@ def fit_output_error(
         gtol=1e-12,
         max_nfev=200,
     )
+
+
+def _oe_estimate(ctx: _Context, reg: rg.Regression, sol, offset: bool, domain: str):
+    """(Ke, De, q_c) at the optimum and their standard deviations (Ke, De, q_c or None)."""
     th = sol.x
     r = sol.fun
     n_par = th.size
@@ -547,18 +587,7 @@ def fit_output_error(
         alpha_hat = rg.physical_to_svf(Ke, De, q_c)
         cov = _weighted_cov(G, np.ones(G.shape[0]), ctx.sigma2(Ke, De, q_c, n_par), reg)
         stds = [v if v is not None else math.nan for v in _stds_physical(alpha_hat, cov, offset)]
-    details: dict[str, Any] = {
-        "domain": domain,
-        "start": {"Ke": Ke0, "De": De0, "q_c": None if not offset else float(qc0)},
-        "svf_cut": reg.svf_cut,
-        "nfev": int(sol.nfev),
-        "optimizer_status": int(sol.status),
-        "time_constant": De / Ke if Ke > 0 else math.nan,
-    }
-    if domain == "angle":
-        details["fit_percent_angle"] = nrmse_fit(q_s, q_s - r)  # q_sim = q - r
-    stds3 = (stds[0], stds[1], stds[2] if offset else None)
-    return _result(ctx, "oe", Ke, De, q_c, stds3, details)
+    return Ke, De, q_c, (stds[0], stds[1], stds[2] if offset else None)
 
 
 # --------------------------------------------------------------------------- recursive
@@ -643,6 +672,40 @@ def fit_recursive(
     if method not in ("svf-rls", "rls"):
         raise TendonarmError(f"recursive method must be 'svf-rls' or 'rls', got {method!r}")
     ctx = _Context(t, q, tau, resample)
+    reg, G, y, times = _recursive_regression(ctx, method, offset, svf_cut, derivative)
+    beta = 1.0 if Tf is None else forgetting_factor(Tf, ctx.T)
+    rls, detector = _make_rls(ctx, G, beta, windup, P0, alpha0, P_max, detect_changes)
+    if detector is not None and method == "svf-rls":
+        G, y, times, track = _run_restarting(rls, ctx, reg, G, y, times)
+    else:
+        track = rls.run(G, y, times=times)
+    alpha = track.alpha_final
+    w = _update_weights(track.updated, beta)
+    if track.changes.size:  # the final estimate knows nothing before the last reset
+        w[: int(track.changes[-1])] = 0.0
+    details: dict[str, Any] = {
+        "beta": beta,
+        "Tf": Tf,
+        "windup": windup,
+        "skipped_updates": int(track.skipped),
+        "max_trace_P": float(track.max_trace),
+        "condition_number": rg.regression_condition(G),
+        "parameters": dict(zip(reg.names, (float(a) for a in alpha), strict=True)),
+    }
+    if detector is not None:
+        details["changes"] = [float(times[k]) for k in track.changes]
+    Ke, De, q_c, stds = _recursive_final_estimate(
+        ctx, method, reg, G, y, alpha, w, offset, derivative, details
+    )
+    res_track = _identification_track(reg, track, times)
+    return _result(ctx, method, Ke, De, q_c, stds, details, track=res_track)
+
+
+def _recursive_regression(ctx: _Context, method: str, offset: bool, svf_cut, derivative: str):
+    """The regression of ``method`` over the log: (reg, G, y, times), enough rows checked.
+
+    G has shape (n_rows, n_par), y shape (n_rows,), times [s] those of the rows.
+    """
     if method == "svf-rls":
         wf = default_svf_cut(ctx.q, ctx.T) if svf_cut is None else float(svf_cut)
         reg = rg.svf_regression(ctx.q, ctx.tau, ctx.T, wf, offset, derivative=derivative)
@@ -653,7 +716,15 @@ def fit_recursive(
     G, y = reg.valid()
     if G.shape[0] < 2 * G.shape[1]:
         raise LogFormatError(f"too few regression rows ({G.shape[0]}) for the recursive fit")
-    beta = 1.0 if Tf is None else forgetting_factor(Tf, ctx.T)
+    return reg, G, y, times
+
+
+def _make_rls(ctx: _Context, G, beta, windup, P0, alpha0, P_max, detect_changes):
+    """The RecursiveLeastSquares that :func:`fit_recursive` runs, and its change detector.
+
+    Fills in the defaults that depend on the log (P0, P_max, the covariance
+    reset after a change) and checks ``detect_changes``.
+    """
     if P0 is None:
         ms = np.mean(G**2, axis=0)
         ms[ms == 0] = 1.0
@@ -688,26 +759,15 @@ def fit_recursive(
         G.shape[1], beta=beta, P0=P0, alpha0=alpha0, windup=windup, P_max=P_max,
         T=ctx.T, detector=detector, P_reset=P_reset,
     )  # fmt: skip
-    if detector is not None and method == "svf-rls":
-        G, y, times, track = _run_restarting(rls, ctx, reg, G, y, times)
-    else:
-        track = rls.run(G, y, times=times)
-    alpha = track.alpha_final
-    w = _update_weights(track.updated, beta)
-    if track.changes.size:  # the final estimate knows nothing before the last reset
-        w[: int(track.changes[-1])] = 0.0
-    Ke_t, De_t, qc_t = reg.to_physical(track.alpha)
-    details: dict[str, Any] = {
-        "beta": beta,
-        "Tf": Tf,
-        "windup": windup,
-        "skipped_updates": int(track.skipped),
-        "max_trace_P": float(track.max_trace),
-        "condition_number": rg.regression_condition(G),
-        "parameters": dict(zip(reg.names, (float(a) for a in alpha), strict=True)),
-    }
-    if detector is not None:
-        details["changes"] = [float(times[k]) for k in track.changes]
+    return rls, detector
+
+
+def _recursive_final_estimate(ctx, method, reg, G, y, alpha, w, offset, derivative, details):
+    """(Ke, De, q_c) from the final regression parameters, and their standard deviations.
+
+    ``w`` is each row's weight in the final estimate (:func:`_update_weights`).
+    Adds the method's entries to ``details`` (in place).
+    """
     if method == "svf-rls":
         Ke, De, q_c = rg.svf_to_physical(alpha, offset)
         Ke, De = float(Ke), float(De)
@@ -717,23 +777,27 @@ def fit_recursive(
         stds = _stds_physical(alpha, cov, offset)
         details["svf_cut"] = reg.svf_cut
         details["derivative"] = derivative
+        return Ke, De, q_c, stds
+    Ke, De, q_c = rg.discrete_to_physical(alpha[0], alpha[1], ctx.T, alpha[2] if offset else None)
+    Ke, De = float(Ke), float(De)
+    q_c = None if q_c is None else float(q_c)
+    e = y - G @ alpha
+    sigma2 = _sum_of_products(e, e) / max(e.size - G.shape[1], 1)
+    cov = _weighted_cov(G, w, sigma2, None)
+    stds = _discrete_stds(alpha, cov, ctx.T, offset)
+    if math.isfinite(Ke) and math.isfinite(De) and De > 0:
+        details["sensitivity"] = rg.discrete_sensitivity(Ke, De, ctx.T).to_dict()
     else:
-        Ke, De, q_c = rg.discrete_to_physical(
-            alpha[0], alpha[1], ctx.T, alpha[2] if offset else None
+        details.setdefault("notes", []).append(
+            "the discrete parameters have no physical (Ke, De): need 0 < a0 < 1, b0 > 0"
         )
-        Ke, De = float(Ke), float(De)
-        q_c = None if q_c is None else float(q_c)
-        e = y - G @ alpha
-        sigma2 = _sum_of_products(e, e) / max(e.size - G.shape[1], 1)
-        cov = _weighted_cov(G, w, sigma2, None)
-        stds = _discrete_stds(alpha, cov, ctx.T, offset)
-        if math.isfinite(Ke) and math.isfinite(De) and De > 0:
-            details["sensitivity"] = rg.discrete_sensitivity(Ke, De, ctx.T).to_dict()
-        else:
-            details.setdefault("notes", []).append(
-                "the discrete parameters have no physical (Ke, De): need 0 < a0 < 1, b0 > 0"
-            )
-    res_track = IdentificationTrack(
+    return Ke, De, q_c, stds
+
+
+def _identification_track(reg: rg.Regression, track: RLSTrack, times: np.ndarray):
+    """The result's IdentificationTrack: (Ke, De[, q_c]) per row from the RLS track."""
+    Ke_t, De_t, qc_t = reg.to_physical(track.alpha)
+    return IdentificationTrack(
         time=times.copy(),
         Ke=np.asarray(Ke_t, dtype=float),
         De=np.asarray(De_t, dtype=float),
@@ -742,7 +806,6 @@ def fit_recursive(
         updated=track.updated,
         parameter_names=reg.names,
     )
-    return _result(ctx, method, Ke, De, q_c, stds, details, track=res_track)
 
 
 def _svf_rows_from(ctx: _Context, reg: rg.Regression, k: int):

@@ -233,6 +233,165 @@ def _parse(text: str, line: int, column: str, path: Path) -> float:
     return v
 
 
+def _read_header(fh, path: Path) -> tuple[list[str], str, int]:
+    """The header row after blank and '#' comment lines: (names, delimiter, its line number).
+
+    Reads ``fh`` up to and including the header, so that the data rows follow.
+    """
+    header_line = None
+    line_no = 0
+    for raw in fh:
+        line_no += 1
+        if raw.strip() and not raw.lstrip().startswith("#"):
+            header_line = raw
+            break
+    if header_line is None:
+        raise LogFormatError(f"{path} has no header row (only blank or comment lines)")
+    try:
+        dialect = csv.Sniffer().sniff(header_line, delimiters=",;\t")
+        delimiter = dialect.delimiter
+    except csv.Error:
+        delimiter = ","
+    header = [h.strip() for h in next(csv.reader([header_line], delimiter=delimiter))]
+    if len(header) < 3:
+        shown = header_line.strip()
+        shown = shown if len(shown) <= 40 else shown[:37] + "..."
+        raise LogFormatError(
+            f"{path} does not look like a CSV log: its header {shown!r} has "
+            f"{len(header)} column(s), at least 3 (time, angle, torque) separated by "
+            "commas are needed"
+        )
+    return header, delimiter, line_no
+
+
+def _column_indices(header: list[str], names: dict[str, str], path: Path) -> tuple[int, int, int]:
+    """Positions of the time, angle and torque columns, each present once and distinct."""
+    index: dict[str, int] = {}
+    for role, name in names.items():
+        hits = [i for i, h in enumerate(header) if h == name]
+        if not hits:
+            shown = ", ".join(repr(h) for h in header if h) or "(none)"
+            option = {"time": "--time", "angle": "--angle", "torque": "--torque"}[role]
+            raise LogFormatError(
+                f"{path}: column {name!r} ({role}) not found; available columns: "
+                f"{shown}; choose one with {option}"
+            )
+        if len(hits) > 1:
+            raise LogFormatError(
+                f"{path}: column {name!r} appears {len(hits)} times in the header "
+                f"(columns {', '.join(str(i + 1) for i in hits)}); rename the duplicates"
+            )
+        index[role] = hits[0]
+    if len(set(index.values())) < 3:
+        raise LogFormatError(
+            f"{path}: time, angle and torque must be three different columns, got "
+            f"{names['time']!r}, {names['angle']!r}, {names['torque']!r}"
+        )
+    return index["time"], index["angle"], index["torque"]
+
+
+def _stream_rows(
+    fh, path: Path, delimiter: str, width: int, line_no: int, indices, names: dict[str, str]
+) -> tuple[np.ndarray, int]:
+    """Parse the data rows of ``fh`` one by one into a growing array of shape (3, >= n).
+
+    Returns the array (rows time, angle, torque; columns past n unused) and the
+    number n of samples. ``line_no`` is the header's line in the file.
+    """
+    i_t, i_q, i_tau = indices
+    time, angle, torque = names["time"], names["angle"], names["torque"]
+    cap = 4096
+    cols = np.empty((3, cap))
+    n = 0
+    reader = csv.reader(fh, delimiter=delimiter)
+    prev_t = -math.inf
+    for row in reader:
+        line = line_no + reader.line_num  # file line of this row (header at line_no)
+        if not row or (len(row) == 1 and not row[0].strip()):
+            continue  # blank line
+        if len(row) != width:
+            raise LogFormatError(
+                f"{path}: line {line} has {len(row)} fields but the header has {width}; "
+                "every row needs one value per column"
+            )
+        tv = _parse(row[i_t], line, time, path)
+        qv = _parse(row[i_q], line, angle, path)
+        fv = _parse(row[i_tau], line, torque, path)
+        if tv <= prev_t:
+            if tv == prev_t:
+                raise LogFormatError(
+                    f"{path}: time {tv:.9g} s repeats at line {line}; remove duplicate samples"
+                )
+            raise LogFormatError(
+                f"{path}: time decreases at line {line} ({tv:.9g} s after {prev_t:.9g} s); "
+                "sort the log by time"
+            )
+        prev_t = tv
+        if n == cap:  # grow geometrically: amortized O(1) per row
+            cap *= 2
+            grown = np.empty((3, cap))
+            grown[:, :n] = cols[:, :n]
+            cols = grown
+        cols[0, n] = tv
+        cols[1, n] = qv
+        cols[2, n] = fv
+        n += 1
+    return cols, n
+
+
+def _checked_signals(
+    cols: np.ndarray,
+    n: int,
+    path: Path,
+    names: dict[str, str],
+    degrees: bool,
+    resample: bool,
+    rtol: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """(t, q [rad], tau, resampled) from the parsed rows, after the whole-log checks.
+
+    Enough samples, uniform sampling (or resampled), angle and torque not constant;
+    an angle beyond one turn warns (attributed to the caller of :func:`read_log`).
+    """
+    angle, torque = names["angle"], names["torque"]
+    if n == 0:
+        raise LogFormatError(f"{path} has a header row but no data rows")
+    if n < MIN_SAMPLES:
+        raise LogFormatError(
+            f"{path} has only {n} samples; at least {MIN_SAMPLES} are needed to identify Ke and De"
+        )
+    t = cols[0, :n].copy()
+    q = cols[1, :n].copy()
+    tau = cols[2, :n].copy()
+    if degrees:
+        q = np.deg2rad(q)
+    resampled = False
+    try:
+        check_uniform(t, rtol, what=str(path))
+    except LogFormatError:
+        if not resample:
+            raise
+        t, q, tau = resample_uniform(t, q, tau)
+        resampled = True
+    for name, x, unit in ((angle, q, "rad"), (torque, tau, "Nm")):
+        if float(np.ptp(x)) == 0.0:
+            raise LogFormatError(
+                f"{path}: column {name!r} is constant ({x[0]:.6g} {unit}): no excitation, "
+                "Ke and De cannot be identified from it"
+            )
+    span = float(np.ptp(q))
+    largest = float(np.max(np.abs(q)))
+    if not degrees and max(span, largest) > 2.0 * math.pi:
+        warnings.warn(
+            f"{path}: the angle column {angle!r} reaches {largest:.3g} rad and spans "
+            f"{span:.3g} rad (beyond one turn); if it is in degrees, pass --degrees "
+            "(degrees=True)",
+            UserWarning,
+            stacklevel=3,  # read_log's caller (this is called from read_log)
+        )
+    return t, q, tau, resampled
+
+
 def read_log(
     path: str | Path,
     time: str = "time",
@@ -278,124 +437,11 @@ def read_log(
     path = Path(path)
     encoding = _sniff_text(path)
     names = {"time": time, "angle": angle, "torque": torque}
-    cap = 4096
-    cols = np.empty((3, cap))
-    n = 0
     with open(path, newline="", encoding=encoding, errors="replace") as fh:
-        header_line = None
-        line_no = 0
-        for raw in fh:
-            line_no += 1
-            if raw.strip() and not raw.lstrip().startswith("#"):
-                header_line = raw
-                break
-        if header_line is None:
-            raise LogFormatError(f"{path} has no header row (only blank or comment lines)")
-        try:
-            dialect = csv.Sniffer().sniff(header_line, delimiters=",;\t")
-            delimiter = dialect.delimiter
-        except csv.Error:
-            delimiter = ","
-        header = [h.strip() for h in next(csv.reader([header_line], delimiter=delimiter))]
-        if len(header) < 3:
-            shown = header_line.strip()
-            shown = shown if len(shown) <= 40 else shown[:37] + "..."
-            raise LogFormatError(
-                f"{path} does not look like a CSV log: its header {shown!r} has "
-                f"{len(header)} column(s), at least 3 (time, angle, torque) separated by "
-                "commas are needed"
-            )
-        index: dict[str, int] = {}
-        for role, name in names.items():
-            hits = [i for i, h in enumerate(header) if h == name]
-            if not hits:
-                shown = ", ".join(repr(h) for h in header if h) or "(none)"
-                option = {"time": "--time", "angle": "--angle", "torque": "--torque"}[role]
-                raise LogFormatError(
-                    f"{path}: column {name!r} ({role}) not found; available columns: "
-                    f"{shown}; choose one with {option}"
-                )
-            if len(hits) > 1:
-                raise LogFormatError(
-                    f"{path}: column {name!r} appears {len(hits)} times in the header "
-                    f"(columns {', '.join(str(i + 1) for i in hits)}); rename the duplicates"
-                )
-            index[role] = hits[0]
-        if len(set(index.values())) < 3:
-            raise LogFormatError(
-                f"{path}: time, angle and torque must be three different columns, got "
-                f"{time!r}, {angle!r}, {torque!r}"
-            )
-        i_t, i_q, i_tau = index["time"], index["angle"], index["torque"]
-        width = len(header)
-        reader = csv.reader(fh, delimiter=delimiter)
-        prev_t = -math.inf
-        for row in reader:
-            line = line_no + reader.line_num  # file line of this row (header at line_no)
-            if not row or (len(row) == 1 and not row[0].strip()):
-                continue  # blank line
-            if len(row) != width:
-                raise LogFormatError(
-                    f"{path}: line {line} has {len(row)} fields but the header has {width}; "
-                    "every row needs one value per column"
-                )
-            tv = _parse(row[i_t], line, time, path)
-            qv = _parse(row[i_q], line, angle, path)
-            fv = _parse(row[i_tau], line, torque, path)
-            if tv <= prev_t:
-                if tv == prev_t:
-                    raise LogFormatError(
-                        f"{path}: time {tv:.9g} s repeats at line {line}; remove duplicate samples"
-                    )
-                raise LogFormatError(
-                    f"{path}: time decreases at line {line} ({tv:.9g} s after {prev_t:.9g} s); "
-                    "sort the log by time"
-                )
-            prev_t = tv
-            if n == cap:  # grow geometrically: amortized O(1) per row
-                cap *= 2
-                grown = np.empty((3, cap))
-                grown[:, :n] = cols[:, :n]
-                cols = grown
-            cols[0, n] = tv
-            cols[1, n] = qv
-            cols[2, n] = fv
-            n += 1
-    if n == 0:
-        raise LogFormatError(f"{path} has a header row but no data rows")
-    if n < MIN_SAMPLES:
-        raise LogFormatError(
-            f"{path} has only {n} samples; at least {MIN_SAMPLES} are needed to identify Ke and De"
-        )
-    t = cols[0, :n].copy()
-    q = cols[1, :n].copy()
-    tau = cols[2, :n].copy()
-    if degrees:
-        q = np.deg2rad(q)
-    resampled = False
-    try:
-        check_uniform(t, rtol, what=str(path))
-    except LogFormatError:
-        if not resample:
-            raise
-        t, q, tau = resample_uniform(t, q, tau)
-        resampled = True
-    for name, x, unit in ((angle, q, "rad"), (torque, tau, "Nm")):
-        if float(np.ptp(x)) == 0.0:
-            raise LogFormatError(
-                f"{path}: column {name!r} is constant ({x[0]:.6g} {unit}): no excitation, "
-                "Ke and De cannot be identified from it"
-            )
-    span = float(np.ptp(q))
-    largest = float(np.max(np.abs(q)))
-    if not degrees and max(span, largest) > 2.0 * math.pi:
-        warnings.warn(
-            f"{path}: the angle column {angle!r} reaches {largest:.3g} rad and spans "
-            f"{span:.3g} rad (beyond one turn); if it is in degrees, pass --degrees "
-            "(degrees=True)",
-            UserWarning,
-            stacklevel=2,
-        )
+        header, delimiter, line_no = _read_header(fh, path)
+        indices = _column_indices(header, names, path)
+        cols, n = _stream_rows(fh, path, delimiter, len(header), line_no, indices, names)
+    t, q, tau, resampled = _checked_signals(cols, n, path, names, degrees, resample, rtol)
     return Log(
         t=t,
         q=q,
