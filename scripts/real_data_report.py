@@ -6,7 +6,8 @@ Usage (from the repository root, with the package installed)::
 
 For every run of every family it runs the same identification as
 ``tendonarm identify LOG --model auto --offset`` (contact segmentation on,
-Kelvin-Voigt against Hunt-Crossley on held-out segments and BIC) and writes
+Kelvin-Voigt against Hunt-Crossley on held-out segments and BIC; for the
+TU/e lever also ``--force-filter 40``, its force sensor's low-pass) and writes
 into OUT:
 
 - ``report.md``: one row per run: chosen model, parameters, fit, contact
@@ -32,24 +33,27 @@ from tendonarm.ident.contact_ident import identify_contact
 from tendonarm.io.logs import read_log
 
 _HAPTIC = ("t_s", "theta_s_rad", "F_e_Nm")  # the slave lever's angle and contact torque
+# the lever's force path ends in a 40 Hz low-pass (its README, from singledof_base.mdl)
+_LEVER_FILTER = {"force_filter": 40.0}
 
-# family -> (folder, file patterns, (time, angle, torque) columns, read options)
+# family -> (folder, file patterns, (time, angle, torque) columns, read options,
+#            identification options)
 FAMILIES = {
-    "haptic-foam": ("tue-1dof-haptic", ("m2_?_foam.csv",), _HAPTIC, {}),
-    "haptic-spring": ("tue-1dof-haptic", ("m2_?_spring.csv",), _HAPTIC, {}),
+    "haptic-foam": ("tue-1dof-haptic", ("m2_?_foam.csv",), _HAPTIC, {}, _LEVER_FILTER),
+    "haptic-spring": ("tue-1dof-haptic", ("m2_?_spring.csv",), _HAPTIC, {}, _LEVER_FILTER),
     "haptic-rigid-and-free": (
         "tue-1dof-haptic", ("m2_?_rigid.csv", "m2_?_free_motion.csv"),
-        _HAPTIC, {},
+        _HAPTIC, {}, _LEVER_FILTER,
     ),
     "friction-damper": (
-        "brfd-friction-damper", ("brfd_*.csv",), ("time_s", "position_m", "force_N"), {},
+        "brfd-friction-damper", ("brfd_*.csv",), ("time_s", "position_m", "force_N"), {}, {},
     ),  # linear: m and N
     "prosthetic-ankle": (
-        "desr-prosthetic-ankle", ("desr_*.csv",), ("time_s", "angle_rad", "torque_Nm"), {},
+        "desr-prosthetic-ankle", ("desr_*.csv",), ("time_s", "angle_rad", "torque_Nm"), {}, {},
     ),
     "sea-torsion-spring": (
         "sea-torsion-spring", ("kt-*.csv",), ("time", "displacement", "torque_out"),
-        {"degrees": True, "resample": True},
+        {"degrees": True, "resample": True}, {},
     ),
 }  # fmt: skip
 
@@ -66,14 +70,16 @@ def run_family(real: Path, name: str, out: Path) -> list[str]:
 
     from tendonarm.ident.contact_plot import plot_contact
 
-    folder, patterns, cols, options = FAMILIES[name]
+    folder, patterns, cols, options, ident_options = FAMILIES[name]
     paths = sorted(p for pattern in patterns for p in (real / folder).glob(pattern))
     rows = []
     results = []
     for path in paths:
         try:
             log = read_log(path, *cols, **options)
-            res = identify_contact(log.t, log.q, log.tau, model="auto", offset=True)
+            res = identify_contact(
+                log.t, log.q, log.tau, model="auto", offset=True, **ident_options
+            )
         except TendonarmError as exc:
             rows.append(f"| {name} | {path.name} | - | - | - | - | - | error: {exc} |")
             continue
@@ -119,7 +125,8 @@ def main(argv: list[str] | None = None) -> int:
         "# tendonarm identify over the real logs",
         "",
         f"Data: `{args.real}` (read in place). Command per run: `tendonarm identify LOG "
-        "--model auto --offset` with the family's columns.",
+        "--model auto --offset` with the family's columns (and `--force-filter 40` on the TU/e "
+        "lever).",
         "",
         "| family | run | model | parameters | fit [%] | segments | in contact | verdict |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",

@@ -12,7 +12,7 @@ import pytest
 
 from tendonarm.errors import TendonarmError
 from tendonarm.ident.contact import segment_contacts
-from tendonarm.ident.contact_ident import identify_contact
+from tendonarm.ident.contact_ident import identify_contact, sensor_filtered
 from tendonarm.ident.contact_models import ContactData, fit_kelvin_voigt
 from tendonarm.ident.hunt_crossley_online import hunt_crossley_online
 from tendonarm.ident.offline import _smooth_derivative, motion_bandwidth
@@ -158,3 +158,32 @@ def test_compiled_kernels_equal_their_python_source():
     assert _two_stage_kernel(*args, outs[0])[0] == 0
     assert getattr(_two_stage_kernel, "py_func", _two_stage_kernel)(*args, outs[1])[0] == 0
     np.testing.assert_allclose(outs[0], outs[1], rtol=1e-9, atol=1e-12)
+
+
+def test_a_force_sensor_filter_is_modelled_not_fitted_as_damping():
+    """Kelvin-Voigt behind a first-order 40 Hz force filter: the lag biases De.
+
+    The filter delays the torque by 1 / (2 pi 40 Hz) = 4 ms, which a fit reads as
+    negative damping of Ke * 4 ms; with ``force_filter=40`` the angle gets the same
+    lag and Ke, De come back within 1 %.
+    """
+    Ke, De, T = 3.6, 0.02, 5e-4
+    t = np.arange(0.0, 5.0, T)
+    q = 0.05 * np.sin(2 * np.pi * 1.3 * t) + 0.02 * np.sin(2 * np.pi * 3.1 * t + 1.0)
+    dq = np.gradient(q, T)
+    rng = np.random.default_rng(5)
+    tau = sensor_filtered(Ke * q + De * dq, T, 40.0) + 1e-4 * rng.standard_normal(t.size)
+    plain = identify_contact(t, q, tau, model="kv", contact="all")
+    lagged = identify_contact(t, q, tau, model="kv", contact="all", force_filter=40.0)
+    p = lagged.parameters()
+    assert _rel(p["Ke"], Ke) < 0.01 and _rel(p["De"], De) < 0.01, p
+    assert lagged.fit_percent > 99.0
+    # without it De is pulled down by about Ke / (2 pi 40) = 0.0143 (to its bound here)
+    assert plain.parameters()["De"] < De - 0.01
+    # the filter's low-frequency lag is 1 / (2 pi fc), as named in its docstring
+    w = 2 * np.pi * 0.5
+    y = sensor_filtered(np.sin(w * t), T, 40.0)
+    lag = -np.angle(np.sum(y * np.exp(-1j * w * t)) / np.sum(np.sin(w * t) * np.exp(-1j * w * t)))
+    assert abs(lag / w - 1 / (2 * np.pi * 40.0)) < 2e-5
+    with pytest.raises(TendonarmError, match="force-filter"):
+        identify_contact(t, q, tau, force_filter=1500.0)

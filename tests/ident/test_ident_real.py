@@ -75,6 +75,34 @@ def test_spring_kelvin_voigt_is_good_with_nonnegative_damping():
     assert sum(f >= 85.0 for f in fits.values()) >= 5 and min(fits.values()) > 80.0
 
 
+def test_spring_with_the_lever_force_filter():
+    """The lever's 40 Hz force low-pass modelled: De >= 0 without the bound, fits up.
+
+    Measured 93.27, 94.88, 89.83, 94.39, 84.98, 92.90 % (without the filter 93.24,
+    94.82, 89.82, 92.42, 83.15, 90.93 %, De held at its bound 0 on five runs). Run
+    e stays just under 85 %: below theta = -0.085 rad the spring unloads off its
+    linear law (6 % of the samples under 0.05 Nm), which no Kelvin-Voigt fits.
+    """
+    fits, De = {}, {}
+    for v in VARIANTS:
+        r = _haptic(f"{v}_spring", model="kv", force_filter=40.0)
+        fits[v], De[v] = r.fit_percent, r.parameters()["De"]
+        assert r.verdict.good, (v, r.verdict)
+        plain = _haptic(f"{v}_spring", model="kv")
+        assert r.fit_percent > plain.fit_percent - 0.05  # the lag modelled never hurts
+    print("spring --model kv --force-filter 40:", {v: round(f, 2) for v, f in fits.items()})
+    assert all(fits[v] >= 85.0 for v in "abcdf") and fits["e"] > 84.5
+    # the lag no longer drives the damping negative: positive on a-d, f, unbounded
+    assert all(De[v] > 1e-3 for v in "abcdf") and De["e"] >= 0
+
+
+def test_free_motion_ends_in_no_contact_found():
+    for model in ("kv", "auto"):
+        r = _haptic("a_free_motion", model=model)
+        assert r.verdict.text.startswith("poor: no contact found: "), (model, r.verdict)
+        assert r.verdict.warning
+
+
 @pytest.mark.parametrize("name", ["a_rigid", "b_rigid"])
 def test_the_rigid_stop_is_poor(name):
     for model in ("kv", "auto"):

@@ -163,6 +163,14 @@ def _read_simulate_folder(folder: Path):
 @click.option(
     "--svf-cut", type=float, default=None, metavar="RAD_S", help="SVF bandwidth [rad/s]."
 )
+@click.option(
+    "--force-filter",
+    type=float,
+    default=None,
+    metavar="HZ",
+    help="Cut-off [Hz] of a first-order low-pass inside the force sensor (40 on the TU/e "
+    "lever): the angle gets the same lag before the fit.",
+)
 def identify(
     log: Path,
     model: str,
@@ -183,6 +191,7 @@ def identify(
     resample: bool,
     degrees: bool,
     svf_cut: float | None,
+    force_filter: float | None,
 ) -> None:
     """Identify a contact model of the environment from LOG.
 
@@ -263,6 +272,7 @@ def identify(
         t, q, tau, model=model, method=method, contact=contact,
         contact_threshold=contact_threshold, offset=offset, Tf=forgetting_time, windup=windup,
         svf_cut=svf_cut, detect_changes=detect_changes, online=online or "single-stage",
+        force_filter=force_filter,
     )  # fmt: skip
     if data.resampled:
         result.notes.insert(

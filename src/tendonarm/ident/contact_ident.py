@@ -44,7 +44,7 @@ from tendonarm.ident.contact_models import (
 from tendonarm.ident.result import IdentificationResult, _jsonable, _num
 from tendonarm.ident.verdict import Verdict, angle_quantum, judge
 
-__all__ = ["MODELS", "ContactIdentification", "identify_contact"]
+__all__ = ["MODELS", "ContactIdentification", "identify_contact", "sensor_filtered"]
 
 #: Values of ``model=`` (``--model``).
 MODELS = ("kv", "hc", "auto")
@@ -266,12 +266,12 @@ def _select(data: ContactData, kv: ContactModelFit, hc: ContactModelFit) -> tupl
     return ("hc" if hc_wins else "kv"), {"held_out_rms": cv, "bic": bic, "reason": reason}
 
 
-def _penetration_steps(data: ContactData, q_c_seg: list) -> tuple[float, float]:
-    """Span of the angle in contact (central 90 %) in angle quanta, and the quantum."""
-    quantum = angle_quantum(data.q)
+def _penetration_steps(q: np.ndarray) -> tuple[float, float]:
+    """Span of the angle readings in contact (central 90 %) in angle quanta, and the quantum."""
+    quantum = angle_quantum(q)
     if not math.isfinite(quantum) or quantum <= 0:
         return math.inf, quantum
-    lo, hi = np.quantile(data.q, [0.05, 0.95])
+    lo, hi = np.quantile(q, [0.05, 0.95])
     return float(hi - lo) / quantum, quantum
 
 
@@ -291,6 +291,7 @@ def identify_contact(
     detect_changes: bool = False,
     online: str = "single-stage",
     resample: bool = False,
+    force_filter: float | None = None,
 ) -> ContactIdentification:
     """Identify a contact model from a log (module docstring).
 
@@ -315,6 +316,12 @@ def identify_contact(
         On-line Hunt-Crossley estimator (model hc with a recursive method).
     resample : bool
         Accept an irregular log by interpolating it onto a uniform grid.
+    force_filter : float, optional
+        Cut-off [Hz] of the first-order low-pass filter inside the force sensor's
+        signal path (40 Hz on the TU/e haptic lever). The angle goes through the
+        same filter before anything is fitted, so that the model's torque and the
+        measured one carry the same lag (:func:`sensor_filtered`); None: the
+        torque is taken as unfiltered.
 
     Returns
     -------
@@ -333,8 +340,17 @@ def identify_contact(
             "--detect-changes applies to --model kv (the recursive Kelvin-Voigt estimators)"
         )
     ctx = offline._Context(t, q, tau, resample)
+    q_read = ctx.q  # the readings, quantized by the encoder (for the resolution check)
+    notes = list(ctx.notes)
+    # the contacts are found on the readings; only the fit sees the filtered angle
     seg = segment_contacts(ctx.t, ctx.q, ctx.tau, mode=contact, threshold=contact_threshold)
-    notes = list(ctx.notes) + list(seg.notes)
+    notes += list(seg.notes)
+    if force_filter is not None:
+        ctx = offline._Context(ctx.t, sensor_filtered(ctx.q, ctx.T, force_filter), ctx.tau, False)
+        notes.append(
+            f"the angle passed through the force sensor's {force_filter:g} Hz first-order "
+            "low-pass before the fit (the torque and the model carry the same lag)"
+        )
     data = _contact_data(ctx, seg)
     if data.y.size < 20:
         raise TendonarmError(f"only {data.y.size} samples in contact; nothing to identify")
@@ -405,7 +421,7 @@ def identify_contact(
     if fit is not None:
         notes.extend(fit.notes)
     # verdict
-    steps, quantum = _penetration_steps(data, [])
+    steps, quantum = _penetration_steps(q_read[seg.index()])
     other = None
     if alternative is not None and selection is None:  # auto already compared, held out
         other = (alternative.model, alternative.fit_percent, alternative.rms)
@@ -428,8 +444,17 @@ def identify_contact(
             binding.insert(
                 0, "Ke >= 0: the torque does not rise with the angle (is there contact?)"
             )
+        no_contact = None
+        if seg.continuous and ref.model == "kv" and "Ke" in ref.bounds_active:
+            # no free motion was found, yet the torque does not rise with the angle:
+            # the joint never pressed into anything (the lever's free-motion run)
+            no_contact = (
+                f"the torque does not rise with the angle (it spans {np.ptp(data.y):.3g} Nm "
+                "with no free-motion level to tell contact from)"
+            )
         verdict = judge(
             chosen, ref.fit_percent, ill_posed=ref.ill_posed, binding=binding,
+            no_contact=no_contact,
             penetration_steps=steps, quantum=quantum, other=other, rms=ref.rms, whiteness=white,
         )  # fmt: skip
     if online_out is not None:
@@ -442,6 +467,40 @@ def identify_contact(
         chosen, method, seg, fit, base, alternative, selection, online_out, changes, verdict,
         source, ctx.t, ctx.q, ctx.tau, ctx.dq_s, notes,
     )  # fmt: skip
+
+
+def sensor_filtered(x: Any, T: float, cutoff: float) -> np.ndarray:
+    """A signal through the force sensor's first-order low-pass filter.
+
+    ``1 / (1 + s / (2 pi cutoff))``, discretized by the bilinear transform with the
+    cut-off prewarped (:func:`scipy.signal.butter`, order 1), started in steady
+    state at the first sample. Well below the cut-off it delays the signal by
+    ``1 / (2 pi cutoff)`` (4 ms at 40 Hz), the lag the README of the TU/e lever
+    names.
+
+    Parameters
+    ----------
+    x : array_like, shape (N,)
+        Uniformly sampled signal.
+    T : float
+        Sample time [s].
+    cutoff : float
+        Cut-off frequency [Hz], below the Nyquist frequency ``1 / (2 T)``.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+    """
+    from scipy import signal
+
+    if not (math.isfinite(cutoff) and 0 < cutoff < 0.5 / T):
+        raise TendonarmError(
+            f"--force-filter must be a cut-off in Hz between 0 and the Nyquist frequency "
+            f"{0.5 / T:g} Hz, got {cutoff}"
+        )
+    x = np.asarray(x, dtype=float)
+    b, a = signal.butter(1, cutoff, fs=1.0 / T)
+    return signal.lfilter(b, a, x, zi=signal.lfilter_zi(b, a) * x[0])[0]
 
 
 def _recursive_in_contact(ctx, seg, data, method, Tf, windup, detect_changes):

@@ -5,6 +5,8 @@ poor one comes with one ``warning: ...`` line saying what to try. The reasons,
 checked in this order (all that apply are kept in ``reasons``; the first one is
 the verdict's):
 
+0. **no contact found**: the log shows no free motion, yet the torque does not
+   rise with the angle (Ke >= 0 binding in continuous contact): nothing pressed;
 1. **ill-posed**: two parameters are not separable (correlation beyond 0.999)
    or one is not determined (relative standard deviation beyond 0.3), e.g.
    Hunt-Crossley on a log whose penetration hardly varies;
@@ -88,6 +90,7 @@ def judge(
     fit_percent: float,
     *,
     ill_posed: str | None = None,
+    no_contact: str | None = None,
     binding: list | tuple = (),
     penetration_steps: float = math.inf,
     quantum: float = math.nan,
@@ -104,6 +107,8 @@ def judge(
         In-contact NRMSE fit [%].
     ill_posed : str, optional
         Why the parameters are not determined.
+    no_contact : str, optional
+        Why the log shows no contact at all.
     binding : sequence of str
         Binding bounds.
     penetration_steps : float
@@ -122,6 +127,12 @@ def judge(
     """
     name = _MODEL_NAMES[model]
     reasons: list[tuple[str, str]] = []
+    if no_contact:
+        reasons.append((
+            f"no contact found: {no_contact}",
+            "this log has no contact to identify; check the columns (is compression "
+            "positive?) or record one that presses into the environment",
+        ))  # fmt: skip
     if ill_posed:
         reasons.append((
             f"ill-posed, {ill_posed}",
