@@ -7,7 +7,7 @@ Each class validates itself on construction and raises
 :class:`~tendonarm.errors.ParameterError` with a one-line message naming the
 field and the fix.
 
-Symbols follow the seed (Appendix B): ``N`` joints, ``M`` tendons/motors,
+Symbols follow the thesis (Appendix B): ``N`` joints, ``M`` tendons/motors,
 ``Jj`` the (M, N) tendon Jacobian, ``l = r_m theta_m + Jj q`` the spring
 elongations.
 """
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -27,12 +27,14 @@ __all__ = [
     "ArmParams",
     "ControllerParams",
     "EnvironmentParams",
+    "ForceParams",
     "HysteresisParams",
     "MotorParams",
     "ReferenceParams",
     "SensorParams",
     "SpringParams",
     "SystemParams",
+    "apply_changes",
     "as_array",
 ]
 
@@ -132,14 +134,14 @@ class ArmParams:
         Distance from joint i to the centre of mass of link i, ``l_gi`` [m].
     inertia : tuple of float, shape (N,)
         Moment of inertia of link i about its centre of mass, ``I_i`` [kg m^2].
-        The seed uses ``I = m (L^2 + w^2) / 12`` with ``w = 2 R``
+        The thesis uses ``I = m (L^2 + w^2) / 12`` with ``w = 2 R``
         (:meth:`from_seed_links`).
     friction : tuple of float, shape (N,)
         Joint viscous friction ``b_i`` [Nm s/rad] (``cp.la``).
     q0 : tuple of float, shape (N,)
         Initial joint angles [rad].
     gravity : bool
-        Whether gravity acts in the plane of the arm (``sp.gswi``; the seed's
+        Whether gravity acts in the plane of the arm (``sp.gswi``; the thesis's
         arm moves in a horizontal plane, so False).
     g : float
         Gravitational acceleration [m/s^2].
@@ -172,7 +174,7 @@ class ArmParams:
 
     @classmethod
     def from_seed_links(cls, mass, length, com, friction, pulley_radius, q0, **kw) -> ArmParams:
-        """Links as the seed describes them: ``I = m (L^2 + (2R)^2) / 12`` (``cp.Ja``)."""
+        """Links as the thesis describes them: ``I = m (L^2 + (2R)^2) / 12`` (``cp.Ja``)."""
         m, L, R = (np.asarray(v, dtype=float) for v in (mass, length, pulley_radius))
         inertia = m * (L**2 + (2.0 * R) ** 2) / 12.0
         return cls(
@@ -224,7 +226,7 @@ class MotorParams:
 class SpringParams:
     """Exponential SAT spring ``f_a(l) = a1 exp(a2 l) + a3`` (2.3, 4.6), one per tendon.
 
-    The seed's code takes ``a3 = -a1`` so that an unstretched spring carries
+    The thesis's code takes ``a3 = -a1`` so that an unstretched spring carries
     no force; a slack tendon (``l < 0``) carries none either.
 
     Parameters
@@ -272,13 +274,13 @@ class HysteresisParams:
     Parameters
     ----------
     width : tuple of float, shape (M,)
-        Saturation of the hysteretic force [N]. The seed's plant spring
+        Saturation of the hysteretic force [N]. The thesis's plant spring
         ``mp.SAT`` has a third row (about 5 N) that it keeps when it switches
         the approximation constants; we read it as this width.
     ratio : float
         Small-force slope of ``h_max`` with respect to the backbone force [-].
     rate : float
-        Inverse elongation over which a reversal settles [1/m] (the seed's
+        Inverse elongation over which a reversal settles [1/m] (the thesis's
         ``mp.lfa = 600`` when ``sp.satswi == 2``).
     enabled : bool
         False gives a hysteresis-free plant spring.
@@ -310,6 +312,10 @@ class EnvironmentParams:
         ``wall_normal`` (pointing out of the wall); penetration ``d`` of the
         end point gives ``F = -(Ke d + De dd) n`` [N], Ke [N/m], De [N s/m],
         mapped to the joints by the arm Jacobian (4.4).
+        ``"object"``: the same contact on a movable body (the seed's
+        ``mp.object = 1/(Me s + De)``): the surface moves with the body,
+        of mass ``object_mass`` with viscous damping ``object_damping`` to
+        ground; the seed's 1e6 values make it practically fixed.
     Ke, De : float
         Stiffness and damping at ``t = 0``.
     q_c : float
@@ -319,13 +325,16 @@ class EnvironmentParams:
     side : {+1, -1}
         Direction of ``q`` in which the environment is met.
     wall_point, wall_normal : tuple of float, shape (2,)
-        Wall geometry [m] (``mp.xye0`` = (0.2, -0.4) in the seed).
+        Wall geometry [m] (``mp.xye0`` = (0.2, -0.4) in the thesis).
     changes : tuple of (time, Ke, De)
         Parameter steps: from ``time`` [s] on, the environment has the new
         ``Ke`` and ``De``. Sorted by time.
+    object_mass, object_damping : float
+        Mass [kg] of the movable object and its viscous damping to ground
+        [N s/m] (``mp.Me``, ``mp.De``), read by ``kind = "object"`` only.
     """
 
-    kind: Literal["none", "joint", "wall"] = "none"
+    kind: Literal["none", "joint", "wall", "object"] = "none"
     Ke: float = 0.0
     De: float = 0.0
     q_c: float = 0.0
@@ -334,9 +343,13 @@ class EnvironmentParams:
     wall_point: tuple[float, ...] = (0.2, -0.4)
     wall_normal: tuple[float, ...] = (0.0, 1.0)
     changes: tuple[tuple[float, float, float], ...] = ()
+    object_mass: float = 1e6
+    object_damping: float = 1e6
 
     def __post_init__(self) -> None:
-        _choice(self, "kind", ("none", "joint", "wall"))
+        _choice(self, "kind", ("none", "joint", "wall", "object"))
+        _scalar(self, "object_mass", min_value=0.0, strict=True)
+        _scalar(self, "object_damping", min_value=0.0)
         _scalar(self, "Ke", min_value=0.0)
         _scalar(self, "De", min_value=0.0)
         _scalar(self, "q_c")
@@ -411,26 +424,32 @@ class SensorParams:
         Standard deviation of the force sensor's white noise [N].
     force_lever : float
         Lever arm from the joint to the force sensor [m]: the logged
-        external torque is ``tau_ext = F * force_lever`` [Nm].
+        external torque is ``tau_ext = F * force_lever`` [Nm]; the force
+        sensor of a task-space contact reads ``F_n`` plus the same noise in N.
+    joint_encoder_noise : float
+        Standard deviation of white noise on the joint encoders before their
+        quantisation [rad] (the seed's ``sp.noise``), seeded by ``seed``.
     """
 
     joint_encoder_step: float = 2.0 * math.pi / 40000.0
     motor_encoder_step: float = 2.0 * math.pi / 65536.0
     force_noise_std: float = 0.0
     force_lever: float = 0.2455
+    joint_encoder_noise: float = 0.0
 
     def __post_init__(self) -> None:
         _scalar(self, "joint_encoder_step", min_value=0.0)
         _scalar(self, "motor_encoder_step", min_value=0.0)
         _scalar(self, "force_noise_std", min_value=0.0)
         _scalar(self, "force_lever", min_value=0.0, strict=True)
+        _scalar(self, "joint_encoder_noise", min_value=0.0)
 
 
 @dataclass(frozen=True)
 class ControllerParams:
     """The layered tendon controller (chapter 4, Appendix B), period ``T``.
 
-    Cut-off frequencies are in rad/s and named as in the seed (``cp.*``).
+    Cut-off frequencies are in rad/s and named as in the thesis (``cp.*``).
 
     Parameters
     ----------
@@ -443,7 +462,7 @@ class ControllerParams:
         (``cp.fmax``), ``f_min`` to ``sp.flimargin = 0``.
     nominal_q : tuple of float or None
         Configuration at which the nominal inertia ``Mn`` is evaluated; the
-        seed's ``cp.Mn`` takes ``cos q2 = 1/sqrt(2)``, i.e. ``q2 = pi/4``.
+        thesis's ``cp.Mn`` takes ``cos q2 = 1/sqrt(2)``, i.e. ``q2 = pi/4``.
     dob : bool
         Disturbance observer on the spring-approximation error.
     tension_feedback : {"rfob", "ideal"}
@@ -467,10 +486,10 @@ class ControllerParams:
         compensation [rad/s] (design.md section 8: 20 rad/s avoids a noise bias).
     estimator_Tf : float
         Forgetting time constant of the on-line RLS [s]; ``beta = exp(-T/Tf)``
-        (5.6); the seed's beta = 0.9999 is Tf = 10 s.
+        (5.6); the thesis's beta = 0.9999 is Tf = 10 s.
     estimator_P0 : float
         Initial covariance ``P0 = estimator_P0 * I`` of the on-line estimate of
-        (Ke, De) [(Nm/rad)^2, (Nm s/rad)^2]. The seed's 1e-3 belongs to its
+        (Ke, De) [(Nm/rad)^2, (Nm s/rad)^2]. The thesis's 1e-3 belongs to its
         discrete parameters (a0, b0); on (Ke, De) directly it is so confident a
         prior that the estimate hardly moves in 10 s, so the default is 1.
     estimator_start, estimator_stop : float
@@ -485,9 +504,24 @@ class ControllerParams:
     RFOBcut, fCcut, qrefcut, srefcut : float
         Cut-offs of G_L in the reaction-force observer (4.15), of G_F (4.16), and of
         the joint-angle and stiffness reference pre-filters [rad/s].
-    DOBcut, Grcut, WRFOBcut, Sfilcut, frefcut : float
-        Cut-offs of the other filters of Appendix B [rad/s]; the running controller
-        does not use them (docs/design.md, section 3), ``tendonarm design`` prints them.
+    WRFOBcut, Sfilcut, ftaucut, frefcut : float
+        The interaction layer's filters [rad/s] (:mod:`tendonarm.control.force`):
+        the workspace reaction-force observer's 3rd-order low-pass, the force
+        sensor's 2nd-order low-pass, the 2nd-order low-pass of the force the
+        force loop uses, and the 4th-order pre-filter of the force reference.
+    Grcut, DOBcut : float
+        The thesis's ``cp.Gr`` and ``cp.DOB_fil`` have no place in this
+        controller (see :mod:`tendonarm.control.stack`); any value other
+        than the thesis's is refused rather than ignored.
+    force_estimate : {"sensor", "observer"}
+        What the force loop and a task-space on-line estimate use as the
+        contact force: the force sensor or the workspace reaction-force
+        observer (the thesis's ``sp.fsensor``).
+    model_error : float
+        Relative model mismatch (the thesis's ``sp.wm``): the controller's link
+        masses and inertias, joint frictions and motor inertias and
+        viscosities are each scaled by ``1 - model_error * randn`` with one
+        seeded normal draw per group (``SystemParams.seed``); 0: exact model.
     """
 
     spring: SpringParams
@@ -521,6 +555,9 @@ class ControllerParams:
     estimator_stop: float = 0.0
     estimator_svf_cut: float = 20.0
     estimator_conditional: bool = True
+    ftaucut: float = 50.0
+    force_estimate: Literal["sensor", "observer"] = "sensor"
+    model_error: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.spring, SpringParams):
@@ -539,6 +576,7 @@ class ControllerParams:
             "qrefcut",
             "srefcut",
             "velocity_cut",
+            "ftaucut",
         ):
             _scalar(self, name, min_value=0.0, strict=True)
             if getattr(self, name) * self.T >= math.pi:
@@ -572,6 +610,20 @@ class ControllerParams:
         _scalar(self, "estimator_stop", min_value=0.0)
         _scalar(self, "estimator_svf_cut", min_value=0.0, strict=True)
         _flag(self, "estimator_conditional")
+        _choice(self, "force_estimate", ("sensor", "observer"))
+        _scalar(self, "model_error", min_value=0.0)
+        if self.model_error >= 0.5:
+            raise ParameterError(
+                f"ControllerParams.model_error = {self.model_error} must be below 0.5 "
+                "(a relative error; the seed's sp.wm uses 0.05)"
+            )
+        for name, seed_value in (("Grcut", 300.0), ("DOBcut", 500.0)):
+            if getattr(self, name) != seed_value:
+                raise ParameterError(
+                    f"ControllerParams.{name} has no effect in this controller (the seed's "
+                    f"filter has no place in its structure, see tendonarm.control.stack); "
+                    "remove the key"
+                )
 
 
 @dataclass(frozen=True)
@@ -639,6 +691,71 @@ class ReferenceParams:
 
 
 @dataclass(frozen=True)
+class ForceParams:
+    """The force task of a run: approach, detect the contact, press with ``reference``.
+
+    Parameters
+    ----------
+    reference : float
+        Contact force to press with [N] (the seed's ``sp.Fref``); 0: no force task.
+    start : float
+        Time from which the arm approaches and presses [s].
+    threshold : float
+        Contact detection [N] (``sp.Fthr``): pressing begins when the force
+        estimate exceeds it; it must be below ``reference``.
+    release : float or None
+        The force below which the contact counts as lost [N] (hysteresis);
+        default ``threshold / 2``.
+    integral_gain : float
+        Gain of the integral on the force error [1/s] (``cp.FKi``): the
+        position reference moves by ``integral_gain / Ke_hat`` metres per
+        second and newton of error (parallel force/position control).
+    qmargin : float
+        Margin of the elbow from its singular, stretched configuration [rad]
+        (``sp.qmargin``): a target that needs ``|q_2| < qmargin`` is held at it.
+    """
+
+    reference: float = 0.0
+    start: float = 0.5
+    threshold: float = 1.0
+    release: float | None = None
+    integral_gain: float = 0.0
+    qmargin: float = 0.08
+
+    def __post_init__(self) -> None:
+        _scalar(self, "reference", min_value=0.0)
+        _scalar(self, "start", min_value=0.0)
+        _scalar(self, "threshold", min_value=0.0, strict=True)
+        if self.release is not None:
+            _scalar(self, "release", min_value=0.0)
+        _scalar(self, "integral_gain", min_value=0.0)
+        _scalar(self, "qmargin", min_value=0.0)
+        if self.qmargin >= 1.0:
+            raise ParameterError(f"ForceParams.qmargin = {self.qmargin} rad must be below 1 rad")
+        if self.release_level >= self.threshold:
+            raise ParameterError(
+                f"ForceParams.release ({self.release_level} N) must be below threshold "
+                f"({self.threshold} N): that is the hysteresis of the contact detection"
+            )
+        if self.enabled and self.reference <= self.threshold:
+            raise ParameterError(
+                f"ForceParams.threshold ({self.threshold} N) must be below reference "
+                f"({self.reference} N): pressing with less than the threshold is never "
+                "detected as contact; lower force.threshold"
+            )
+
+    @property
+    def enabled(self) -> bool:
+        """Whether the run has a force task (``reference > 0``)."""
+        return self.reference > 0.0
+
+    @property
+    def release_level(self) -> float:
+        """The release force of the contact detection [N]."""
+        return 0.5 * self.threshold if self.release is None else float(self.release)
+
+
+@dataclass(frozen=True)
 class SystemParams:
     """Everything a simulation needs: plant, environment, sensors, controller, run.
 
@@ -656,6 +773,8 @@ class SystemParams:
     sensors : SensorParams
     controller : ControllerParams
     reference : ReferenceParams
+    force : ForceParams
+        The force task (off unless ``force.reference > 0``).
     duration : float
         Length of a run [s]; a whole number of control periods.
     substeps : int
@@ -680,6 +799,7 @@ class SystemParams:
     environment: EnvironmentParams = field(default_factory=EnvironmentParams)
     sensors: SensorParams = field(default_factory=SensorParams)
     reference: ReferenceParams = field(default_factory=ReferenceParams)
+    force: ForceParams = field(default_factory=ForceParams)
     duration: float = 5.0
     substeps: int = 1
     seed: int = 0
@@ -731,6 +851,7 @@ class SystemParams:
             raise ParameterError(
                 f"ControllerParams.stiffness_ref must have N(N+1)/2 = {N * (N + 1) // 2} entries"
             )
+        _check_interaction(self)
         _scalar(self, "duration", min_value=0.0, strict=True)
         n_steps = self.duration / self.controller.T
         if abs(n_steps - round(n_steps)) > 1e-6:
@@ -784,44 +905,168 @@ class SystemParams:
         return -(self.Jj_array @ as_array(self.arm.q0)) / as_array(self.motor.radius)
 
     def replace(self, **changes: Any) -> SystemParams:
-        """A copy with top-level fields replaced (``dataclasses.replace``)."""
-        return replace(self, **changes)
+        """A copy with top-level fields replaced; a dict value changes that section's fields.
+
+        Goes through :func:`apply_changes` (its rule for ``a3``).
+        """
+        return apply_changes(self, changes)
 
     def with_changes(self, **dotted: Any) -> SystemParams:
-        """A copy with nested fields replaced, e.g. ``with_changes(**{"environment.Ke": 4.0})``."""
-        groups: dict[str, dict[str, Any]] = {}
-        top: dict[str, Any] = {}
+        """A copy with nested fields replaced, e.g. ``with_changes(**{"environment.Ke": 4.0})``.
+
+        The dotted keys become nested changes for :func:`apply_changes`.
+        """
+        nested: dict[str, Any] = {}
         for key, value in dotted.items():
-            head, _, tail = key.partition(".")
-            if tail:
-                groups.setdefault(head, {})[tail] = value
-            else:
-                top[key] = value
-        for head, sub in groups.items():
-            top[head] = _replace_nested(getattr(self, head), sub)
-        return replace(self, **top)
+            *heads, last = key.split(".")
+            level = nested
+            for head in heads:
+                level = level.setdefault(head, {})
+                if not isinstance(level, dict):
+                    raise ParameterError(f"{key!r}: {head!r} is given both whole and by field")
+            level[last] = value
+        return apply_changes(self, nested)
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON/TOML-ready nested dict of every field."""
         return _to_dict(self)
 
 
-def _replace_nested(obj: Any, changes: dict[str, Any]) -> Any:
-    if isinstance(obj, SpringParams) and "a1" in changes and "a3" not in changes:
-        # a3 = -a1 (no force at zero stretch) follows a1 unless it was set on its own
-        if np.allclose(obj.a3, -np.asarray(obj.a1)):
-            changes = {**changes, "a3": None}
-    groups: dict[str, dict[str, Any]] = {}
+def _check_interaction(p: SystemParams) -> None:
+    """Refuse a force task or an on-line estimate the scenario cannot carry out."""
+    env = p.environment
+    cp = p.controller
+    if cp.env_compensation == "online" and env.kind == "none":
+        raise ParameterError(
+            'controller.env_compensation = "online" has no contact to estimate: the '
+            'environment kind is "none"; give an environment or use "off"'
+        )
+    task_space = env.kind in ("wall", "object")
+    if cp.force_estimate == "observer" and not task_space:
+        raise ParameterError(
+            'controller.force_estimate = "observer" estimates a task-space contact force; '
+            f'the environment kind is "{env.kind}": use a "wall" or "object"'
+        )
+    # a filter that would act on nothing is refused, not ignored
+    idle = []
+    if not task_space:
+        idle += [("WRFOBcut", 200.0, "the workspace observer needs a wall or object")]
+    if not task_space or cp.force_estimate == "observer":
+        idle += [("Sfilcut", 500.0, "it filters the task-space force sensor the loop reads")]
+    if not p.force.enabled:
+        idle += [
+            ("frefcut", 100.0, "it pre-filters force.reference"),
+            ("ftaucut", 50.0, "it filters the force the force task reads"),
+        ]
+    for name, seed_value, why in idle:
+        if getattr(cp, name) != seed_value:
+            raise ParameterError(
+                f"controller.{name} has no effect in this scenario ({why}); remove the key"
+            )
+    if cp.q_c_hat is not None and env.kind != "joint":
+        raise ParameterError(
+            f'controller.q_c_hat is the contact angle of a "joint" environment; the '
+            f'environment kind is "{env.kind}": remove the key'
+        )
+    if cp.q_c_hat is not None and cp.env_compensation == "off":
+        raise ParameterError(
+            'controller.q_c_hat has no effect with env_compensation = "off" (nothing '
+            "compensates or estimates the contact): remove the key"
+        )
+    if env.kind == "object":
+        # RK4 is stable for |lambda| dt below about 2.8: the object's own modes
+        dt = cp.T / p.substeps
+        rate = max(env.object_damping / env.object_mass, math.sqrt(env.Ke / env.object_mass))
+        if rate * dt > 2.5:
+            raise ParameterError(
+                f"the object's dynamics are too fast for the integrator: object_damping / "
+                f"object_mass = {env.object_damping / env.object_mass:.3g} 1/s and "
+                f"sqrt(Ke / object_mass) = {math.sqrt(env.Ke / env.object_mass):.3g} rad/s at "
+                f"a step of {dt:g} s; raise substeps to {math.ceil(rate * cp.T / 2.5)} or the "
+                "object's mass"
+            )
+    f = p.force
+    if not f.enabled:
+        return
+    if not task_space or p.arm.n_joints != 2:
+        raise ParameterError(
+            "force.reference needs a planar two-joint arm and a task-space contact "
+            f'(environment kind "wall" or "object"), got {p.arm.n_joints} joint(s) and '
+            f'"{env.kind}"'
+        )
+    if p.reference.kind != "hold" or p.reference.amplitude or p.reference.offset:
+        raise ParameterError(
+            "force.reference sets the joint reference itself (approach, then press): set "
+            'reference.kind = "hold" without amplitude or offset'
+        )
+    if cp.env_compensation == "fixed" and cp.Ke_hat <= 0.0:
+        raise ParameterError(
+            "force.reference places the position reference Fref/Ke_hat beyond the surface: "
+            "give controller.Ke_hat > 0 [N/m]"
+        )
+    if cp.env_compensation == "off" and cp.Ke_hat <= 0.0:
+        raise ParameterError(
+            "force.reference needs a stiffness estimate for its position reference Fref/Ke_hat: "
+            "give controller.Ke_hat > 0 [N/m]"
+        )
+    if cp.env_compensation == "online" and cp.Ke_hat <= 0.0:
+        raise ParameterError(
+            'controller.env_compensation = "online" starts from controller.Ke_hat: give a '
+            "start value > 0 [N/m]"
+        )
+    if f.start >= p.duration:
+        raise ParameterError(
+            f"force.start = {f.start} s is not before the end of the run ({p.duration} s)"
+        )
+
+
+def apply_changes(obj: Any, changes: dict[str, Any], *, on_error=None, _prefix: str = "") -> Any:
+    """A copy of the parameter dataclass ``obj`` with ``changes`` applied, nested by dicts.
+
+    The one way parameters are overridden (:meth:`SystemParams.replace`,
+    :meth:`SystemParams.with_changes`, the TOML scenarios of
+    :mod:`tendonarm.config`). A dict value for a field that holds a parameter
+    dataclass changes that object's fields; any other value replaces the field.
+    One rule couples fields: a spring's ``a3`` follows a new ``a1`` (``a3 =
+    -a1``, no force at zero stretch) when it was ``-a1`` before and is not
+    given itself.
+
+    Parameters
+    ----------
+    obj : dataclass instance
+    changes : dict
+        Field name to new value, or to a dict of changes of that field.
+    on_error : callable, optional
+        ``on_error(exc, cls, prefix) -> Exception``: raised instead of the
+        :class:`~tendonarm.errors.ParameterError` ``exc`` that building class
+        ``cls`` at dotted ``prefix`` gave (the TOML loader names the key).
+
+    Returns
+    -------
+    A new instance of ``type(obj)``, validated.
+    """
     top: dict[str, Any] = {}
-    for key, value in changes.items():
-        head, _, tail = key.partition(".")
-        if tail:
-            groups.setdefault(head, {})[tail] = value
+    for name, value in changes.items():
+        current = getattr(obj, name, None)
+        if isinstance(value, dict) and is_dataclass(current):
+            top[name] = apply_changes(
+                current, value, on_error=on_error, _prefix=f"{_prefix}{name}."
+            )
         else:
-            top[key] = value
-    for head, sub in groups.items():
-        top[head] = _replace_nested(getattr(obj, head), sub)
-    return replace(obj, **top)
+            top[name] = value
+    if (
+        isinstance(obj, SpringParams)
+        and "a1" in top
+        and "a3" not in top
+        and obj.a3 == tuple(-a for a in obj.a1)
+    ):
+        top["a3"] = None  # follows the new a1 (SpringParams' default)
+    try:
+        return replace(obj, **top)
+    except ParameterError as exc:
+        if on_error is None:
+            raise
+        raise on_error(exc, type(obj), _prefix) from None
 
 
 def _to_dict(obj: Any) -> Any:
