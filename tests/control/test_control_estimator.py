@@ -28,13 +28,7 @@ def test_in_loop_estimator_equals_the_streaming_estimator(windup, conditional):
             "controller.estimator_start": 0.0,
         },
     )
-    spec = controller_spec(p)
-    C = spec.arrays
-    z = spec.bank.new_state()
-    cs = np.zeros(spec.memory_size)
-    # the estimator's initial state, as controller_init leaves it (arm at q_c, no contact)
-    cs[spec.memory["alpha"]] = (C.Ke_hat, C.De_hat)
-    cs[spec.memory["P"]] = (C.est_P0, 0.0, 0.0, C.est_P0)
+    spec, C, z, cs = fresh_estimator(p)
     rls = RecursiveLeastSquares(
         2, beta=C.est_beta, P0=C.est_P0, alpha0=[C.Ke_hat, C.De_hat], windup=windup
     )
@@ -51,9 +45,9 @@ def test_in_loop_estimator_equals_the_streaming_estimator(windup, conditional):
         zb = z.copy()
         n_upd += estimator_step(C, t, np.array([q]), np.array([tau]), z, cs)
         # the same regression on the streaming estimator: the SVF outputs are the regressors
-        g0 = _svf(spec, zb, "svf_q", q - qc)
-        g1 = _svf(spec, zb, "svf_dq", q - qc)
-        y = _svf(spec, zb, "svf_tau", tau)
+        g0 = svf_output(spec, zb, "svf_q", q - qc)
+        g1 = svf_output(spec, zb, "svf_dq", q - qc)
+        y = svf_output(spec, zb, "svf_tau", tau)
         if cs[spec.memory["contact_time"]][0] >= C.est_settle:
             rls.update([g0, g1], y)
     assert n_upd == rls.n_samples - rls.skipped > 0
@@ -65,7 +59,19 @@ def test_in_loop_estimator_equals_the_streaming_estimator(windup, conditional):
     del truth
 
 
-def _svf(spec, z, role, u):
+def fresh_estimator(p):
+    """The specification, arrays, filter state and memory of a just-started estimator."""
+    spec = controller_spec(p)
+    C = spec.arrays
+    z = spec.bank.new_state()
+    cs = np.zeros(spec.memory_size)
+    # the estimator's initial state, as controller_init leaves it (arm at q_c, no contact)
+    cs[spec.memory["alpha"]] = (C.Ke_hat, C.De_hat)
+    cs[spec.memory["P"]] = (C.est_P0, 0.0, 0.0, C.est_P0)
+    return spec, C, z, cs
+
+
+def svf_output(spec, z, role, u):
     from tendonarm.control.filters import filter_step_n
 
     i = spec.role(role).first

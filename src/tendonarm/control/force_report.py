@@ -63,7 +63,7 @@ def estimator_notes(res) -> list[str]:
     cp = p.controller
     if cp.env_compensation != "online":
         return []
-    updates = int(np.asarray(res["rls_updating"]).sum())
+    updates = int(np.count_nonzero(np.asarray(res["rls_updating"])))  # 2: after a change
     if updates > 0:
         return []
     task = p.environment.kind in ("wall", "object")

@@ -68,6 +68,7 @@ from tendonarm.control.filters import (
 )
 from tendonarm.control.force import controller_model, default_press_point
 from tendonarm.errors import ParameterError
+from tendonarm.ident.changes import ChangeDetector
 from tendonarm.model.arm import end_point_kernel
 from tendonarm.model.environment import ENV_KIND_CODES, ENV_WALL
 from tendonarm.model.params import SystemParams, as_array
@@ -94,6 +95,9 @@ REF_HOLD, REF_STEP, REF_SINE, REF_SQUARE = 0, 1, 2, 3
 REF_CODES = {"hold": REF_HOLD, "step": REF_STEP, "sine": REF_SINE, "square": REF_SQUARE}
 ENV_COMP_OFF, ENV_COMP_FIXED, ENV_COMP_ONLINE = 0, 1, 2
 ENV_COMP_CODES = {"off": ENV_COMP_OFF, "fixed": ENV_COMP_FIXED, "online": ENV_COMP_ONLINE}
+#: The in-loop change test (controller.estimator_detect_changes): the settings of
+#: tendonarm.ident.changes, measured there at 1 kHz.
+_DETECTOR = ChangeDetector()
 
 
 # -- the filters' designs, shared with the checks and the linear model -----------------------
@@ -394,11 +398,12 @@ _ESTIMATOR = Layer(
         ("De_hat", "1", "Nm s/rad"),
         ("P_Ke", "1", "(Nm/rad)^2"),
         ("P_De", "1", "(Nm s/rad)^2"),
-        ("rls_updating", "1", "-"),
+        ("rls_updating", "1", "-"),  # 1 updated, 0 not, 2 a change detected (and updated)
     ),
-    # alpha = (Ke, De), P (2 x 2, row-major), time in contact, update counts
+    # alpha = (Ke, De), P (2 x 2, row-major), time in contact, update counts, the change
+    # test's state (m, s2, n, hold) and its alarms
     memory=(("alpha", "2"), ("P", "4"), ("contact_time", "1"), ("updates", "1"),
-            ("skipped", "1")),
+            ("skipped", "1"), ("chg", "4"), ("changes", "1")),
 )  # fmt: skip
 
 _FLAGS = Layer(name="flags", what="status of the step", channels=(("infeasible", "1", "-"),))
@@ -509,6 +514,8 @@ _PARAMETERS = (
     "dob ideal_tension env_mode Ke_hat De_hat q_c_hat env_kind env_joint env_side wall",
     # on-line estimator (6.1, 6.2)
     "est_beta est_P0 est_start est_stop est_settle est_conditional",
+    # its change test (ident.changes): on, settings (h, a_s, a_l, learn), reset covariance
+    "est_detect est_det est_P_reset",
     # the interaction layer (tendonarm.control.force)
     "task_space force_on force_obs F_ref F_start F_thr F_rel F_Ki qmargin elbow press start_xy",
     # the filter bank: coefficients and each filter's own order
@@ -869,6 +876,8 @@ def _parameters(p: SystemParams, d: ControllerDesign) -> dict[str, Any]:
         est_beta=math.exp(-cp.T / cp.estimator_Tf), est_P0=cp.estimator_P0,
         est_start=cp.estimator_start, est_stop=cp.estimator_stop,
         est_settle=6.0 / cp.estimator_svf_cut, est_conditional=int(cp.estimator_conditional),
+        est_detect=int(cp.estimator_detect_changes), est_det=_DETECTOR.settings(cp.T),
+        est_P_reset=_DETECTOR.reset * cp.estimator_P0,
     )  # fmt: skip
 
 

@@ -95,6 +95,7 @@ from tendonarm.control.spec import (
     controller_channels,
     memory_size,
 )
+from tendonarm.ident.changes import _change_test_step
 from tendonarm.ident.recursive import WINDUP_SCHEMES, _rls2_step
 from tendonarm.model.arm import end_point_jacobian_sc, link_angles, rnea_kernel, rnea_work
 from tendonarm.model.environment import ENV_JOINT, ENV_WALL, environment_torque_kernel
@@ -383,6 +384,9 @@ def controller_init(C, q0, z, cs, l0):
     cs[C.m_contact_time] = 0.0
     cs[C.m_updates] = 0.0
     cs[C.m_skipped] = 0.0
+    for i in range(4):
+        cs[C.m_chg + i] = 0.0
+    cs[C.m_changes] = 0.0
     jc = C.env_joint if C.env_kind == ENV_JOINT else 0
     x0 = q0[jc] - C.q_c_hat
     if C.task_space == 1:
@@ -428,7 +432,16 @@ def estimator_step(C, t, q_m, tau_ext_m, z, cs, F_n=0.0):
     ``est_start <= t < est_stop`` and the arm has been in contact for longer
     than the filter's settling time.
 
-    Returns 1 if the estimate was updated in this period.
+    With ``est_detect`` the change test of :mod:`tendonarm.ident.changes` runs on
+    the a-priori error ``e = y - gamma^T alpha`` and ``r = gamma^T P gamma``
+    before each update, as in ``ident.recursive.RecursiveLeastSquares``: on an
+    alarm the covariance becomes ``est_P_reset`` I before this sample's update,
+    and after it the state-variable filters restart from the current sample
+    (their memory holds the old environment's torque), so the estimator waits
+    the filters' settling time again.
+
+    Returns 1 if the estimate was updated in this period, 2 if a change was
+    detected (and the estimate updated from the reset covariance).
     """
     j = C.env_joint if C.env_kind == ENV_JOINT else 0
     if C.task_space == 1:
@@ -453,12 +466,38 @@ def estimator_step(C, t, q_m, tau_ext_m, z, cs, F_n=0.0):
     p = C.m_P
     # (5.2)-(5.4), (6.12): the step RecursiveLeastSquares runs (erratum of 5.4 fixed)
     mode = _RLS_CONDITIONAL if C.est_conditional == 1 else _RLS_NONE
+    p00 = cs[p]
+    p01 = cs[p + 1]
+    p11 = cs[p + 3]
+    alarm = False
+    if C.est_detect == 1:
+        r = gamma0 * (p00 * gamma0 + p01 * gamma1) + gamma1 * (p01 * gamma0 + p11 * gamma1)
+        d = C.m_chg
+        alarm, cs[d], cs[d + 1], cs[d + 2], cs[d + 3] = _change_test_step(
+            cs[d], cs[d + 1], cs[d + 2], cs[d + 3], y - (gamma0 * cs[a] + gamma1 * cs[a + 1]),
+            r, C.est_det[0], C.est_det[1], C.est_det[2], C.est_det[3],
+        )  # fmt: skip
+        if alarm:  # a change: start afresh from the reset covariance
+            p00 = C.est_P_reset
+            p01 = 0.0
+            p11 = C.est_P_reset
+            cs[C.m_changes] += 1.0
+            filter_init(C.fb, C.fa, z, C.i_svf_q, qc)
+            filter_init(C.fb, C.fa, z, C.i_svf_dq, qc)
+            filter_init(C.fb, C.fa, z, C.i_svf_tau, y_in)
+            cs[C.m_contact_time] = 0.0
     _, updated, a0, a1, q00, q01, q11 = _rls2_step(
-        cs[a], cs[a + 1], cs[p], cs[p + 1], cs[p + 3], gamma0, gamma1, y, C.est_beta, mode,
+        cs[a], cs[a + 1], p00, p01, p11, gamma0, gamma1, y, C.est_beta, mode,
         2.0 * (1.0 - C.est_beta), 0.0,
     )  # fmt: skip
     if not updated:
         cs[C.m_skipped] += 1.0
+        if alarm:  # the reset covariance stands for the next update
+            cs[p] = p00
+            cs[p + 1] = 0.0
+            cs[p + 2] = 0.0
+            cs[p + 3] = p11
+            return 2
         return 0
     cs[a] = a0
     cs[a + 1] = a1
@@ -467,7 +506,7 @@ def estimator_step(C, t, q_m, tau_ext_m, z, cs, F_n=0.0):
     cs[p + 2] = q01
     cs[p + 3] = q11
     cs[C.m_updates] += 1.0
-    return 1
+    return 2 if alarm else 1
 
 
 @jit_hot_inline

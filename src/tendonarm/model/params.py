@@ -499,6 +499,13 @@ class ControllerParams:
         Bandwidth of the state-variable filter of the on-line regression [rad/s].
     estimator_conditional : bool
         Conditional updating against wind-up (6.12).
+    estimator_detect_changes : bool
+        Detect an abrupt change of the environment from the estimator's
+        prediction error (the change test of :mod:`tendonarm.ident.changes`, its
+        default settings) and restart the estimate on each: the covariance
+        back to ``estimator_P0``, the state-variable filters from the current
+        sample. The alarms are logged as ``rls_updating = 2``. Needs
+        ``env_compensation = "online"``.
     mTC, qTC : float
         Triple-pole placements of the motor (4.4.2) and joint (4.4.3) loops [rad/s].
     RFOBcut, fCcut, qrefcut, srefcut : float
@@ -555,6 +562,7 @@ class ControllerParams:
     estimator_stop: float = 0.0
     estimator_svf_cut: float = 20.0
     estimator_conditional: bool = True
+    estimator_detect_changes: bool = False
     ftaucut: float = 50.0
     force_estimate: Literal["sensor", "observer"] = "sensor"
     model_error: float = 0.0
@@ -610,6 +618,7 @@ class ControllerParams:
         _scalar(self, "estimator_stop", min_value=0.0)
         _scalar(self, "estimator_svf_cut", min_value=0.0, strict=True)
         _flag(self, "estimator_conditional")
+        _flag(self, "estimator_detect_changes")
         _choice(self, "force_estimate", ("sensor", "observer"))
         _scalar(self, "model_error", min_value=0.0)
         if self.model_error >= 0.5:
@@ -963,6 +972,11 @@ def _check_interaction(p: SystemParams) -> None:
             raise ParameterError(
                 f"controller.{name} has no effect in this scenario ({why}); remove the key"
             )
+    if cp.estimator_detect_changes and cp.env_compensation != "online":
+        raise ParameterError(
+            "controller.estimator_detect_changes has no effect with env_compensation = "
+            f'"{cp.env_compensation}" (no on-line estimate to restart): remove the key'
+        )
     if cp.q_c_hat is not None and env.kind != "joint":
         raise ParameterError(
             f'controller.q_c_hat is the contact angle of a "joint" environment; the '
