@@ -69,6 +69,21 @@ CHANGES = {
     "estimator_svf_cut": (15.0, {}, "arm2x6"),
     # with a small prior P0 the conditional test (6.12) skips updates
     "estimator_conditional": (False, {"controller.estimator_P0": 1e-3}, "arm2x6"),
+    # the obstacle stiffens at 2.5 s: an alarm (at 2.737 s) restarts the estimate
+    "estimator_detect_changes": (
+        True,
+        {
+            "controller.env_compensation": "online",
+            "controller.Ke_hat": 3.7819,
+            "controller.De_hat": 3.8482,
+            "controller.estimator_P0": 10.0,
+            "controller.estimator_Tf": 1.0,
+            "reference.excitation_std": 0.05,
+            "environment.changes": [[2.5, 4.5, 2.0]],
+            "duration": 3.0,
+        },
+        "arm1x2",
+    ),
     "ftaucut": (30.0, {"force.integral_gain": 5.0}, "arm2x6"),
     "force_estimate": ("observer", {}, "arm2x6"),
     "model_error": (0.05, {}, "arm2x6"),
