@@ -101,6 +101,9 @@ def test_free_motion_ends_in_no_contact_found():
         r = _haptic("a_free_motion", model=model)
         assert r.verdict.text.startswith("poor: no contact found: "), (model, r.verdict)
         assert r.verdict.warning
+        d = r.to_dict()
+        assert d["segments"] == [] and d["contact_fraction"] == 0.0
+        assert "contact     none found" in r.summary()
 
 
 @pytest.mark.parametrize("name", ["a_rigid", "b_rigid"])

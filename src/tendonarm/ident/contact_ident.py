@@ -126,6 +126,11 @@ class ContactIdentification:
         return self.segmentation.torque_offset
 
     @property
+    def no_contact(self) -> bool:
+        """True when the log shows no contact at all (its verdict says so)."""
+        return self.verdict.text.startswith("poor: no contact found")
+
+    @property
     def fit_percent(self) -> float:
         """In-contact NRMSE fit of the torque [%] (of the off-line fit when there is one)."""
         return self.fit.fit_percent if self.fit is not None else self.base.fit_percent
@@ -153,8 +158,8 @@ class ContactIdentification:
             out["bounds_active"] = list(self.fit.bounds_active)
         out["torque_offset"] = _num(self.torque_offset)
         seg = self.segmentation
-        out["segments"] = seg.times(self.t)
-        out["contact_fraction"] = seg.fraction
+        out["segments"] = [] if self.no_contact else seg.times(self.t)
+        out["contact_fraction"] = 0.0 if self.no_contact else seg.fraction
         out["contact"] = {
             "mode": seg.mode, "continuous": seg.continuous,
             "threshold_on": _num(seg.threshold_on), "threshold_off": _num(seg.threshold_off),
@@ -206,10 +211,13 @@ class ContactIdentification:
                 lines.append(f"q_c         {self.q_c:.6g}{tail} rad")
             lines.append(f"fit         {self.fit_percent:.2f} % (in-contact torque, NRMSE)")
         seg = self.segmentation
-        lines.append(
-            f"contact     {seg.n_segments} segment(s), {100 * seg.fraction:.1f} % of the time"
-            + ("" if seg.continuous else f", sensor offset {seg.torque_offset:.4g} Nm")
-        )
+        if self.no_contact:
+            lines.append("contact     none found")
+        else:
+            lines.append(
+                f"contact     {seg.n_segments} segment(s), {100 * seg.fraction:.1f} % of the time"
+                + ("" if seg.continuous else f", sensor offset {seg.torque_offset:.4g} Nm")
+            )
         if self.selection is not None:
             lines.append(f"selection   {self.selection['reason']}")
         if self.changes is not None:

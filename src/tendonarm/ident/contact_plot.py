@@ -106,16 +106,20 @@ def plot_contact(
         pred = np.full(result.t.size, np.nan)
         pred[idx] = result.fit.yhat
         a2.plot(result.t, pred, color="C0", lw=0.8, label=f"{_NAMES[result.fit.model]} in contact")
-    for k, (s0, s1) in enumerate(seg.times(result.t)):
+    for k, (s0, s1) in enumerate([] if result.no_contact else seg.times(result.t)):
         a2.axvspan(s0, s1, color="C2", alpha=0.15, lw=0, label="contact" if k == 0 else None)
     a2.set_xlabel("time [s]")
     a2.set_ylabel(f"torque - sensor offset [{u_tau}]")
     a2.legend(loc="upper right", fontsize="x-small")
     a2.grid(True, alpha=0.3)
     head = f"{title}: " if title else ""
+    where = (
+        "no contact found"
+        if result.no_contact
+        else f"{seg.n_segments} contact segment(s), {100 * seg.fraction:.0f} % of the time"
+    )
     a2.set_title(
-        f"{head}{seg.n_segments} contact segment(s), {100 * seg.fraction:.0f} % of the time\n"
-        f"verdict: {result.verdict.text[:90]}",
+        f"{head}{where}\nverdict: {result.verdict.text[:90]}",
         fontsize="small",
     )
     return fig
