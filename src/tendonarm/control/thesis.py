@@ -3,7 +3,7 @@
 :func:`thesis_filters` discretizes every filter the thesis's set-up defines
 (``cp.DOB_fil``, ``cp.RFOB_fil``, ``cp.qreffil``, ..., ``motor1``) exactly as
 its code does, so that ``tendonarm design`` can be checked against the
-thesis's code run in GNU Octave (``shared/reference/seed_setup.json``).
+thesis's code run in GNU Octave (``tests/data/reference/seed_setup.json``).
 
 This is **not** the running controller: several of these filters are not run
 at all (``dob`` at ``DOBcut``, ``gr``, ``gm``, ``gm_inverse``, ``motor_model``;
