@@ -202,9 +202,9 @@ def joint_disturbance_observer(
 
 
 def controller_model(p):
-    """``p`` with the controller's model off by ``controller.model_error`` (the thesis's ``sp.wm``).
+    """``p`` with its controller's model off by ``controller.model_error`` (``sp.wm``).
 
-    The seed perturbs the plant (``mp.ma = cp.ma (1 - 0.05 randn sp.wm)``, and
+    The thesis perturbs the plant (``mp.ma = cp.ma (1 - 0.05 randn sp.wm)``, and
     likewise the link inertias, joint frictions, motor inertias and
     viscosities, one draw per group); here the plant keeps the preset's
     values and the controller's copy is perturbed, which is the same

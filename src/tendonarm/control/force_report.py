@@ -72,7 +72,7 @@ class RunNotes:
             if below.size:
                 self.below = [self.below[0] + below.size, min(self.below[1], below.min())]
         if cp.env_compensation == "online":
-            self.updates += int(np.asarray(res["rls_updating"]).sum())
+            self.updates += int(np.count_nonzero(np.asarray(res["rls_updating"])))  # 2: a change
             task = p.environment.kind in ("wall", "object")
             contact = np.asarray(res["F_n"] if task else res["tau_ext"]).reshape(t.size, -1)
             seen = (np.abs(contact).max(axis=1) > 0.0) & (t >= cp.estimator_start)
