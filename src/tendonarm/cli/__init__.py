@@ -67,6 +67,9 @@ def cli() -> None:
 
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the console script: user errors exit 2 with one line."""
+    from tendonarm._interrupt import unraisable_hook
+
+    sys.unraisablehook = unraisable_hook  # a Ctrl-C Python had to drop still interrupts
     try:
         cli.main(args=argv, prog_name="tendonarm", standalone_mode=False)
     except click.exceptions.Abort:

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from tendonarm._interrupt import raise_if_interrupted
 from tendonarm._jit import is_compiled
 from tendonarm.control.stack import (
     controller_arrays,
@@ -244,6 +245,7 @@ def simulate(
                 raise divergence_error(p, k0 + int(status[0]), int(status[1]))
             if sink is not None:
                 sink(k0, plog[: k1 - k0], clog[: k1 - k0])
+            raise_if_interrupted()
             if bar is not None:
                 bar.update(round((k1 - k0) * p.controller.T, 6))
     finally:
