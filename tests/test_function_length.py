@@ -15,6 +15,10 @@ COMPILED_STEP = {("control/stack.py", "controller_step"), ("sim/kernel.py", "run
 OWNED_ELSEWHERE = {
     ("ident/offline.py", "fit_output_error"): "issue #12",
     ("ident/offline.py", "fit_recursive"): "issue #12",
+    # issue #12's contact pipeline (on main since its first round, met here by the merge)
+    ("ident/contact_ident.py", "identify_contact"): "issue #12",
+    ("ident/contact.py", "segment_contacts"): "issue #12",
+    ("cli/identify.py", "identify"): "issue #12",
     ("io/logs.py", "read_log"): "issue #13",
 }
 
