@@ -80,6 +80,87 @@ def _read_simulate_folder(folder: Path):
     return data.t, sign * data.q, sign * data.tau, (time_col, angle, torque), data
 
 
+def _check_options(
+    model,
+    contact,
+    contact_threshold,
+    detect_changes,
+    online,
+    method,
+    forgetting_time,
+    windup,
+    track,
+    plot_dir,
+    svf_cut,
+) -> None:
+    """Refuse options that contradict each other, before anything is read."""
+    if track is not None and method not in _RECURSIVE:
+        raise TendonarmError(
+            f"--track needs a recursive method (--method rls or svf-rls), not {method!r}"
+        )
+    if forgetting_time is not None and method not in _RECURSIVE:
+        raise TendonarmError(
+            f"--forgetting-time applies to the recursive methods (rls, svf-rls), not {method!r}"
+        )
+    if windup != "bounded" and method not in _RECURSIVE:
+        raise TendonarmError(
+            f"--windup applies to the recursive methods (rls, svf-rls), not {method!r}"
+        )
+    if forgetting_time is not None and not forgetting_time > 0:
+        raise TendonarmError(f"--forgetting-time must be > 0 s, got {forgetting_time}")
+    if svf_cut is not None and not svf_cut > 0:
+        raise TendonarmError(f"--svf-cut must be > 0 rad/s, got {svf_cut}")
+    if svf_cut is not None and method == "rls":
+        raise TendonarmError("--svf-cut does not apply to --method rls (no SVF)")
+    if plot_dir is not None and plot_dir.exists() and not plot_dir.is_dir():
+        raise TendonarmError(f"--plot {plot_dir} exists and is not a folder")
+    if track is not None and track.exists() and track.is_dir():
+        raise TendonarmError(f"--track {track} is a folder; give a CSV file name")
+    if detect_changes and method not in _RECURSIVE:
+        raise TendonarmError(
+            f"--detect-changes needs a recursive method (--method rls or svf-rls), not {method!r}"
+        )
+    if detect_changes and model != "kv":
+        raise TendonarmError("--detect-changes applies to --model kv, not --model " + model)
+    if online is not None and not (model == "hc" and method in _RECURSIVE):
+        raise TendonarmError("--online applies to --model hc with --method rls or svf-rls")
+    if track is not None and model != "kv":
+        raise TendonarmError("--track writes the recursive Kelvin-Voigt track; use --model kv")
+    if contact_threshold is not None and not (contact_threshold > 0 and contact_threshold < 1e300):
+        raise TendonarmError(
+            f"--contact-threshold must be a positive torque [Nm], got {contact_threshold}"
+        )
+    if contact_threshold is not None and contact == "all":
+        raise TendonarmError("--contact-threshold applies to --contact auto, not --contact all")
+
+
+def _read_input(log: Path, time_col, angle_col, torque_col, *, degrees, resample):
+    """``(t, q, tau, columns, data)`` of a CSV log or a simulate folder; warnings to stderr."""
+    from tendonarm.io.logs import read_log
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        if log.is_dir():
+            given = [name for name, v, default in (
+                ("--time", time_col, "time"), ("--angle", angle_col, "theta"),
+                ("--torque", torque_col, "tau_ext"), ("--degrees", degrees, False),
+                ("--resample", resample, False)) if v != default]  # fmt: skip
+            if given:
+                raise TendonarmError(
+                    f"{', '.join(given)} do not apply to a simulate folder (its log.json names "
+                    "the channels); leave them out"
+                )
+            t, q, tau, columns, data = _read_simulate_folder(log)
+        else:
+            data = read_log(
+                log, time_col, angle_col, torque_col, degrees=degrees, resample=resample
+            )
+            t, q, tau, columns = data.t, data.q, data.tau, data.columns
+    for w in caught:
+        click.echo(f"warning: {w.message}", err=True)
+    return t, q, tau, columns, data
+
+
 @click.command("identify")
 @click.argument("log", type=click.Path(path_type=Path))
 @click.option(
@@ -203,68 +284,13 @@ def identify(
     Every result ends with a verdict, "good" or "poor: <reason>"; a poor one
     also prints one "warning: ..." line on stderr (the exit code stays 0).
     """
-    # Check the options against each other before reading anything.
-    if track is not None and method not in _RECURSIVE:
-        raise TendonarmError(
-            f"--track needs a recursive method (--method rls or svf-rls), not {method!r}"
-        )
-    if forgetting_time is not None and method not in _RECURSIVE:
-        raise TendonarmError(
-            f"--forgetting-time applies to the recursive methods (rls, svf-rls), not {method!r}"
-        )
-    if windup != "bounded" and method not in _RECURSIVE:
-        raise TendonarmError(
-            f"--windup applies to the recursive methods (rls, svf-rls), not {method!r}"
-        )
-    if forgetting_time is not None and not forgetting_time > 0:
-        raise TendonarmError(f"--forgetting-time must be > 0 s, got {forgetting_time}")
-    if svf_cut is not None and not svf_cut > 0:
-        raise TendonarmError(f"--svf-cut must be > 0 rad/s, got {svf_cut}")
-    if svf_cut is not None and method == "rls":
-        raise TendonarmError("--svf-cut does not apply to --method rls (no SVF)")
-    if plot_dir is not None and plot_dir.exists() and not plot_dir.is_dir():
-        raise TendonarmError(f"--plot {plot_dir} exists and is not a folder")
-    if track is not None and track.exists() and track.is_dir():
-        raise TendonarmError(f"--track {track} is a folder; give a CSV file name")
-    if detect_changes and method not in _RECURSIVE:
-        raise TendonarmError(
-            f"--detect-changes needs a recursive method (--method rls or svf-rls), not {method!r}"
-        )
-    if detect_changes and model != "kv":
-        raise TendonarmError("--detect-changes applies to --model kv, not --model " + model)
-    if online is not None and not (model == "hc" and method in _RECURSIVE):
-        raise TendonarmError("--online applies to --model hc with --method rls or svf-rls")
-    if track is not None and model != "kv":
-        raise TendonarmError("--track writes the recursive Kelvin-Voigt track; use --model kv")
-    if contact_threshold is not None and not (contact_threshold > 0 and contact_threshold < 1e300):
-        raise TendonarmError(
-            f"--contact-threshold must be a positive torque [Nm], got {contact_threshold}"
-        )
-    if contact_threshold is not None and contact == "all":
-        raise TendonarmError("--contact-threshold applies to --contact auto, not --contact all")
-
-    from tendonarm.io.logs import read_log
-
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        if log.is_dir():
-            given = [name for name, v, default in (
-                ("--time", time_col, "time"), ("--angle", angle_col, "theta"),
-                ("--torque", torque_col, "tau_ext"), ("--degrees", degrees, False),
-                ("--resample", resample, False)) if v != default]  # fmt: skip
-            if given:
-                raise TendonarmError(
-                    f"{', '.join(given)} do not apply to a simulate folder (its log.json names "
-                    "the channels); leave them out"
-                )
-            t, q, tau, columns, data = _read_simulate_folder(log)
-        else:
-            data = read_log(
-                log, time_col, angle_col, torque_col, degrees=degrees, resample=resample
-            )
-            t, q, tau, columns = data.t, data.q, data.tau, data.columns
-    for w in caught:
-        click.echo(f"warning: {w.message}", err=True)
+    _check_options(
+        model, contact, contact_threshold, detect_changes, online, method, forgetting_time,
+        windup, track, plot_dir, svf_cut,
+    )  # fmt: skip
+    t, q, tau, columns, data = _read_input(
+        log, time_col, angle_col, torque_col, degrees=degrees, resample=resample
+    )
 
     from tendonarm.ident.contact_ident import identify_contact
 

@@ -283,6 +283,111 @@ def _penetration_steps(q: np.ndarray) -> tuple[float, float]:
     return float(hi - lo) / quantum, quantum
 
 
+def _check_options(model: str, method: str, detect_changes: bool) -> None:
+    """Refuse an unknown model or method, and change detection where it cannot run."""
+    if model not in MODELS:
+        raise TendonarmError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
+    if method not in offline.METHODS:
+        raise TendonarmError(f"method must be one of {', '.join(offline.METHODS)}, got {method!r}")
+    if detect_changes and method not in _RECURSIVE:
+        raise TendonarmError(
+            f"--detect-changes needs a recursive method (rls, svf-rls), not {method!r}"
+        )
+    if detect_changes and model != "kv":
+        raise TendonarmError(
+            "--detect-changes applies to --model kv (the recursive Kelvin-Voigt estimators)"
+        )
+
+
+def _verdict(chosen, seg, data, fit, base, alternative, selection, q_read):
+    """The result's :class:`~tendonarm.ident.verdict.Verdict` (fit, bounds, resolution, rival)."""
+    steps, quantum = _penetration_steps(q_read[seg.index()])
+    other = None
+    if alternative is not None and selection is None:  # auto already compared, held out
+        other = (alternative.model, alternative.fit_percent, alternative.rms)
+    ref = fit
+    if ref is None:
+        e = base.residual
+        rms = float(np.sqrt(np.mean(e**2))) if e.size else math.nan
+        verdict = judge(chosen, base.fit_percent, penetration_steps=steps, quantum=quantum,
+                        other=other, rms=rms, whiteness=base.whiteness)  # fmt: skip
+    else:
+        from tendonarm.ident.whiteness import bartlett_test
+
+        e = data.y - ref.yhat
+        try:
+            white = bartlett_test(e) if np.ptp(e) > 0 else None
+        except TendonarmError:
+            white = None
+        binding = list(ref.binding)
+        if ref.model == "kv" and "Ke" in ref.bounds_active and not any("Ke" in b for b in binding):
+            binding.insert(
+                0, "Ke >= 0: the torque does not rise with the angle (is there contact?)"
+            )
+        no_contact = None
+        if seg.continuous and ref.model == "kv" and "Ke" in ref.bounds_active:
+            # no free motion was found, yet the torque does not rise with the angle:
+            # the joint never pressed into anything (the lever's free-motion run)
+            no_contact = (
+                f"the torque does not rise with the angle (it spans {np.ptp(data.y):.3g} Nm "
+                "with no free-motion level to tell contact from)"
+            )
+        verdict = judge(
+            chosen, ref.fit_percent, ill_posed=ref.ill_posed, binding=binding,
+            no_contact=no_contact,
+            penetration_steps=steps, quantum=quantum, other=other, rms=ref.rms, whiteness=white,
+        )  # fmt: skip
+    return verdict
+
+
+def _online_hunt_crossley(data, seg, fit, online: str, Tf) -> dict:
+    """The on-line Hunt-Crossley estimate over the contact samples, as a JSON-ready dict."""
+    from tendonarm.ident.hunt_crossley_online import hunt_crossley_online
+
+    qc = np.asarray(fit.q_c_segments)[data.sid]
+    extra = fit.params.get("torque_offset", 0.0)
+    floor = seg.threshold_on if math.isfinite(seg.threshold_on) else 0.02 * float(np.ptp(data.y))
+    on = hunt_crossley_online(
+        data.t, data.q, data.dq, data.y - extra, qc, method=online, Tf=Tf, force_floor=floor
+    )
+    return {**on.to_dict(), "given": "contact angles and offset of the off-line fit"}
+
+
+def _kelvin_voigt_continuous(ctx, data, method: str, options: dict, notes: list):
+    """Today's estimator on a log in continuous contact; the bounded fit if it leaves the
+    physical range. Returns ``(base, fit or None, changes or None)``."""
+    base = offline.identify(ctx.t, ctx.q, ctx.tau, method, **options)
+    changes = list(base.details.get("changes", [])) if options.get("detect_changes") else None
+    fit = None
+    if not (base.Ke >= 0 and base.De >= 0):
+        fit = fit_kelvin_voigt(data, offset=options["offset"])
+        notes.append(
+            f"the {method} estimate Ke = {base.Ke:.4g}, De = {base.De:.4g} leaves the "
+            "physical range (Ke, De >= 0): the bounded least-squares fit is reported"
+        )
+    return base, fit, changes
+
+
+def _contact_samples(t, q, tau, resample, contact, contact_threshold, force_filter):
+    """The log's context, its raw angle readings, contact segments, contact samples and notes."""
+    ctx = offline._Context(t, q, tau, resample)
+    q_read = ctx.q  # the readings, quantized by the encoder (for the resolution check)
+    notes = list(ctx.notes)
+    # the contacts are found on the readings; only the fit sees the filtered angle
+    seg = segment_contacts(ctx.t, ctx.q, ctx.tau, mode=contact, threshold=contact_threshold)
+    notes += list(seg.notes)
+    if force_filter is not None:
+        ctx = offline._Context(ctx.t, sensor_filtered(ctx.q, ctx.T, force_filter), ctx.tau, False)
+        notes.append(
+            f"the angle passed through the force sensor's {force_filter:g} Hz first-order "
+            "low-pass before the fit (the torque and the model carry the same lag)"
+        )
+    data = _contact_data(ctx, seg)
+    if data.y.size < 20:
+        raise TendonarmError(f"only {data.y.size} samples in contact; nothing to identify")
+    return ctx, q_read, seg, data, notes
+
+
 def identify_contact(
     t: Any,
     q: Any,
@@ -335,33 +440,10 @@ def identify_contact(
     -------
     ContactIdentification
     """
-    if model not in MODELS:
-        raise TendonarmError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
-    if method not in offline.METHODS:
-        raise TendonarmError(f"method must be one of {', '.join(offline.METHODS)}, got {method!r}")
-    if detect_changes and method not in _RECURSIVE:
-        raise TendonarmError(
-            f"--detect-changes needs a recursive method (rls, svf-rls), not {method!r}"
-        )
-    if detect_changes and model != "kv":
-        raise TendonarmError(
-            "--detect-changes applies to --model kv (the recursive Kelvin-Voigt estimators)"
-        )
-    ctx = offline._Context(t, q, tau, resample)
-    q_read = ctx.q  # the readings, quantized by the encoder (for the resolution check)
-    notes = list(ctx.notes)
-    # the contacts are found on the readings; only the fit sees the filtered angle
-    seg = segment_contacts(ctx.t, ctx.q, ctx.tau, mode=contact, threshold=contact_threshold)
-    notes += list(seg.notes)
-    if force_filter is not None:
-        ctx = offline._Context(ctx.t, sensor_filtered(ctx.q, ctx.T, force_filter), ctx.tau, False)
-        notes.append(
-            f"the angle passed through the force sensor's {force_filter:g} Hz first-order "
-            "low-pass before the fit (the torque and the model carry the same lag)"
-        )
-    data = _contact_data(ctx, seg)
-    if data.y.size < 20:
-        raise TendonarmError(f"only {data.y.size} samples in contact; nothing to identify")
+    _check_options(model, method, detect_changes)
+    ctx, q_read, seg, data, notes = _contact_samples(
+        t, q, tau, resample, contact, contact_threshold, force_filter
+    )
     base = fit = alternative = selection = online_out = changes = None
     chosen = model
     if model == "auto":
@@ -377,15 +459,7 @@ def identify_contact(
             options["svf_cut"] = svf_cut
         if method in _RECURSIVE:
             options.update(Tf=Tf, windup=windup, detect_changes=detect_changes)
-        base = offline.identify(ctx.t, ctx.q, ctx.tau, method, **options)
-        if detect_changes:
-            changes = list(base.details.get("changes", []))
-        if not (base.Ke >= 0 and base.De >= 0):
-            fit = fit_kelvin_voigt(data, offset=offset)
-            notes.append(
-                f"the {method} estimate Ke = {base.Ke:.4g}, De = {base.De:.4g} leaves the "
-                "physical range (Ke, De >= 0): the bounded least-squares fit is reported"
-            )
+        base, fit, changes = _kelvin_voigt_continuous(ctx, data, method, options, notes)
     elif chosen == "kv" and fit is None:
         fit = fit_kelvin_voigt(data)
         if method in _RECURSIVE:
@@ -410,17 +484,7 @@ def identify_contact(
     if chosen == "kv" and alternative is None and not seg.continuous:
         alternative = fit_hunt_crossley(data, kv=fit, fit_offset=False)
     if chosen == "hc" and method in _RECURSIVE:
-        from tendonarm.ident.hunt_crossley_online import hunt_crossley_online
-
-        qc = np.asarray(fit.q_c_segments)[data.sid]
-        extra = fit.params.get("torque_offset", 0.0)
-        floor = (
-            seg.threshold_on if math.isfinite(seg.threshold_on) else 0.02 * float(np.ptp(data.y))
-        )
-        on = hunt_crossley_online(
-            data.t, data.q, data.dq, data.y - extra, qc, method=online, Tf=Tf, force_floor=floor
-        )
-        online_out = {**on.to_dict(), "given": "contact angles and offset of the off-line fit"}
+        online_out = _online_hunt_crossley(data, seg, fit, online, Tf)
         notes.append(
             f"{online} on-line Hunt-Crossley estimator, given the off-line contact angles; "
             f"the off-line fit gives k = {fit.params['k']:.4g}, n = {fit.params['n']:.4g}, "
@@ -428,43 +492,7 @@ def identify_contact(
         )
     if fit is not None:
         notes.extend(fit.notes)
-    # verdict
-    steps, quantum = _penetration_steps(q_read[seg.index()])
-    other = None
-    if alternative is not None and selection is None:  # auto already compared, held out
-        other = (alternative.model, alternative.fit_percent, alternative.rms)
-    ref = fit
-    if ref is None:
-        e = base.residual
-        rms = float(np.sqrt(np.mean(e**2))) if e.size else math.nan
-        verdict = judge(chosen, base.fit_percent, penetration_steps=steps, quantum=quantum,
-                        other=other, rms=rms, whiteness=base.whiteness)  # fmt: skip
-    else:
-        from tendonarm.ident.whiteness import bartlett_test
-
-        e = data.y - ref.yhat
-        try:
-            white = bartlett_test(e) if np.ptp(e) > 0 else None
-        except TendonarmError:
-            white = None
-        binding = list(ref.binding)
-        if ref.model == "kv" and "Ke" in ref.bounds_active and not any("Ke" in b for b in binding):
-            binding.insert(
-                0, "Ke >= 0: the torque does not rise with the angle (is there contact?)"
-            )
-        no_contact = None
-        if seg.continuous and ref.model == "kv" and "Ke" in ref.bounds_active:
-            # no free motion was found, yet the torque does not rise with the angle:
-            # the joint never pressed into anything (the lever's free-motion run)
-            no_contact = (
-                f"the torque does not rise with the angle (it spans {np.ptp(data.y):.3g} Nm "
-                "with no free-motion level to tell contact from)"
-            )
-        verdict = judge(
-            chosen, ref.fit_percent, ill_posed=ref.ill_posed, binding=binding,
-            no_contact=no_contact,
-            penetration_steps=steps, quantum=quantum, other=other, rms=ref.rms, whiteness=white,
-        )  # fmt: skip
+    verdict = _verdict(chosen, seg, data, fit, base, alternative, selection, q_read)
     if online_out is not None:
         source = "online"
     elif fit is None or (base is not None and not seg.continuous):
