@@ -57,7 +57,7 @@ def _usual_permissions(folder: Path) -> None:
 def reproduce(
     out: Path, quick: bool, only: str | None, seed: int, strict: bool, quiet: bool
 ) -> None:
-    """Reproduce the thesis's experiments (T1, E1-E5) into DIR/report.html."""
+    """Reproduce the thesis's experiments (T1, E1-E6) into DIR/report.html."""
     from tqdm import tqdm
 
     from tendonarm.errors import ParameterError
@@ -68,6 +68,10 @@ def reproduce(
     if seed < 0:
         raise ParameterError(f"--seed must be >= 0, got {seed}")
     specs = select(only)
+    if not quiet and any(spec.id != "T1" for spec in specs):  # all but T1 run the loop
+        from tendonarm.sim.startup import announce_compilation
+
+        announce_compilation("reproduce")
     results, walls = [], {}
     started = time.perf_counter()
     with atomic_dir(out) as tmp:

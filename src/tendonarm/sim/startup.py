@@ -30,7 +30,7 @@ def _entry_kernels(kind: str) -> list:
 
 
 def cold_kernels(kind: str = "simulate") -> list[str]:
-    """Names of the entry kernels of ``kind`` ("simulate" or "sweep") not in the disk cache.
+    """Names of the entry kernels of ``kind`` ("simulate", "reproduce" or "sweep") not cached.
 
     Empty when kernels are not compiled at all (``NUMBA_DISABLE_JIT=1``) or are
     already loaded in this process.
