@@ -35,6 +35,7 @@ __all__ = [
     "check_uniform",
     "read_log",
     "resample_uniform",
+    "uniform_excited_signals",
     "write_log",
 ]
 
@@ -339,6 +340,63 @@ def _stream_rows(
     return cols, n
 
 
+def uniform_excited_signals(
+    t: np.ndarray,
+    q: np.ndarray,
+    tau: np.ndarray,
+    path: Path | str,
+    names: tuple[str, str],
+    *,
+    degrees: bool,
+    resample: bool,
+    rtol: float,
+    kind: str = "column",
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """The checks every identification log passes, CSV file or simulate folder.
+
+    Parameters
+    ----------
+    t, q, tau : ndarray, shape (n,)
+        Time [s], angle (degrees if ``degrees``), torque [Nm].
+    path : Path or str
+        Named in the messages.
+    names : tuple of str
+        The angle's and the torque's column (or channel) names.
+    degrees, resample, rtol
+        As in :func:`read_log`.
+    kind : str
+        "column" or "channel", for the messages.
+
+    Returns
+    -------
+    t, q, tau : ndarray
+        Uniformly sampled (resampled if allowed and needed), q in radians.
+    resampled : bool
+
+    Raises
+    ------
+    LogFormatError
+        Irregular sampling without ``resample``, or a constant angle or torque.
+    """
+    if degrees:
+        q = np.deg2rad(q)
+    resampled = False
+    try:
+        check_uniform(t, rtol, what=str(path))
+    except LogFormatError:
+        if not resample:
+            raise
+        t, q, tau = resample_uniform(t, q, tau)
+        resampled = True
+    for name, x, unit in ((names[0], q, "rad"), (names[1], tau, "Nm")):
+        if float(np.ptp(x)) == 0.0:
+            raise LogFormatError(
+                f"{path}: {kind} {name!r} is constant ({x[0]:.6g} {unit}): no excitation, "
+                "Ke and De cannot be identified from it"
+            )
+    return t, q, tau, resampled
+
+
 def _checked_signals(
     cols: np.ndarray,
     n: int,
@@ -363,22 +421,9 @@ def _checked_signals(
     t = cols[0, :n].copy()
     q = cols[1, :n].copy()
     tau = cols[2, :n].copy()
-    if degrees:
-        q = np.deg2rad(q)
-    resampled = False
-    try:
-        check_uniform(t, rtol, what=str(path))
-    except LogFormatError:
-        if not resample:
-            raise
-        t, q, tau = resample_uniform(t, q, tau)
-        resampled = True
-    for name, x, unit in ((angle, q, "rad"), (torque, tau, "Nm")):
-        if float(np.ptp(x)) == 0.0:
-            raise LogFormatError(
-                f"{path}: column {name!r} is constant ({x[0]:.6g} {unit}): no excitation, "
-                "Ke and De cannot be identified from it"
-            )
+    t, q, tau, resampled = uniform_excited_signals(
+        t, q, tau, path, (angle, torque), degrees=degrees, resample=resample, rtol=rtol
+    )
     span = float(np.ptp(q))
     largest = float(np.max(np.abs(q)))
     if not degrees and max(span, largest) > 2.0 * math.pi:

@@ -207,7 +207,7 @@ def read_log_folder(
     LogFormatError
         One line naming the problem and what to do.
     """
-    from tendonarm.io.logs import MIN_SAMPLES, SAMPLING_RTOL, Log, check_uniform, resample_uniform
+    from tendonarm.io.logs import MIN_SAMPLES, SAMPLING_RTOL, Log, uniform_excited_signals
 
     res = load(directory)
     for role, name in (("angle", angle), ("torque", torque)):
@@ -229,22 +229,10 @@ def read_log_folder(
         raise LogFormatError(
             f"{res.path} has only {t.size} samples; at least {MIN_SAMPLES} are needed"
         )
-    if degrees:
-        q = np.deg2rad(q)
-    resampled = False
-    try:
-        check_uniform(t, SAMPLING_RTOL if rtol is None else rtol, what=str(res.path))
-    except LogFormatError:
-        if not resample:
-            raise
-        t, q, tau = resample_uniform(t, q, tau)
-        resampled = True
-    for name, x, unit in ((angle, q, "rad"), (torque, tau, "Nm")):
-        if float(np.ptp(x)) == 0.0:
-            raise LogFormatError(
-                f"{res.path}: channel {name!r} is constant ({x[0]:.6g} {unit}): no excitation, "
-                "Ke and De cannot be identified from it"
-            )
+    t, q, tau, resampled = uniform_excited_signals(
+        t, q, tau, res.path, (angle, torque), degrees=degrees, resample=resample,
+        rtol=SAMPLING_RTOL if rtol is None else rtol, kind="channel",
+    )  # fmt: skip
     return Log(
         t=t,
         q=q,
