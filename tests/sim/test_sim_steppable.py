@@ -11,7 +11,8 @@ from tendonarm.sim import simulate
 
 
 def _scenario(name: str):
-    """Noise on the force sensor, white-noise excitation in a window, on-line estimation."""
+    """Sensor noise, white-noise excitation in a window, on-line estimation (arm1x2) and
+    joint-encoder noise, from its own generator (arm2x6)."""
     changes = {
         "sensors.force_noise_std": 0.05,
         "reference.excitation_std": 0.02,
@@ -20,6 +21,8 @@ def _scenario(name: str):
     }
     if name == "arm1x2":
         changes |= {"controller.env_compensation": "online", "controller.estimator_start": 0.5}
+    else:
+        changes |= {"sensors.joint_encoder_noise": 1e-4}
     return tendonarm.make(name, **changes).replace(duration=2.0, seed=7)
 
 
@@ -51,6 +54,8 @@ def test_controller_against_plant_equals_simulate(name):
     assert ctrl.n_infeasible == res.meta["n_infeasible"]
     if name == "arm1x2":
         assert res["rls_updating"].sum() > 100
+    else:
+        assert np.std(res["q_meas"] - res["q"]) > 5e-5  # the encoder noise, 1e-4 rad
     np.testing.assert_allclose(plant.state[: p.n_joints], res["q"][-1], atol=0.05)
 
 

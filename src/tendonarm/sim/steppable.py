@@ -21,6 +21,7 @@ from tendonarm._jit import jit_hot
 from tendonarm.control.controller import Measurement, compiled_entry
 from tendonarm.errors import ParameterError
 from tendonarm.model.params import SystemParams
+from tendonarm.model.sensors import SensorNoiseStream
 from tendonarm.sim.kernel import (
     N_VECTORS,
     TAU_M,
@@ -101,12 +102,10 @@ class Plant:
         self._u = np.zeros(M)
         self._row = np.zeros(len(plant_channels(params)))
         self._noise = np.zeros(2 * N + 1)  # the loop's noise row (see sensor_noise)
-        self._noise_block = np.zeros((_NOISE_BLOCK, N))
-        self._enc_block = np.zeros((_NOISE_BLOCK, N))
-        self._gen = np.random.default_rng(params.seed if rng is None else rng)
-        self._enc_gen = np.random.default_rng([params.seed, 1])
-        self._enc_std = params.sensors.joint_encoder_noise
-        self._noise_scale = (params.sensors.force_noise_std, params.sensors.force_lever)
+        # simulate's noise rows (sensor_noise), drawn a block at a time
+        gen = np.random.default_rng(params.seed if rng is None else rng)
+        self._noise_stream = SensorNoiseStream(params.sensors, N, rng=gen, seed=params.seed)
+        self._noise_block = np.zeros((_NOISE_BLOCK, 2 * N + 1))
         self._T = params.controller.T
         self._sampled = -1  # the period whose sample V holds
         self.k = 0
@@ -124,19 +123,11 @@ class Plant:
         self._F_n = V[13, :1]  # the force sensor's normal force F_n_m
 
     def _draw_noise(self) -> None:
-        # the draws of draw_force_noise (standard normal * std * lever), a block at a time: the
-        # generator's stream does not depend on how it is split, so the rows are simulate's
+        # a generator's stream does not depend on how it is split: the rows are simulate's
         k = self.k % _NOISE_BLOCK
         if k == 0:
-            std, lever = self._noise_scale
-            self._noise_block = self._gen.standard_normal(self._noise_block.shape) * std * lever
-            if self._enc_std > 0.0:
-                self._enc_block = self._enc_gen.standard_normal(self._enc_block.shape)
-                self._enc_block *= self._enc_std
-        N = self.params.n_joints
-        self._noise[:N] = self._noise_block[k]
-        self._noise[N] = self._noise_block[k, 0] / self._noise_scale[1]
-        self._noise[N + 1 :] = self._enc_block[k]
+            self._noise_block = self._noise_stream.draw(_NOISE_BLOCK)
+        self._noise[:] = self._noise_block[k]  # in place: the measure kernel's argument
 
     @property
     def t(self) -> float:
