@@ -155,3 +155,23 @@ def test_a_figure_from_the_envelope_looks_like_the_one_from_the_full_log():
     # dashed lines over a dense band differ in their dash phase; the extremes do not
     fa, fb = plot_tensions(full), plot_tensions(small)
     assert [x.get_ylim() for x in fa.axes] == [x.get_ylim() for x in fb.axes]
+
+
+def test_the_notes_read_the_loop_buffers_as_a_result_reads_its_data():
+    """The sink hands RunNotes views of the loop's buffers, not a copy of each chunk."""
+    from tendonarm.control.stack import controller_channels
+    from tendonarm.sim.result import SimulationResult
+    from tendonarm.sim.simulator import plant_channels
+    from tendonarm.sim.stream import _channel_groups, _ChunkView
+
+    p = tendonarm.make("arm2x6")
+    p_ch, c_ch = plant_channels(p), controller_channels(p.n_joints, p.n_tendons)
+    rng = np.random.default_rng(0)
+    plog, clog = rng.standard_normal((300, len(p_ch))), rng.standard_normal((300, len(c_ch)))
+    t = np.arange(300) * p.controller.T
+    names = tuple(c for c, _ in (*p_ch, *c_ch))
+    units = tuple(u for _, u in (*p_ch, *c_ch))
+    res = SimulationResult(t, np.hstack([plog, clog]), names, units, p)
+    view = _ChunkView(t, plog, clog, _channel_groups(p_ch, c_ch))
+    for name in ("infeasible_excess", "rls_updating", "F_n", "tau_ext", "contact", "q", "Ke"):
+        np.testing.assert_array_equal(view[name], res[name], err_msg=name)

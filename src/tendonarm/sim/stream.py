@@ -61,6 +61,33 @@ def select_channels(channels: tuple[str, ...], groups: list[str] | None) -> list
     return sorted(out)
 
 
+def _channel_groups(p_ch, c_ch) -> dict[str, tuple[int, list[int] | int]]:
+    """Name -> (0 plant log / 1 controller log, column): a channel's column (an int) or a
+    numbered group's columns (a list), as :meth:`SimulationResult.__getitem__` resolves them."""
+    exact: dict[str, tuple[int, int]] = {}
+    groups: dict[str, tuple[int, list[int]]] = {}
+    for which, channels in enumerate((p_ch, c_ch)):
+        for i, (name, _) in enumerate(channels):
+            exact[name] = (which, i)
+            head, _, tail = name.rpartition("_")
+            if head and tail.isdigit():
+                groups.setdefault(head, (which, []))[1].append(i)
+    return {**groups, **exact}  # a channel's own name wins, as in SimulationResult
+
+
+class _ChunkView:
+    """One chunk of the loop's logs, read as :class:`RunNotes` reads a SimulationResult."""
+
+    def __init__(self, time, plog, clog, groups):
+        self.time = time
+        self._logs = (plog, clog)
+        self._groups = groups
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        which, cols = self._groups[name]
+        return self._logs[which][:, cols]
+
+
 class LogSink:
     """Receives the loop's chunks (see ``simulate(sink=...)``) and streams them to a folder.
 
@@ -111,6 +138,7 @@ class LogSink:
     def _open(self, p_ch, c_ch) -> None:
         from tendonarm.sim.simulator import _with_derived
 
+        self._groups = _channel_groups(p_ch, c_ch)
         probe_p = np.zeros((1, len(p_ch)))
         probe_c = np.zeros((1, len(c_ch)))
         _, ch = _with_derived(self.params, probe_p, probe_c, p_ch, c_ch)
@@ -146,17 +174,9 @@ class LogSink:
             self.envelope.add(t, data)
 
     def _add_to_notes(self, k0: int, plog: np.ndarray, clog: np.ndarray) -> None:
-        from tendonarm.sim.result import SimulationResult
-
-        p_ch, c_ch = self._ch
-        chunk = SimulationResult(
-            time=(k0 + np.arange(plog.shape[0])) * self.params.controller.T,
-            data=np.hstack([plog, clog]),
-            channels=tuple(c for c, _ in (*p_ch, *c_ch)),
-            units=tuple(u for _, u in (*p_ch, *c_ch)),
-            params=self.params,
-        )
-        self.run_notes.add(chunk)
+        # the loop's own buffers, read in place (a copy of every chunk cost ~5 % of the loop)
+        t = (k0 + np.arange(plog.shape[0])) * self.params.controller.T
+        self.run_notes.add(_ChunkView(t, plog, clog, self._groups))
 
     def close(self) -> None:
         """Close the log file (also after an interrupt)."""
