@@ -45,6 +45,60 @@ def test_segmentation_finds_the_contacts_and_the_sensor_offset(seed):
     assert seg.fraction < np.mean(q > QC)
 
 
+def test_a_contact_begins_where_the_torque_last_left_the_no_contact_band():
+    t, q, tau = _log("intermittent", 1)
+    seg = segment_contacts(t, q, tau)
+    x = tau - seg.torque_offset
+    for a, b in seg.segments:
+        if a == 0:  # the log begins in contact
+            continue
+        assert x[a] > seg.threshold_off and x[a - 1] <= seg.threshold_off
+        assert x[a:b].max() > seg.threshold_on  # confirmed above the on-threshold
+        first_on = a + int(np.argmax(x[a:b] > seg.threshold_on))
+        assert first_on > a  # the loading ramp below the on-threshold is in the contact
+    # the onsets sit at the surface: the angle where each contact begins is near q_c
+    onset_q = np.array([q[a] for a, _ in seg.segments[1:]])
+    assert np.all(onset_q > QC) and np.median(onset_q - QC) < 0.01
+
+
+@pytest.mark.parametrize("seed", [1, 3])
+def test_kelvin_voigt_with_its_hinge_recovers_an_intermittent_linear_contact(seed):
+    """A linear spring touched intermittently (Hunt-Crossley with n = 1, lambda = 0).
+
+    The contact law is zero below the surface; fitted as a straight line through
+    every contact sample the onsets pull Ke down and q_c below the surface. With
+    the hinge, Ke and q_c come back, and the same at half and twice the threshold.
+    """
+    Ke = 40.0
+    t, q, tau = synthetic_hunt_crossley_log(
+        Ke, 1.0, 0.0, q_c=QC, torque_offset=OFFSET, noise_std=NOISE, rng=seed
+    )
+    res = identify_contact(t, q, tau, model="kv")
+    p = res.parameters()
+    print(seed, p, res.q_c, res.fit_percent)
+    assert _rel(p["Ke"], Ke) < 0.01 and p["De"] < 0.01 and abs(res.q_c - QC) < 1e-3
+    assert res.verdict.good, res.verdict
+    on = res.segmentation.threshold_on
+    for scale in (0.5, 2.0):
+        other = identify_contact(t, q, tau, model="kv", contact_threshold=scale * on)
+        assert _rel(other.parameters()["Ke"], p["Ke"]) < 0.01
+    # segments that begin 40 ms before the surface (free motion, torque zero there):
+    # the hinge puts q_c at the surface; a straight line through them would not
+    seg = res.segmentation
+    x = tau - seg.torque_offset
+    idx = np.concatenate([np.arange(max(a - 40, 0), b) for a, b in seg.segments])
+    sid = np.concatenate([np.full(b - max(a - 40, 0), i) for i, (a, b) in enumerate(seg.segments)])
+    dq = np.gradient(q, t[1] - t[0])
+    data = ContactData(t[idx], q[idx], dq[idx], x[idx], sid.astype(np.int64), seg.n_segments)
+    fit = fit_kelvin_voigt(data)
+    below = data.q < np.asarray(fit.q_c_segments)[data.sid]
+    assert below.mean() > 0.03 and np.all(fit.yhat[below] == 0.0)
+    assert _rel(fit.params["Ke"], Ke) < 0.01 and abs(fit.q_c - QC) < 1e-3
+    G = np.c_[data.q, data.dq, np.eye(data.n_seg)[data.sid]]
+    straight = np.linalg.lstsq(G, data.y, rcond=None)[0]
+    assert _rel(straight[0], Ke) > 0.02  # what the hinge is for (measured 2.8 %, seed 1)
+
+
 @pytest.mark.parametrize("contact", ["intermittent", "held"])
 @pytest.mark.parametrize("seed", [1, 3])
 def test_hunt_crossley_offline_recovers_the_truth(contact, seed):

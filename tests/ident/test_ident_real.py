@@ -47,19 +47,31 @@ def test_foam_is_segmented_and_fitted_inside_contact(foam_auto):
     for r in foam_auto.values():
         assert not r.segmentation.continuous and r.segmentation.n_segments >= 4
         assert 0.3 < r.segmentation.fraction < 0.7
-    # measured: 81.0, 81.3, 81.1, 80.7, 79.9, 75.0 (the issue asks >= 80 on 5 of 6)
-    assert sum(f >= 80.0 for f in fits.values()) >= 4
-    assert min(fits.values()) > 74.0
+    # measured: 80.7, 83.5, 82.1, 81.7, 84.1, 78.5 (the issue asks >= 80 on 5 of 6);
+    # before the onsets and the Kelvin-Voigt hinge 81.0, 81.3, 81.1, 80.7, 79.9, 75.0
+    assert sum(f >= 80.0 for f in fits.values()) >= 5
     # today's whole-log ls --offset: 43-76 %
-    assert all(f > 74.0 for f in fits.values())
+    assert min(fits.values()) > 77.0
 
 
 def test_foam_kelvin_voigt_stiffness_is_consistent_across_runs(foam_kv):
     Ke = np.array([r.parameters()["Ke"] for r in foam_kv.values()])
     print("foam --model kv Ke:", np.round(Ke, 3))
-    assert Ke.max() / Ke.min() < 2.5  # today: 0.77-4.98 (6.5x)
+    # measured 5.11, 5.65, 5.09, 4.68, 4.23, 3.02 (1.87x); today: 0.77-4.98 (6.5x)
+    assert Ke.max() / Ke.min() < 2.5
     assert all(r.parameters()["De"] >= 0 for r in foam_kv.values())
-    assert all(not r.verdict.good for r in foam_kv.values())  # KV fits foam below 80 %
+    for r in foam_kv.values():  # the verdict follows the fit (no rival much better)
+        assert r.verdict.good == (r.fit_percent >= 80.0), r.verdict
+
+
+def test_foam_stiffness_does_not_hang_on_the_contact_threshold(foam_kv):
+    """Half and twice the default threshold: Ke within 8 % (measured: 6.3 % at most, run f)."""
+    for v in "adf":
+        r = foam_kv[v]
+        for scale in (0.5, 2.0):
+            other = _haptic(f"{v}_foam", model="kv",
+                            contact_threshold=scale * r.segmentation.threshold_on)  # fmt: skip
+            assert abs(other.parameters()["Ke"] / r.parameters()["Ke"] - 1) < 0.08, (v, scale)
 
 
 def test_spring_kelvin_voigt_is_good_with_nonnegative_damping():

@@ -5,7 +5,7 @@ A contact model holds only inside contact, so a fit must be restricted to the
 contact intervals, and the force sensor's no-contact reading (its offset, left
 over after the start-up zeroing) must be removed first.
 
-:func:`segment_contacts` does this in four steps:
+:func:`segment_contacts` does this in five steps:
 
 1. **Is there free motion at all?** The lowest tenth of the torque samples is a
    candidate free-motion set. It is accepted as free motion when (a) the torque
@@ -34,6 +34,10 @@ over after the start-up zeroing) must be removed first.
    holds when the joint moves mostly one way outside the contacts (the mean sign
    of its velocity there exceeds 0.75 in magnitude): free motion goes out and
    back, whereas a friction force changes with the direction of motion.
+5. **Onsets.** A contact is *confirmed* above ``threshold_on`` but *begins* where
+   the torque last rose above ``threshold_off`` (both ends of a contact at the
+   same level): the loading ramp, which shows where the surface is, belongs to the
+   contact. Steps 1-4 decide on the confirmed contacts only.
 
 The environment pushes back while ``q > q_c`` (design.md section 2); a sensor
 that reads compression as negative torque must be flipped by the user.
@@ -137,6 +141,18 @@ def _hysteresis(x, on, off, out):
         elif x[i] > on:
             inside = True
         out[i] = inside
+
+
+def _with_onsets(x: np.ndarray, runs: list[tuple[int, int]], off: float) -> list[tuple[int, int]]:
+    """Each run started back where ``x`` last rose above ``off`` (not before the previous run)."""
+    out: list[tuple[int, int]] = []
+    prev = 0
+    for a, b in runs:
+        below = np.flatnonzero(x[prev:a] <= off)
+        a = prev + int(below[-1]) + 1 if below.size else prev
+        out.append((a, b))
+        prev = b
+    return out
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -334,4 +350,9 @@ def segment_contacts(
             f"{dropped} torque rise(s) dropped: the joint stayed below the angle at which "
             "the contacts begin (not a contact)"
         )
+    # the onsets last: the offset, the noise and the checks above see confirmed contacts only
+    segments = _with_onsets(tau - offset, segments, off)
+    mask = np.zeros(n, dtype=bool)
+    for a, b in segments:
+        mask[a:b] = True
     return ContactSegmentation(mode, mask, tuple(segments), offset, sigma, on, off, False, notes)

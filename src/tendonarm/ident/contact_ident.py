@@ -246,12 +246,14 @@ def _contact_data(ctx, seg: ContactSegmentation) -> ContactData:
 def _fit(model: str, data: ContactData, seg: ContactSegmentation, offset: bool,
          kv: ContactModelFit | None = None) -> ContactModelFit:  # fmt: skip
     if model == "kv":
-        return fit_kelvin_voigt(data, offset=offset)
+        return fit_kelvin_voigt(data, offset=offset, hinge=not seg.continuous)
     return fit_hunt_crossley(data, kv=kv, fit_offset=seg.continuous)
 
 
-def _select(data: ContactData, kv: ContactModelFit, hc: ContactModelFit) -> tuple[str, dict]:
-    cv = {"kv": cross_validate(data, "kv"), "hc": cross_validate(data, "hc")}
+def _select(
+    data: ContactData, kv: ContactModelFit, hc: ContactModelFit, hinge: bool
+) -> tuple[str, dict]:
+    cv = {m: cross_validate(data, m, hinge=hinge) for m in ("kv", "hc")}
     bic = {"kv": kv.bic, "hc": hc.bic}
     hc_wins = cv["hc"] < cv["kv"] and bic["hc"] < bic["kv"] and not hc.ill_posed
     if hc.ill_posed:
@@ -301,7 +303,10 @@ def _check_options(model: str, method: str, detect_changes: bool) -> None:
 
 def _verdict(chosen, seg, data, fit, base, alternative, selection, q_read):
     """The result's :class:`~tendonarm.ident.verdict.Verdict` (fit, bounds, resolution, rival)."""
-    steps, quantum = _penetration_steps(q_read[seg.index()])
+    q_in = q_read[seg.index()]
+    if not seg.continuous:  # over the confirmed part: the onsets' ramps lag the stop's angle
+        q_in = q_in[data.y > seg.threshold_on]
+    steps, quantum = _penetration_steps(q_in)
     other = None
     if alternative is not None and selection is None:  # auto already compared, held out
         other = (alternative.model, alternative.fit_percent, alternative.rms)
@@ -310,7 +315,8 @@ def _verdict(chosen, seg, data, fit, base, alternative, selection, q_read):
         e = base.residual
         rms = float(np.sqrt(np.mean(e**2))) if e.size else math.nan
         verdict = judge(chosen, base.fit_percent, penetration_steps=steps, quantum=quantum,
-                        other=other, rms=rms, whiteness=base.whiteness)  # fmt: skip
+                        other=other, rms=rms, whiteness=base.whiteness,
+                        compared=selection is not None)  # fmt: skip
     else:
         from tendonarm.ident.whiteness import bartlett_test
 
@@ -336,6 +342,7 @@ def _verdict(chosen, seg, data, fit, base, alternative, selection, q_read):
             chosen, ref.fit_percent, ill_posed=ref.ill_posed, binding=binding,
             no_contact=no_contact,
             penetration_steps=steps, quantum=quantum, other=other, rms=ref.rms, whiteness=white,
+            compared=selection is not None,
         )  # fmt: skip
     return verdict
 
@@ -360,7 +367,7 @@ def _kelvin_voigt_continuous(ctx, data, method: str, options: dict, notes: list)
     changes = list(base.details.get("changes", [])) if options.get("detect_changes") else None
     fit = None
     if not (base.Ke >= 0 and base.De >= 0):
-        fit = fit_kelvin_voigt(data, offset=options["offset"])
+        fit = fit_kelvin_voigt(data, offset=options["offset"], hinge=False)
         notes.append(
             f"the {method} estimate Ke = {base.Ke:.4g}, De = {base.De:.4g} leaves the "
             "physical range (Ke, De >= 0): the bounded least-squares fit is reported"
@@ -447,9 +454,9 @@ def identify_contact(
     base = fit = alternative = selection = online_out = changes = None
     chosen = model
     if model == "auto":
-        kv = fit_kelvin_voigt(data)
+        kv = fit_kelvin_voigt(data, hinge=not seg.continuous)
         hc = fit_hunt_crossley(data, kv=kv, fit_offset=seg.continuous)
-        chosen, selection = _select(data, kv, hc)
+        chosen, selection = _select(data, kv, hc, hinge=not seg.continuous)
         fit, alternative = (hc, kv) if chosen == "hc" else (kv, hc)
         if chosen == "kv" and seg.continuous:
             fit = None  # today's estimator reports it
@@ -478,7 +485,7 @@ def identify_contact(
                 "least-squares fit inside the segments"
             )
     elif chosen == "hc" and fit is None:
-        kv = fit_kelvin_voigt(data)
+        kv = fit_kelvin_voigt(data, hinge=not seg.continuous)
         fit = fit_hunt_crossley(data, kv=kv, fit_offset=seg.continuous)
         alternative = kv if not seg.continuous else None
     if chosen == "kv" and alternative is None and not seg.continuous:

@@ -97,6 +97,7 @@ def judge(
     other: tuple[str, float, float] | None = None,
     rms: float = math.nan,
     whiteness: Any = None,
+    compared: bool = False,
 ) -> Verdict:
     """Verdict of a fitted contact model (module docstring).
 
@@ -120,6 +121,9 @@ def judge(
     rms : float
         This model's residual RMS [Nm].
     whiteness : BartlettResult, optional
+    compared : bool
+        Both models were fitted and compared (``--model auto``): a low fit is then
+        not mended by another model.
 
     Returns
     -------
@@ -156,11 +160,14 @@ def judge(
         white = ""
         if whiteness is not None and not whiteness.passed:
             white = f", residuals not white (Bartlett {whiteness.statistic:.2f})"
-        reasons.append((
-            f"fit {fit_text} < {GOOD_FIT:g} %{white}",
-            f"{name} does not describe this environment; try --model auto, check the "
-            "columns and --contact",
-        ))  # fmt: skip
+        advice = (
+            "neither Kelvin-Voigt nor Hunt-Crossley describes this environment; check the "
+            "columns and --contact"
+            if compared
+            else f"{name} does not describe this environment; try --model auto, check the "
+            "columns and --contact"
+        )
+        reasons.append((f"fit {fit_text} < {GOOD_FIT:g} %{white}", advice))
     if other is not None and math.isfinite(rms) and rms > 0:
         o_model, o_fit, o_rms = other
         if math.isfinite(o_rms) and o_rms < MUCH_BETTER * rms:
