@@ -61,6 +61,37 @@ def test_a_contact_begins_where_the_torque_last_left_the_no_contact_band():
     assert np.all(onset_q > QC) and np.median(onset_q - QC) < 0.01
 
 
+@pytest.mark.parametrize("seed", [2, 4])
+def test_a_preloaded_spring_left_for_a_moment_is_segmented(seed):
+    """A pre-loaded spring that the joint leaves at the bottom of each stroke, 4 % of the time.
+
+    The lowest tenth of the torques is mostly the loaded spring (it follows the angle),
+    so free motion is found in a narrower set; Ke and De come back from the contacts.
+    """
+    from tendonarm.ident.contact import _free_motion
+
+    rng = np.random.default_rng(seed)
+    Ke, De, T = 3.7, 0.02, 5e-4
+    t = np.arange(0.0, 10.0, T)
+    f = rng.uniform(1.5, 2.5, 3)
+    q = sum(0.03 * np.sin(2 * np.pi * fi * t + rng.uniform(0, 6.3)) for fi in f)
+    dq = np.gradient(q, T)
+    q_s = float(np.quantile(q, 0.04))  # where the joint leaves the spring
+    q_c = q_s - 0.15 / Ke  # 0.15 Nm of pre-load
+    engaged = q > q_s
+    tau = 0.02 + np.where(engaged, Ke * (q - q_c) + De * dq, 0.0)
+    tau += 2e-3 * rng.standard_normal(t.size)
+    share, _ = _free_motion(q, tau)
+    assert share is not None and share < 0.10
+    res = identify_contact(t, q, tau, model="kv")
+    seg = res.segmentation
+    assert not seg.continuous and abs(seg.torque_offset - 0.02) < 6e-3
+    assert 0.9 < seg.fraction < 0.99
+    p = res.parameters()
+    print(seed, share, p, res.fit_percent, seg.n_segments)
+    assert _rel(p["Ke"], Ke) < 0.02 and abs(p["De"] - De) < 5e-3 and res.verdict.good
+
+
 @pytest.mark.parametrize("seed", [1, 3])
 def test_kelvin_voigt_with_its_hinge_recovers_an_intermittent_linear_contact(seed):
     """A linear spring touched intermittently (Hunt-Crossley with n = 1, lambda = 0).

@@ -82,18 +82,21 @@ def test_spring_kelvin_voigt_is_good_with_nonnegative_damping():
         p = r.parameters()
         assert r.verdict.good, (v, r.verdict)
         assert p["De"] >= 0 and 3.3 < p["Ke"] < 4.1
+        # run e leaves the pre-loaded spring at the bottom of its strokes (the data's
+        # README: "run e briefly unloads"): found as brief free motion; the others are
+        # loaded throughout
+        assert r.segmentation.continuous == (v != "e"), v
     print("spring --model kv fits:", {v: round(f, 1) for v, f in fits.items()})
-    # measured 93.2, 94.8, 89.8, 92.4, 83.2, 90.9 (the issue asks >= 85 on each; e: 83.2)
-    assert sum(f >= 85.0 for f in fits.values()) >= 5 and min(fits.values()) > 80.0
+    # measured 93.2, 94.8, 89.8, 92.4, 91.2, 90.9 (the issue asks >= 85 on each; e was
+    # 83.2 as one continuous contact)
+    assert all(f >= 85.0 for f in fits.values())
 
 
 def test_spring_with_the_lever_force_filter():
     """The lever's 40 Hz force low-pass modelled: De >= 0 without the bound, fits up.
 
-    Measured 93.27, 94.88, 89.83, 94.39, 84.98, 92.90 % (without the filter 93.24,
-    94.82, 89.82, 92.42, 83.15, 90.93 %, De held at its bound 0 on five runs). Run
-    e stays just under 85 %: below theta = -0.085 rad the spring unloads off its
-    linear law (6 % of the samples under 0.05 Nm), which no Kelvin-Voigt fits.
+    Measured 93.27, 94.88, 89.83, 94.39, 94.42, 92.90 % (without the filter 93.24,
+    94.82, 89.82, 92.42, 91.22, 90.93 %, De held at its bound 0 on five runs).
     """
     fits, De = {}, {}
     for v in VARIANTS:
@@ -103,9 +106,16 @@ def test_spring_with_the_lever_force_filter():
         plain = _haptic(f"{v}_spring", model="kv")
         assert r.fit_percent > plain.fit_percent - 0.05  # the lag modelled never hurts
     print("spring --model kv --force-filter 40:", {v: round(f, 2) for v, f in fits.items()})
-    assert all(fits[v] >= 85.0 for v in "abcdf") and fits["e"] > 84.5
-    # the lag no longer drives the damping negative: positive on a-d, f, unbounded
-    assert all(De[v] > 1e-3 for v in "abcdf") and De["e"] >= 0
+    assert all(f >= 85.0 for f in fits.values())
+    # the lag no longer drives the damping negative: positive on every run, unbounded
+    assert all(De[v] > 1e-3 for v in VARIANTS)
+
+
+def test_a_continuous_spring_without_its_contact_angle_is_told_to_give_offset():
+    log = read_log(HAPTIC / "m2_a_spring.csv", "t_s", "theta_s_rad", "F_e_Nm")
+    r = identify_contact(log.t, log.q, log.tau, model="kv")  # q_c = 0 assumed
+    assert r.verdict.text.startswith("poor: q_c = 0 does not fit"), r.verdict
+    assert "--offset" in r.verdict.warning and "fit 93.2 %" in r.verdict.text
 
 
 def test_free_motion_ends_in_no_contact_found():

@@ -8,7 +8,9 @@ over after the start-up zeroing) must be removed first.
 :func:`segment_contacts` does this in five steps:
 
 1. **Is there free motion at all?** The lowest tenth of the torque samples is a
-   candidate free-motion set. It is accepted as free motion when (a) the torque
+   candidate free-motion set; if it fails, the lowest twentieth, then fortieth
+   (free motion can be brief: a pre-loaded spring that the joint leaves for a
+   moment at the end of each stroke). A set is accepted as free motion when (a) the torque
    there does not follow the angle (its slope against the angle is below 0.3 of
    the slope in the upper half: a spring that is always loaded fails this), (b)
    the joint moves there (the set spans at least a tenth of the angle range,
@@ -59,7 +61,8 @@ __all__ = ["CONTACT_MODES", "ContactSegmentation", "segment_contacts"]
 #: Values of ``contact=`` (``--contact``).
 CONTACT_MODES = ("auto", "all")
 
-_FREE_QUANTILE = 0.10  # share of the lowest torques that is a candidate free-motion set
+#: shares of the lowest torques tried, in turn, as the candidate free-motion set
+_FREE_QUANTILES = (0.10, 0.05, 0.025)
 _FREE_SLOPE_RATIO = 0.3  # free: torque slope against the angle below this share of contact's
 _FREE_ANGLE_SHARE = 0.10  # free: the set spans at least this share of the angle range
 _ON_SIGMAS = 6.0  # default threshold_on, in noise standard deviations
@@ -174,24 +177,32 @@ def _spread(x: np.ndarray) -> float:
     return float(hi - lo)
 
 
-def _free_motion(q: np.ndarray, tau: np.ndarray) -> tuple[bool, str]:
-    """Whether the lowest torques are free motion (step 1 of the module docstring)."""
-    lo = tau <= np.quantile(tau, _FREE_QUANTILE)
+def _free_motion(q: np.ndarray, tau: np.ndarray) -> tuple[float | None, str]:
+    """The share of the lowest torques that is free motion, or None and why not (step 1)."""
+    first_why = ""
+    for share in _FREE_QUANTILES:
+        why = _not_free(q, tau, tau <= np.quantile(tau, share))
+        if not why:
+            return share, ""
+        first_why = first_why or why
+    return None, first_why
+
+
+def _not_free(q: np.ndarray, tau: np.ndarray, lo: np.ndarray) -> str:
+    """Why the samples ``lo`` are not free motion ("" when they are)."""
     hi = tau >= np.quantile(tau, 0.5)
     span = _spread(q)
     share = _spread(q[lo]) / span if span > 0 else 0.0
     if share < _FREE_ANGLE_SHARE:
-        return False, (
+        return (
             f"the lowest torques occur over {100 * share:.0f} % of the angle range only "
             "(no free motion)"
         )
     s_hi = _slope(q[hi], tau[hi])
     ratio = _slope(q[lo], tau[lo]) / s_hi if s_hi != 0 else math.inf
     if not abs(ratio) < _FREE_SLOPE_RATIO:
-        return False, (
-            f"even the lowest torques follow the angle (slope {ratio:.2f} of the contact's)"
-        )
-    return True, ""
+        return f"even the lowest torques follow the angle (slope {ratio:.2f} of the contact's)"
+    return ""
 
 
 def _no_contact(threshold, on, peak, min_duration) -> TendonarmError:
@@ -297,7 +308,7 @@ def segment_contacts(
     if mode == "all":
         return whole([])
     free, why = _free_motion(q, tau)
-    if not free:
+    if free is None:
         if threshold is not None:
             raise TendonarmError(
                 f"--contact-threshold {threshold:g} Nm: the log has no free motion to "
@@ -309,7 +320,7 @@ def segment_contacts(
     w = max(1, n_min // 2)  # direction of motion over +-10 ms (the encoder steps)
     direction = np.zeros(n)
     direction[w:-w] = np.sign(q[2 * w :] - q[: -2 * w])
-    lo = tau <= np.quantile(tau, _FREE_QUANTILE)
+    lo = tau <= np.quantile(tau, free)
     offset = float(np.median(tau[lo]))
     sigma = 1.4826 * float(np.median(np.abs(tau[lo] - offset)))
     mask = np.zeros(n, dtype=bool)

@@ -42,7 +42,7 @@ from tendonarm.ident.contact_models import (
     fit_kelvin_voigt,
 )
 from tendonarm.ident.result import IdentificationResult, _jsonable, _num
-from tendonarm.ident.verdict import Verdict, angle_quantum, judge
+from tendonarm.ident.verdict import GOOD_FIT, Verdict, angle_quantum, judge
 
 __all__ = ["MODELS", "ContactIdentification", "identify_contact", "sensor_filtered"]
 
@@ -301,7 +301,20 @@ def _check_options(model: str, method: str, detect_changes: bool) -> None:
         )
 
 
-def _verdict(chosen, seg, data, fit, base, alternative, selection, q_read):
+def _missing_contact_angle(seg, data, chosen: str, offset: bool, fit_percent: float) -> str | None:
+    """Why a continuous Kelvin-Voigt fit with ``q_c = 0`` is poor when ``--offset`` mends it."""
+    if not (seg.continuous and chosen == "kv" and not offset) or fit_percent >= GOOD_FIT:
+        return None
+    alt = fit_kelvin_voigt(data, offset=True, hinge=False)
+    if alt.fit_percent < GOOD_FIT or alt.params["Ke"] <= 0:
+        return None
+    return (
+        f"the force does not vanish at q = 0 (with the contact angle estimated: Ke = "
+        f"{alt.params['Ke']:.4g}, q_c = {alt.q_c:.4g} rad, fit {alt.fit_percent:.1f} %)"
+    )
+
+
+def _verdict(chosen, seg, data, fit, base, alternative, selection, q_read, offset):
     """The result's :class:`~tendonarm.ident.verdict.Verdict` (fit, bounds, resolution, rival)."""
     q_in = q_read[seg.index()]
     if not seg.continuous:  # over the confirmed part: the onsets' ramps lag the stop's angle
@@ -316,7 +329,9 @@ def _verdict(chosen, seg, data, fit, base, alternative, selection, q_read):
         rms = float(np.sqrt(np.mean(e**2))) if e.size else math.nan
         verdict = judge(chosen, base.fit_percent, penetration_steps=steps, quantum=quantum,
                         other=other, rms=rms, whiteness=base.whiteness,
-                        compared=selection is not None)  # fmt: skip
+                        compared=selection is not None,
+                        q_c_missing=_missing_contact_angle(
+                            seg, data, chosen, offset, base.fit_percent))  # fmt: skip
     else:
         from tendonarm.ident.whiteness import bartlett_test
 
@@ -326,12 +341,16 @@ def _verdict(chosen, seg, data, fit, base, alternative, selection, q_read):
         except TendonarmError:
             white = None
         binding = list(ref.binding)
-        if ref.model == "kv" and "Ke" in ref.bounds_active and not any("Ke" in b for b in binding):
+        q_c_missing = _missing_contact_angle(seg, data, chosen, offset, ref.fit_percent)
+        if q_c_missing:  # the bounds bind because q_c = 0 is wrong, not the law
+            binding = []
+        elif (ref.model == "kv" and "Ke" in ref.bounds_active
+              and not any("Ke" in b for b in binding)):  # fmt: skip
             binding.insert(
                 0, "Ke >= 0: the torque does not rise with the angle (is there contact?)"
             )
         no_contact = None
-        if seg.continuous and ref.model == "kv" and "Ke" in ref.bounds_active:
+        if seg.continuous and ref.model == "kv" and "Ke" in ref.bounds_active and not q_c_missing:
             # no free motion was found, yet the torque does not rise with the angle:
             # the joint never pressed into anything (the lever's free-motion run)
             no_contact = (
@@ -342,7 +361,7 @@ def _verdict(chosen, seg, data, fit, base, alternative, selection, q_read):
             chosen, ref.fit_percent, ill_posed=ref.ill_posed, binding=binding,
             no_contact=no_contact,
             penetration_steps=steps, quantum=quantum, other=other, rms=ref.rms, whiteness=white,
-            compared=selection is not None,
+            compared=selection is not None, q_c_missing=q_c_missing,
         )  # fmt: skip
     return verdict
 
@@ -499,7 +518,7 @@ def identify_contact(
         )
     if fit is not None:
         notes.extend(fit.notes)
-    verdict = _verdict(chosen, seg, data, fit, base, alternative, selection, q_read)
+    verdict = _verdict(chosen, seg, data, fit, base, alternative, selection, q_read, offset)
     if online_out is not None:
         source = "online"
     elif fit is None or (base is not None and not seg.continuous):

@@ -98,6 +98,7 @@ def judge(
     rms: float = math.nan,
     whiteness: Any = None,
     compared: bool = False,
+    q_c_missing: str | None = None,
 ) -> Verdict:
     """Verdict of a fitted contact model (module docstring).
 
@@ -124,6 +125,8 @@ def judge(
     compared : bool
         Both models were fitted and compared (``--model auto``): a low fit is then
         not mended by another model.
+    q_c_missing : str, optional
+        Why a fit with ``q_c = 0`` fails where one with the contact angle would not.
 
     Returns
     -------
@@ -131,6 +134,11 @@ def judge(
     """
     name = _MODEL_NAMES[model]
     reasons: list[tuple[str, str]] = []
+    if q_c_missing:
+        reasons.append((
+            f"q_c = 0 does not fit: {q_c_missing}",
+            "estimate the contact angle with --offset",
+        ))  # fmt: skip
     if no_contact:
         reasons.append((
             f"no contact found: {no_contact}",
@@ -140,7 +148,8 @@ def judge(
     if ill_posed:
         reasons.append((
             f"ill-posed, {ill_posed}",
-            "excite the contact over a wider range of penetration, or fit --model kv",
+            "excite the contact over a wider range of penetration"
+            + (", or fit --model kv" if model == "hc" else ""),
         ))  # fmt: skip
     fit_low = not (math.isfinite(fit_percent) and fit_percent >= GOOD_FIT)
     if fit_low and penetration_steps < MIN_ENCODER_STEPS:
