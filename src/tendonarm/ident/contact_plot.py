@@ -12,12 +12,17 @@ _NAMES = {"kv": "Kelvin-Voigt", "hc": "Hunt-Crossley"}
 
 
 def _curve(fit, d):
-    """The model's quasi-static force (rate 0) at its own penetration d [Nm]."""
+    """The model's quasi-static force (rate 0) at its own penetration d, its offset too [Nm]."""
     p = fit.params
     d = np.maximum(d, 0.0)
     if fit.model == "kv":
         return p["Ke"] * d
     return p.get("torque_offset", 0.0) + p["k"] * d ** p["n"]
+
+
+def _fitted_offset(fit) -> float:
+    """The torque offset a fit carries beyond the segmentation's (a continuous Hunt-Crossley)."""
+    return 0.0 if fit is None else fit.params.get("torque_offset", 0.0)
 
 
 def _label(fit) -> str:
@@ -86,9 +91,10 @@ def plot_contact(
     step = max(1, d.size // 6000)
     a1.plot(d[::step], y[::step], ".", ms=1.5, color="0.6", label="measured (in contact)")
     dd = np.linspace(min(0.0, float(np.min(d))), max(float(np.max(d)), 1e-12), 200)
+    fitted = _fitted_offset(result.fit)  # in ``off``: the curves carry their own
     for i, (label, curve, qc_m) in enumerate(models):
         shift = ref_qc - qc_m if np.isfinite(qc_m) else 0.0  # over the first model's axis
-        a1.plot(dd, curve(dd + shift), color=f"C{i}", lw=1.6, label=label)
+        a1.plot(dd, curve(dd + shift) - fitted, color=f"C{i}", lw=1.6, label=label)
     lo, hi = np.quantile(y, [0.002, 0.998])  # the data's range: a curve may run off
     pad = 0.15 * (hi - lo) + 1e-12
     a1.set_ylim(min(0.0, lo) - pad, hi + pad)
@@ -104,7 +110,7 @@ def plot_contact(
         a2.plot(base.t, base.yhat - off, color="C0", lw=0.8, label="Kelvin-Voigt")
     elif result.fit is not None:
         pred = np.full(result.t.size, np.nan)
-        pred[idx] = result.fit.yhat
+        pred[idx] = result.fit.yhat - _fitted_offset(result.fit)
         a2.plot(result.t, pred, color="C0", lw=0.8, label=f"{_NAMES[result.fit.model]} in contact")
     for k, (s0, s1) in enumerate([] if result.no_contact else seg.times(result.t)):
         a2.axvspan(s0, s1, color="C2", alpha=0.15, lw=0, label="contact" if k == 0 else None)

@@ -1,0 +1,37 @@
+"""The contact figure draws each model where its fit is: offsets and contact angles included."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tendonarm.ident.contact_ident import identify_contact
+from tendonarm.ident.contact_plot import plot_contact
+from tendonarm.ident.synthetic import synthetic_hunt_crossley_log
+
+NOISE = 0.002
+
+
+@pytest.mark.parametrize("contact", ["held", "intermittent"])
+def test_the_drawn_model_lies_on_the_measured_torque(contact):
+    """A held contact has no free motion: Hunt-Crossley fits its own torque offset,
+    which the figure must take off the model as it takes it off the data."""
+    t, q, tau = synthetic_hunt_crossley_log(
+        60.0, 1.5, 8.0, q_c=0.1, contact=contact, torque_offset=0.05, noise_std=NOISE, rng=1
+    )
+    res = identify_contact(t, q, tau, model="hc")
+    assert res.segmentation.continuous == (contact == "held")
+    fig = plot_contact(res)
+    a1, a2 = fig.axes[:2]
+    lines = {ln.get_label(): ln for ln in a2.get_lines()}
+    measured = lines["measured"].get_ydata()
+    model = np.asarray(lines["Hunt-Crossley in contact"].get_ydata(), float)
+    inside = np.isfinite(model)
+    assert inside.mean() > 0.3
+    assert np.sqrt(np.mean((model[inside] - measured[inside]) ** 2)) < 3 * NOISE
+    # the penetration panel: the model's quasi-static curve reaches the data's peak
+    curve = next(ln for ln in a1.get_lines() if ln.get_label().startswith("Hunt-Crossley"))
+    peak = np.quantile(measured[inside], 0.99)
+    assert abs(np.max(curve.get_ydata()) / peak - 1) < 0.15
+    assert a1.get_xlabel().startswith("penetration q - q_c [rad]")
+    assert a2.get_ylabel() == "torque - sensor offset [Nm]"
