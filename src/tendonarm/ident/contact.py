@@ -24,8 +24,12 @@ over after the start-up zeroing) must be removed first.
    deviations, at least 3 % of the 99th percentile of the corrected torque;
    ``threshold_off`` is 0.15 of it, so a contact is kept down to small forces.
    Contacts shorter than ``min_duration`` are dropped. Steps 2 and 3 are repeated
-   (the offset and the noise are re-estimated from the samples outside contact)
-   until the segments no longer change.
+   (the offset and the noise are re-estimated from the samples outside contact and
+   at least ``min_duration`` away from it) until the segments no longer change.
+   The distance matters: the ramps into and out of a contact, below the
+   thresholds, would widen the noise, which raises the threshold, which leaves
+   more of the ramps outside (the TU/e spring run e never converged that way,
+   its threshold growing from 0.04 to 0.36 Nm in six rounds).
 4. **Consistency with the angle.** A contact is where the joint has entered the
    environment: a segment whose largest angle stays below the median angle at
    which the contacts begin is dropped (a torque bump in free space, e.g. an
@@ -156,6 +160,13 @@ def _with_onsets(x: np.ndarray, runs: list[tuple[int, int]], off: float) -> list
         out.append((a, b))
         prev = b
     return out
+
+
+def _away_from(mask: np.ndarray, guard: int) -> np.ndarray:
+    """Samples outside ``mask`` and at least ``guard`` samples from it (both ways)."""
+    near = np.convolve(mask.astype(np.int8), np.ones(2 * guard + 1, np.int8), "same") > 0
+    away = ~near
+    return away if np.count_nonzero(away) >= 20 else ~mask
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -352,8 +363,9 @@ def segment_contacts(
         converged = np.array_equal(new, mask)
         mask = new
         segments = kept
-        offset = float(np.median(tau[~mask]))
-        sigma = 1.4826 * float(np.median(np.abs(tau[~mask] - offset)))
+        free_level = _away_from(mask, n_min)
+        offset = float(np.median(tau[free_level]))
+        sigma = 1.4826 * float(np.median(np.abs(tau[free_level] - offset)))
         if converged:
             break
     if dropped:
