@@ -373,6 +373,14 @@ def segment_contacts(
             f"{dropped} torque rise(s) dropped: the joint stayed below the angle at which "
             "the contacts begin (not a contact)"
         )
+    if not converged and threshold is None:
+        nxt = max(_ON_SIGMAS * sigma, _ON_MIN_SHARE * float(np.quantile(tau - offset, 0.99)))
+        if abs(nxt / on - 1.0) > 0.05:
+            notes.append(
+                f"the contact threshold had not settled after six rounds ({on:.4g} Nm, the "
+                f"next round {nxt:.4g} Nm): the free motion is hard to tell from the "
+                "contacts' edges; give --contact-threshold"
+            )
     # the onsets last: the offset, the noise and the checks above see confirmed contacts only
     segments = _with_onsets(tau - offset, segments, off)
     mask = np.zeros(n, dtype=bool)
