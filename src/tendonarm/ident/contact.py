@@ -374,16 +374,22 @@ def segment_contacts(
             "the contacts begin (not a contact)"
         )
     if not converged and threshold is None:
-        nxt = max(_ON_SIGMAS * sigma, _ON_MIN_SHARE * float(np.quantile(tau - offset, 0.99)))
-        if abs(nxt / on - 1.0) > 0.05:
-            notes.append(
-                f"the contact threshold had not settled after six rounds ({on:.4g} Nm, the "
-                f"next round {nxt:.4g} Nm): the free motion is hard to tell from the "
-                "contacts' edges; give --contact-threshold"
-            )
+        notes += _unsettled(tau - offset, sigma, on)
     # the onsets last: the offset, the noise and the checks above see confirmed contacts only
     segments = _with_onsets(tau - offset, segments, off)
     mask = np.zeros(n, dtype=bool)
     for a, b in segments:
         mask[a:b] = True
     return ContactSegmentation(mode, mask, tuple(segments), offset, sigma, on, off, False, notes)
+
+
+def _unsettled(x: np.ndarray, sigma: float, on: float) -> list[str]:
+    """A note when the default threshold would still move by over 5 % in another round."""
+    nxt = max(_ON_SIGMAS * sigma, _ON_MIN_SHARE * float(np.quantile(x, 0.99)))
+    if abs(nxt / on - 1.0) <= 0.05:
+        return []
+    return [
+        f"the contact threshold had not settled after six rounds ({on:.4g} Nm, the next "
+        f"round {nxt:.4g} Nm): the free motion is hard to tell from the contacts' edges; "
+        "give --contact-threshold"
+    ]
