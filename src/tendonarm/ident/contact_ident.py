@@ -236,11 +236,13 @@ class ContactIdentification:
 
 
 def _contact_data(ctx, seg: ContactSegmentation) -> ContactData:
-    idx = seg.index()
-    return ContactData(
-        ctx.t[idx], ctx.q[idx], ctx.dq_s[idx], ctx.tau[idx] - seg.torque_offset,
-        seg.segment_ids(), seg.n_segments,
-    )  # fmt: skip
+    if seg.n_segments == 1:  # one segment (continuous contact): views, not copies of the log
+        idx = slice(*seg.segments[0])
+        sid = np.broadcast_to(np.int64(0), (idx.stop - idx.start,))
+    else:
+        idx, sid = seg.index(), seg.segment_ids()
+    y = ctx.tau[idx] - seg.torque_offset if seg.torque_offset != 0 else ctx.tau[idx]
+    return ContactData(ctx.t[idx], ctx.q[idx], ctx.dq_s[idx], y, sid, seg.n_segments)
 
 
 def _fit(model: str, data: ContactData, seg: ContactSegmentation, offset: bool,

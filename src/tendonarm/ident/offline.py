@@ -23,6 +23,7 @@ uniform grid at the median step (noted in ``result.details["notes"]``).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -59,8 +60,32 @@ RESET_WINDOW = 0.0005
 # --------------------------------------------------------------------------- inputs
 
 
+def _unchangeable(a: np.ndarray) -> bool:
+    """True when nobody can write ``a``'s data: it and every array it views are read-only."""
+    while isinstance(a, np.ndarray):
+        if a.flags.writeable:
+            return False
+        a = a.base
+    return a is None or isinstance(a, bytes)
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """``a`` itself when nobody can change it (:func:`~tendonarm.io.logs.read_log`'s arrays),
+    else a read-only copy.
+
+    A result keeps views of the log (its ``t``, ``y`` and angle, read again by the
+    residual tests it computes on first access): they must not change behind its
+    back, and a 10^6-sample log must not be held twice.
+    """
+    if _unchangeable(a):
+        return a
+    a = a.copy()
+    a.flags.writeable = False
+    return a
+
+
 def _prepare(t: Any, q: Any, tau: Any, resample: bool):
-    """Validated float arrays on a uniform grid: (t, q, tau, T, notes)."""
+    """Validated read-only float arrays on a uniform grid: (t, q, tau, T, notes)."""
     arrays = []
     for name, x in (("t", t), ("q", q), ("tau", tau)):
         try:
@@ -72,7 +97,7 @@ def _prepare(t: Any, q: Any, tau: Any, resample: bool):
         if not np.all(np.isfinite(a)):
             i = int(np.argmax(~np.isfinite(a)))
             raise LogFormatError(f"{name} is not finite at sample {i} ({a[i]})")
-        arrays.append(a)
+        arrays.append(_frozen(a))
     t, q, tau = arrays
     if not (t.size == q.size == tau.size):
         raise TendonarmError(f"t, q and tau differ in length ({t.size}, {q.size}, {tau.size})")
@@ -85,7 +110,7 @@ def _prepare(t: Any, q: Any, tau: Any, resample: bool):
         if not resample:
             raise
         dt_med = float(np.median(np.diff(t)))
-        t, q, tau = resample_uniform(t, q, tau)
+        t, q, tau = (_frozen(a) for a in resample_uniform(t, q, tau))
         T = float((t[-1] - t[0]) / (t.size - 1))
         notes.append(
             f"irregular samples interpolated linearly onto a uniform grid at the median "
@@ -118,14 +143,18 @@ def motion_bandwidth(q: Any, T: float, fraction: float = 0.99) -> float:
     float
     """
     x = np.asarray(q, dtype=float)
+    n = x.size
     x = x - x.mean()
-    P = np.abs(np.fft.rfft(x * np.hanning(x.size))) ** 2
-    f = np.fft.rfftfreq(x.size, T)
+    x *= np.hanning(n)
+    P = np.abs(np.fft.rfft(x))
+    del x  # (in place and freed early: at most two arrays of the log's length at once)
+    P **= 2
     c = np.cumsum(P[1:])
+    del P
     if not c[-1] > 0:
         raise LogFormatError("q is constant: no excitation, Ke and De cannot be identified")
     k = int(np.searchsorted(c, fraction * c[-1]))
-    return float(f[1 + min(k, c.size - 1)])
+    return float((1 + min(k, c.size - 1)) * (1.0 / (n * T)))  # np.fft.rfftfreq(n, T)[...]
 
 
 def default_svf_cut(q: Any, T: float) -> float:
@@ -172,11 +201,15 @@ class _Context:
     def predict(self, Ke, De, q_c):
         """Predicted torque on the compared range."""
         qc = 0.0 if q_c is None else q_c
-        return Ke * (self.q[self.sl] - qc) + De * self.dq_s[self.sl]
+        out = self.q[self.sl] - qc  # Ke (q - q_c) + De dq_s, in place
+        out *= Ke
+        out += De * self.dq_s[self.sl]
+        return out
 
     def sigma2(self, Ke, De, q_c, n_par):
         """Noise variance of the torque from the residual [Nm^2]."""
-        e = self.tau[self.sl] - self.predict(Ke, De, q_c)
+        e = self.predict(Ke, De, q_c)
+        np.subtract(self.tau[self.sl], e, out=e)
         return _sum_of_products(e, e) / max(e.size - n_par, 1)
 
 
@@ -201,12 +234,12 @@ def _result(ctx: _Context, method, Ke, De, q_c, stds, details, track=None):
         q_c_std=None if q_c is None else float(qc_std),
         fit_percent=nrmse_fit(y, yhat),
         n_samples=int(ctx.q.size),
-        t=ctx.t[ctx.sl].copy(),
-        y=y.copy(),
+        t=ctx.t[ctx.sl],  # views: the log's arrays are read-only (_frozen)
+        y=y,
         yhat=yhat,
         track=track,
         details=details,
-        _angle=ctx.q[ctx.sl].copy(),
+        _angle=ctx.q[ctx.sl],
     )
 
 
@@ -217,42 +250,42 @@ def _gram(X: np.ndarray, Y: np.ndarray | None = None) -> np.ndarray:
     """``X^T Y`` (``X^T X`` without Y) for tall, thin X and Y, shapes (N, n) -> (n, n).
 
     Column by column through :func:`_sum_of_products`: a matrix product of
-    ~10^4 rows would go to (threaded) BLAS (see there).
+    ~10^4 rows would go to (threaded) BLAS (see there). The columns are read in
+    place (einsum buffers a strided column in small pieces): no copy of X or Y.
     """
-    Xt = np.ascontiguousarray(X.T)
-    Yt = Xt if Y is None else np.ascontiguousarray(Y.T)
-    n, m = Xt.shape[0], Yt.shape[0]
+    n, m = X.shape[1], (X if Y is None else Y).shape[1]
     out = np.empty((n, m))
     for i in range(n):
         for j in range(m):
             if Y is None and j < i:
                 out[i, j] = out[j, i]
             else:
-                out[i, j] = _sum_of_products(Xt[i], Yt[j])
+                out[i, j] = _sum_of_products(X[:, i], (X if Y is None else Y)[:, j])
     return out
 
 
 def _adjoint_filter(X: np.ndarray, reg: rg.Regression) -> np.ndarray:
-    """``H^T X`` for the SVF ``H`` that filtered y (rows outside start:stop are zero)."""
+    """``H^T X`` for the SVF ``H`` that filtered y (rows outside start:stop are zero).
+
+    Shape (n, X.shape[1]), in Fortran order (each column contiguous, for :func:`_gram`).
+    """
     Phi, g0, g1 = reg.filter
-    n = reg.y.size
-    out = np.empty((n, X.shape[1]))
-    buf = np.empty((n, 2))
+    out = np.empty((reg.Gamma.shape[0], X.shape[1]), order="F")
     for j in range(X.shape[1]):
-        z = np.zeros(n)
-        z[reg.start : reg.stop] = X[:, j]
-        rg._svf_kernel(np.ascontiguousarray(z[::-1]), Phi, g0, g1, False, buf)
-        out[:, j] = buf[::-1, 0]
+        rg._svf_adjoint_kernel(X[:, j], reg.start, Phi, g0, g1, out[:, j])
     return out
 
 
-def _weighted_cov(G: np.ndarray, w: np.ndarray, sigma2: float, reg: rg.Regression | None):
+def _weighted_cov(
+    G: np.ndarray, w: np.ndarray | None, sigma2: float, reg: rg.Regression | None
+) -> np.ndarray:
     """Sandwich covariance of the (weighted) LS estimate for white noise of variance sigma2.
 
     ``cov = sigma2 S^-1 M S^-1`` with ``S = G^T W G`` and ``M = (H^T W G)^T (H^T W G)``
-    where H is the SVF that coloured the noise in y (identity for unfiltered y).
+    where H is the SVF that coloured the noise in y (identity for unfiltered y);
+    ``w`` None: all rows weigh 1.
     """
-    WG = G * w[:, None]
+    WG = G if w is None else G * w[:, None]
     scale = np.sqrt(np.diag(_gram(G)))
     scale[scale == 0] = 1.0
     outer = np.outer(scale, scale)
@@ -290,7 +323,13 @@ def _ls(ctx: _Context, offset: bool, svf_cut, derivative: str):
         )
     scale = np.sqrt(np.diag(_gram(G)))
     scale[scale == 0] = 1.0
-    sol, *_ = np.linalg.lstsq(G / scale, y, rcond=None)
+    # min |G a - y| from the R factor of [G / scale, y], accumulated over row blocks
+    # (no (N, n) copy): R = [[R_11, r], [0, rho]] gives R_11 (scale a) = r. lstsq on R_11
+    # with the rank cut-off lstsq would use on G (same singular values).
+    k = G.shape[1]
+    R = rg._r_factor(G, scale, y)
+    rcond = np.finfo(float).eps * max(G.shape)
+    sol, *_ = np.linalg.lstsq(R[:k, :k], R[:k, k], rcond=rcond)
     alpha = sol / scale
     return reg, alpha
 
@@ -334,12 +373,13 @@ def fit_least_squares(
     """
     ctx = _Context(t, q, tau, resample)
     reg, alpha = _ls(ctx, offset, svf_cut, derivative)
+    reg = dataclasses.replace(reg, y=np.empty(0))  # free y_f (a log's length): not needed now
     Ke, De, q_c = rg.svf_to_physical(alpha, offset)
     Ke, De = float(Ke), float(De)
     q_c = None if q_c is None else float(q_c)
     G, _ = reg.valid()
     n_par = G.shape[1]
-    cov = _weighted_cov(G, np.ones(G.shape[0]), ctx.sigma2(Ke, De, q_c, n_par), reg)
+    cov = _weighted_cov(G, None, ctx.sigma2(Ke, De, q_c, n_par), reg)
     details = {
         "svf_cut": reg.svf_cut,
         "derivative": derivative,
@@ -585,7 +625,7 @@ def _oe_estimate(ctx: _Context, reg: rg.Regression, sol, offset: bool, domain: s
     else:  # white sensor noise coloured by the SVF: the sandwich covariance
         G, _ = reg.valid()
         alpha_hat = rg.physical_to_svf(Ke, De, q_c)
-        cov = _weighted_cov(G, np.ones(G.shape[0]), ctx.sigma2(Ke, De, q_c, n_par), reg)
+        cov = _weighted_cov(G, None, ctx.sigma2(Ke, De, q_c, n_par), reg)
         stds = [v if v is not None else math.nan for v in _stds_physical(alpha_hat, cov, offset)]
     return Ke, De, q_c, (stds[0], stds[1], stds[2] if offset else None)
 

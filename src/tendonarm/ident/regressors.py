@@ -223,6 +223,56 @@ def _svf_kernel(u, Phi, g0, g1, steady, out):
 
 
 @jit
+def _svf_lowpass_kernel(u, Phi, g0, g1, steady, out):
+    """``x_f`` of :func:`_svf_kernel` alone, into ``out`` of shape (N,) (a column of a matrix).
+
+    The same arithmetic in the same order: the same numbers, without the (N, 2) buffer.
+    """
+    n = u.shape[0]
+    if steady:
+        x1 = u[0]
+    else:
+        x1 = 0.0
+    x2 = 0.0
+    out[0] = x1
+    for k in range(n - 1):
+        a = u[k]
+        b = u[k + 1]
+        y1 = Phi[0, 0] * x1 + Phi[0, 1] * x2 + g0[0] * a + g1[0] * b
+        y2 = Phi[1, 0] * x1 + Phi[1, 1] * x2 + g0[1] * a + g1[1] * b
+        x1 = y1
+        x2 = y2
+        out[k + 1] = x1
+
+
+@jit
+def _svf_adjoint_kernel(x, start, Phi, g0, g1, out):
+    """``out = H^T z``, the SVF's adjoint, for ``z`` = x at rows start.. of out, zero elsewhere.
+
+    The SVF run backwards in time from rest, ``x_f`` only: the arithmetic of
+    :func:`_svf_kernel` on the reversed ``z``, without building z or reversing.
+    """
+    n = out.shape[0]
+    stop = start + x.shape[0]
+    x1 = 0.0
+    x2 = 0.0
+    out[n - 1] = x1
+    for k in range(n - 1):
+        i = n - 1 - k  # u[k] = z[i], u[k + 1] = z[i - 1]
+        a = 0.0
+        if start <= i < stop:
+            a = x[i - start]
+        b = 0.0
+        if start <= i - 1 < stop:
+            b = x[i - 1 - start]
+        y1 = Phi[0, 0] * x1 + Phi[0, 1] * x2 + g0[0] * a + g1[0] * b
+        y2 = Phi[1, 0] * x1 + Phi[1, 1] * x2 + g0[1] * a + g1[1] * b
+        x1 = y1
+        x2 = y2
+        out[i - 1] = x1
+
+
+@jit
 def _central_kernel(x, table, T, out):
     """Central difference of order 2p inside, shrinking stencils near the edges."""
     n = x.shape[0]
@@ -420,31 +470,31 @@ def svf_regression(
         raise TendonarmError(f"derivative must be 'central' or 'svf', got {derivative!r}")
     Phi, g0, g1 = svf_discretize(svf_cut, T, method)
     n = qa.size
-    Qf = np.empty((n, 2))
-    _svf_kernel(qa, Phi, g0, g1, True, Qf)
-    Tf = np.empty((n, 2))
-    _svf_kernel(ta, Phi, g0, g1, True, Tf)
+    names = ["Ke", "De"] + (["-Ke*q_c"] if offset else [])
+    # filtered straight into the columns: no (N, 2) filter buffers, no stacking copy
+    Gamma = np.empty((n, len(names)))
     p = 0
     if derivative == "central":
         p = central_difference_coefficients(order).size
+        _svf_lowpass_kernel(qa, Phi, g0, g1, True, Gamma[:, 0])
         dq = central_derivative(qa, T, order)
-        Df = np.empty((n, 2))
-        _svf_kernel(dq, Phi, g0, g1, True, Df)
-        dqf = Df[:, 0]
+        _svf_lowpass_kernel(dq, Phi, g0, g1, True, Gamma[:, 1])
+        del dq
     else:
-        dqf = Qf[:, 1]
-    cols = [Qf[:, 0], dqf]
-    names = ["Ke", "De"]
+        Qf = np.empty((n, 2))
+        _svf_kernel(qa, Phi, g0, g1, True, Qf)
+        Gamma[:, :2] = Qf
+        del Qf
     if offset:
-        cols.append(np.ones(n))  # F applied to a constant from its steady state
-        names.append("-Ke*q_c")
-    Gamma = np.column_stack(cols)
+        Gamma[:, 2] = 1.0  # F applied to a constant from its steady state
+    y = np.empty(n)
+    _svf_lowpass_kernel(ta, Phi, g0, g1, True, y)
     settle = math.ceil(8.0 / (float(svf_cut) * T))
     start = min(max(settle, p), n)
     stop = max(n - p, start)
     return Regression(
         Gamma=Gamma,
-        y=Tf[:, 0].copy(),
+        y=y,
         names=tuple(names),
         start=start,
         stop=stop,
@@ -648,11 +698,33 @@ def regression_condition(Gamma: Any) -> float:
     float
     """
     G = np.asarray(Gamma, dtype=float)
-    norms = np.linalg.norm(G, axis=0)
+    norms = np.sqrt([np.einsum("i,i->", G[:, j], G[:, j]) for j in range(G.shape[1])])
     if np.any(norms == 0):
         return math.inf
-    s = np.linalg.svd(G / norms, compute_uv=False)
+    # the singular values of G / norms are those of its R factor (no (N, n) copy)
+    s = np.linalg.svd(_r_factor(G, norms), compute_uv=False)
     return float(s[0] / s[-1]) if s[-1] > 0 else math.inf
+
+
+_R_BLOCK = 1 << 16  # rows per block of _r_factor: (65536, n) at a time, ~1.5 MB
+
+
+def _r_factor(G: np.ndarray, scale: np.ndarray, y: np.ndarray | None = None) -> np.ndarray:
+    """R of the QR factorization of ``[G / scale, y]`` (or ``G / scale``), shape (m, m).
+
+    Accumulated over blocks of rows (TSQR: the R of ``[R_so_far; next block]``),
+    as backward stable as one Householder QR of the whole matrix and without a
+    copy of it. ``G`` (N, n) with N >= n + 1 rows; ``scale`` (n,) divides its columns.
+    """
+    m = G.shape[1] + (y is not None)
+    R = np.empty((0, m))
+    for a in range(0, G.shape[0], _R_BLOCK):
+        block = np.empty((min(_R_BLOCK, G.shape[0] - a), m))
+        np.divide(G[a : a + _R_BLOCK], scale, out=block[:, : G.shape[1]])
+        if y is not None:
+            block[:, -1] = y[a : a + _R_BLOCK]
+        R = np.linalg.qr(np.concatenate([R, block]), mode="r")
+    return R
 
 
 # --------------------------------------------------------------------------- streaming

@@ -60,6 +60,8 @@ class Log:
         Joint angle [rad].
     tau : ndarray, shape (N,)
         External torque [Nm].
+        (t, q, tau are read-only from :func:`read_log`: the estimators keep views
+        of them instead of copies.)
     path : pathlib.Path
         The file read.
     columns : tuple of str
@@ -135,8 +137,8 @@ def check_uniform(t: Any, rtol: float = SAMPLING_RTOL, *, what: str = "the log")
             f"{what}: time is not increasing at sample {i + 1} ({t[i + 1]:.9g} s after "
             f"{t[i]:.9g} s); sort the log by time"
         )
-    med = float(np.median(dt))
     lo, hi = float(dt.min()), float(dt.max())
+    med = float(np.median(dt, overwrite_input=True))  # dt is ours: no sorted copy
     if (hi - med) > rtol * med or (med - lo) > rtol * med:
         raise LogFormatError(
             f"{what}: sampling is irregular, time steps range from {lo * 1e3:.4g} to "
@@ -487,6 +489,8 @@ def read_log(
         indices = _column_indices(header, names, path)
         cols, n = _stream_rows(fh, path, delimiter, len(header), line_no, indices, names)
     t, q, tau, resampled = _checked_signals(cols, n, path, names, degrees, resample, rtol)
+    for a in (t, q, tau):  # a validated log stays as read: the estimators keep views of it
+        a.flags.writeable = False
     return Log(
         t=t,
         q=q,
