@@ -309,10 +309,11 @@ def _verdict(chosen, seg, data, fit, base, alternative, selection, q_read):
         other = (alternative.model, alternative.fit_percent, alternative.rms)
     ref = fit
     if ref is None:
+        white = base.whiteness  # before the residual is held here (two at once, a long log)
         e = base.residual
         rms = float(np.sqrt(np.mean(e**2))) if e.size else math.nan
         verdict = judge(chosen, base.fit_percent, penetration_steps=steps, quantum=quantum,
-                        other=other, rms=rms, whiteness=base.whiteness)  # fmt: skip
+                        other=other, rms=rms, whiteness=white)  # fmt: skip
     else:
         from tendonarm.ident.whiteness import bartlett_test
 

@@ -210,7 +210,9 @@ def _residuals_of(res: IdentificationResult):
         return None
     u = res._angle
     try:
-        return residual_analysis(e, None if u is None else u - u.mean(), max_lag=25)
+        return residual_analysis(
+            e, None if u is None else u - u.mean(), max_lag=25, bartlett=res.whiteness
+        )  # (the Bartlett test, already run for whiteness, is not run again)
     except (TendonarmError, ValueError):
         return None
 

@@ -70,9 +70,10 @@ def _stats():
 
 def _centered(a: np.ndarray) -> np.ndarray:
     """Scale to max |a| = 1, then remove the mean (scale first: no overflow near 1e308)."""
-    s = np.max(np.abs(a))
+    s = max(a.max(), -a.min())  # max |a|, without an |a| array
     b = a / s
-    return b - np.mean(b)
+    b -= np.mean(b)
+    return b
 
 
 def _fig_ax(ax: Any):
@@ -248,20 +249,26 @@ def bartlett_test(x: Any, alpha: float = 0.05) -> BartlettResult:
     a = _centered(_as_signal(x))
     N = a.size
     m = (N - 1) // 2
-    X = np.fft.rfft(a)
-    I = np.abs(X[1 : m + 1]) ** 2 / N  # (6.14), k = 1..m
+    energy = _sum_of_products(a, a)
+    I = np.abs(np.fft.rfft(a)[1 : m + 1])  # (6.14), k = 1..m
+    del a  # in place from here on: a long residual is not held several times over
+    I **= 2
+    I /= N
     total = I.sum()
     # Parseval: sum over all N bins equals sum a^2; bins 1..m are counted twice.
-    if not 2.0 * total > _MIN_IN_BAND_ENERGY * _sum_of_products(a, a):
+    if not 2.0 * total > _MIN_IN_BAND_ENERGY * energy:
         raise TendonarmError(
             "no excitation between 0 and the Nyquist frequency: the periodogram is zero at "
             "all Fourier frequencies 1..m (the signal only alternates sign)"
         )
-    C = np.cumsum(I) / total
+    C = np.cumsum(I, out=I)
+    C /= total
     C[-1] = 1.0  # exact by construction; remove rounding
     k = np.arange(1, m + 1)
     expected = k / m
-    D = float(np.max(np.abs(C - expected)))
+    dev = C - expected
+    D = float(np.max(np.abs(dev, out=dev)))
+    del dev
     D = min(max(D, 0.0), 1.0)
     sqrt_m = np.sqrt(m)
     bound = float(_stats().kstwobign.ppf(1.0 - alpha) / sqrt_m)
@@ -402,12 +409,33 @@ class LjungBoxResult:
         return fig
 
 
-def _acf(a: np.ndarray, max_lag: int) -> np.ndarray:
-    """Biased autocorrelation r_0..r_max_lag of a centred signal (r_0 = 1), via FFT."""
+#: Up to this many lags the correlations are sums of lagged products, beyond it FFTs.
+_DIRECT_LAGS = 128
+
+
+def _lagged_products(a: np.ndarray, b: np.ndarray, lags: range) -> np.ndarray:
+    """``c[tau] = sum_t a(t) b(t - tau)`` for the given lags (negative ones too).
+
+    Few lags (the 25 of a residual analysis): one pass over the signals per lag,
+    no array of the signals' length (an FFT needs several of twice it). Many lags:
+    zero-padded FFTs.
+    """
     N = a.size
+    if len(lags) <= _DIRECT_LAGS:
+        return np.array(
+            [_sum_of_products(a[k:], b[: N - k]) if k >= 0 else
+             _sum_of_products(a[: N + k], b[-k:]) for k in lags]
+        )  # fmt: skip
     nfft = 1 << int(np.ceil(np.log2(2 * N - 1)))
     A = np.fft.rfft(a, nfft)
-    c = np.fft.irfft(A * np.conj(A), nfft)[: max_lag + 1]
+    A *= np.conj(A if b is a else np.fft.rfft(b, nfft))
+    c = np.fft.irfft(A, nfft)
+    return c[np.asarray(lags) % nfft]  # c[tau] for tau >= 0; negative lags wrap to the end
+
+
+def _acf(a: np.ndarray, max_lag: int) -> np.ndarray:
+    """Biased autocorrelation r_0..r_max_lag of a centred signal (r_0 = 1)."""
+    c = _lagged_products(a, a, range(max_lag + 1))
     return c / c[0]
 
 
@@ -639,10 +667,7 @@ def cross_correlation(e: Any, u: Any, max_lag: int = 25, alpha: float = 0.01) ->
     if b.size != N:
         raise TendonarmError(f"e and u must have the same length, got {N} and {b.size}")
     M = _check_lag(max_lag, N)
-    nfft = 1 << int(np.ceil(np.log2(2 * N - 1)))
-    c = np.fft.irfft(np.fft.rfft(a, nfft) * np.conj(np.fft.rfft(b, nfft)), nfft)
-    # c[tau] = sum_t a(t) b(t - tau) for tau >= 0; negative lags wrap to the end.
-    values = np.concatenate([c[nfft - M :], c[: M + 1]]) / np.sqrt(
+    values = _lagged_products(a, b, range(-M, M + 1)) / np.sqrt(
         _sum_of_products(a, a) * _sum_of_products(b, b)
     )
     ra, rb = _acf(a, M), _acf(b, M)
@@ -751,7 +776,7 @@ class ResidualAnalysis:
 
 
 def residual_analysis(
-    e: Any, u: Any = None, max_lag: int = 25, alpha: float = 0.01
+    e: Any, u: Any = None, max_lag: int = 25, alpha: float = 0.01, *, bartlett: Any = None
 ) -> ResidualAnalysis:
     """Residual analysis of an identified model, as MATLAB's ``resid``.
 
@@ -766,6 +791,8 @@ def residual_analysis(
     alpha : float
         Per-lag significance of the correlation bands (0.01: 99 %, MATLAB's default).
         Bartlett and Ljung-Box use 0.05.
+    bartlett : BartlettResult, optional
+        :func:`bartlett_test` of ``e``, when it has been run already (not run again).
 
     Returns
     -------
@@ -785,6 +812,6 @@ def residual_analysis(
     return ResidualAnalysis(
         autocorrelation=acf,
         cross_correlation=tuple(cross),
-        bartlett=bartlett_test(e),
+        bartlett=bartlett_test(e) if bartlett is None else bartlett,
         ljung_box=ljung_box(e, lags=max_lag),
     )
