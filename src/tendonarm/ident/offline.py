@@ -23,8 +23,10 @@ uniform grid at the median step (noted in ``result.details["notes"]``).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
+import weakref
 from typing import Any
 
 import numpy as np
@@ -191,12 +193,15 @@ def _smooth_derivative(q: np.ndarray, T: float, f99: float):
 class _Context:
     """What every estimator needs from a prepared log."""
 
+    _last: Any = None  # weak reference to the newest one (see _context)
+
     def __init__(self, t, q, tau, resample):
         self.t, self.q, self.tau, self.T, self.notes = _prepare(t, q, tau, resample)
         self.f99 = motion_bandwidth(self.q, self.T)
         self.dq_s, self.trim = _smooth_derivative(self.q, self.T, self.f99)
         n = self.q.size
         self.sl = slice(self.trim, n - self.trim)
+        _Context._last = weakref.ref(self)
 
     def predict(self, Ke, De, q_c):
         """Predicted torque on the compared range."""
@@ -213,12 +218,35 @@ class _Context:
         return _sum_of_products(e, e) / max(e.size - n_par, 1)
 
 
+def _context(t, q, tau, resample) -> _Context:
+    """The prepared log of t, q, tau: the newest :class:`_Context` when it was made of
+    these very arrays (still alive), else a new one.
+
+    The contact pipeline prepares a log and then runs an estimator on the
+    prepared arrays: the motion bandwidth (FFTs over the log) and the smoothed
+    derivative (a log-length array) are not computed twice. Sound because a
+    context's arrays are read-only (:func:`_frozen`): the same arrays, the same
+    values. The reused context has no notes: the arrays are already on a uniform
+    grid, and a fresh context of them would note nothing.
+    """
+    last = _Context._last() if _Context._last is not None else None
+    if last is None or not (t is last.t and q is last.q and tau is last.tau):
+        return _Context(t, q, tau, resample)
+    if last.notes:
+        last = copy.copy(last)
+        last.notes = []
+    return last
+
+
 def _result(ctx: _Context, method, Ke, De, q_c, stds, details, track=None):
     Ke_std, De_std, qc_std = stds
     ok = all(math.isfinite(v) for v in (Ke, De)) and (q_c is None or math.isfinite(q_c))
     y = ctx.tau[ctx.sl]
-    # the residual tests (whiteness, residuals) are computed by the result when first read
+    # the residual tests (whiteness, residuals) and the prediction yhat are computed by
+    # the result when first read (a log-length array each)
     yhat = ctx.predict(Ke, De, q_c) if ok else np.full(y.size, np.nan)
+    fit_percent = nrmse_fit(y, yhat)
+    del yhat
     details = dict(details)
     if ctx.notes:
         details["notes"] = list(ctx.notes) + list(details.get("notes", []))
@@ -232,14 +260,14 @@ def _result(ctx: _Context, method, Ke, De, q_c, stds, details, track=None):
         Ke_std=float(Ke_std),
         De_std=float(De_std),
         q_c_std=None if q_c is None else float(qc_std),
-        fit_percent=nrmse_fit(y, yhat),
+        fit_percent=fit_percent,
         n_samples=int(ctx.q.size),
         t=ctx.t[ctx.sl],  # views: the log's arrays are read-only (_frozen)
         y=y,
-        yhat=yhat,
         track=track,
         details=details,
         _angle=ctx.q[ctx.sl],
+        _rate=ctx.dq_s[ctx.sl],
     )
 
 
@@ -371,7 +399,7 @@ def fit_least_squares(
         the SVF ``H`` colouring the white sensor noise in ``tau_f``; ``sigma^2``
         is the variance of the torque residual.
     """
-    ctx = _Context(t, q, tau, resample)
+    ctx = _context(t, q, tau, resample)
     reg, alpha = _ls(ctx, offset, svf_cut, derivative)
     reg = dataclasses.replace(reg, y=np.empty(0))  # free y_f (a log's length): not needed now
     Ke, De, q_c = rg.svf_to_physical(alpha, offset)
@@ -511,7 +539,7 @@ def fit_output_error(
     """
     if domain not in ("auto", "angle", "torque"):
         raise TendonarmError(f"domain must be 'auto', 'angle' or 'torque', got {domain!r}")
-    ctx = _Context(t, q, tau, resample)
+    ctx = _context(t, q, tau, resample)
     reg, alpha = _ls(ctx, offset, svf_cut, "central")
     domain, start, theta0, lower, x_scale = _oe_start(ctx, alpha, offset, domain)
     residual, q_s = _oe_residual(ctx, reg, offset, domain)
@@ -711,7 +739,7 @@ def fit_recursive(
     """
     if method not in ("svf-rls", "rls"):
         raise TendonarmError(f"recursive method must be 'svf-rls' or 'rls', got {method!r}")
-    ctx = _Context(t, q, tau, resample)
+    ctx = _context(t, q, tau, resample)
     reg, G, y, times = _recursive_regression(ctx, method, offset, svf_cut, derivative)
     beta = 1.0 if Tf is None else forgetting_factor(Tf, ctx.T)
     rls, detector = _make_rls(ctx, G, beta, windup, P0, alpha0, P_max, detect_changes)

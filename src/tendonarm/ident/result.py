@@ -187,6 +187,25 @@ class _OnFirstAccess:
         if value is not _PENDING:
             obj.__dict__[self._key] = value
 
+    def unkept(self, obj):
+        """The value: the kept one if there is one, else computed and not kept."""
+        try:
+            return obj.__dict__[self._key]
+        except KeyError:
+            return self._compute(obj)
+
+
+def _prediction_of(res: IdentificationResult) -> np.ndarray:
+    """``Ke (angle - q_c) + De rate`` (:meth:`tendonarm.ident.offline._Context.predict`)."""
+    if res._angle is None or res._rate is None:
+        return np.empty(0)
+    if not all(math.isfinite(v) for v in (res.Ke, res.De, 0.0 if res.q_c is None else res.q_c)):
+        return np.full(res.y.size, np.nan)
+    out = res._angle - (0.0 if res.q_c is None else res.q_c)
+    out *= res.Ke
+    out += res.De * res._rate
+    return out
+
 
 def _whiteness_of(res: IdentificationResult):
     from tendonarm.errors import TendonarmError
@@ -250,7 +269,8 @@ class IdentificationResult:
     y : ndarray, shape (M,)
         Measured torque [Nm].
     yhat : ndarray, shape (M,)
-        Predicted ("simulated") torque [Nm].
+        Predicted ("simulated") torque [Nm]. Computed on first access from
+        ``_angle`` and ``_rate`` unless given to the constructor (empty without them).
     track : IdentificationTrack or None
         For recursive methods.
     details : dict
@@ -261,7 +281,8 @@ class IdentificationResult:
     -----
     ``_angle`` (shape (M,), [rad]) is the measured angle on the compared
     samples, kept for the cross-correlation of ``residuals``; without it the
-    analysis covers the residual alone.
+    analysis covers the residual alone. ``_rate`` (shape (M,), [rad/s]) is the
+    smoothed angle rate on them; with ``_angle`` it gives ``yhat``.
     """
 
     method: str
@@ -277,15 +298,17 @@ class IdentificationResult:
     residuals: Any = _OnFirstAccess(_residuals_of)
     t: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
     y: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
-    yhat: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
+    yhat: Any = _OnFirstAccess(_prediction_of)
     track: IdentificationTrack | None = field(default=None, repr=False)
     details: dict = field(default_factory=dict, repr=False)
     _angle: np.ndarray | None = field(default=None, repr=False)
+    _rate: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def residual(self) -> np.ndarray:
         """``y - yhat`` [Nm], shape (M,)."""
-        return self.y - self.yhat
+        # a prediction not read yet is computed for this and not kept (a log's length)
+        return self.y - type(self).__dict__["yhat"].unkept(self)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (NaN and inf become None).
