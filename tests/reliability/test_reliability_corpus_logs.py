@@ -196,12 +196,6 @@ def test_large_log_is_read_streaming_within_4x_its_arrays(big_log, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="identify --method ls peaks ~218 MB above a small-log run for 24 MB of arrays "
-    "(9x; read_log alone stays within 2.6x), measured 2026-12-13: the estimators' "
-    "intermediate arrays, for the ident owner to trim to 4x",
-)
 def test_large_log_identify_cli_within_4x_its_arrays(big_log, tmp_path):
     small = LOGS / "degrees_not_radians.csv"
     cmd = ["-m", "identify"]
