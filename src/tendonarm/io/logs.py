@@ -295,16 +295,18 @@ def _column_indices(header: list[str], names: dict[str, str], path: Path) -> tup
 
 def _stream_rows(
     fh, path: Path, delimiter: str, width: int, line_no: int, indices, names: dict[str, str]
-) -> tuple[np.ndarray, int]:
-    """Parse the data rows of ``fh`` one by one into a growing array of shape (3, >= n).
+) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], int]:
+    """Parse the data rows of ``fh`` one by one into three growing arrays.
 
-    Returns the array (rows time, angle, torque; columns past n unused) and the
-    number n of samples. ``line_no`` is the header's line in the file.
+    Returns the arrays (time, angle, torque), each of shape (n,), and the number
+    n of samples. ``line_no`` is the header's line in the file. The arrays grow
+    and finally shrink in place (``ndarray.resize``, a ``realloc``: a large one is
+    remapped, not copied), so the log is never held twice.
     """
     i_t, i_q, i_tau = indices
     time, angle, torque = names["time"], names["angle"], names["torque"]
     cap = 4096
-    cols = np.empty((3, cap))
+    t_col, q_col, tau_col = np.empty(cap), np.empty(cap), np.empty(cap)
     n = 0
     reader = csv.reader(fh, delimiter=delimiter)
     prev_t = -math.inf
@@ -332,14 +334,15 @@ def _stream_rows(
         prev_t = tv
         if n == cap:  # grow geometrically: amortized O(1) per row
             cap *= 2
-            grown = np.empty((3, cap))
-            grown[:, :n] = cols[:, :n]
-            cols = grown
-        cols[0, n] = tv
-        cols[1, n] = qv
-        cols[2, n] = fv
+            for col in (t_col, q_col, tau_col):
+                col.resize(cap, refcheck=False)  # no views of them exist
+        t_col[n] = tv
+        q_col[n] = qv
+        tau_col[n] = fv
         n += 1
-    return cols, n
+    for col in (t_col, q_col, tau_col):
+        col.resize(n, refcheck=False)
+    return (t_col, q_col, tau_col), n
 
 
 def uniform_excited_signals(
@@ -400,7 +403,7 @@ def uniform_excited_signals(
 
 
 def _checked_signals(
-    cols: np.ndarray,
+    cols: tuple[np.ndarray, np.ndarray, np.ndarray],
     n: int,
     path: Path,
     names: dict[str, str],
@@ -420,9 +423,7 @@ def _checked_signals(
         raise LogFormatError(
             f"{path} has only {n} samples; at least {MIN_SAMPLES} are needed to identify Ke and De"
         )
-    t = cols[0, :n].copy()
-    q = cols[1, :n].copy()
-    tau = cols[2, :n].copy()
+    t, q, tau = cols
     t, q, tau, resampled = uniform_excited_signals(
         t, q, tau, path, (angle, torque), degrees=degrees, resample=resample, rtol=rtol
     )
