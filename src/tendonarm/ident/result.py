@@ -215,7 +215,7 @@ def _whiteness_of(res: IdentificationResult):
     if e.size == 0 or not np.all(np.isfinite(e)):
         return None
     try:
-        return bartlett_test(e)
+        return bartlett_test(e, overwrite=True)  # e is ours
     except (TendonarmError, ValueError):
         return None
 
@@ -229,9 +229,12 @@ def _residuals_of(res: IdentificationResult):
         return None
     u = res._angle
     try:
+        # e and u - mean(u) are ours: centred in place; the Bartlett test, already run
+        # for whiteness, is not run again
         return residual_analysis(
-            e, None if u is None else u - u.mean(), max_lag=25, bartlett=res.whiteness
-        )  # (the Bartlett test, already run for whiteness, is not run again)
+            e, None if u is None else u - u.mean(), max_lag=25, bartlett=res.whiteness,
+            overwrite=True,
+        )  # fmt: skip
     except (TendonarmError, ValueError):
         return None
 

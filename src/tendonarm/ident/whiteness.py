@@ -68,10 +68,17 @@ def _stats():
     return stats
 
 
-def _centered(a: np.ndarray) -> np.ndarray:
-    """Scale to max |a| = 1, then remove the mean (scale first: no overflow near 1e308)."""
+def _centered(a: np.ndarray, overwrite: bool = False) -> np.ndarray:
+    """Scale to max |a| = 1, then remove the mean (scale first: no overflow near 1e308).
+
+    ``overwrite``: in a itself (the same numbers, no copy).
+    """
     s = max(a.max(), -a.min())  # max |a|, without an |a| array
-    b = a / s
+    if overwrite:
+        a /= s
+        b = a
+    else:
+        b = a / s
     b -= np.mean(b)
     return b
 
@@ -212,7 +219,7 @@ def _finish_axes(ax: Any, angular: bool, title: str) -> None:
     ax.legend(loc="lower right", fontsize="small")
 
 
-def bartlett_test(x: Any, alpha: float = 0.05) -> BartlettResult:
+def bartlett_test(x: Any, alpha: float = 0.05, *, overwrite: bool = False) -> BartlettResult:
     """Bartlett's cumulative-periodogram (Kolmogorov-Smirnov) whiteness test.
 
     The periodogram (6.14) ``I_k = |sum_h x_h exp(-j theta_k h)|^2 / N`` at the
@@ -232,6 +239,8 @@ def bartlett_test(x: Any, alpha: float = 0.05) -> BartlettResult:
         Its mean is removed (it only affects k = 0 anyway).
     alpha : float
         Significance level, 0 < alpha < 1.
+    overwrite : bool
+        ``x`` (a float array) may be overwritten: it is centred in place, not copied.
 
     Returns
     -------
@@ -246,13 +255,16 @@ def bartlett_test(x: Any, alpha: float = 0.05) -> BartlettResult:
     """
     if not 0.0 < alpha < 1.0:
         raise TendonarmError(f"alpha must lie in (0, 1), got {alpha}")
-    a = _centered(_as_signal(x))
+    return _bartlett(_centered(_as_signal(x), overwrite), alpha)
+
+
+def _bartlett(a: np.ndarray, alpha: float) -> BartlettResult:
+    """:func:`bartlett_test` of the centred signal ``a``."""
     N = a.size
     m = (N - 1) // 2
     energy = _sum_of_products(a, a)
     I = np.abs(np.fft.rfft(a)[1 : m + 1])  # (6.14), k = 1..m
-    del a  # in place from here on: a long residual is not held several times over
-    I **= 2
+    I **= 2  # in place from here on: a long signal is not held several times over
     I /= N
     total = I.sum()
     # Parseval: sum over all N bins equals sum a^2; bins 1..m are counted twice.
@@ -474,7 +486,11 @@ def ljung_box(x: Any, lags: int = 20, alpha: float = 0.05, *, dof: int = 0) -> L
     """
     if not 0.0 < alpha < 1.0:
         raise TendonarmError(f"alpha must lie in (0, 1), got {alpha}")
-    a = _centered(_as_signal(x))
+    return _ljung_box(_centered(_as_signal(x)), lags, alpha, dof)
+
+
+def _ljung_box(a: np.ndarray, lags: int, alpha: float, dof: int) -> LjungBoxResult:
+    """:func:`ljung_box` of the centred signal ``a``."""
     N = a.size
     h = _check_lag(lags, N, "lags")
     if not 0 <= dof < h:
@@ -616,7 +632,11 @@ def autocorrelation(x: Any, max_lag: int = 25, alpha: float = 0.01) -> Correlati
     CorrelationResult
     """
     z = _z(alpha)
-    a = _centered(_as_signal(x))
+    return _autocorrelation(_centered(_as_signal(x)), max_lag, alpha, z)
+
+
+def _autocorrelation(a: np.ndarray, max_lag: int, alpha: float, z: float) -> CorrelationResult:
+    """:func:`autocorrelation` of the centred signal ``a`` (z: the band's normal quantile)."""
     N = a.size
     M = _check_lag(max_lag, N)
     r = _acf(a, M)
@@ -661,8 +681,15 @@ def cross_correlation(e: Any, u: Any, max_lag: int = 25, alpha: float = 0.01) ->
     CorrelationResult
     """
     z = _z(alpha)
-    a = _centered(_as_signal(e, "e"))
-    b = _centered(_as_signal(u, "u"))
+    return _cross_correlation(
+        _centered(_as_signal(e, "e")), _centered(_as_signal(u, "u")), max_lag, alpha, z
+    )
+
+
+def _cross_correlation(
+    a: np.ndarray, b: np.ndarray, max_lag: int, alpha: float, z: float
+) -> CorrelationResult:
+    """:func:`cross_correlation` of the centred signals ``a`` and ``b``."""
     N = a.size
     if b.size != N:
         raise TendonarmError(f"e and u must have the same length, got {N} and {b.size}")
@@ -776,7 +803,13 @@ class ResidualAnalysis:
 
 
 def residual_analysis(
-    e: Any, u: Any = None, max_lag: int = 25, alpha: float = 0.01, *, bartlett: Any = None
+    e: Any,
+    u: Any = None,
+    max_lag: int = 25,
+    alpha: float = 0.01,
+    *,
+    bartlett: Any = None,
+    overwrite: bool = False,
 ) -> ResidualAnalysis:
     """Residual analysis of an identified model, as MATLAB's ``resid``.
 
@@ -793,12 +826,17 @@ def residual_analysis(
         Bartlett and Ljung-Box use 0.05.
     bartlett : BartlettResult, optional
         :func:`bartlett_test` of ``e``, when it has been run already (not run again).
+    overwrite : bool
+        ``e`` and ``u`` (float arrays) may be overwritten: they are centred in place,
+        not copied (each is centred once for all the tests).
 
     Returns
     -------
     ResidualAnalysis
     """
-    acf = autocorrelation(e, max_lag=max_lag, alpha=alpha)
+    z = _z(alpha)
+    a = _centered(_as_signal(e), overwrite)
+    acf = _autocorrelation(a, max_lag, alpha, z)
     cross: list[CorrelationResult] = []
     if u is not None:
         U = np.asarray(u, dtype=float)
@@ -806,12 +844,13 @@ def residual_analysis(
             U = U[:, None]
         if U.ndim != 2:
             raise TendonarmError(f"u must have shape (N,) or (N, n_u), got {U.shape}")
-        cross = [
-            cross_correlation(e, U[:, i], max_lag=max_lag, alpha=alpha) for i in range(U.shape[1])
-        ]
+        for i in range(U.shape[1]):
+            b = _centered(_as_signal(U[:, i], "u"), overwrite)
+            cross.append(_cross_correlation(a, b, max_lag, alpha, z))
+            del b
     return ResidualAnalysis(
         autocorrelation=acf,
         cross_correlation=tuple(cross),
-        bartlett=bartlett_test(e) if bartlett is None else bartlett,
-        ljung_box=ljung_box(e, lags=max_lag),
+        bartlett=_bartlett(a, 0.05) if bartlett is None else bartlett,
+        ljung_box=_ljung_box(a, max_lag, 0.05, 0),
     )
