@@ -221,3 +221,51 @@ def test_generator_and_bandwidth_helpers():
     noise = tau2 - tau
     np.testing.assert_allclose(np.var(noise) / np.var(tau), 0.01, rtol=0.1)
     assert np.allclose(q2 / (2 * np.pi / 40000), np.round(q2 / (2 * np.pi / 40000)))
+
+
+# -- memory: views of a read-only log, copies of a writable one, one prepared log -------------
+
+
+def test_result_is_independent_of_the_writable_arrays_it_was_given():
+    t, q, tau = synthetic_contact_log(30.0, 3.8, duration=3.0, rng=31)
+    ref = fit_least_squares(t, q, tau, offset=True)
+    ref_dict = ref.to_dict()
+    r = fit_least_squares(t, q, tau, offset=True)
+    q += 1.0  # the caller changes its arrays after the call, before the lazy tests run
+    tau *= -1.0
+    assert r.to_dict() == ref_dict
+    np.testing.assert_array_equal(r.yhat, ref.yhat)
+    assert not (np.shares_memory(r.y, tau) or np.shares_memory(r._angle, q))
+
+
+def test_result_keeps_views_of_a_read_only_log_and_computes_yhat_on_demand(tmp_path):
+    from tendonarm.io.logs import read_log, write_log
+
+    t, q, tau = synthetic_contact_log(30.0, 3.8, duration=3.0, rng=32)
+    write_log(tmp_path / "log.csv", t, q, tau)
+    log = read_log(tmp_path / "log.csv")
+    assert not (log.t.flags.writeable or log.q.flags.writeable or log.tau.flags.writeable)
+    r = fit_least_squares(log.t, log.q, log.tau)
+    assert np.shares_memory(r.y, log.tau) and np.shares_memory(r.t, log.t)
+    assert np.shares_memory(r._angle, log.q)
+    copied = fit_least_squares(log.t.copy(), log.q.copy(), log.tau.copy())
+    assert (r.Ke, r.De, r.fit_percent) == (copied.Ke, copied.De, copied.fit_percent)
+    assert "_yhat_value" not in r.__dict__
+    e = r.residual  # the prediction is computed for it, not kept
+    assert "_yhat_value" not in r.__dict__
+    np.testing.assert_array_equal(e, r.y - r.yhat)
+    assert r.fit_percent == nrmse_fit(r.y, r.yhat)
+
+
+def test_an_estimator_on_a_prepared_log_reuses_it():
+    from tendonarm.ident import offline
+
+    t, q, tau = synthetic_contact_log(30.0, 3.8, duration=3.0, rng=33)
+    ctx = offline._Context(t, q, tau, False)
+    assert offline._context(ctx.t, ctx.q, ctx.tau, False) is ctx
+    a = fit_least_squares(ctx.t, ctx.q, ctx.tau)
+    assert np.shares_memory(a._rate, ctx.dq_s)
+    assert offline._context(t, q, tau, False) is not ctx  # the caller's (writable) arrays
+    del ctx
+    b = fit_least_squares(t, q, tau)
+    assert (a.Ke, a.De, a.Ke_std, a.fit_percent) == (b.Ke, b.De, b.Ke_std, b.fit_percent)

@@ -250,3 +250,91 @@ def test_exp_remainder_is_the_regularized_incomplete_gamma():
         for x in np.logspace(-8, 2, 200):
             ref = scipy.special.gammainc(n + 1, x)
             assert rg._exp_remainder(n, x) == pytest.approx(ref, rel=1e-13)
+
+
+# -- the memory-lean kernels: SVF into a column, its adjoint, the blocked R factor ------------
+
+
+def _svf_inputs(n=3001, seed=5):
+    rng = np.random.default_rng(seed)
+    Phi, g0, g1 = rg.svf_discretize(2 * math.pi * 20.0, T)
+    return rng.standard_normal(n), Phi, g0, g1
+
+
+def test_svf_lowpass_kernel_is_the_first_state_of_the_svf_kernel():
+    u, Phi, g0, g1 = _svf_inputs()
+    full = np.empty((u.size, 2))
+    rg._svf_kernel(u, Phi, g0, g1, True, full)
+    G = np.empty((u.size, 3))  # a strided column, as svf_regression fills it
+    rg._svf_lowpass_kernel(u, Phi, g0, g1, True, G[:, 1])
+    np.testing.assert_array_equal(G[:, 1], full[:, 0])
+    one = np.empty(u.size)
+    rg._svf_lowpass_kernel(u, Phi, g0, g1, False, one)
+    rg._svf_kernel(u, Phi, g0, g1, False, full)
+    np.testing.assert_array_equal(one, full[:, 0])
+
+
+def test_svf_adjoint_kernel_is_the_transpose_of_the_filter():
+    """Dot-product test <H z, w> = <z, H^T w> for w on the rows start:stop (as the
+    covariance uses it), and H^T w equal to the reversed filter of the zero-padded w."""
+    w, Phi, g0, g1 = _svf_inputs(seed=6)
+    n, start, stop = w.size, 40, w.size - 17
+    z = np.random.default_rng(7).standard_normal(n)
+    z[0] = 0.0  # the filter from rest has no feed-through of its first sample
+    Hz = np.empty((n, 2))
+    rg._svf_kernel(z, Phi, g0, g1, False, Hz)
+    HTw = np.empty(n)
+    rg._svf_adjoint_kernel(w[start:stop], start, Phi, g0, g1, HTw)
+    lhs = float(np.dot(Hz[start:stop, 0], w[start:stop]))
+    assert lhs == pytest.approx(float(np.dot(z, HTw)), rel=1e-12)
+    padded = np.zeros(n)
+    padded[start:stop] = w[start:stop]
+    buf = np.empty((n, 2))
+    rg._svf_kernel(np.ascontiguousarray(padded[::-1]), Phi, g0, g1, False, buf)
+    np.testing.assert_array_equal(HTw, buf[::-1, 0])
+
+
+def test_r_factor_over_row_blocks_is_the_qr_of_the_whole_matrix(monkeypatch):
+    rng = np.random.default_rng(8)
+    G = rng.standard_normal((1003, 3)) * [1.0, 1e3, 1e-2]
+    y = G @ [1.0, -2.0, 3.0] + rng.standard_normal(1003)
+    scale = np.sqrt(np.sum(G**2, axis=0))
+    monkeypatch.setattr(rg, "_R_BLOCK", 100)  # 11 blocks, the last of 3 rows
+    R = rg._r_factor(G, scale, y)
+    A = np.column_stack([G / scale, y])
+    R_ref = np.linalg.qr(A, mode="r")
+    np.testing.assert_allclose(np.abs(R), np.abs(R_ref), rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(R.T @ R, A.T @ A, rtol=1e-10, atol=1e-10)
+    # the least-squares solution from it is lstsq's
+    a = np.linalg.solve(R[:3, :3], R[:3, 3]) / scale
+    np.testing.assert_allclose(a, np.linalg.lstsq(G, y, rcond=None)[0], rtol=1e-10)
+    assert rg.regression_condition(G) == pytest.approx(np.linalg.cond(G / scale), rel=1e-12)
+
+
+def test_lean_kernels_compiled_equal_plain_python(tmp_path):
+    """The same source uncompiled (NUMBA_DISABLE_JIT=1) gives the same numbers."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json, math, numpy as np\n"
+        "from tendonarm.ident import regressors as rg\n"
+        "u = np.random.default_rng(5).standard_normal(3001)\n"
+        "Phi, g0, g1 = rg.svf_discretize(2 * math.pi * 20.0, 1e-3)\n"
+        "a = np.empty(3001); rg._svf_lowpass_kernel(u, Phi, g0, g1, True, a)\n"
+        "b = np.empty(3001); rg._svf_adjoint_kernel(u[40:-17], 40, Phi, g0, g1, b)\n"
+        "print(json.dumps([a.tolist(), b.tolist()]))\n"
+    )
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    done = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    plain_a, plain_b = (np.array(v) for v in json.loads(done.stdout))
+    u, Phi, g0, g1 = _svf_inputs()
+    a, b = np.empty(u.size), np.empty(u.size)
+    rg._svf_lowpass_kernel(u, Phi, g0, g1, True, a)
+    rg._svf_adjoint_kernel(u[40:-17], 40, Phi, g0, g1, b)
+    np.testing.assert_allclose(a, plain_a, rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(b, plain_b, rtol=1e-13, atol=1e-15)

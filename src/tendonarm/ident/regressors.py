@@ -197,11 +197,19 @@ def svf_discretize(svf_cut: float, T: float, method: str = "foh"):
 
 
 @jit
-def _svf_kernel(u, Phi, g0, g1, steady, out):
-    """Run the discretized SVF over ``u``; out[:, 0] = x_f, out[:, 1] = (s x)_f.
+def _svf_step(Phi, g0, g1, x1, x2, a, b):
+    """One step of the discretized SVF from the state (x1, x2) with inputs u[k] = a, u[k+1] = b."""
+    y1 = Phi[0, 0] * x1 + Phi[0, 1] * x2 + g0[0] * a + g1[0] * b
+    y2 = Phi[1, 0] * x1 + Phi[1, 1] * x2 + g0[1] * a + g1[1] * b
+    return y1, y2
 
-    ``steady``: start in the steady state of ``u[0]`` (x_f = u[0], (s x)_f = 0),
-    otherwise at rest (0, 0).
+
+@jit
+def _svf_run(u, Phi, g0, g1, steady, xf, sxf, with_rate):
+    """Run the discretized SVF over ``u`` into xf = x_f and, ``with_rate``, sxf = (s x)_f.
+
+    ``xf``, ``sxf`` of shape (N,), e.g. columns of a matrix. ``steady``: start in
+    the steady state of ``u[0]`` (x_f = u[0], (s x)_f = 0), otherwise at rest (0, 0).
     """
     n = u.shape[0]
     if steady:
@@ -209,40 +217,29 @@ def _svf_kernel(u, Phi, g0, g1, steady, out):
     else:
         x1 = 0.0
     x2 = 0.0
-    out[0, 0] = x1
-    out[0, 1] = x2
+    xf[0] = x1
+    if with_rate:
+        sxf[0] = x2
     for k in range(n - 1):
-        a = u[k]
-        b = u[k + 1]
-        y1 = Phi[0, 0] * x1 + Phi[0, 1] * x2 + g0[0] * a + g1[0] * b
-        y2 = Phi[1, 0] * x1 + Phi[1, 1] * x2 + g0[1] * a + g1[1] * b
-        x1 = y1
-        x2 = y2
-        out[k + 1, 0] = x1
-        out[k + 1, 1] = x2
+        x1, x2 = _svf_step(Phi, g0, g1, x1, x2, u[k], u[k + 1])
+        xf[k + 1] = x1
+        if with_rate:
+            sxf[k + 1] = x2
+
+
+@jit
+def _svf_kernel(u, Phi, g0, g1, steady, out):
+    """Run the discretized SVF over ``u``; out[:, 0] = x_f, out[:, 1] = (s x)_f (:func:`_svf_run`).
+
+    ``out`` of shape (N, 2).
+    """
+    _svf_run(u, Phi, g0, g1, steady, out[:, 0], out[:, 1], True)
 
 
 @jit
 def _svf_lowpass_kernel(u, Phi, g0, g1, steady, out):
-    """``x_f`` of :func:`_svf_kernel` alone, into ``out`` of shape (N,) (a column of a matrix).
-
-    The same arithmetic in the same order: the same numbers, without the (N, 2) buffer.
-    """
-    n = u.shape[0]
-    if steady:
-        x1 = u[0]
-    else:
-        x1 = 0.0
-    x2 = 0.0
-    out[0] = x1
-    for k in range(n - 1):
-        a = u[k]
-        b = u[k + 1]
-        y1 = Phi[0, 0] * x1 + Phi[0, 1] * x2 + g0[0] * a + g1[0] * b
-        y2 = Phi[1, 0] * x1 + Phi[1, 1] * x2 + g0[1] * a + g1[1] * b
-        x1 = y1
-        x2 = y2
-        out[k + 1] = x1
+    """``x_f`` alone into ``out`` of shape (N,) (a column of a matrix): no (N, 2) buffer."""
+    _svf_run(u, Phi, g0, g1, steady, out, out, False)
 
 
 @jit
@@ -265,10 +262,7 @@ def _svf_adjoint_kernel(x, start, Phi, g0, g1, out):
         b = 0.0
         if start <= i - 1 < stop:
             b = x[i - 1 - start]
-        y1 = Phi[0, 0] * x1 + Phi[0, 1] * x2 + g0[0] * a + g1[0] * b
-        y2 = Phi[1, 0] * x1 + Phi[1, 1] * x2 + g0[1] * a + g1[1] * b
-        x1 = y1
-        x2 = y2
+        x1, x2 = _svf_step(Phi, g0, g1, x1, x2, a, b)
         out[i - 1] = x1
 
 
