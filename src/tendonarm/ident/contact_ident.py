@@ -236,11 +236,13 @@ class ContactIdentification:
 
 
 def _contact_data(ctx, seg: ContactSegmentation) -> ContactData:
-    idx = seg.index()
-    return ContactData(
-        ctx.t[idx], ctx.q[idx], ctx.dq_s[idx], ctx.tau[idx] - seg.torque_offset,
-        seg.segment_ids(), seg.n_segments,
-    )  # fmt: skip
+    if seg.n_segments == 1:  # one segment (continuous contact): views, not copies of the log
+        idx = slice(*seg.segments[0])
+        sid = np.broadcast_to(np.int64(0), (idx.stop - idx.start,))
+    else:
+        idx, sid = seg.index(), seg.segment_ids()
+    y = ctx.tau[idx] - seg.torque_offset if seg.torque_offset != 0 else ctx.tau[idx]
+    return ContactData(ctx.t[idx], ctx.q[idx], ctx.dq_s[idx], y, sid, seg.n_segments)
 
 
 def _fit(model: str, data: ContactData, seg: ContactSegmentation, offset: bool,
@@ -325,10 +327,11 @@ def _verdict(chosen, seg, data, fit, base, alternative, selection, q_read, offse
         other = (alternative.model, alternative.fit_percent, alternative.rms)
     ref = fit
     if ref is None:
+        white = base.whiteness  # before the residual is held here (two at once, a long log)
         e = base.residual
         rms = float(np.sqrt(np.mean(e**2))) if e.size else math.nan
         verdict = judge(chosen, base.fit_percent, penetration_steps=steps, quantum=quantum,
-                        other=other, rms=rms, whiteness=base.whiteness,
+                        other=other, rms=rms, whiteness=white,
                         compared=selection is not None,
                         q_c_missing=_missing_contact_angle(
                             seg, data, chosen, offset, base.fit_percent))  # fmt: skip
