@@ -41,7 +41,7 @@ from tendonarm.ident.contact_models import (
     fit_hunt_crossley,
     fit_kelvin_voigt,
 )
-from tendonarm.ident.result import IdentificationResult, _jsonable, _num
+from tendonarm.ident.result import IdentificationResult, _jsonable, _num, _sum_of_products
 from tendonarm.ident.verdict import GOOD_FIT, Verdict, angle_quantum, judge
 
 __all__ = ["MODELS", "ContactIdentification", "identify_contact", "sensor_filtered"]
@@ -307,13 +307,39 @@ def _missing_contact_angle(seg, data, chosen: str, offset: bool, fit_percent: fl
     """Why a continuous Kelvin-Voigt fit with ``q_c = 0`` is poor when ``--offset`` mends it."""
     if not (seg.continuous and chosen == "kv" and not offset) or fit_percent >= GOOD_FIT:
         return None
-    alt = fit_kelvin_voigt(data, offset=True, hinge=False)
-    if alt.fit_percent < GOOD_FIT or alt.params["Ke"] <= 0:
+    Ke, q_c, fit = _straight_law_with_offset(data.q, data.dq, data.y)
+    if not (fit >= GOOD_FIT and Ke > 0):
         return None
     return (
         f"the force does not vanish at q = 0 (with the contact angle estimated: Ke = "
-        f"{alt.params['Ke']:.4g}, q_c = {alt.q_c:.4g} rad, fit {alt.fit_percent:.1f} %)"
+        f"{Ke:.4g}, q_c = {q_c:.4g} rad, fit {fit:.1f} %)"
     )
+
+
+def _straight_law_with_offset(q, dq, y) -> tuple[float, float, float]:
+    """``y = Ke (q - q_c) + De dq`` (De >= 0) from its 3 x 3 normal equations: Ke, q_c, fit [%].
+
+    Sums only, no (N, 3) design matrix: it runs on a long log's verdict.
+    """
+    m = y.size
+    s_q, s_dq, s_y = float(np.sum(q)), float(np.sum(dq)), float(np.sum(y))
+    A = np.array([
+        [_sum_of_products(q, q), _sum_of_products(q, dq), s_q],
+        [_sum_of_products(q, dq), _sum_of_products(dq, dq), s_dq],
+        [s_q, s_dq, float(m)],
+    ])  # fmt: skip
+    g = np.array([_sum_of_products(q, y), _sum_of_products(dq, y), s_y])
+    theta = np.linalg.solve(A, g)
+    if theta[1] < 0:  # De at its bound: the 2 x 2 problem in (Ke, c)
+        keep = [0, 2]
+        theta = np.zeros(3)
+        theta[keep] = np.linalg.solve(A[np.ix_(keep, keep)], g[keep])
+    yy = _sum_of_products(y, y)
+    rss = max(yy - 2.0 * theta @ g + theta @ A @ theta, 0.0)
+    var = yy - s_y**2 / m
+    fit = 100.0 * (1.0 - math.sqrt(rss / var)) if var > 0 else math.nan
+    Ke = float(theta[0])
+    return Ke, (-float(theta[2]) / Ke if Ke != 0 else math.nan), fit
 
 
 def _verdict(chosen, seg, data, fit, base, alternative, selection, q_read, offset):
