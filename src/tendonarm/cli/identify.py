@@ -124,8 +124,8 @@ def _check_options(
         raise TendonarmError("--detect-changes applies to --model kv, not --model " + model)
     if online is not None and not (model == "hc" and method in _RECURSIVE):
         raise TendonarmError("--online applies to --model hc with --method rls or svf-rls")
-    if track is not None and model != "kv":
-        raise TendonarmError("--track writes the recursive Kelvin-Voigt track; use --model kv")
+    if track is not None and model == "auto":
+        raise TendonarmError("--track needs --model kv or hc (the model of the recursive track)")
     if contact_threshold is not None and not (contact_threshold > 0 and contact_threshold < 1e300):
         raise TendonarmError(
             f"--contact-threshold must be a positive torque [Nm], got {contact_threshold}"
@@ -229,7 +229,8 @@ def _read_input(log: Path, time_col, angle_col, torque_col, *, degrees, resample
     type=click.Path(dir_okay=False, path_type=Path),
     default=None,
     metavar="OUT.csv",
-    help="Write time, Ke, De, P_0, P_1, ... per sample (recursive methods).",
+    help="Write time, Ke, De, P_0, P_1, ... per sample (recursive methods; --model hc: "
+    "time, k, n, lambda, q_c, torque_offset, state).",
 )
 @click.option(
     "--plot",
@@ -307,12 +308,13 @@ def identify(
             f"uniform grid of {data.n_samples} samples at {data.T * 1e3:.4g} ms",
         )
     base = result.base
-    if track is not None and (base is None or base.track is None):
+    tracked = result.online_run if result.online_run is not None else getattr(base, "track", None)
+    if track is not None and tracked is None:
         raise TendonarmError("--track: this identification has no recursive track")
 
     # Outputs, each atomic, only after the identification succeeded.
     if track is not None:
-        base.track.to_csv(track)
+        tracked.to_csv(track)
     if plot_dir is not None:
         from tendonarm.ident.contact_plot import plot_contact
 

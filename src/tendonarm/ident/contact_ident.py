@@ -100,6 +100,7 @@ class ContactIdentification:
     tau: np.ndarray = field(repr=False)
     dq: np.ndarray = field(repr=False)
     notes: list = field(default_factory=list)
+    online_run: Any = field(default=None, repr=False)  # CausalHuntCrossley (its track)
 
     # --- values ----------------------------------------------------------------------
 
@@ -340,17 +341,12 @@ def _verdict(chosen, seg, data, fit, base, alternative, selection, q_read):
     return verdict
 
 
-def _online_hunt_crossley(data, seg, fit, online: str, Tf) -> dict:
-    """The on-line Hunt-Crossley estimate over the contact samples, as a JSON-ready dict."""
-    from tendonarm.ident.hunt_crossley_online import hunt_crossley_online
+def _online_hunt_crossley(ctx, online: str, Tf, threshold):
+    """The causal on-line Hunt-Crossley estimator over the raw log (nothing from the fit)."""
+    from tendonarm.ident.hunt_crossley_causal import hunt_crossley_causal
 
-    qc = np.asarray(fit.q_c_segments)[data.sid]
-    extra = fit.params.get("torque_offset", 0.0)
-    floor = seg.threshold_on if math.isfinite(seg.threshold_on) else 0.02 * float(np.ptp(data.y))
-    on = hunt_crossley_online(
-        data.t, data.q, data.dq, data.y - extra, qc, method=online, Tf=Tf, force_floor=floor
-    )
-    return {**on.to_dict(), "given": "contact angles and offset of the off-line fit"}
+    on = hunt_crossley_causal(ctx.t, ctx.q, ctx.tau, method=online, Tf=Tf, threshold=threshold)
+    return on.to_dict(), on
 
 
 def _kelvin_voigt_continuous(ctx, data, method: str, options: dict, notes: list):
@@ -483,10 +479,17 @@ def identify_contact(
         alternative = kv if not seg.continuous else None
     if chosen == "kv" and alternative is None and not seg.continuous:
         alternative = fit_hunt_crossley(data, kv=fit, fit_offset=False)
+    online_run = None
     if chosen == "hc" and method in _RECURSIVE:
-        online_out = _online_hunt_crossley(data, seg, fit, online, Tf)
+        if seg.continuous:
+            raise TendonarmError(
+                "the causal on-line Hunt-Crossley estimator finds each contact where the "
+                "torque leaves its free level; this log has no free motion: use --method ls"
+            )
+        online_out, online_run = _online_hunt_crossley(ctx, online, Tf, contact_threshold)
         notes.append(
-            f"{online} on-line Hunt-Crossley estimator, given the off-line contact angles; "
+            f"{online} causal on-line Hunt-Crossley estimator (its own contacts, contact "
+            "angles and offset, from the past samples only); "
             f"the off-line fit gives k = {fit.params['k']:.4g}, n = {fit.params['n']:.4g}, "
             f"lambda = {fit.params['lambda']:.4g}"
         )
@@ -501,7 +504,7 @@ def identify_contact(
         source = "fit"
     return ContactIdentification(
         chosen, method, seg, fit, base, alternative, selection, online_out, changes, verdict,
-        source, ctx.t, ctx.q, ctx.tau, ctx.dq_s, notes,
+        source, ctx.t, ctx.q, ctx.tau, ctx.dq_s, notes, online_run,
     )  # fmt: skip
 
 

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from tendonarm._jit import jit
+from tendonarm._jit import jit, jit_inline
 from tendonarm.errors import NumericalError, TendonarmError
 from tendonarm.ident.recursive import RecursiveLeastSquares, _rls2_step, forgetting_factor
 
@@ -70,6 +70,28 @@ class OnlineHuntCrossley:
                 "n_used": int(self.n_used)}  # fmt: skip
 
 
+@jit_inline
+def _two_stage_step(a0, a1, p00, p01, p11, n_hat, pn, ln_d, dq, F, beta):
+    """One sample of Diolaiti's two-stage RLS, in scalars; ``ln_d = ln delta``.
+
+    Returns the new ``(k, lambda, p00, p01, p11, n, p_n)``.
+    """
+    dn = math.exp(n_hat * ln_d)
+    # stage 1: F = k delta^n + lambda delta^n dq with n = n_hat
+    _, _, a0, a1, p00, p01, p11 = _rls2_step(
+        a0, a1, p00, p01, p11, dn, dn * dq, F, beta, 0, 0.0, 1e300
+    )
+    # stage 2: ln F - ln(k + lambda dq) = n ln delta
+    g = a0 + a1 * dq
+    if g > 0.0:
+        yn = math.log(F) - math.log(g)
+        r = ln_d * pn * ln_d
+        c = pn * ln_d / (beta + r)
+        n_hat += c * (yn - ln_d * n_hat)
+        pn = (pn - c * ln_d * pn) / beta
+    return a0, a1, p00, p01, p11, n_hat, pn
+
+
 @jit
 def _two_stage_kernel(delta, dq, F, beta, n0, k0, lam0, p_kl, p_n, out):
     """Diolaiti's two-stage RLS over the samples; ``out`` (M, 3) gets (k, n, lambda).
@@ -84,23 +106,9 @@ def _two_stage_kernel(delta, dq, F, beta, n0, k0, lam0, p_kl, p_n, out):
     n_hat = n0
     pn = p_n
     for i in range(F.shape[0]):
-        ln_d = math.log(delta[i])
-        dn = math.exp(n_hat * ln_d)
-        # stage 1: F = k delta^n + lambda delta^n dq with n = n_hat
-        _, _, a0, a1, q00, q01, q11 = _rls2_step(
-            a0, a1, p00, p01, p11, dn, dn * dq[i], F[i], beta, 0, 0.0, 1e300
+        a0, a1, p00, p01, p11, n_hat, pn = _two_stage_step(
+            a0, a1, p00, p01, p11, n_hat, pn, math.log(delta[i]), dq[i], F[i], beta
         )
-        p00 = q00
-        p01 = q01
-        p11 = q11
-        # stage 2: ln F - ln(k + lambda dq) = n ln delta
-        g = a0 + a1 * dq[i]
-        if g > 0.0:
-            yn = math.log(F[i]) - math.log(g)
-            r = ln_d * pn * ln_d
-            c = pn * ln_d / (beta + r)
-            n_hat += c * (yn - ln_d * n_hat)
-            pn = (pn - c * ln_d * pn) / beta
         out[i, 0] = a0
         out[i, 1] = n_hat
         out[i, 2] = a1
