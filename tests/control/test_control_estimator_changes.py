@@ -70,7 +70,7 @@ def test_in_loop_detection_equals_the_streaming_estimator_on_the_same_regressors
     np.testing.assert_array_equal(cs[spec.memory["P"]].reshape(2, 2), rls.P)
 
 
-def _run(changes, detect, duration):
+def _run(changes, detect, duration, seed=None):
     p = (
         tendonarm.make("arm1x2")
         .with_changes(**_online(**{
@@ -80,6 +80,8 @@ def _run(changes, detect, duration):
         }))
         .replace(duration=duration)
     )  # fmt: skip
+    if seed is not None:
+        p = p.replace(seed=seed)
     return simulate(p)
 
 
@@ -94,9 +96,10 @@ def _settled_after(res, t0, t1, Ke, tol=0.05):
 def test_a_step_of_the_environment_is_tracked_in_under_a_second_in_the_loop():
     """Ke 3.449 -> 4.5 at 6 s (within what the tendons can press: R1 f_max = 0.93 Nm).
 
-    Measured: the alarm at 6.036 s, Ke_hat within 5 % from 0.918 s after the step
+    Measured: the alarm at 6.036 s, Ke_hat within 5 % from 0.919 s after the step
     (the restarted filters settle for 6 / estimator_svf_cut = 0.3 s of it); without
-    detection, 4 s after the step it is still at 3.81 (Tf = 1 s).
+    detection, 4 s after the step it is still at 3.81 (Tf = 1 s). Over noise seeds
+    0-7: alarm at 6.036-6.039 s, within 5 % after 0.919-0.937 s (median 0.930).
     """
     t_step, t_end = 6.0, 10.0
     det = _run([[t_step, KE1, DE1]], True, t_end)
@@ -112,9 +115,15 @@ def test_a_step_of_the_environment_is_tracked_in_under_a_second_in_the_loop():
     assert not np.any(plain["rls_updating"] == 2)
 
 
-def test_a_steady_run_raises_no_alarm():
-    res = _run([], True, 20.0)
-    assert not np.any(res["rls_updating"] == 2)
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_60_s_of_steady_noisy_contact_raise_no_alarm(seed):
+    """60 s in contact with arm1x2's 0.02 N force-sensor noise, three noise seeds.
+
+    Measured on seeds 0-7: no alarm on any; Ke_hat at 60 s 3.4495-3.4515 (KE0 3.449).
+    """
+    res = _run([], True, 60.0, seed)
+    assert res.time[-1] > 59.9
+    assert not np.any(res["rls_updating"] == 2), res.time[res["rls_updating"] == 2]
     assert abs(res["Ke_hat"][-1] / KE0 - 1.0) < 0.05
 
 
