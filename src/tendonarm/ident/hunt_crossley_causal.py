@@ -6,43 +6,61 @@ runs beside a robot knows none of them in advance: :func:`hunt_crossley_causal`
 takes the raw log ``(t, q, tau)`` and, sample by sample, using only the samples
 seen so far,
 
-1. **learns the force sensor's no-contact offset and noise** from the free
-   motion: during the first ``learn`` seconds it takes the mean of the torque
-   (the offset) and half the mean square of its first differences (the noise
-   variance: a contact force changes little from one sample to the next, white
-   noise by ``sqrt(2) sigma``); afterwards it follows both with a time
-   constant of ``5 learn`` while outside contact (the offset from the samples
-   within three noise standard deviations of it). A torque below the offset
-   by more than the on-threshold cannot come from an environment that only
-   pushes: the offset was learned inside a contact, and the learning restarts
-   from there. Priors ``torque_offset`` and ``noise_std`` replace the learning.
-   The first differences assume white noise: behind a filter in the force
-   path (the TU/e lever's 40 Hz) they underestimate the noise tenfold, and a
-   ``threshold`` must be given;
+1. **learns the force sensor's no-contact offset and noise.** After the first
+   ``learn`` seconds it takes the torque at the lowest fifth of the angles seen
+   (the environment is entered towards +q, so these are the likeliest free
+   motion): its median is the offset, its MAD the noise (a spread, not first
+   differences: the noise behind the TU/e lever's 40 Hz filter is coloured).
+   After the first contact the free samples (angles below the last contacts'
+   angles) replace that estimate and then follow it with a time constant of
+   ``5 learn``. A torque held below the offset for 20 ms by more than the
+   larger of the noise and six times the level of its first differences (which
+   a contact's slowly varying torque does not inflate) cannot come from an
+   environment that only pushes: the window was inside a contact, and the
+   learning restarts there. Priors ``torque_offset``, ``noise_std`` replace it;
 2. **detects each contact** by the hysteresis of the segmentation
    (:mod:`tendonarm.ident.contact`) on the offset-corrected torque ``x``:
    contact begins when ``x`` rises above ``threshold_on`` (default six noise
    standard deviations) and ends when it falls below ``threshold_off = 0.15
    threshold_on``;
-3. **takes the contact's angle** at the sample where ``x`` last rose above
-   ``threshold_off`` before the contact began (linearly interpolated between
-   the two samples around the crossing): the angle at which the environment's
-   torque left the no-contact band. The torque is ``threshold_off`` there, not
-   zero, so once the estimator has a model (after its first contact) the angle
-   is moved back by the penetration ``(threshold_off / k)^(1/n)`` at which the
-   current estimate gives that torque;
-4. **updates the estimator** of
-   :mod:`~tendonarm.ident.hunt_crossley_online` (single stage or two stage)
-   with each contact sample whose torque exceeds ``force_floor``.
+3. **takes a first contact angle** where ``x`` last rose above
+   ``threshold_off`` before the contact began (interpolated between the two
+   samples around the crossing). It is 1-2 mrad too deep on the seeded logs of
+   the tests (the torque is above the noise there, not zero), and the
+   single-stage estimate is very sensitive to it (0.2 mrad moves k by 10 % on
+   the log-linear form), so it is only the prior, standard deviation 3 mrad, of
+   an angle that the estimator identifies per contact;
+4. **estimates, sample by sample in contact** (the "single stage"), ``theta =
+   [ln k, n, lambda/k, q_c]`` by an extended RLS on ``F = k delta^n (1 +
+   (lambda/k) dq)``, ``delta = q - q_c``, with the contact's own angle ``q_c``
+   as the fourth state: at each new contact the previous angle is
+   marginalized out (its row and column of P dropped) and the new one enters
+   with its prior. The force domain, not Haddadi and Hashtrudi-Zaad's
+   log-linear form: with the angle estimated, the log form's weighting and its
+   first-order damping term biased k by 5-10 % on the test logs;
+5. **refines at each contact's end**: Levenberg-Marquardt over all contact
+   samples so far, the shared (k, n, lambda) and every contact's angle (each
+   angle couples only to the shared parameters, so it is eliminated and a 3 x 3
+   system remains; its angles' priors as in 4), from two starts (the previous
+   solution, and log-linear least squares at the crossing angles), the lower
+   cost kept. This is what lets the early contacts' angles, estimated while k
+   and n were still poor, be revised; without it the sequential estimate
+   stayed 5-40 % off. The live estimate continues from the refinement (its
+   covariance the refinement's). The cost grows with the contact samples kept
+   (all of them, with forgetting ``beta^age`` when ``Tf`` is given).
 
-The velocity comes from a causal filter: angle and torque pass through the same
-second-order state-variable filter ``w^2 / (s^2 + 2 zeta w s + w^2)`` (``zeta =
-1/sqrt(2)``, cut-off ``w = 2 pi svf_hz``), which gives the angle's rate; well
-inside the cut-off both come out delayed by the same ``2 zeta / w``, so the
-force and the penetration it is regressed on stay aligned despite the model
-being non-linear. Contact detection and the contact angle use the unfiltered
-samples. Everything runs in one compiled loop (:func:`_causal_kernel`; the same
-source runs as plain Python under ``NUMBA_DISABLE_JIT=1``).
+The two-stage estimator (Diolaiti et al., :mod:`~tendonarm.ident.hunt_crossley_online`)
+runs beside it on the single stage's live contact angle, and at each contact's end
+passes again over the stored samples with the refined angles.
+
+The velocity comes from a causal filter: the angle passes through a
+second-order state-variable filter ``w^2 / (s^2 + 2 zeta w s + w^2)`` (``zeta
+= 1/sqrt(2)``, cut-off ``w = 2 pi svf_hz``), which gives its rate, delayed by
+``2 zeta / w`` well inside the cut-off; the angle and torque the model sees are
+delayed as much (interpolated between samples), so the three stay aligned.
+Contact detection and the crossing angle use the undelayed samples.
+Everything runs in one compiled loop (:func:`_causal_kernel`; the same source
+runs as plain Python under ``NUMBA_DISABLE_JIT=1``).
 """
 
 from __future__ import annotations
@@ -151,14 +169,226 @@ def _ekf_step(th, P, g, e, beta):
             P[b, a] = p
 
 
+@jit_inline
+def _ekf_sample(th, P, g, q_l, F, dq, beta):
+    """The single stage's update on one contact sample (angle, torque, rate); False: skipped.
+
+    ``ln F = ln k + n ln(q - q_c) + ln(1 + (lambda/k) dq)``, each row weighted by F
+    (the noise of ln F is the force noise over F).
+    """
+    delta = q_l - th[3]
+    if not delta > 0.0:
+        return False
+    ln_d = math.log(delta)
+    kd = math.exp(th[0] + th[1] * ln_d)  # k delta^n
+    h = kd * (1.0 + th[2] * dq)
+    g[0] = h
+    g[1] = h * ln_d
+    g[2] = kd * dq
+    g[3] = -th[1] * h / delta
+    _ekf_step(th, P, g, F - h, beta)
+    if th[3] > q_l - 1e-12:  # the angle stays outside the current penetration
+        th[3] = q_l - 1e-12
+    return True
+
+
+@jit
+def _cost_and_normal(sh, qcs, sq, sF, sdq, sid, ns, m, wp, qp, H, b, Hsj, Hjj, bj, beta, o):
+    """Weighted cost of the stored contact samples and the Gauss-Newton normal equations.
+
+    ``sh`` (3,) = (ln k, n, lambda/k), ``qcs`` (m,) the contacts' angles, ``wp`` the
+    weight of each angle's prior ``qp`` (m,), ``o`` the torque offset [Nm]. Fills
+    ``H`` (3, 3), ``b`` (3,) for the shared parameters and ``Hsj`` (m, 3), ``Hjj``,
+    ``bj`` (m,) per contact. Returns the cost (inf when a sample lies outside its
+    contact: the step went too far).
+    """
+    H[:, :] = 0.0
+    b[:] = 0.0
+    Hsj[:m, :] = 0.0
+    cost = 0.0
+    for j in range(m):
+        d = qcs[j] - qp[j]
+        cost += wp * d * d
+        Hjj[j] = wp
+        bj[j] = -wp * d
+    w_age = 1.0
+    for i in range(ns - 1, -1, -1):
+        j = sid[i]
+        delta = sq[i] - qcs[j]
+        if not delta > 0.0:
+            return math.inf
+        ln_d = math.log(delta)
+        kd = math.exp(sh[0] + sh[1] * ln_d)  # k delta^n
+        h = kd * (1.0 + sh[2] * sdq[i])
+        r = sF[i] - o - h
+        g0 = h
+        g1 = h * ln_d
+        g2 = kd * sdq[i]
+        g3 = -sh[1] * h / delta
+        cost += w_age * r * r
+        H[0, 0] += w_age * g0 * g0
+        H[0, 1] += w_age * g0 * g1
+        H[0, 2] += w_age * g0 * g2
+        H[1, 1] += w_age * g1 * g1
+        H[1, 2] += w_age * g1 * g2
+        H[2, 2] += w_age * g2 * g2
+        b[0] += w_age * g0 * r
+        b[1] += w_age * g1 * r
+        b[2] += w_age * g2 * r
+        Hsj[j, 0] += w_age * g0 * g3
+        Hsj[j, 1] += w_age * g1 * g3
+        Hsj[j, 2] += w_age * g2 * g3
+        Hjj[j] += w_age * g3 * g3
+        bj[j] += w_age * g3 * r
+        w_age *= beta
+    H[1, 0] = H[0, 1]
+    H[2, 0] = H[0, 2]
+    H[2, 1] = H[1, 2]
+    return cost
+
+
+@jit
+def _refine(sh, qcs, sq, sF, sdq, sid, ns, m, wp, qp, beta, o, iters):
+    """Gauss-Newton over the stored contact samples: shared parameters and every angle.
+
+    The normal equations have an arrow shape (each contact's angle couples only
+    to the shared parameters), so each angle is eliminated (Schur complement)
+    and a 3 x 3 system remains; Levenberg-Marquardt damping. Updates
+    ``sh``, ``qcs`` in place; returns the reduced normal matrix (3, 3), the
+    shared parameters' information, and the cost.
+    """
+    H = np.zeros((3, 3))
+    b = np.zeros(3)
+    Hsj = np.zeros((m, 3))
+    Hjj = np.zeros(m)
+    bj = np.zeros(m)
+    A = np.zeros((3, 3))
+    sh1 = np.zeros(3)
+    qc1 = np.zeros(m)
+    for i in range(ns):  # a feasible start: every angle below its contact's samples
+        qcs[sid[i]] = min(qcs[sid[i]], sq[i] - 1e-7)
+    cost = _cost_and_normal(sh, qcs, sq, sF, sdq, sid, ns, m, wp, qp, H, b, Hsj, Hjj, bj, beta, o)
+    mu = 1e-3
+    for _ in range(iters):
+        # Levenberg-Marquardt: the diagonal raised by (1 + mu), then the angles eliminated
+        A[:, :] = H
+        r = b.copy()
+        for u in range(3):
+            A[u, u] *= 1.0 + mu
+        for j in range(m):
+            hj = Hjj[j] * (1.0 + mu)
+            for u in range(3):
+                r[u] -= Hsj[j, u] * bj[j] / hj
+                for v in range(3):
+                    A[u, v] -= Hsj[j, u] * Hsj[j, v] / hj
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(r)) and np.linalg.det(A) > 0.0):
+            break
+        ds = np.linalg.solve(A, r)
+        for u in range(3):
+            sh1[u] = sh[u] + ds[u]
+        for j in range(m):
+            dj = bj[j] - (Hsj[j, 0] * ds[0] + Hsj[j, 1] * ds[1] + Hsj[j, 2] * ds[2])
+            qc1[j] = qcs[j] + dj / (Hjj[j] * (1.0 + mu))
+        c1 = _cost_and_normal(sh1, qc1, sq, sF, sdq, sid, ns, m, wp, qp, H, b, Hsj, Hjj,
+                              bj, beta, o)  # fmt: skip
+        if c1 <= cost:
+            sh[:] = sh1
+            qcs[:m] = qc1[:m]
+            converged = cost - c1 < 1e-10 * cost
+            cost = c1
+            mu = max(mu / 3.0, 1e-9)
+            if converged:
+                break
+        else:  # no descent: more damping, from the normal equations of the estimate
+            mu *= 4.0
+            _cost_and_normal(sh, qcs, sq, sF, sdq, sid, ns, m, wp, qp, H, b, Hsj, Hjj, bj, beta, o)
+            if mu > 1e8:
+                break
+    # the information of the shared parameters, undamped
+    A[:, :] = H
+    for j in range(m):
+        for u in range(3):
+            for v in range(3):
+                A[u, v] -= Hsj[j, u] * Hsj[j, v] / Hjj[j]
+    return A, cost
+
+
+@jit_inline
+def _log_linear_start(sh, sq, sF, i0, i1, q_c, sid, o):
+    """``ln F = ln k + n ln(q - q_c)`` by least squares over stored samples ``i0:i1``."""
+    s0 = s1 = s11 = sy = s1y = 0.0
+    for i in range(i0, i1):
+        d = sq[i] - q_c[sid[i]]
+        F = sF[i] - o
+        if d > 0.0 and F > 0.0:
+            x = math.log(d)
+            y = math.log(F)
+            s0 += 1.0
+            s1 += x
+            s11 += x * x
+            sy += y
+            s1y += x * y
+    det = s0 * s11 - s1 * s1
+    n = (s0 * s1y - s1 * sy) / det if det > 0.0 else 1.5
+    n = min(max(n, 0.5), 3.0)
+    sh[0] = (sy - n * s1) / s0 if s0 > 0.0 else 0.0
+    sh[1] = n
+    sh[2] = 0.0
+
+
+@jit_inline
+def _live_restart(th, P, shg, Pg, have_gn, q_l, F, q_c, prior_std, s2):
+    """Put the live estimate back on the last refinement (or restart it on this sample)."""
+    P[:, :] = 0.0
+    if have_gn:
+        th[:3] = shg
+        P[:3, :3] = Pg
+    else:
+        th[1] = 1.5
+        th[0] = math.log(max(F, 1e-12)) - 1.5 * math.log(max(q_l - q_c, 1e-12))
+        th[2] = 0.0
+        for j in range(3):
+            P[j, j] = prior_std[j] ** 2 / s2
+    th[3] = q_c
+    P[3, 3] = prior_std[3] ** 2 / s2
+
+
+@jit_inline
+def _two_stage_replay(sq, sF, sdq, sid, ns, qcs, o, beta):
+    """Diolaiti's two-stage RLS from its start over the stored samples, on the given angles.
+
+    Returns its state ``(k, lambda, p00, p01, p11, n, p_n)``.
+    """
+    a0 = a1 = p00 = p01 = p11 = pn = 0.0
+    n2 = 1.5
+    started = False
+    for i in range(ns):
+        delta = sq[i] - qcs[sid[i]]
+        F = sF[i] - o
+        if not (delta > 0.0 and F > 0.0):
+            continue
+        ln_d = math.log(delta)
+        if not started:  # start: n = 1.5, lambda = 0, k from this sample
+            started = True
+            a0 = F / math.exp(1.5 * ln_d)
+            p00 = 1e6 / math.exp(3.0 * ln_d)
+            p11 = p00
+            pn = 1e6 / (ln_d * ln_d)
+        a0, a1, p00, p01, p11, n2, pn = _two_stage_step(
+            a0, a1, p00, p01, p11, n2, pn, ln_d, sdq[i], F, beta
+        )
+    return a0, a1, p00, p01, p11, n2, pn
+
+
 @jit
 def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2_prior, learn,
-                   floor, prior_std, out, contacts):  # fmt: skip
+                   persist, refine, floor, prior_std, out, contacts):  # fmt: skip
     """The causal estimator over the whole log (module docstring).
 
     ``out`` (N, 6) gets the track, ``contacts`` (N, 2) the sample number and angle
     of each contact's start. ``on_fixed``, ``off_prior``, ``s2_prior``: NaN when
-    learned; ``floor`` < 0: a share ``-floor`` of the on-threshold. ``prior_std``
+    learned; ``floor``: a share of the on-threshold (0: no floor); ``persist``
+    and ``learn`` in samples; ``refine`` iterations. ``prior_std``
     (4,): prior standard deviations of ln k, n, lambda/k [s/rad] and each
     contact angle [rad]. Returns ``(status, row, n_contacts, n_used)``: status 0
     ok, 2 non-finite estimates at ``row``.
@@ -174,9 +404,16 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
     o = off_prior if have_prior else tau[0]
     s2 = s2_prior if math.isfinite(s2_prior) else 0.0
     learn_s2 = not math.isfinite(s2_prior)
-    count = 0.0
+    i0 = 0  # start of the current learning window
+    below = 0.0  # consecutive samples far below the offset
+    d2 = 0.0
+    q_free = -math.inf  # below this angle the joint is free (from the last contacts)
+    n_free = 0.0  # free samples seen since the first contact
+    pen = 0.0  # largest penetration of the current contact
     a_slow = 0.2 / max(learn, 1.0)  # per sample: 5 learning times
     hold = 0.0 if have_prior and not learn_s2 else learn
+    if hold == 0.0:
+        hold = -1.0  # nothing to learn
     # contact state
     inside = False
     x_prev = 0.0
@@ -186,6 +423,21 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
     # single stage, extended: theta = [ln k, n, lambda/k, q_c of the current contact]
     th = np.zeros(4)
     P = np.zeros((4, 4))
+    sq = np.empty(N)  # the used samples (angle, torque, rate, contact)
+    sF = np.empty(N)
+    sdq = np.empty(N)
+    sid = np.empty(N, np.int64)
+    ns = 0
+    nb = 0  # used samples of the current contact
+    ended = False
+    have_gn = False
+    shg = np.zeros(3)  # the last Gauss-Newton solution and its covariance
+    Pg = np.zeros((3, 3))
+    sh2 = np.zeros(3)
+    qc2 = np.empty(N)
+    wpr = 0.0  # weight of the angles' prior
+    qcs = np.empty(N)  # each contact's angle: estimate and prior (the crossing)
+    qps = np.empty(N)
     g = np.zeros(4)
     started = False
     # two stage (k, lambda; n), on the single stage's contact angle
@@ -215,25 +467,38 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
         off = _OFF_SHARE * on
         state = 0.0
         if not inside:
-            if i > 0 and learn_s2:  # noise from the first differences (contact-proof)
-                d = 0.5 * (tau[i] - tau[i - 1]) ** 2
-                if hold > 0.0:
-                    s2 += (d - s2) / (count + 1.0)
-                elif d < 9.0 * s2:
-                    s2 += a_slow * (d - s2)
-            if hold > 0.0:  # learning the offset (and noise) from the first samples
-                if not have_prior:
-                    o += (tau[i] - o) / (count + 1.0)
-                count += 1.0
+            if i > 0:  # white-noise level of the first differences (a contact does not move it)
+                d2 += (0.5 * (tau[i] - tau[i - 1]) ** 2 - d2) / min(i, learn)
+            if hold > 0.0:  # learning the offset and noise from a window of samples
                 hold -= 1.0
                 q_up = math.nan  # a contact begins with a rise seen after the learning
+                if hold <= 0.0:  # the window is complete: the torque at its lowest fifth
+                    # of angles (the environment is entered towards +q, so these are the
+                    # likeliest free), median and MAD (robust to a contact among them)
+                    order = np.argsort(q[i0 : i + 1], kind="mergesort")  # ties: stable
+                    w = tau[i0 + order[: max(10, order.size // 5)]]
+                    if not have_prior:
+                        o = np.median(w)
+                    if learn_s2:
+                        s2 = max((1.4826 * np.median(np.abs(w - o))) ** 2, 1e-24)
             else:
-                if x < -on and not have_prior:  # the offset was learned in contact
-                    o = tau[i]
-                    count = 0.0
+                far = max(_ON_SIGMAS * math.sqrt(d2), 3.0 * math.sqrt(s2))
+                below = below + 1.0 if x < -far else 0.0
+                if below > persist and not have_prior:  # the offset was learned in contact
+                    i0 = i
                     hold = learn
-                elif not have_prior and abs(x) < 0.5 * on:
-                    o += a_slow * (tau[i] - o)
+                    below = 0.0
+                elif (n_contacts == 0 and abs(x) < 3.0 * math.sqrt(s2)) or (
+                    n_contacts > 0 and q[i] < q_free and abs(x) < 5.0 * math.sqrt(s2)
+                ):  # free motion: follow the offset and the noise
+                    # (after the first contact, the free samples beside the contacts
+                    # replace the learning window's estimate, which may hold a contact)
+                    n_free += 1.0
+                    a = max(a_slow, 1.0 / n_free) if n_contacts > 0 else a_slow
+                    if not have_prior:
+                        o += a * x
+                    if learn_s2:
+                        s2 += a * (min(x * x, 9.0 * s2) - s2)
                 if x_prev <= off < x:
                     # the last rise out of the no-contact band: interpolate its angle
                     s = (off - x_prev) / (x - x_prev)
@@ -244,6 +509,8 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
                     q_up = math.nan
                     contacts[n_contacts, 0] = i
                     contacts[n_contacts, 1] = q_c
+                    qps[n_contacts] = q_c
+                    qcs[n_contacts] = q_c
                     n_contacts += 1
                     # the previous contact's angle leaves the estimate (marginalized):
                     # the new one enters with its prior, uncorrelated
@@ -254,6 +521,7 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
                     P[3, 3] = prior_std[3] ** 2 / s2
         elif x < off:
             inside = False
+            ended = True
         if inside and i > lag + 1.0:
             state = 1.0
             # angle and torque lag as the filtered rate does (interpolated, causal)
@@ -262,7 +530,9 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
             q_l = (1.0 - fr) * q[j0] + fr * q[j0 - 1]
             F = (1.0 - fr) * tau[j0] + fr * tau[j0 - 1] - o
             delta = q_l - th[3]
-            if F > (floor if floor >= 0.0 else -floor * on) and delta > 0.0:
+            pen = max(pen, delta)
+            fl = floor * on if floor > 0.0 else -math.inf
+            if F > fl and delta > 0.0 and (started or F > 0.0):
                 state = 2.0
                 ln_d = math.log(delta)
                 if not started:
@@ -275,19 +545,18 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
                     p00 = 1e6 / math.exp(3.0 * ln_d)
                     p11 = p00
                     pn = 1e6 / (ln_d * ln_d)
-                # ln F = ln k + n ln(q - q_c) + ln(1 + (lambda/k) dq), each row weighted
-                # by F (the noise of ln F is the force noise over F)
-                w = 1.0 + th[2] * zq1
-                if w > 0.0:
-                    e = F * (math.log(F) - (th[0] + th[1] * ln_d + math.log(w)))
-                    g[0] = F
-                    g[1] = F * ln_d
-                    g[2] = F * zq1 / w
-                    g[3] = -F * th[1] / delta
-                    _ekf_step(th, P, g, e, beta)
-                    if th[3] > q_l - 1e-12:  # the angle stays outside the current penetration
-                        th[3] = q_l - 1e-12
-                if two_stage:
+                sq[ns] = q_l  # stored for the Gauss-Newton pass at the contact's end
+                sF[ns] = F + o  # the torque itself: refined with the offset as then known
+                sdq[ns] = zq1
+                sid[ns] = n_contacts - 1
+                ns += 1
+                nb += 1
+                _ekf_sample(th, P, g, q_l, F, zq1, beta)
+                if not (0.1 < th[1] < 10.0 and math.isfinite(th[0] + th[2] + th[3])):
+                    # the live step left the sane range: back to the last refinement
+                    _live_restart(th, P, shg, Pg, have_gn, q_l, F, qps[n_contacts - 1], prior_std,
+                                  s2)  # fmt: skip
+                if two_stage and F > 0.0:
                     ln_d = math.log(max(q_l - th[3], 1e-12))
                     a0, a1, p00, p01, p11, n2, pn = _two_stage_step(
                         a0, a1, p00, p01, p11, n2, pn, ln_d, zq1, F, beta
@@ -303,6 +572,55 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
                 if not (math.isfinite(k_est) and math.isfinite(n_est) and math.isfinite(l_est)
                         and math.isfinite(th[3])):  # fmt: skip
                     return 2, i, n_contacts, n_used
+        if (ended or (inside and i == N - 1)) and nb > 0 and refine > 0:
+            # the contact is over: Gauss-Newton over all stored contacts, every angle
+            # revised with the shared parameters; it starts from its previous solution
+            # (the first time: log-linear least squares on this contact's samples)
+            # two starts: the previous solution (with its angles), and log-linear least
+            # squares over all stored samples at the crossing angles; the lower cost wins
+            # (the first alone can stay in a wrong valley of k, n and the angles)
+            m = n_contacts
+            qc2[:m] = qps[:m]
+            _log_linear_start(sh2, sq, sF, 0, ns, qps, sid, o)
+            wpr = s2 / prior_std[3] ** 2
+            A2, c2 = _refine(sh2, qc2, sq, sF, sdq, sid, ns, m, wpr, qps, beta, o, refine)
+            sh = sh2
+            A = A2
+            if have_gn:
+                sh1 = shg.copy()
+                A1, c1 = _refine(sh1, qcs, sq, sF, sdq, sid, ns, m, wpr, qps, beta, o, refine)
+                if c1 <= c2:
+                    sh = sh1
+                    A = A1
+            if sh is sh2:
+                qcs[:m] = qc2[:m]
+            if np.all(np.isfinite(A)) and np.all(np.isfinite(sh)) and np.linalg.det(A) > 0.0:
+                have_gn = True
+                shg[:] = sh
+                Pg[:, :] = np.linalg.inv(A)  # the shared part of the covariance
+            if have_gn:
+                th[:3] = shg
+                th[3] = qcs[n_contacts - 1]
+                for u in range(4):
+                    for v in range(4):
+                        P[u, v] = Pg[u, v] if u < 3 and v < 3 else 0.0
+                if two_stage:  # its pass again, on the refined angles
+                    a0, a1, p00, p01, p11, n2, pn = _two_stage_replay(
+                        sq, sF, sdq, sid, ns, qcs, o, beta
+                    )
+                    k_est = a0
+                    n_est = n2
+                    l_est = a1
+                else:
+                    k_est = math.exp(th[0]) if th[0] < 700.0 else math.inf
+                    n_est = th[1]
+                    l_est = th[2] * k_est
+        if ended:
+            nb = 0
+            # surely outside the environment: below the last three contacts' angles
+            q_free = np.min(qcs[max(0, n_contacts - 3) : n_contacts]) - 0.1 * pen
+            pen = 0.0
+            ended = False
         x_prev = x
         out[i, 0] = k_est
         out[i, 1] = n_est
@@ -338,7 +656,8 @@ def hunt_crossley_causal(
     noise_std: float | None = None,
     learn: float = 0.5,
     svf_hz: float = 20.0,
-    floor_share: float = 3.0,
+    floor_share: float = 0.0,
+    refine: int = 30,
 ) -> CausalHuntCrossley:
     """Run the causal on-line Hunt-Crossley estimator over a whole log (module docstring).
 
@@ -364,8 +683,12 @@ def hunt_crossley_causal(
     svf_hz : float
         Cut-off of the causal filter that gives the angle rate [Hz].
     floor_share : float
-        Contact samples whose filtered torque is below ``floor_share *
-        threshold_on`` are not used [-].
+        Contact samples whose torque is below ``floor_share * threshold_on``
+        are not used [-] (0: every contact sample; the force-domain model needs
+        no floor, and the small forces carry the contact angle).
+    refine : int
+        Iterations of each contact's end refinement (module docstring, step 5;
+        0: none, the sequential estimate alone).
 
     Returns
     -------
@@ -398,8 +721,8 @@ def hunt_crossley_causal(
         raise TendonarmError(
             f"svf_hz must be between 0 and the Nyquist frequency {0.5 / T:g} Hz, got {svf_hz}"
         )
-    if not (learn >= 0 and floor_share >= 0):
-        raise TendonarmError("learn and floor_share must be >= 0")
+    if not (learn >= 0 and floor_share >= 0 and refine >= 0):
+        raise TendonarmError("learn, floor_share and refine must be >= 0")
     if torque_offset is None and learn < 10 * T:
         raise TendonarmError(
             f"learn = {learn:g} s is too short to learn the sensor offset; give at least "
@@ -409,23 +732,16 @@ def hunt_crossley_causal(
     Ad, Bd = _svf_discrete(2.0 * math.pi * svf_hz, T)
     nan = math.nan
     on_fixed = nan if threshold is None else float(threshold)
-    floor = 0.0
     out = np.empty((t.size, 6))
     contacts = np.empty((t.size, 2))
-    # floor: a share of the on-threshold; with a learned threshold the kernel's own
-    # value is only known inside, so it is passed as a share through on_fixed's scale
     s2 = nan if noise_std is None else float(noise_std) ** 2
-    if threshold is not None:
-        floor = floor_share * threshold
-    elif noise_std is not None:
-        floor = floor_share * _ON_SIGMAS * float(noise_std)
-    else:
-        floor = -floor_share  # negative: a share of the learned threshold (kernel)
+    floor = float(floor_share)  # a share of threshold_on (0: every contact sample)
     lag = math.sqrt(2.0) / (2.0 * math.pi * svf_hz) / T  # the filter's delay [samples]
     status, row, m, used = _causal_kernel(
         q, tau, Ad, Bd, lag, method == "two-stage", beta, on_fixed,
         nan if torque_offset is None else float(torque_offset), s2,
-        float(math.ceil(learn / T)), floor, np.array(_PRIOR_STD), out, contacts,
+        float(math.ceil(learn / T)), float(math.ceil(0.02 / T)), int(refine), floor,
+        np.array(_PRIOR_STD), out, contacts,
     )  # fmt: skip
     if status != 0:
         raise NumericalError(
