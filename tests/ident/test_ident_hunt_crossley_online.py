@@ -127,3 +127,30 @@ def test_bad_settings_are_refused():
         hunt_crossley_causal(t, q, tau, threshold=-1.0)
     with pytest.raises(TendonarmError, match="on-line method"):
         hunt_crossley_causal(t, q, tau, method="three-stage")
+
+
+def test_cli_writes_the_causal_track(tmp_path):
+    """``identify --model hc --method rls --track`` in a subprocess: JSON and track."""
+    import json
+    import subprocess
+    import sys
+
+    t, q, tau = _log(1)
+    log = tmp_path / "hc.csv"
+    np.savetxt(log, np.column_stack([t, q, tau]), delimiter=",", header="time,theta,tau_ext",
+               comments="")  # fmt: skip
+    track = tmp_path / "track.csv"
+    run = subprocess.run(
+        [sys.executable, "-m", "tendonarm", "identify", str(log), "--model", "hc", "--method",
+         "rls", "--json", "--track", str(track)],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    out = json.loads(run.stdout)
+    on = out["online"]
+    assert on["causal"] and "nothing from an off-line fit" in on["given"]["log"]
+    assert _rel(out["k"], K) < 0.05 and on["n_contacts"] >= 15
+    rows = np.loadtxt(track, delimiter=",", skiprows=1)
+    head = track.read_text().splitlines()[0].split(",")
+    assert head == ["time", "k", "n", "lambda", "q_c", "torque_offset", "state"]
+    assert rows.shape == (t.size, 7) and rows[-1, 1] == pytest.approx(on["k"], rel=1e-8)

@@ -354,6 +354,15 @@ def _live_restart(th, P, shg, Pg, have_gn, q_l, F, q_c, prior_std, s2):
 
 
 @jit_inline
+def _reported(th, two_stage, k2, n2, l2):
+    """(k, n, lambda) of the chosen estimator: the two stage's, or the single stage's."""
+    if two_stage:
+        return k2, n2, l2
+    k = math.exp(th[0]) if th[0] < 700.0 else math.inf
+    return k, th[1], th[2] * k
+
+
+@jit_inline
 def _two_stage_replay(sq, sF, sdq, sid, ns, qcs, o, beta):
     """Diolaiti's two-stage RLS from its start over the stored samples, on the given angles.
 
@@ -561,13 +570,7 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
                     a0, a1, p00, p01, p11, n2, pn = _two_stage_step(
                         a0, a1, p00, p01, p11, n2, pn, ln_d, zq1, F, beta
                     )
-                    k_est = a0
-                    n_est = n2
-                    l_est = a1
-                else:
-                    k_est = math.exp(th[0]) if th[0] < 700.0 else math.inf
-                    n_est = th[1]
-                    l_est = th[2] * k_est
+                k_est, n_est, l_est = _reported(th, two_stage, a0, n2, a1)
                 n_used += 1
                 if not (math.isfinite(k_est) and math.isfinite(n_est) and math.isfinite(l_est)
                         and math.isfinite(th[3])):  # fmt: skip
@@ -608,13 +611,7 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
                     a0, a1, p00, p01, p11, n2, pn = _two_stage_replay(
                         sq, sF, sdq, sid, ns, qcs, o, beta
                     )
-                    k_est = a0
-                    n_est = n2
-                    l_est = a1
-                else:
-                    k_est = math.exp(th[0]) if th[0] < 700.0 else math.inf
-                    n_est = th[1]
-                    l_est = th[2] * k_est
+                k_est, n_est, l_est = _reported(th, two_stage, a0, n2, a1)
         if ended:
             nb = 0
             # surely outside the environment: below the last three contacts' angles
