@@ -341,10 +341,15 @@ def _verdict(chosen, seg, data, fit, base, alternative, selection, q_read):
     return verdict
 
 
-def _online_hunt_crossley(ctx, online: str, Tf, threshold):
+def _online_hunt_crossley(ctx, seg, online: str, Tf, threshold):
     """The causal on-line Hunt-Crossley estimator over the raw log (nothing from the fit)."""
     from tendonarm.ident.hunt_crossley_causal import hunt_crossley_causal
 
+    if seg.continuous:
+        raise TendonarmError(
+            "the causal on-line Hunt-Crossley estimator finds each contact where the "
+            "torque leaves its free level; this log has no free motion: use --method ls"
+        )
     on = hunt_crossley_causal(ctx.t, ctx.q, ctx.tau, method=online, Tf=Tf, threshold=threshold)
     return on.to_dict(), on
 
@@ -481,12 +486,7 @@ def identify_contact(
         alternative = fit_hunt_crossley(data, kv=fit, fit_offset=False)
     online_run = None
     if chosen == "hc" and method in _RECURSIVE:
-        if seg.continuous:
-            raise TendonarmError(
-                "the causal on-line Hunt-Crossley estimator finds each contact where the "
-                "torque leaves its free level; this log has no free motion: use --method ls"
-            )
-        online_out, online_run = _online_hunt_crossley(ctx, online, Tf, contact_threshold)
+        online_out, online_run = _online_hunt_crossley(ctx, seg, online, Tf, contact_threshold)
         notes.append(
             f"{online} causal on-line Hunt-Crossley estimator (its own contacts, contact "
             "angles and offset, from the past samples only); "

@@ -389,6 +389,142 @@ def _two_stage_replay(sq, sF, sdq, sid, ns, qcs, o, beta):
     return a0, a1, p00, p01, p11, n2, pn
 
 
+@jit_inline
+def _outside(q, tau, i, x, x_prev, o, s2, d2, hold, i0, below, n_free, q_up, q_free,
+             n_contacts, learn, persist, a_slow, off, have_prior, learn_s2):  # fmt: skip
+    """One sample outside contact: offset and noise learned or followed, the last rise.
+
+    Module docstring, step 1 and the crossing of step 3. Returns the new
+    ``(o, s2, d2, hold, i0, below, n_free, q_up)``.
+    """
+    if i > 0:  # white-noise level of the first differences (a contact does not move it)
+        d2 += (0.5 * (tau[i] - tau[i - 1]) ** 2 - d2) / min(i, learn)
+    if hold > 0.0:  # learning the offset and noise from a window of samples
+        hold -= 1.0
+        q_up = math.nan  # a contact begins with a rise seen after the learning
+        if hold <= 0.0:  # the window is complete: the torque at its lowest fifth of
+            # angles (the environment is entered towards +q, so these are the likeliest
+            # free), median and MAD (robust to a contact among them)
+            order = np.argsort(q[i0 : i + 1], kind="mergesort")  # ties: stable
+            w = tau[i0 + order[: max(10, order.size // 5)]]
+            if not have_prior:
+                o = np.median(w)
+            if learn_s2:
+                s2 = max((1.4826 * np.median(np.abs(w - o))) ** 2, 1e-24)
+        return o, s2, d2, hold, i0, below, n_free, q_up
+    far = max(_ON_SIGMAS * math.sqrt(d2), 3.0 * math.sqrt(s2))
+    below = below + 1.0 if x < -far else 0.0
+    if below > persist and not have_prior:  # the offset was learned in contact
+        return o, s2, d2, learn, i, 0.0, n_free, q_up
+    if (n_contacts == 0 and abs(x) < 3.0 * math.sqrt(s2)) or (
+        n_contacts > 0 and q[i] < q_free and abs(x) < 5.0 * math.sqrt(s2)
+    ):  # free motion: follow the offset and the noise (after the first contact, the
+        # free samples beside the contacts replace the learning window's estimate,
+        # which may hold a contact)
+        n_free += 1.0
+        a = max(a_slow, 1.0 / n_free) if n_contacts > 0 else a_slow
+        if not have_prior:
+            o += a * x
+        if learn_s2:
+            s2 += a * (min(x * x, 9.0 * s2) - s2)
+    if x_prev <= off < x:  # the last rise out of the no-contact band: its angle
+        s = (off - x_prev) / (x - x_prev)
+        q_up = q[i - 1] + s * (q[i] - q[i - 1]) if i > 0 else q[i]
+    return o, s2, d2, hold, i0, below, n_free, q_up
+
+
+@jit_inline
+def _new_contact(i, q_c, m, contacts, qps, qcs, th, P, prior_var):
+    """Contact ``m`` begins at sample ``i`` with the crossing angle ``q_c``.
+
+    The previous contact's angle leaves the estimate (marginalized: its row and
+    column of P dropped); the new one enters with its prior, uncorrelated.
+    """
+    contacts[m, 0] = i
+    contacts[m, 1] = q_c
+    qps[m] = q_c
+    qcs[m] = q_c
+    th[3] = q_c
+    for j in range(4):
+        P[3, j] = 0.0
+        P[j, 3] = 0.0
+    P[3, 3] = prior_var
+
+
+@jit_inline
+def _refine_all(shg, Pg, have_gn, qcs, qps, qc2, sh2, sq, sF, sdq, sid, ns, m, wpr, beta, o,
+                iters):  # fmt: skip
+    """Module docstring, step 5: two starts, the lower cost kept. Returns ``have_gn``.
+
+    The starts: the previous solution ``shg`` with its angles ``qcs``, and
+    log-linear least squares over all stored samples at the crossing angles
+    (the first alone can stay in a wrong valley of k, n and the angles). Updates
+    ``shg``, its covariance ``Pg`` (3, 3) and ``qcs`` in place.
+    """
+    qc2[:m] = qps[:m]
+    _log_linear_start(sh2, sq, sF, 0, ns, qps, sid, o)
+    A, c2 = _refine(sh2, qc2, sq, sF, sdq, sid, ns, m, wpr, qps, beta, o, iters)
+    sh = sh2
+    if have_gn:
+        sh1 = shg.copy()
+        A1, c1 = _refine(sh1, qcs, sq, sF, sdq, sid, ns, m, wpr, qps, beta, o, iters)
+        if c1 <= c2:
+            sh = sh1
+            A = A1
+    if sh is sh2:
+        qcs[:m] = qc2[:m]
+    if np.all(np.isfinite(A)) and np.all(np.isfinite(sh)) and np.linalg.det(A) > 0.0:
+        shg[:] = sh
+        Pg[:, :] = np.linalg.inv(A)
+        return True
+    return have_gn
+
+
+@jit_inline
+def _first_sample(th, P, F, ln_d, prior_std, s2):
+    """Both estimators' start on the first used sample: n = 1.5, lambda = 0, k from it.
+
+    Sets the single stage's ``th[:3]`` and prior covariance; returns the two
+    stage's ``(k, p00, p11, p_n)``.
+    """
+    th[0] = math.log(F) - 1.5 * ln_d
+    th[1] = 1.5
+    for j in range(3):
+        P[j, j] = prior_std[j] ** 2 / s2
+    p00 = 1e6 / math.exp(3.0 * ln_d)
+    return F / math.exp(1.5 * ln_d), p00, p00, 1e6 / (ln_d * ln_d)
+
+
+@jit_inline
+def _store(sq, sF, sdq, sid, k, q_l, tau_l, dq, contact):
+    """Keep used sample ``k``: angle, torque, rate and its contact's number."""
+    sq[k] = q_l
+    sF[k] = tau_l
+    sdq[k] = dq
+    sid[k] = contact
+
+
+@jit_inline
+def _from_refinement(th, P, shg, Pg, q_c):
+    """The live estimate continues from the refinement (its covariance, the angle's row 0)."""
+    th[:3] = shg
+    th[3] = q_c
+    for u in range(4):
+        for v in range(4):
+            P[u, v] = Pg[u, v] if u < 3 and v < 3 else 0.0
+
+
+@jit_inline
+def _write(out, i, k, n, lam, q_c, o, state):
+    """Row ``i`` of the track."""
+    out[i, 0] = k
+    out[i, 1] = n
+    out[i, 2] = lam
+    out[i, 3] = q_c
+    out[i, 4] = o
+    out[i, 5] = state
+
+
 @jit
 def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2_prior, learn,
                    persist, refine, floor, prior_std, out, contacts):  # fmt: skip
@@ -403,131 +539,52 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
     ok, 2 non-finite estimates at ``row``.
     """
     N = q.shape[0]
-    # SVF states of angle and torque (filtered value, its rate)
-    zq0 = q[0]
-    zq1 = 0.0
-    zt0 = tau[0]
-    zt1 = 0.0
-    # offset and noise
+    zq0, zq1 = q[0], 0.0  # the angle's filter: value and rate
+    # offset and noise; i0 the learning window's start, below the samples held far below
+    # the offset, d2 the first differences' level, q_free the angle below which the
+    # joint is free, n_free the free samples since the first contact
     have_prior = math.isfinite(off_prior)
-    o = off_prior if have_prior else tau[0]
-    s2 = s2_prior if math.isfinite(s2_prior) else 0.0
     learn_s2 = not math.isfinite(s2_prior)
-    i0 = 0  # start of the current learning window
-    below = 0.0  # consecutive samples far below the offset
-    d2 = 0.0
-    q_free = -math.inf  # below this angle the joint is free (from the last contacts)
-    n_free = 0.0  # free samples seen since the first contact
-    pen = 0.0  # largest penetration of the current contact
+    o = off_prior if have_prior else tau[0]
+    s2 = 0.0 if learn_s2 else s2_prior
+    i0, below, d2, q_free, n_free = 0, 0.0, 0.0, -math.inf, 0.0
     a_slow = 0.2 / max(learn, 1.0)  # per sample: 5 learning times
-    hold = 0.0 if have_prior and not learn_s2 else learn
-    if hold == 0.0:
-        hold = -1.0  # nothing to learn
-    # contact state
-    inside = False
-    x_prev = 0.0
-    q_up = math.nan
-    n_contacts = 0
-    n_used = 0
+    hold = -1.0 if have_prior and not learn_s2 else learn  # -1: nothing to learn
+    # contacts: pen the current one's largest penetration
+    inside, ended, x_prev, q_up, pen = False, False, 0.0, math.nan, 0.0
+    n_contacts = n_used = ns = nb = 0  # ns used samples stored, nb of the current contact
     # single stage, extended: theta = [ln k, n, lambda/k, q_c of the current contact]
-    th = np.zeros(4)
-    P = np.zeros((4, 4))
-    sq = np.empty(N)  # the used samples (angle, torque, rate, contact)
-    sF = np.empty(N)
-    sdq = np.empty(N)
-    sid = np.empty(N, np.int64)
-    ns = 0
-    nb = 0  # used samples of the current contact
-    ended = False
-    have_gn = False
-    shg = np.zeros(3)  # the last Gauss-Newton solution and its covariance
-    Pg = np.zeros((3, 3))
-    sh2 = np.zeros(3)
-    qc2 = np.empty(N)
-    wpr = 0.0  # weight of the angles' prior
-    qcs = np.empty(N)  # each contact's angle: estimate and prior (the crossing)
-    qps = np.empty(N)
-    g = np.zeros(4)
-    started = False
+    th, P, g, started = np.zeros(4), np.zeros((4, 4)), np.zeros(4), False
+    sq, sF, sdq, sid = np.empty(N), np.empty(N), np.empty(N), np.empty(N, np.int64)
+    qcs, qps = np.empty(N), np.empty(N)  # each contact's angle: estimate, prior (crossing)
+    # the refinement: its last solution and covariance, and a second start's arrays
+    have_gn, shg, Pg, sh2, qc2 = False, np.zeros(3), np.zeros((3, 3)), np.zeros(3), np.empty(N)
     # two stage (k, lambda; n), on the single stage's contact angle
-    a0 = 0.0
-    a1 = 0.0
-    p00 = 0.0
-    p01 = 0.0
-    p11 = 0.0
+    a0 = a1 = p00 = p01 = p11 = pn = 0.0
     n2 = 1.5
-    pn = 0.0
-    k_est = math.nan
-    n_est = math.nan
-    l_est = math.nan
-    q_c = math.nan
+    k_est = n_est = l_est = math.nan
     for i in range(N):
-        # causal filters (zero-order-hold discretization of the SVF)
-        u = q[i]
-        y0 = Ad[0, 0] * zq0 + Ad[0, 1] * zq1 + Bd[0] * u
-        zq1 = Ad[1, 0] * zq0 + Ad[1, 1] * zq1 + Bd[1] * u
-        zq0 = y0
-        u = tau[i]
-        y0 = Ad[0, 0] * zt0 + Ad[0, 1] * zt1 + Bd[0] * u
-        zt1 = Ad[1, 0] * zt0 + Ad[1, 1] * zt1 + Bd[1] * u
-        zt0 = y0
+        # the causal filter of the angle (zero-order-hold discretization of the SVF)
+        zq0, zq1 = (
+            Ad[0, 0] * zq0 + Ad[0, 1] * zq1 + Bd[0] * q[i],
+            (Ad[1, 0] * zq0 + Ad[1, 1] * zq1 + Bd[1] * q[i]),
+        )
         x = tau[i] - o
         on = on_fixed if math.isfinite(on_fixed) else _ON_SIGMAS * math.sqrt(s2)
         off = _OFF_SHARE * on
         state = 0.0
         if not inside:
-            if i > 0:  # white-noise level of the first differences (a contact does not move it)
-                d2 += (0.5 * (tau[i] - tau[i - 1]) ** 2 - d2) / min(i, learn)
-            if hold > 0.0:  # learning the offset and noise from a window of samples
-                hold -= 1.0
-                q_up = math.nan  # a contact begins with a rise seen after the learning
-                if hold <= 0.0:  # the window is complete: the torque at its lowest fifth
-                    # of angles (the environment is entered towards +q, so these are the
-                    # likeliest free), median and MAD (robust to a contact among them)
-                    order = np.argsort(q[i0 : i + 1], kind="mergesort")  # ties: stable
-                    w = tau[i0 + order[: max(10, order.size // 5)]]
-                    if not have_prior:
-                        o = np.median(w)
-                    if learn_s2:
-                        s2 = max((1.4826 * np.median(np.abs(w - o))) ** 2, 1e-24)
-            else:
-                far = max(_ON_SIGMAS * math.sqrt(d2), 3.0 * math.sqrt(s2))
-                below = below + 1.0 if x < -far else 0.0
-                if below > persist and not have_prior:  # the offset was learned in contact
-                    i0 = i
-                    hold = learn
-                    below = 0.0
-                elif (n_contacts == 0 and abs(x) < 3.0 * math.sqrt(s2)) or (
-                    n_contacts > 0 and q[i] < q_free and abs(x) < 5.0 * math.sqrt(s2)
-                ):  # free motion: follow the offset and the noise
-                    # (after the first contact, the free samples beside the contacts
-                    # replace the learning window's estimate, which may hold a contact)
-                    n_free += 1.0
-                    a = max(a_slow, 1.0 / n_free) if n_contacts > 0 else a_slow
-                    if not have_prior:
-                        o += a * x
-                    if learn_s2:
-                        s2 += a * (min(x * x, 9.0 * s2) - s2)
-                if x_prev <= off < x:
-                    # the last rise out of the no-contact band: interpolate its angle
-                    s = (off - x_prev) / (x - x_prev)
-                    q_up = q[i - 1] + s * (q[i] - q[i - 1]) if i > 0 else q[i]
-                if x > on and math.isfinite(q_up):
-                    inside = True
-                    q_c = q_up
-                    q_up = math.nan
-                    contacts[n_contacts, 0] = i
-                    contacts[n_contacts, 1] = q_c
-                    qps[n_contacts] = q_c
-                    qcs[n_contacts] = q_c
-                    n_contacts += 1
-                    # the previous contact's angle leaves the estimate (marginalized):
-                    # the new one enters with its prior, uncorrelated
-                    th[3] = q_c
-                    for j in range(4):
-                        P[3, j] = 0.0
-                        P[j, 3] = 0.0
-                    P[3, 3] = prior_std[3] ** 2 / s2
+            o, s2, d2, hold, i0, below, n_free, q_up = _outside(
+                q, tau, i, x, x_prev, o, s2, d2, hold, i0, below, n_free, q_up, q_free,
+                n_contacts, learn, persist, a_slow, off, have_prior, learn_s2,
+            )  # fmt: skip
+            if x > on and math.isfinite(q_up):  # a contact begins
+                inside = True
+                _new_contact(
+                    i, q_up, n_contacts, contacts, qps, qcs, th, P, prior_std[3] ** 2 / s2
+                )
+                q_up = math.nan
+                n_contacts += 1
         elif x < off:
             inside = False
             ended = True
@@ -546,18 +603,9 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
                 ln_d = math.log(delta)
                 if not started:
                     started = True
-                    th[0] = math.log(F) - 1.5 * ln_d  # start: n = 1.5, lambda = 0
-                    th[1] = 1.5
-                    for j in range(3):
-                        P[j, j] = prior_std[j] ** 2 / s2
-                    a0 = F / math.exp(1.5 * ln_d)
-                    p00 = 1e6 / math.exp(3.0 * ln_d)
-                    p11 = p00
-                    pn = 1e6 / (ln_d * ln_d)
-                sq[ns] = q_l  # stored for the Gauss-Newton pass at the contact's end
-                sF[ns] = F + o  # the torque itself: refined with the offset as then known
-                sdq[ns] = zq1
-                sid[ns] = n_contacts - 1
+                    a0, p00, p11, pn = _first_sample(th, P, F, ln_d, prior_std, s2)
+                # stored for the refinement, the torque itself (offset as then known)
+                _store(sq, sF, sdq, sid, ns, q_l, F + o, zq1, n_contacts - 1)
                 ns += 1
                 nb += 1
                 _ekf_sample(th, P, g, q_l, F, zq1, beta)
@@ -576,37 +624,13 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
                         and math.isfinite(th[3])):  # fmt: skip
                     return 2, i, n_contacts, n_used
         if (ended or (inside and i == N - 1)) and nb > 0 and refine > 0:
-            # the contact is over: Gauss-Newton over all stored contacts, every angle
-            # revised with the shared parameters; it starts from its previous solution
-            # (the first time: log-linear least squares on this contact's samples)
-            # two starts: the previous solution (with its angles), and log-linear least
-            # squares over all stored samples at the crossing angles; the lower cost wins
-            # (the first alone can stay in a wrong valley of k, n and the angles)
-            m = n_contacts
-            qc2[:m] = qps[:m]
-            _log_linear_start(sh2, sq, sF, 0, ns, qps, sid, o)
-            wpr = s2 / prior_std[3] ** 2
-            A2, c2 = _refine(sh2, qc2, sq, sF, sdq, sid, ns, m, wpr, qps, beta, o, refine)
-            sh = sh2
-            A = A2
+            # the contact is over: refine over all stored contacts, every angle revised
+            have_gn = _refine_all(
+                shg, Pg, have_gn, qcs, qps, qc2, sh2, sq, sF, sdq, sid, ns, n_contacts,
+                s2 / prior_std[3] ** 2, beta, o, refine,
+            )  # fmt: skip
             if have_gn:
-                sh1 = shg.copy()
-                A1, c1 = _refine(sh1, qcs, sq, sF, sdq, sid, ns, m, wpr, qps, beta, o, refine)
-                if c1 <= c2:
-                    sh = sh1
-                    A = A1
-            if sh is sh2:
-                qcs[:m] = qc2[:m]
-            if np.all(np.isfinite(A)) and np.all(np.isfinite(sh)) and np.linalg.det(A) > 0.0:
-                have_gn = True
-                shg[:] = sh
-                Pg[:, :] = np.linalg.inv(A)  # the shared part of the covariance
-            if have_gn:
-                th[:3] = shg
-                th[3] = qcs[n_contacts - 1]
-                for u in range(4):
-                    for v in range(4):
-                        P[u, v] = Pg[u, v] if u < 3 and v < 3 else 0.0
+                _from_refinement(th, P, shg, Pg, qcs[n_contacts - 1])
                 if two_stage:  # its pass again, on the refined angles
                     a0, a1, p00, p01, p11, n2, pn = _two_stage_replay(
                         sq, sF, sdq, sid, ns, qcs, o, beta
@@ -619,12 +643,7 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
             pen = 0.0
             ended = False
         x_prev = x
-        out[i, 0] = k_est
-        out[i, 1] = n_est
-        out[i, 2] = l_est
-        out[i, 3] = th[3] if n_contacts > 0 else math.nan
-        out[i, 4] = o
-        out[i, 5] = state
+        _write(out, i, k_est, n_est, l_est, th[3] if n_contacts > 0 else math.nan, o, state)
     return 0, -1, n_contacts, n_used
 
 
