@@ -100,6 +100,13 @@ def test_a_step_of_the_environment_is_tracked_in_under_a_second_in_the_loop():
     (the restarted filters settle for 6 / estimator_svf_cut = 0.3 s of it); without
     detection, 4 s after the step it is still at 3.81 (Tf = 1 s). Over noise seeds
     0-7: alarm at 6.036-6.039 s, within 5 % after 0.919-0.937 s (median 0.930).
+    Where the time goes (seed 0): 36 ms to the alarm; 300 ms without updates while
+    the restarted filters settle (est_settle = 6 / estimator_svf_cut); Ke_hat then
+    -14 %, -10 % at +0.5 s; no updates again for ~0.13 s around +0.6 s, in contact
+    (shorter than a settle: presumably the conditional updating (6.12) skipping
+    while gamma^T P gamma is small); within 5 % at +0.92 s. A third of the time is
+    the settle wait; another reset covariance (now P0) or a shorter settle were not
+    tried (not tuned here).
     """
     t_step, t_end = 6.0, 10.0
     det = _run([[t_step, KE1, DE1]], True, t_end)
