@@ -7,6 +7,7 @@ On the seeded synthetic Hunt-Crossley logs of tests/ident/test_ident_contact.py
 from __future__ import annotations
 
 import dataclasses
+import types
 
 import numpy as np
 import pytest
@@ -81,7 +82,8 @@ def test_identify_does_not_hand_it_the_fit(monkeypatch):
     """
     t, q, tau = _log(1)
     plain = identify_contact(t, q, tau, model="hc", method="rls")
-    honest = plain.online
+    # its own fit % is the evaluation's (through the patched fit), not the estimate's
+    honest = {k: v for k, v in plain.online.items() if k != "fit_percent"}
     real_fit = contact_ident.fit_hunt_crossley
 
     def shifted(*args, **kwargs):
@@ -95,7 +97,7 @@ def test_identify_does_not_hand_it_the_fit(monkeypatch):
     monkeypatch.setattr(contact_ident, "fit_hunt_crossley", shifted)
     moved = identify_contact(t, q, tau, model="hc", method="rls")
     assert moved.fit.q_c == pytest.approx(plain.fit.q_c + 5e-3)  # the fit did move
-    assert moved.online == honest
+    assert {k: v for k, v in moved.online.items() if k != "fit_percent"} == honest
     direct = hunt_crossley_causal(*contact_ident.offline._prepare(t, q, tau, False)[:3])
     assert direct.k == honest["k"] and direct.lam == honest["lambda"]
 
@@ -154,3 +156,21 @@ def test_cli_writes_the_causal_track(tmp_path):
     head = track.read_text().splitlines()[0].split(",")
     assert head == ["time", "k", "n", "lambda", "q_c", "torque_offset", "state"]
     assert rows.shape == (t.size, 7) and rows[-1, 1] == pytest.approx(on["k"], rel=1e-8)
+
+
+def test_the_verdict_judges_the_online_estimate_not_the_offline_fit():
+    """Good where the on-line estimate fits like the off-line one; poor where it does not."""
+    t, q, tau = _log(1)
+    res = identify_contact(t, q, tau, model="hc", method="rls")
+    assert res.source == "online" and res.verdict.good, res.verdict
+    assert abs(res.fit_percent - res.fit.fit_percent) < 1.0  # its own fit, held angles
+    # the same log with the on-line estimate made wrong: k halved after the run
+    ctx = types.SimpleNamespace(t=res.t, q=res.q, dq_s=res.dq, tau=res.tau)
+    data = contact_ident._contact_data(ctx, res.segmentation)
+    bad = dict(res.online, k=0.5 * res.online["k"])
+    verdict = contact_ident._judge_online(bad, data, res.fit, res.segmentation, res.verdict)
+    assert verdict.text.startswith("poor: the on-line estimate fits the contacts")
+    assert "--method ls" in verdict.warning
+    bad = dict(res.online, n=3.4)
+    verdict = contact_ident._judge_online(bad, data, res.fit, res.segmentation, res.verdict)
+    assert "outside the sane range" in verdict.text

@@ -35,6 +35,7 @@ from tendonarm.errors import TendonarmError
 from tendonarm.ident import offline
 from tendonarm.ident.contact import ContactSegmentation, segment_contacts
 from tendonarm.ident.contact_models import (
+    N_RANGE,
     ContactData,
     ContactModelFit,
     cross_validate,
@@ -42,7 +43,7 @@ from tendonarm.ident.contact_models import (
     fit_kelvin_voigt,
 )
 from tendonarm.ident.result import IdentificationResult, _jsonable, _num, _sum_of_products
-from tendonarm.ident.verdict import GOOD_FIT, Verdict, angle_quantum, judge
+from tendonarm.ident.verdict import GOOD_FIT, MUCH_BETTER, Verdict, angle_quantum, judge
 
 __all__ = ["MODELS", "ContactIdentification", "identify_contact", "sensor_filtered"]
 
@@ -133,7 +134,9 @@ class ContactIdentification:
 
     @property
     def fit_percent(self) -> float:
-        """In-contact NRMSE fit of the torque [%] (of the off-line fit when there is one)."""
+        """In-contact NRMSE fit of the torque [%] of the reported parameters."""
+        if self.source == "online" and "fit_percent" in self.online:
+            return self.online["fit_percent"]
         return self.fit.fit_percent if self.fit is not None else self.base.fit_percent
 
     def to_dict(self) -> dict[str, Any]:
@@ -409,6 +412,42 @@ def _online_hunt_crossley(ctx, seg, online: str, Tf, threshold):
     return on.to_dict(), on
 
 
+def _judge_online(online: dict, data, fit, seg, verdict: Verdict) -> Verdict:
+    """The on-line estimate's own fit of the contacts, against the off-line fit's.
+
+    Its final (k, n, lambda) are held and only each segment's contact angle is fitted
+    (as for a held-out segment): the fit % the on-line parameters can reach at best.
+    A verdict that judged the off-line fit must not vouch for numbers it did not make.
+    """
+    fixed = {"k": online["k"], "n": online["n"], "lambda": online["lambda"],
+             "torque_offset": fit.params.get("torque_offset", 0.0)}  # fmt: skip
+    reason = None
+    if not all(math.isfinite(v) for v in fixed.values()):
+        reason = "the on-line estimate is not finite"
+    else:
+        held = fit_hunt_crossley(data, fixed=fixed, n_range=(-math.inf, math.inf))
+        online["fit_percent"] = held.fit_percent
+        lo, hi = N_RANGE
+        if not lo <= online["n"] <= hi:
+            reason = f"the on-line n = {online['n']:.4g} is outside the sane range [{lo}, {hi}]"
+        elif held.fit_percent < GOOD_FIT or fit.rms < MUCH_BETTER * held.rms:
+            reason = (
+                f"the on-line estimate fits the contacts {held.fit_percent:.1f} % against the "
+                f"off-line fit's {fit.fit_percent:.1f} % (k = {fit.params['k']:.4g}, n = "
+                f"{fit.params['n']:.4g}, lambda = {fit.params['lambda']:.4g}): it has not "
+                f"converged on this log ({online.get('n_contacts', '?')} contacts found, "
+                f"{seg.n_segments} segmented off-line)"
+            )
+    if reason is None:
+        return verdict
+    advice = "use --method ls for the off-line fit, or give the estimator a longer log"
+    return Verdict(
+        f"poor: {reason}",
+        f"{advice} (Hunt-Crossley on-line: {reason})",
+        [reason, *verdict.reasons],
+    )
+
+
 def _kelvin_voigt_continuous(ctx, data, method: str, options: dict, notes: list):
     """Today's estimator on a log in continuous contact; the bounded fit if it leaves the
     physical range. Returns ``(base, fit or None, changes or None)``."""
@@ -552,6 +591,7 @@ def identify_contact(
         notes.extend(fit.notes)
     verdict = _verdict(chosen, seg, data, fit, base, alternative, selection, q_read, offset)
     if online_out is not None:
+        verdict = _judge_online(online_out, data, fit, seg, verdict)
         source = "online"
     elif fit is None or (base is not None and not seg.continuous):
         source = "base"  # today's estimator, or the recursive one over the contacts
