@@ -74,6 +74,7 @@ from tendonarm.model.environment import ENV_KIND_CODES, ENV_WALL
 from tendonarm.model.params import SystemParams, as_array
 
 __all__ = [
+    "CHANNEL_DESCRIPTIONS",
     "CONTROLLER_CHANNELS",
     "LAYERS",
     "MEMORY",
@@ -469,6 +470,7 @@ _INTERACTION = Layer(
         ("F_ref", "1", "N"),
         ("F_n_hat", "1", "N"),
         ("F_n_used", "1", "N"),
+        ("penetration", "1", "m"),  # see CHANNEL_DESCRIPTIONS
         ("contact", "1", "-"),
         ("d_ref", "1", "m"),
         ("infeasible_excess", "1", "N"),
@@ -476,6 +478,20 @@ _INTERACTION = Layer(
     # contact detected, the force integral [N], the observer's tensions of the last period
     memory=(("force_contact", "1"), ("force_int", "1"), ("f_obs", "M")),
 )  # fmt: skip
+
+#: What a channel holds, where its name and unit do not say it (written into log.json).
+CHANNEL_DESCRIPTIONS = {
+    "penetration": (
+        "measured penetration of the end point along the surface normal: d = -(p(q_meas) - w) . n "
+        "from the joint encoder readings (with their noise) through the arm's forward kinematics, "
+        "the surface point w and outward normal n as the controller knows them (the regressor "
+        "of the task-space RLS); negative outside the surface, 0 without a task-space contact. "
+        "A movable object's surface is taken where it started: d is the true penetration plus "
+        "the object's displacement object_s"
+    ),
+    "F_n_hat": "normal contact force of the workspace reaction-force observer (4.18)",
+    "F_n_used": "normal contact force the force loop reads (the filtered sensor or F_n_hat)",
+}
 
 #: The controller, layer by layer: its filter roles, log channels and memory slots.
 LAYERS: tuple[Layer, ...] = (

@@ -418,7 +418,7 @@ def bank_step(C, z, i, u):
 
 
 @jit_hot_inline
-def estimator_step(C, t, q_m, tau_ext_m, z, cs, F_n=0.0):
+def estimator_step(C, t, q_m, tau_ext_m, z, cs, F_n=0.0, d_m=math.nan):
     """The on-line environment estimator of chapter 6, every control period.
 
     The measured joint angle and external torque pass through the
@@ -428,7 +428,9 @@ def estimator_step(C, t, q_m, tau_ext_m, z, cs, F_n=0.0):
     task-space contact (wall or object) the regression is the contact's own,
     ``F_n,f = Ke d_f + De (s d)_f`` with the penetration ``d`` of the
     measured end point along the normal and the contact force ``F_n`` [N]
-    (sensor or observer): Ke [N/m], De [N s/m]. The RLS adapts while
+    (sensor or observer): Ke [N/m], De [N s/m]; ``d_m`` [m] is that penetration
+    when the caller has it (``controller_step`` computes and logs it), NaN to
+    compute it here. The RLS adapts while
     ``est_start <= t < est_stop`` and the arm has been in contact for longer
     than the filter's settling time.
 
@@ -445,7 +447,7 @@ def estimator_step(C, t, q_m, tau_ext_m, z, cs, F_n=0.0):
     """
     j = C.env_joint if C.env_kind == ENV_JOINT else 0
     if C.task_space == 1:
-        qc = task_penetration(C, q_m)
+        qc = task_penetration(C, q_m) if math.isnan(d_m) else d_m
         y_in = F_n
         side = 1.0
     else:
@@ -557,7 +559,10 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, ta
     # 0. the contact force: the workspace reaction-force observer (4.18) and the sensor
     F_hat = 0.0
     F_used = 0.0
+    d_m = 0.0
     if C.task_space == 1:
+        # the measured end point's penetration: the RLS's regressor, and logged as it is
+        d_m = task_penetration(C, q_m)
         tau_dis = cw[CW_OTAU, :N]
         joint_disturbance_observer(
             b, a, C.forder, z, C.i_wrfob_dd, C.i_wrfob_d, C.i_wrfob_f, q_m,
@@ -575,7 +580,7 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, ta
     updating = 0
     if C.env_mode == ENV_COMP_ONLINE:
         F_rls = F_hat if C.force_obs == 1 else F_n_m
-        updating = estimator_step(C, t, q_m, tau_ext_m, z, cs, F_rls)
+        updating = estimator_step(C, t, q_m, tau_ext_m, z, cs, F_rls, d_m)
     Ke_hat = cs[C.m_alpha]
     De_hat = cs[C.m_alpha + 1]
     # the force task: approach, detect the contact, press (tendonarm.control.force)
@@ -732,6 +737,7 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, ta
     log[C.o_F_ref] = f_r
     log[C.o_F_n_hat] = F_hat
     log[C.o_F_n_used] = F_used
+    log[C.o_penetration] = d_m
     log[C.o_contact] = float(contact)
     log[C.o_d_ref] = depth
     log[C.o_infeasible_excess] = excess

@@ -35,6 +35,7 @@ from tendonarm.model.spring import hysteresis_rate_at, sat_force_energy
 
 __all__ = [
     "PLANT_CHANNELS",
+    "PLANT_DESCRIPTIONS",
     "PlantArrays",
     "mechanical_energy",
     "new_workspace",
@@ -76,6 +77,12 @@ PLANT_CHANNELS = (
     ("F_n_meas", "1", "N"),
     ("object_s", "1", "m"),
 )
+#: What a plant channel holds, where its name and unit do not say it (written into log.json).
+PLANT_DESCRIPTIONS = {
+    "F_n": "true normal contact force of a task-space contact (wall or object)",
+    "F_n_meas": "the force sensor's normal contact force: F_n plus sensors.force_noise_std",
+    "object_s": "the movable object's displacement along -n (environment kind object)",
+}
 
 _PLANT_FIELDS = (
     "N M mass length com inertia friction g Jj r Jm Dm tau_limit a1 a2 a3 "

@@ -287,6 +287,7 @@ def sidecar_dict(params: SystemParams, channels, units, meta: dict[str, Any]) ->
         "format": "tendonarm-log/1",
         "time": {"column": "time", "unit": "s", "T": params.controller.T},
         "channels": {c: u for c, u in zip(channels, units, strict=True)},
+        "descriptions": channel_descriptions(channels),
         "params": params.to_dict(),
         "meta": {k: v for k, v in meta.items() if _jsonable(v)},
         "versions": {
@@ -297,6 +298,19 @@ def sidecar_dict(params: SystemParams, channels, units, meta: dict[str, Any]) ->
             "numba": numba.__version__,
         },
     }
+
+
+def channel_descriptions(channels) -> dict[str, str]:
+    """``{channel: what it holds}`` for the logged ``channels`` that are described.
+
+    From :data:`~tendonarm.control.spec.CHANNEL_DESCRIPTIONS` and
+    :data:`~tendonarm.sim.plant.PLANT_DESCRIPTIONS` (groups of one column).
+    """
+    from tendonarm.control.spec import CHANNEL_DESCRIPTIONS
+    from tendonarm.sim.plant import PLANT_DESCRIPTIONS
+
+    known = {**PLANT_DESCRIPTIONS, **CHANNEL_DESCRIPTIONS}
+    return {c: known[c] for c in channels if c in known}
 
 
 def _jsonable(v: Any) -> bool:
