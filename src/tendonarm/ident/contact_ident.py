@@ -424,7 +424,8 @@ def _kelvin_voigt_continuous(ctx, data, method: str, options: dict, notes: list)
     return base, fit, changes
 
 
-def _contact_samples(t, q, tau, resample, contact, contact_threshold, force_filter):
+def _contact_samples(t, q, tau, resample, contact, contact_threshold, force_filter,
+                     surface_known=False):  # fmt: skip
     """The log's context, its raw angle readings, contact segments, contact samples and notes."""
     ctx = offline._Context(t, q, tau, resample)
     q_read = ctx.q  # the readings, quantized by the encoder (for the resolution check)
@@ -438,6 +439,8 @@ def _contact_samples(t, q, tau, resample, contact, contact_threshold, force_filt
             f"the angle passed through the force sensor's {force_filter:g} Hz first-order "
             "low-pass before the fit (the torque and the model carry the same lag)"
         )
+    if surface_known and not seg.continuous:
+        notes.append(_known_surface_rate(ctx, seg))
     data = _contact_data(ctx, seg)
     if data.y.size < 20:
         raise TendonarmError(f"only {data.y.size} samples in contact; nothing to identify")
@@ -461,6 +464,7 @@ def identify_contact(
     online: str = "single-stage",
     resample: bool = False,
     force_filter: float | None = None,
+    surface_known: bool = False,
 ) -> ContactIdentification:
     """Identify a contact model from a log (module docstring).
 
@@ -491,6 +495,12 @@ def identify_contact(
         same filter before anything is fitted, so that the model's torque and the
         measured one carry the same lag (:func:`sensor_filtered`); None: the
         torque is taken as unfiltered.
+    surface_known : bool
+        ``q`` is the penetration [m] into a surface whose place is known (the
+        ``penetration`` channel of a Cartesian object) and ``tau`` the normal
+        force [N]: Kelvin-Voigt fits no contact position unless ``offset``, and
+        in intermittent contact the penetration rate is smoothed at the bandwidth
+        that explains the force best (:func:`_known_surface_rate`).
 
     Returns
     -------
@@ -498,13 +508,14 @@ def identify_contact(
     """
     _check_options(model, method, detect_changes)
     ctx, q_read, seg, data, notes = _contact_samples(
-        t, q, tau, resample, contact, contact_threshold, force_filter
+        t, q, tau, resample, contact, contact_threshold, force_filter, surface_known
     )
+    fit_qc = offset or not surface_known  # contact positions of intermittent Kelvin-Voigt
     base = fit = alternative = selection = online_out = changes = None
     chosen = model
     if model == "auto":
-        kv = fit_kelvin_voigt(data, hinge=not seg.continuous)
-        hc = fit_hunt_crossley(data, kv=kv, fit_offset=seg.continuous)
+        kv = fit_kelvin_voigt(data, offset=fit_qc, hinge=not seg.continuous)
+        hc = fit_hunt_crossley(data, kv=kv if fit_qc else None, fit_offset=seg.continuous)
         chosen, selection = _select(data, kv, hc, hinge=not seg.continuous)
         fit, alternative = (hc, kv) if chosen == "hc" else (kv, hc)
         if chosen == "kv" and seg.continuous:
@@ -517,7 +528,7 @@ def identify_contact(
             options.update(Tf=Tf, windup=windup, detect_changes=detect_changes)
         base, fit, changes = _kelvin_voigt_continuous(ctx, data, method, options, notes)
     elif chosen == "kv" and fit is None:
-        fit = fit_kelvin_voigt(data)
+        fit = fit_kelvin_voigt(data, offset=fit_qc)
         if method in _RECURSIVE:
             notes.append(
                 f"intermittent contact: {method} runs over the contact samples with a shared "
@@ -538,7 +549,7 @@ def identify_contact(
         fit = fit_hunt_crossley(data, kv=kv, fit_offset=seg.continuous)
         alternative = kv if not seg.continuous else None
     if chosen == "kv" and alternative is None and not seg.continuous:
-        alternative = fit_hunt_crossley(data, kv=fit, fit_offset=False)
+        alternative = fit_hunt_crossley(data, kv=fit if fit_qc else None, fit_offset=False)
     online_run = None
     if chosen == "hc" and method in _RECURSIVE:
         online_out, online_run = _online_hunt_crossley(ctx, seg, online, Tf, contact_threshold)
@@ -605,3 +616,32 @@ def _recursive_in_contact(ctx, seg, data, method, Tf, windup, detect_changes):
         t, ctx.q[idx], ctx.tau[idx] - seg.torque_offset, method, Tf=Tf, offset=True,
         windup=windup, detect_changes=detect_changes,
     )  # fmt: skip
+
+
+def _known_surface_rate(ctx, seg) -> str:
+    """Smooth ``ctx``'s rate at the bandwidth whose Kelvin-Voigt fit explains the force best.
+
+    A penetration measured from a known surface has no contact position to fit,
+    and the least-squares Ke, De hardly depend on the rate's smoothing, but its
+    fit does: four times the motion's 99 % bandwidth (the default) smears an
+    impact faster than the motion (E6's approach at 0.75 Hz: 55 % fit), a wide
+    one lets the encoders' noise in. The zero-phase low-pass of
+    :func:`~tendonarm.ident.offline._smooth_derivative` is tried from that
+    default up to a quarter of the Nyquist frequency in steps of sqrt(2); the
+    best in-contact fit is kept in ``ctx``. Returns the note saying so.
+    """
+    f = f0 = ctx.f99
+    best = (-math.inf, f0, ctx.dq_s, ctx.trim)
+    while 4.0 * f < 0.25 / ctx.T:
+        ctx.dq_s, ctx.trim = offline._smooth_derivative(ctx.q, ctx.T, f)
+        score = fit_kelvin_voigt(_contact_data(ctx, seg), offset=False).fit_percent
+        if score > best[0]:
+            best = (score, f, ctx.dq_s, ctx.trim)
+        f *= math.sqrt(2.0)
+    _, f, ctx.dq_s, ctx.trim = best
+    ctx.sl = slice(ctx.trim, ctx.q.size - ctx.trim)
+    return (
+        f"penetration from a known surface: its rate smoothed at {4.0 * f:.3g} Hz, the "
+        f"bandwidth that explains the force best "
+        f"(default {4.0 * f0:.3g} Hz)"
+    )
