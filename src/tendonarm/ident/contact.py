@@ -274,6 +274,7 @@ def segment_contacts(
     mode: str = "auto",
     threshold: float | None = None,
     min_duration: float = 0.02,
+    surface_known: bool = False,
 ) -> ContactSegmentation:
     """Contact intervals and sensor offset of a log (module docstring).
 
@@ -293,6 +294,10 @@ def segment_contacts(
         standard deviations. ``threshold_off`` is 0.15 of it.
     min_duration : float
         Shortest contact kept [s].
+    surface_known : bool
+        ``q`` is the penetration into a surface whose place is known (a Cartesian
+        object's): the free motion may go one way (an approach, then a press), and
+        the angle checks of step 4 that tell friction from contact are not made.
 
     Returns
     -------
@@ -357,7 +362,7 @@ def segment_contacts(
             new[a:b] = True
         if np.count_nonzero(~new) < n_min:
             return whole(["continuous contact: the torque never returns to its free level"])
-        why = _not_separated_by_the_angle(q, new, direction)
+        why = None if surface_known else _not_separated_by_the_angle(q, new, direction)
         if why is not None:
             return whole([f"continuous contact: {why}"])
         converged = np.array_equal(new, mask)

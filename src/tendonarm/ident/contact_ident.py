@@ -431,7 +431,8 @@ def _contact_samples(t, q, tau, resample, contact, contact_threshold, force_filt
     q_read = ctx.q  # the readings, quantized by the encoder (for the resolution check)
     notes = list(ctx.notes)
     # the contacts are found on the readings; only the fit sees the filtered angle
-    seg = segment_contacts(ctx.t, ctx.q, ctx.tau, mode=contact, threshold=contact_threshold)
+    seg = segment_contacts(ctx.t, ctx.q, ctx.tau, mode=contact, threshold=contact_threshold,
+                           surface_known=surface_known)  # fmt: skip
     notes += list(seg.notes)
     if force_filter is not None:
         ctx = offline._Context(ctx.t, sensor_filtered(ctx.q, ctx.T, force_filter), ctx.tau, False)
