@@ -9,11 +9,15 @@ leaves none behind.
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import re
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import click
+import numpy as np
 
 from tendonarm.errors import TendonarmError
 
@@ -32,16 +36,64 @@ def _write_png(fig, path: Path) -> None:
         fig.savefig(fh, format="png", dpi=110)
 
 
+@dataclass(frozen=True)
+class _FolderInput:
+    """What a simulate folder's contact is: its kind, units and what to say about it.
+
+    ``kind`` is the environment kind ("joint", "wall" or "object"); ``units``
+    those of the angle and force columns; ``notes`` go into the result.
+    """
+
+    kind: str
+    units: tuple[str, str]
+    notes: tuple[str, ...] = ()
+
+    @property
+    def task_space(self) -> bool:
+        """A Cartesian contact: penetration [m] and normal force [N]."""
+        return self.kind != "joint"
+
+
+#: Units of the reported parameters, joint (Nm, rad) and Cartesian (N, m) contacts.
+_UNITS = {
+    False: {"Ke": "Nm/rad", "De": "Nm s/rad", "k": "Nm/rad^n", "n": "-",
+            "lambda": "Nm s/rad^(n+1)", "q_c": "rad", "torque_offset": "Nm"},
+    True: {"Ke": "N/m", "De": "N s/m", "k": "N/m^n", "n": "-", "lambda": "N s/m^(n+1)",
+           "q_c": "m", "torque_offset": "N"},
+}  # fmt: skip
+
+# the summary's joint units, most specific first, as a Cartesian contact states them
+_TASK_SPACE_TEXT = (
+    (re.compile(r"Nm s/rad\^\(n\+1\)"), "N s/m^(n+1)"),
+    (re.compile(r"Nm/rad\^n"), "N/m^n"),
+    (re.compile(r"Nm s/rad"), "N s/m"),
+    (re.compile(r"Nm/rad"), "N/m"),
+    (re.compile(r"\bNm\b"), "N"),
+    (re.compile(r"\brad\b(?!/s)"), "m"),  # rad/s is the SVF's bandwidth, a frequency
+    (re.compile(r"\btorque\b"), "force"),
+)
+
+
+def _in_task_space(text: str) -> str:
+    """The summary of a joint-level identification, in a Cartesian contact's units."""
+    for pattern, unit in _TASK_SPACE_TEXT:
+        text = pattern.sub(unit, text)
+    return text
+
+
 def _read_simulate_folder(folder: Path):
     """The measured contact channels of a ``tendonarm simulate`` output folder.
 
     Reads ``log.json`` (the environment and the channel names) and the log
     (``log.parquet`` or ``log.csv``, through :func:`tendonarm.sim.logged.read_log_folder`):
-    for a joint contact the measured angle ``q_meas_<j>`` and torque
-    ``tau_ext_meas_<j>`` of the contact joint (sign-flipped for a contact on the
-    negative side, so that the contact is entered towards +q); for a Cartesian
-    object the measured normal force ``F_n_meas`` and the ``penetration``.
-    Returns ``(t, q, tau, columns, data)``.
+    for a joint contact the measured angle ``q_meas_<j>`` [rad] and torque
+    ``tau_ext_meas_<j>`` [Nm] of the contact joint (sign-flipped for a contact on
+    the negative side, so that the contact is entered towards +q); for a
+    Cartesian contact (a wall or an object) the force sensor's normal force
+    ``F_n_meas`` [N] and the measured ``penetration`` [m] (the joint encoders
+    through the forward kinematics, from the surface's known place; see
+    :data:`tendonarm.control.spec.CHANNEL_DESCRIPTIONS`), whichever force the
+    run's controller used. Returns ``(t, q, tau, columns, data, input)``.
     """
     from tendonarm.errors import LogFormatError
     from tendonarm.sim.logged import read_log_folder
@@ -57,15 +109,22 @@ def _read_simulate_folder(folder: Path):
         env = meta["params"]["environment"]
         channels = meta["channels"]
         time_col = meta["time"]["column"]
-    except (ValueError, KeyError, TypeError) as exc:
+        kind = env.get("kind")
+        force_estimate = meta["params"].get("controller", {}).get("force_estimate", "sensor")
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
         raise LogFormatError(f"{side_car} is not a tendonarm log sidecar ({exc})") from None
-    kind = env.get("kind")
+    notes: list[str] = []
     if kind == "joint":
         j = int(env["joint"]) + 1
         angle, torque = f"q_meas_{j}", f"tau_ext_meas_{j}"
         sign = 1.0 if float(env.get("side", 1)) > 0 else -1.0
     elif kind in ("wall", "object"):
         angle, torque, sign = "penetration", "F_n_meas", 1.0
+        if force_estimate == "observer":
+            notes.append(
+                "the force is the sensor's F_n_meas; this run's controller pressed with the "
+                "workspace observer's estimate F_n_hat (controller.force_estimate = observer)"
+            )
     else:
         raise LogFormatError(
             f"{side_car}: the environment kind {kind!r} has no contact to identify"
@@ -74,10 +133,46 @@ def _read_simulate_folder(folder: Path):
     if missing:
         raise LogFormatError(
             f"{side_car}: the {kind} contact needs the channels {', '.join(missing)}, which this "
-            "log does not have"
+            "log does not have (it was written before they were logged: simulate it again)"
         )
     data = read_log_folder(folder, time_col, angle, torque)
-    return data.t, sign * data.q, sign * data.tau, (time_col, angle, torque), data
+    info = _FolderInput(kind, (channels[angle], channels[torque]), tuple(notes))
+    return data.t, sign * data.q, sign * data.tau, (time_col, angle, torque), data, info
+
+
+def _moved_object(folder: Path, result):
+    """A poor verdict when the object moved during contact by more than MOVED of the
+    penetration's span (``object_s`` is in every simulate log of an object), else None."""
+    from tendonarm.ident.verdict import Verdict
+    from tendonarm.sim.logged import load
+
+    res = load(folder)
+    if "object_s" not in res.channels or result.no_contact:
+        return None
+    t = res.time
+    inside = np.zeros(t.size, bool)
+    for t0, t1 in result.segmentation.times(result.t):
+        inside |= (t >= t0) & (t <= t1)
+    s = res["object_s"][inside]
+    span = float(np.ptp(result.q[result.segmentation.index()]))
+    moved = float(np.ptp(s)) if s.size else 0.0
+    if not moved > MOVED * span:
+        return None
+    reason = (
+        f"the object moved {moved:.3g} m during contact, {100 * moved / span:.0f} % of the "
+        "penetration's span: the penetration is measured from the surface's first place, so "
+        "Ke and De describe the contact in series with the object's motion"
+    )
+    warning = (
+        "identify a movable object only while it stays put (environment.object_mass and "
+        f"object_damping large), or from the true penetration ({reason})"
+    )
+    return Verdict(f"poor: {reason}", warning, [reason, *result.verdict.reasons])
+
+
+#: Largest displacement of the object during contact, as a share of the penetration's span,
+#: for which the penetration from the surface's first place still is the contact's own.
+MOVED = 0.01
 
 
 def _check_options(
@@ -135,7 +230,8 @@ def _check_options(
 
 
 def _read_input(log: Path, time_col, angle_col, torque_col, *, degrees, resample):
-    """``(t, q, tau, columns, data)`` of a CSV log or a simulate folder; warnings to stderr."""
+    """``(t, q, tau, columns, data, input)`` of a CSV log or a simulate folder (``input``:
+    a :class:`_FolderInput`, None for a CSV log); warnings to stderr."""
     from tendonarm.io.logs import read_log
 
     with warnings.catch_warnings(record=True) as caught:
@@ -150,15 +246,16 @@ def _read_input(log: Path, time_col, angle_col, torque_col, *, degrees, resample
                     f"{', '.join(given)} do not apply to a simulate folder (its log.json names "
                     "the channels); leave them out"
                 )
-            t, q, tau, columns, data = _read_simulate_folder(log)
+            t, q, tau, columns, data, info = _read_simulate_folder(log)
         else:
+            info = None
             data = read_log(
                 log, time_col, angle_col, torque_col, degrees=degrees, resample=resample
             )
             t, q, tau, columns = data.t, data.q, data.tau, data.columns
     for w in caught:
         click.echo(f"warning: {w.message}", err=True)
-    return t, q, tau, columns, data
+    return t, q, tau, columns, data, info
 
 
 @click.command("identify")
@@ -183,7 +280,8 @@ def _read_input(log: Path, time_col, angle_col, torque_col, *, degrees, resample
     type=float,
     default=None,
     metavar="NM",
-    help="Contact begins above this offset-corrected torque [Nm] (default: 6 noise sigmas).",
+    help="Contact begins above this offset-corrected torque [Nm; N for a Cartesian object] "
+    "(default: 6 noise sigmas).",
 )
 @click.option(
     "--detect-changes",
@@ -279,9 +377,12 @@ def identify(
 
     LOG is a CSV file with a header row (default columns time [s], theta [rad],
     tau_ext [Nm]; others are ignored) or a `tendonarm simulate` output folder,
-    whose measured contact channels are found from its log.json. The contact is
-    entered towards +theta. Kelvin-Voigt: tau_ext = Ke (theta - q_c) + De
-    dtheta/dt; Hunt-Crossley: k d^n + lambda d^n dd with d = theta - q_c > 0.
+    whose measured contact channels are found from its log.json: the contact
+    joint's angle and torque, or for a Cartesian wall or object the measured
+    penetration [m] and the force sensor's normal force F_n_meas [N] (then Ke
+    is in N/m, De in N s/m). The contact is entered towards +theta.
+    Kelvin-Voigt: tau_ext = Ke (theta - q_c) + De dtheta/dt; Hunt-Crossley:
+    k d^n + lambda d^n dd with d = theta - q_c > 0.
     Every result ends with a verdict, "good" or "poor: <reason>"; a poor one
     also prints one "warning: ..." line on stderr (the exit code stays 0).
     """
@@ -289,9 +390,10 @@ def identify(
         model, contact, contact_threshold, detect_changes, online, method, forgetting_time,
         windup, track, plot_dir, svf_cut,
     )  # fmt: skip
-    t, q, tau, columns, data = _read_input(
+    t, q, tau, columns, data, info = _read_input(
         log, time_col, angle_col, torque_col, degrees=degrees, resample=resample
     )
+    task_space = info is not None and info.task_space
 
     from tendonarm.ident.contact_ident import identify_contact
 
@@ -299,8 +401,13 @@ def identify(
         t, q, tau, model=model, method=method, contact=contact,
         contact_threshold=contact_threshold, offset=offset, Tf=forgetting_time, windup=windup,
         svf_cut=svf_cut, detect_changes=detect_changes, online=online or "single-stage",
-        force_filter=force_filter,
+        force_filter=force_filter, surface_known=task_space,
     )  # fmt: skip
+    if info is not None:
+        result.notes[:0] = info.notes
+        moved = _moved_object(log, result) if info.kind == "object" else None
+        if moved is not None:
+            result = dataclasses.replace(result, verdict=moved)
     if data.resampled:
         result.notes.insert(
             0,
@@ -324,15 +431,23 @@ def identify(
             _write_png(base.plot(), plot_dir / f"{stem}_{method}_fit.png")
             if base.residuals is not None:
                 _write_png(base.residuals.plot(), plot_dir / f"{stem}_{method}_residuals.png")
-        _write_png(plot_contact(result, title=stem), plot_dir / f"{stem}_contact.png")
+        units = info.units if info is not None else ("rad", "Nm")
+        _write_png(plot_contact(result, title=stem, units=units), plot_dir / f"{stem}_contact.png")
     if as_json:
         out = result.to_dict()
         out["log"] = str(log)
         out["columns"] = list(columns)
+        out["units"] = {k: u for k, u in _UNITS[task_space].items() if k in out}
         click.echo(json.dumps(out, allow_nan=False))
     else:
         click.echo(f"log         {log} ({data.n_samples} samples, T = {data.T * 1e3:.4g} ms)")
-        click.echo(result.summary())
+        if info is not None:
+            click.echo(
+                f"channels    {columns[1]} [{info.units[0]}], {columns[2]} [{info.units[1]}] "
+                f"({info.kind} contact)"
+            )
+        summary = result.summary()
+        click.echo(_in_task_space(summary) if task_space else summary)
         if track is not None:
             click.echo(f"track       {track}")
         if plot_dir is not None:
