@@ -65,6 +65,7 @@ def plot_contact(
         a1, a2 = ax
         fig = a1.figure
     u_q, u_tau = units
+    what = "force" if u_tau == "N" else "torque"
     seg = result.segmentation
     off = result.torque_offset
     idx = seg.index()
@@ -102,7 +103,7 @@ def plot_contact(
     a1.axvline(0.0, color="k", lw=0.5)
     first = models[0][0].split(" (")[0] if models else ""
     a1.set_xlabel(f"penetration q - q_c [{u_q}]" + (f" (q_c of {first})" if first else ""))
-    a1.set_ylabel(f"torque - sensor offset [{u_tau}]")
+    a1.set_ylabel(f"{what} - sensor offset [{u_tau}]")
     a1.legend(loc="upper left", fontsize="x-small")
     a1.grid(True, alpha=0.3)
     a2.plot(result.t, result.tau - off, color="0.35", lw=0.6, label="measured")
@@ -115,7 +116,7 @@ def plot_contact(
     for k, (s0, s1) in enumerate([] if result.no_contact else seg.times(result.t)):
         a2.axvspan(s0, s1, color="C2", alpha=0.15, lw=0, label="contact" if k == 0 else None)
     a2.set_xlabel("time [s]")
-    a2.set_ylabel(f"torque - sensor offset [{u_tau}]")
+    a2.set_ylabel(f"{what} - sensor offset [{u_tau}]")
     a2.legend(loc="upper right", fontsize="x-small")
     a2.grid(True, alpha=0.3)
     head = f"{title}: " if title else ""
