@@ -148,6 +148,16 @@ def test_identify_finds_the_objects_ke_and_de(runs, name, tol):
     assert "warning" not in err
 
 
+@pytest.mark.parametrize("method", ["rls", "svf-rls"])
+def test_the_recursive_methods_take_the_surface_as_known(runs, method):
+    # over the contact samples, no contact position beside Ke and De (with one, svf-rls gave
+    # Ke 65.1 N/m and q_c 4 mm on the clean run)
+    d, _ = _json(runs["noisy"], "--method", method)
+    assert d["q_c"] is None
+    assert d["Ke"] == pytest.approx(KE_TRUE, rel=0.01)
+    assert d["De"] == pytest.approx(DE_TRUE, rel=0.01)
+
+
 def test_the_text_output_states_newtons_and_metres(runs, tmp_path):
     out = _identify(runs["clean"], "--plot", tmp_path / "figs").stdout
     assert (tmp_path / "figs" / "clean_contact.png").stat().st_size > 10_000

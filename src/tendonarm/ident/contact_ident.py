@@ -535,7 +535,9 @@ def identify_contact(
                 f"intermittent contact: {method} runs over the contact samples with a shared "
                 "contact angle; the bounded least-squares fit is reported beside it"
             )
-            base = _recursive_in_contact(ctx, seg, data, method, Tf, windup, detect_changes)
+            base = _recursive_in_contact(
+                ctx, seg, data, method, Tf, windup, detect_changes, offset=fit_qc
+            )
             if detect_changes:  # back from the contact samples' own time axis
                 idx = seg.index()
                 k = np.rint((np.asarray(base.details.get("changes", [])) - ctx.t[0]) / ctx.T)
@@ -609,12 +611,12 @@ def sensor_filtered(x: Any, T: float, cutoff: float) -> np.ndarray:
     return signal.lfilter(b, a, x, zi=signal.lfilter_zi(b, a) * x[0])[0]
 
 
-def _recursive_in_contact(ctx, seg, data, method, Tf, windup, detect_changes):
+def _recursive_in_contact(ctx, seg, data, method, Tf, windup, detect_changes, offset=True):
     """Today's recursive estimator over the contact samples only (offset-corrected)."""
     idx = seg.index()
     t = ctx.T * np.arange(idx.size) + ctx.t[0]  # contact samples back to back
     return offline.fit_recursive(
-        t, ctx.q[idx], ctx.tau[idx] - seg.torque_offset, method, Tf=Tf, offset=True,
+        t, ctx.q[idx], ctx.tau[idx] - seg.torque_offset, method, Tf=Tf, offset=offset,
         windup=windup, detect_changes=detect_changes,
     )  # fmt: skip
 
