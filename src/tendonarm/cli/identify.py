@@ -140,6 +140,11 @@ def _read_simulate_folder(folder: Path):
     return data.t, sign * data.q, sign * data.tau, (time_col, angle, torque), data, info
 
 
+#: Largest displacement of the object during contact, as a share of the penetration's span,
+#: for which the penetration from the surface's first place still is the contact's own.
+MOVED = 0.01
+
+
 def _moved_object(folder: Path, result):
     """A poor verdict when the object moved during contact by more than MOVED of the
     penetration's span (``object_s`` is in every simulate log of an object), else None."""
@@ -165,14 +170,9 @@ def _moved_object(folder: Path, result):
     )
     warning = (
         "identify a movable object only while it stays put (environment.object_mass and "
-        f"object_damping large), or from the true penetration ({reason})"
+        f"object_damping large) ({reason})"
     )
     return Verdict(f"poor: {reason}", warning, [reason, *result.verdict.reasons])
-
-
-#: Largest displacement of the object during contact, as a share of the penetration's span,
-#: for which the penetration from the surface's first place still is the contact's own.
-MOVED = 0.01
 
 
 def _check_options(
