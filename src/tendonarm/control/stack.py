@@ -308,7 +308,16 @@ def reference_contact_torque(C, qd, dqd, q, Ke, De, F_int, out, sn, cn, Jw):
 
 @jit_hot_inline
 def task_penetration(C, q):
-    """Penetration [m] of the end point at ``q`` (N,) into the controller's surface ``C.wall``."""
+    """Penetration [m] of the end point at ``q`` (N,) into the controller's surface ``C.wall``.
+
+    At the measured angles it is the task-space RLS's regressor and the logged
+    ``penetration``. ``C.wall`` is where the surface started: against a movable
+    object (environment kind ``"object"``) this is the true penetration plus the
+    object's displacement ``object_s``, so Ke and De identified from it are the
+    contact's own only while the object stays put (the thesis's 1e6 kg object
+    moves 4e-6 m under 2 N against a penetration of 0.035 m; ``tendonarm
+    identify`` judges a folder poor when it moved more than 1 % of the span).
+    """
     px = 0.0
     py = 0.0
     phi = 0.0
