@@ -497,11 +497,7 @@ def identify_contact(
         measured one carry the same lag (:func:`sensor_filtered`); None: the
         torque is taken as unfiltered.
     surface_known : bool
-        ``q`` is the penetration [m] into a surface whose place is known (the
-        ``penetration`` channel of a Cartesian object) and ``tau`` the normal
-        force [N]: Kelvin-Voigt fits no contact position unless ``offset``, and
-        in intermittent contact the penetration rate is smoothed at the bandwidth
-        that explains the force best (:func:`_known_surface_rate`).
+        q is a penetration [m] into a known surface, tau a force [N]: :func:`_known_surface_rate`.
 
     Returns
     -------
@@ -535,9 +531,8 @@ def identify_contact(
                 f"intermittent contact: {method} runs over the contact samples with a shared "
                 "contact angle; the bounded least-squares fit is reported beside it"
             )
-            base = _recursive_in_contact(
-                ctx, seg, data, method, Tf, windup, detect_changes, offset=fit_qc
-            )
+            base = _recursive_in_contact(ctx, seg, data, method, Tf, windup, detect_changes,
+                                         fit_qc)  # fmt: skip
             if detect_changes:  # back from the contact samples' own time axis
                 idx = seg.index()
                 k = np.rint((np.asarray(base.details.get("changes", [])) - ctx.t[0]) / ctx.T)
@@ -623,6 +618,13 @@ def _recursive_in_contact(ctx, seg, data, method, Tf, windup, detect_changes, of
 
 def _known_surface_rate(ctx, seg) -> str:
     """Smooth ``ctx``'s rate at the bandwidth whose Kelvin-Voigt fit explains the force best.
+
+    For ``identify_contact(surface_known=True)``: ``q`` is the penetration [m]
+    into a surface whose place is known (the ``penetration`` channel of a
+    Cartesian object) and ``tau`` the normal force [N]. Kelvin-Voigt then fits
+    no contact position unless ``offset`` (nor does the recursive fit over the
+    contacts), the segmentation skips its friction checks (an approach, then a
+    press, moves one way), and in intermittent contact the rate is smoothed here.
 
     A penetration measured from a known surface has no contact position to fit,
     and the least-squares Ke, De hardly depend on the rate's smoothing, but its
