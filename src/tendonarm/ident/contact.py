@@ -39,7 +39,9 @@ over after the start-up zeroing) must be removed first.
    is 70 % of the free-motion samples below the median angle in contact. The same
    holds when the joint moves mostly one way outside the contacts (the mean sign
    of its velocity there exceeds 0.75 in magnitude): free motion goes out and
-   back, whereas a friction force changes with the direction of motion.
+   back, whereas a friction force changes with the direction of motion. With
+   ``surface_known`` (a Cartesian object's penetration, where an approach and a
+   press move one way) these two checks are not made.
 5. **Onsets.** A contact is *confirmed* above ``threshold_on`` but *begins* where
    the torque last rose above ``threshold_off`` (both ends of a contact at the
    same level): the loading ramp, which shows where the surface is, belongs to the
@@ -295,9 +297,7 @@ def segment_contacts(
     min_duration : float
         Shortest contact kept [s].
     surface_known : bool
-        ``q`` is the penetration into a surface whose place is known (a Cartesian
-        object's): the free motion may go one way (an approach, then a press), and
-        the angle checks of step 4 that tell friction from contact are not made.
+        q is a penetration into a known surface: no friction checks (step 4).
 
     Returns
     -------
