@@ -478,9 +478,9 @@ def identify_contact(
     contact : {"auto", "all"}
     contact_threshold : float, optional
         Hysteresis threshold on the offset-corrected torque [Nm].
-    offset : bool
-        Estimate q_c for a Kelvin-Voigt log in continuous contact (intermittent
-        contact and Hunt-Crossley always estimate it).
+    offset, surface_known : bool
+        Estimate q_c in continuous Kelvin-Voigt contact (intermittent contact and Hunt-Crossley
+        always do); q is a penetration [m] into a known surface: :func:`_known_surface_rate`.
     Tf, windup : see :func:`~tendonarm.ident.offline.fit_recursive`.
     svf_cut : float, optional
         SVF bandwidth [rad/s] of today's estimators.
@@ -496,8 +496,6 @@ def identify_contact(
         same filter before anything is fitted, so that the model's torque and the
         measured one carry the same lag (:func:`sensor_filtered`); None: the
         torque is taken as unfiltered.
-    surface_known : bool
-        q is a penetration [m] into a known surface, tau a force [N]: :func:`_known_surface_rate`.
 
     Returns
     -------
@@ -531,8 +529,7 @@ def identify_contact(
                 f"intermittent contact: {method} runs over the contact samples with a shared "
                 "contact angle; the bounded least-squares fit is reported beside it"
             )
-            base = _recursive_in_contact(ctx, seg, data, method, Tf, windup, detect_changes,
-                                         fit_qc)  # fmt: skip
+            base = _recursive_in_contact(ctx, seg, method, Tf, windup, detect_changes, fit_qc)
             if detect_changes:  # back from the contact samples' own time axis
                 idx = seg.index()
                 k = np.rint((np.asarray(base.details.get("changes", [])) - ctx.t[0]) / ctx.T)
@@ -606,7 +603,7 @@ def sensor_filtered(x: Any, T: float, cutoff: float) -> np.ndarray:
     return signal.lfilter(b, a, x, zi=signal.lfilter_zi(b, a) * x[0])[0]
 
 
-def _recursive_in_contact(ctx, seg, data, method, Tf, windup, detect_changes, offset=True):
+def _recursive_in_contact(ctx, seg, method, Tf, windup, detect_changes, offset=True):
     """Today's recursive estimator over the contact samples only (offset-corrected)."""
     idx = seg.index()
     t = ctx.T * np.arange(idx.size) + ctx.t[0]  # contact samples back to back
