@@ -39,7 +39,9 @@ over after the start-up zeroing) must be removed first.
    is 70 % of the free-motion samples below the median angle in contact. The same
    holds when the joint moves mostly one way outside the contacts (the mean sign
    of its velocity there exceeds 0.75 in magnitude): free motion goes out and
-   back, whereas a friction force changes with the direction of motion.
+   back, whereas a friction force changes with the direction of motion. With
+   ``surface_known`` (a Cartesian object's penetration, where an approach and a
+   press move one way) these two checks are not made.
 5. **Onsets.** A contact is *confirmed* above ``threshold_on`` but *begins* where
    the torque last rose above ``threshold_off`` (both ends of a contact at the
    same level): the loading ramp, which shows where the surface is, belongs to the
@@ -274,6 +276,7 @@ def segment_contacts(
     mode: str = "auto",
     threshold: float | None = None,
     min_duration: float = 0.02,
+    surface_known: bool = False,
 ) -> ContactSegmentation:
     """Contact intervals and sensor offset of a log (module docstring).
 
@@ -293,6 +296,8 @@ def segment_contacts(
         standard deviations. ``threshold_off`` is 0.15 of it.
     min_duration : float
         Shortest contact kept [s].
+    surface_known : bool
+        q is a penetration into a known surface: no friction checks (step 4).
 
     Returns
     -------
@@ -357,7 +362,7 @@ def segment_contacts(
             new[a:b] = True
         if np.count_nonzero(~new) < n_min:
             return whole(["continuous contact: the torque never returns to its free level"])
-        why = _not_separated_by_the_angle(q, new, direction)
+        why = None if surface_known else _not_separated_by_the_angle(q, new, direction)
         if why is not None:
             return whole([f"continuous contact: {why}"])
         converged = np.array_equal(new, mask)
