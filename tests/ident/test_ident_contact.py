@@ -81,7 +81,7 @@ def test_a_preloaded_spring_left_for_a_moment_is_segmented(seed):
     engaged = q > q_s
     tau = 0.02 + np.where(engaged, Ke * (q - q_c) + De * dq, 0.0)
     tau += 2e-3 * rng.standard_normal(t.size)
-    share, _ = _free_motion(q, tau)
+    share, _, _ = _free_motion(q, tau)
     assert share is not None and share < 0.10
     res = identify_contact(t, q, tau, model="kv")
     seg = res.segmentation

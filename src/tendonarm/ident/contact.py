@@ -190,28 +190,35 @@ def _spread(x: np.ndarray) -> float:
     return float(hi - lo)
 
 
-def _free_motion(q: np.ndarray, tau: np.ndarray) -> tuple[float | None, str]:
-    """The share of the lowest torques that is free motion, or None and why not (step 1)."""
+def _free_motion(q: np.ndarray, tau: np.ndarray) -> tuple[float | None, np.ndarray | None, str]:
+    """The share of the lowest torques that is free motion and their mask, or None, None
+    and why not (step 1)."""
+    # what the candidates are measured against: the angle range, the upper half's slope
+    span = _spread(q)
+    hi = tau >= np.quantile(tau, 0.5)
+    s_hi = _slope(q[hi], tau[hi])
     first_why = ""
     for share in _FREE_QUANTILES:
-        why = _not_free(q, tau, tau <= np.quantile(tau, share))
+        lo = tau <= np.quantile(tau, share)
+        why = _not_free(q, tau, lo, span, s_hi)
         if not why:
-            return share, ""
+            return share, lo, ""
         first_why = first_why or why
-    return None, first_why
+    return None, None, first_why
 
 
-def _not_free(q: np.ndarray, tau: np.ndarray, lo: np.ndarray) -> str:
-    """Why the samples ``lo`` are not free motion ("" when they are)."""
-    hi = tau >= np.quantile(tau, 0.5)
-    span = _spread(q)
+def _not_free(q: np.ndarray, tau: np.ndarray, lo: np.ndarray, span: float, s_hi: float) -> str:
+    """Why the samples ``lo`` are not free motion ("" when they are).
+
+    ``span``: the angle range (:func:`_spread`); ``s_hi``: the torque's slope against
+    the angle over the upper half of the torques.
+    """
     share = _spread(q[lo]) / span if span > 0 else 0.0
     if share < _FREE_ANGLE_SHARE:
         return (
             f"the lowest torques occur over {100 * share:.0f} % of the angle range only "
             "(no free motion)"
         )
-    s_hi = _slope(q[hi], tau[hi])
     ratio = _slope(q[lo], tau[lo]) / s_hi if s_hi != 0 else math.inf
     if not abs(ratio) < _FREE_SLOPE_RATIO:
         return f"even the lowest torques follow the angle (slope {ratio:.2f} of the contact's)"
@@ -323,8 +330,8 @@ def segment_contacts(
 
     if mode == "all":
         return whole([])
-    free, why = _free_motion(q, tau)
-    if free is None:
+    _, lo, why = _free_motion(q, tau)
+    if lo is None:
         if threshold is not None:
             raise TendonarmError(
                 f"--contact-threshold {threshold:g} Nm: the log has no free motion to "
@@ -336,7 +343,6 @@ def segment_contacts(
     w = max(1, n_min // 2)  # direction of motion over +-10 ms (the encoder steps)
     direction = np.zeros(n)
     direction[w:-w] = np.sign(q[2 * w :] - q[: -2 * w])
-    lo = tau <= np.quantile(tau, free)
     offset = float(np.median(tau[lo]))
     sigma = 1.4826 * float(np.median(np.abs(tau[lo] - offset)))
     mask = np.zeros(n, dtype=bool)
