@@ -595,12 +595,12 @@ def _hc_solve(data, theta0, lower, upper, mask):
 
 def _hc_start(data: ContactData, kv: ContactModelFit | None, n0: float) -> np.ndarray:
     """k and lambda by linear least squares for a given n and contact angles."""
+    lowest = np.array([data.q[data.sid == i].min() for i in range(data.n_seg)])
     if kv is not None and kv.params["Ke"] > 0 and all(math.isfinite(v) for v in kv.q_c_segments):
         qc = np.array(kv.q_c_segments)
     else:
-        qc = np.array([data.q[data.sid == i].min() for i in range(data.n_seg)])
+        qc = lowest
     # a start strictly below every contact sample, so that every sample has delta > 0
-    lowest = np.array([data.q[data.sid == i].min() for i in range(data.n_seg)])
     span = max(float(np.ptp(data.q)), 1e-9)
     qc = np.minimum(qc, lowest - 0.02 * span)
     d = np.maximum(data.q - qc[data.sid], 1e-12)

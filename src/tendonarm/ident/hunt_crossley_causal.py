@@ -73,13 +73,12 @@ import numpy as np
 
 from tendonarm._jit import jit, jit_inline
 from tendonarm.errors import NumericalError, TendonarmError
+from tendonarm.ident.contact import _OFF_SHARE, _ON_SIGMAS  # the segmentation's thresholds
 from tendonarm.ident.hunt_crossley_online import ONLINE_METHODS, _two_stage_step
 from tendonarm.ident.recursive import forgetting_factor
 
 __all__ = ["CausalHuntCrossley", "hunt_crossley_causal"]
 
-_ON_SIGMAS = 6.0  # as the segmentation (ident/contact.py)
-_OFF_SHARE = 0.15
 _PRIOR_STD = (3.0, 1.0, 1.0, 3e-3)  # ln k, n, lambda/k [s/rad], contact angle [rad]
 _TRACK_COLUMNS = ("k", "n", "lambda", "q_c", "torque_offset", "state")
 
