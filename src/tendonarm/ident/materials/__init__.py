@@ -1,0 +1,16 @@
+"""Identify a material, not a run: hysteretic contact laws fitted to one or several trials.
+
+- :mod:`.models`: the laws (a standard linear solid; Hunt-Crossley with a separate
+  unloading law), their physical bounds and references;
+- :mod:`.fit`: :func:`fit_material`, the bounded fit of one law with per-segment
+  surface angles, sandwich intervals and the list of what is not determined;
+- :mod:`.intervals`: the sandwich covariance for coloured residuals;
+- :mod:`.joint`: :func:`fit_runs`, several trials of one material fitted together,
+  leave-one-run-out spread and a consistency test;
+- :mod:`.synthetic`: seeded logs of each law with the TU/e lever's noise.
+"""
+
+from tendonarm.ident.materials.fit import MaterialFit, fit_material
+from tendonarm.ident.materials.models import MATERIAL_MODELS, material_force, stiffness_at
+
+__all__ = ["MATERIAL_MODELS", "MaterialFit", "fit_material", "material_force", "stiffness_at"]

@@ -1,0 +1,382 @@
+"""Bounded fit of a hysteretic contact law, with intervals that hold for coloured residuals.
+
+:func:`fit_material` fits one law of :data:`~tendonarm.ident.materials.models.MATERIAL_MODELS`
+to the in-contact samples (:class:`~tendonarm.ident.contact_models.ContactData`):
+the material parameters are shared by every segment, each segment has its own
+surface angle ``q_c_i`` (a foam does not recover its surface between touches).
+Bounded non-linear least squares (:func:`scipy.optimize.least_squares`, trust
+region reflective) from each of the law's starting points; the force being given
+by the measured motion, this is also the output-error fit.
+
+The Jacobian is by forward differences, the surface angles perturbed all at once
+(each moves only its own segment's force), so it costs ``P + 1`` force
+evaluations for ``P`` material parameters.
+
+What is reported is what the data determine (:attr:`MaterialFit.undetermined`):
+a parameter at a physical bound, one whose relative standard deviation
+(sandwich) exceeds :data:`~tendonarm.ident.contact_models.ILL_POSED_RELATIVE_STD`,
+and the pairs whose correlation exceeds
+:data:`~tendonarm.ident.contact_models.ILL_POSED_CORRELATION`. The combination
+that stays determined when k and n trade off is the secant stiffness at a stated
+penetration (:meth:`MaterialFit.stiffness`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tendonarm.errors import TendonarmError
+from tendonarm.ident.contact_models import (
+    ILL_POSED_CORRELATION,
+    ILL_POSED_RELATIVE_STD,
+    ContactData,
+    fit_kelvin_voigt,
+)
+from tendonarm.ident.materials.intervals import (
+    normal_intervals,
+    sandwich_covariance,
+    white_covariance,
+)
+from tendonarm.ident.materials.models import (
+    MATERIAL_MODELS,
+    segment_slices,
+    stiffness_at,
+)
+from tendonarm.ident.result import nrmse_fit
+
+__all__ = ["MaterialFit", "fit_material", "prediction_jacobian"]
+
+#: Confidence level of the reported intervals.
+LEVEL = 0.95
+
+
+@dataclass(frozen=True, eq=False)
+class MaterialFit:
+    """A hysteretic law fitted to contact segments.
+
+    Attributes
+    ----------
+    model : str
+        "sls" or "hcu".
+    params : dict
+        Material parameters by name (units in ``MATERIAL_MODELS[model].units``).
+    stds_white : dict
+        Standard deviations assuming white residuals (today's ±).
+    stds : dict
+        Sandwich standard deviations (coloured residuals), the ones intervals use.
+    intervals : dict
+        name -> [low, high], 95 %, from ``stds``, clipped to the physical bounds.
+    interval_method : str
+        How ``intervals`` were made.
+    correlation : dict
+        "a/b" -> correlation of two material parameters (sandwich).
+    undetermined : list of str
+        Parameters (or pairs "a/b") the data do not determine, each with why.
+    q_c_segments : list of float
+        Surface angle of each segment [rad].
+    fit_percent : float
+        NRMSE fit of the in-contact torque [%].
+    rss : float
+        Residual sum of squares [Nm^2].
+    n_obs : int
+    yhat : ndarray, shape (M,)
+        Predicted torque [Nm].
+    theta : ndarray, shape (P + S,)
+        Material parameters then surface angles.
+    cov : ndarray, shape (P + S, P + S)
+        Sandwich covariance of ``theta``.
+    block : int
+        Block length of the sandwich [samples].
+    notes : list of str
+    """
+
+    model: str
+    params: dict
+    stds_white: dict
+    stds: dict
+    intervals: dict
+    interval_method: str
+    correlation: dict
+    undetermined: list
+    q_c_segments: list
+    fit_percent: float
+    rss: float
+    n_obs: int
+    yhat: np.ndarray = field(repr=False)
+    theta: np.ndarray = field(repr=False)
+    cov: np.ndarray = field(repr=False)
+    block: int = 0
+    notes: list = field(default_factory=list)
+
+    @property
+    def rms(self) -> float:
+        """RMS of the residual [Nm]."""
+        return math.sqrt(self.rss / max(self.n_obs, 1))
+
+    def stiffness(self, delta: float) -> tuple[float, float]:
+        """Secant stiffness of the loading branch at a penetration, and its sandwich sd.
+
+        Parameters
+        ----------
+        delta : float
+            Penetration [rad], > 0.
+
+        Returns
+        -------
+        (value, std) : tuple of float
+            [Nm/rad] (:func:`~tendonarm.ident.materials.models.stiffness_at`).
+        """
+        spec = MATERIAL_MODELS[self.model]
+        p = spec.n_params
+        base = stiffness_at(self.model, self.params, delta)
+        grad = np.zeros(p)
+        for i, name in enumerate(spec.names):
+            h = 1e-6 * max(abs(self.params[name]), 1e-6)
+            moved = dict(self.params, **{name: self.params[name] + h})
+            grad[i] = (stiffness_at(self.model, moved, delta) - base) / h
+        C = self.cov[:p, :p]
+        var = float(grad @ C @ grad) if np.all(np.isfinite(C)) else math.inf
+        return base, math.sqrt(max(var, 0.0))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (parameters, both standard deviations, intervals, undetermined)."""
+        return {
+            "model": self.model,
+            **{k: float(v) for k, v in self.params.items()},
+            **{f"{k}_std": _finite(v) for k, v in self.stds.items()},
+            "stds_white": {k: _finite(v) for k, v in self.stds_white.items()},
+            "intervals": {k: [_finite(a), _finite(b)] for k, (a, b) in self.intervals.items()},
+            "interval_method": self.interval_method,
+            "undetermined": list(self.undetermined),
+            "correlation": {k: _finite(v) for k, v in self.correlation.items()},
+            "q_c_segments": [float(v) for v in self.q_c_segments],
+            "fit_percent": float(self.fit_percent),
+        }
+
+
+def _finite(v: float) -> float | None:
+    return float(v) if v is not None and math.isfinite(v) else None
+
+
+def _predict(spec, theta, data, segments, T):
+    p = spec.n_params
+    qc = theta[p:]
+    delta = data.q - qc[data.sid]
+    return np.maximum(spec.force(tuple(theta[:p]), delta, data.dq, segments, T), 0.0)
+
+
+def prediction_jacobian(spec, theta, data: ContactData, segments, T, base=None) -> np.ndarray:
+    """Forward-difference Jacobian of the predicted torque, shape (M, P + S).
+
+    Parameters
+    ----------
+    spec : MaterialModel
+    theta : ndarray, shape (P + S,)
+        Material parameters, then one surface angle per segment [rad].
+    data : ContactData
+    segments : list of slice
+        The segments' sample ranges in ``data``.
+    T : float
+        Sample time [s].
+    base : ndarray, shape (M,), optional
+        The prediction at ``theta`` (computed when not given).
+
+    Returns
+    -------
+    ndarray, shape (M, P + S)
+    """
+    p = spec.n_params
+    base = _predict(spec, theta, data, segments, T) if base is None else base
+    J = np.zeros((data.y.size, theta.size))
+    for i in range(p):
+        h = 1e-6 * max(abs(theta[i]), 1e-3)
+        moved = theta.copy()
+        moved[i] += h
+        J[:, i] = (_predict(spec, moved, data, segments, T) - base) / h
+    h = 1e-7
+    moved = theta.copy()
+    moved[p:] += h  # each surface angle moves its own segment only
+    J[np.arange(data.y.size), p + data.sid] = (_predict(spec, moved, data, segments, T) - base) / h
+    return J
+
+
+@dataclass
+class _Solution:
+    x: np.ndarray
+    cost: float
+    success: bool
+    message: str
+
+
+def _solve(spec, data, theta0, lower, upper, segments, T, max_iter=200):
+    """Bounded Levenberg-Marquardt on the normal equations.
+
+    Not :func:`scipy.optimize.least_squares`: its trust-region step takes an SVD of the
+    (M, P + S) Jacobian, which wakes the threaded BLAS; measured on a loaded 2-core
+    machine, 0.32 s per SVD, 97 % of a 31 s fit. Here ``J^T J`` is an einsum and the
+    solve (P + S) square (the reason of ``contact_models``' own bounded LM).
+    """
+    x = np.clip(theta0, lower, upper)
+    yhat = _predict(spec, x, data, segments, T)
+    r = yhat - data.y
+    cost = 0.5 * float(np.einsum("i,i->", r, r))
+    mu = 1e-3
+    for _ in range(max_iter):
+        J = prediction_jacobian(spec, x, data, segments, T, base=yhat)
+        A = np.einsum("ij,ik->jk", J, J)
+        g = np.einsum("ij,i->j", J, r)
+        dA = np.diag(A).copy()
+        dA[dA <= 0] = 1.0
+        free = ~(((x <= lower) & (g > 0)) | ((x >= upper) & (g < 0)))
+        improved = False
+        while mu < 1e12:
+            step = np.zeros_like(x)
+            try:
+                step[free] = np.linalg.solve(
+                    A[np.ix_(free, free)] + mu * np.diag(dA[free]), -g[free]
+                )
+            except np.linalg.LinAlgError:
+                mu *= 10.0
+                continue
+            x_new = np.clip(x + step, lower, upper)
+            y_new = _predict(spec, x_new, data, segments, T)
+            r_new = y_new - data.y
+            cost_new = 0.5 * float(np.einsum("i,i->", r_new, r_new))
+            if math.isfinite(cost_new) and cost_new < cost:
+                done = cost - cost_new <= 1e-10 * cost or np.all(
+                    np.abs(x_new - x) <= 1e-9 * (np.abs(x) + 1e-9)
+                )
+                x, yhat, r, cost, improved = x_new, y_new, r_new, cost_new, True
+                mu = max(mu / 3.0, 1e-12)
+                break
+            mu *= 4.0
+        if not improved:
+            return _Solution(x, cost, True, "no further decrease")
+        if done:
+            return _Solution(x, cost, True, "converged")
+    return _Solution(x, cost, False, f"{max_iter} iterations without converging")
+
+
+def _start_angles(data: ContactData) -> np.ndarray:
+    kv = fit_kelvin_voigt(data)
+    qc = np.asarray(kv.q_c_segments, float)
+    lowest = np.array([data.q[data.sid == i].min() for i in range(data.n_seg)])
+    return np.where(np.isfinite(qc), qc, lowest)
+
+
+def _undetermined(spec, theta, stds, corr, lower, upper) -> list[str]:
+    out = []
+    for i, name in enumerate(spec.names):
+        v, s = theta[i], stds[name]
+        if abs(v - lower[i]) <= 1e-6 * max(1.0, abs(lower[i])) or (
+            math.isfinite(upper[i]) and abs(v - upper[i]) <= 1e-6 * max(1.0, abs(upper[i]))
+        ):
+            bound = lower[i] if abs(v - lower[i]) <= abs(v - upper[i]) else upper[i]
+            out.append(f"{name}: at its bound {bound:g}")
+        elif not math.isfinite(s):
+            out.append(f"{name}: not determined (singular information matrix)")
+        elif s > ILL_POSED_RELATIVE_STD * abs(v):
+            out.append(f"{name}: not determined ({v:.4g} +- {s:.3g}, sandwich)")
+    for key, c in corr.items():
+        if math.isfinite(c) and abs(c) > ILL_POSED_CORRELATION:
+            out.append(f"{key}: not separable (correlation {c:+.5f})")
+    return out
+
+
+def fit_material(
+    data: ContactData,
+    model: str,
+    *,
+    T: float | None = None,
+    starts: tuple | None = None,
+    q_c0: Any = None,
+    fixed: dict | None = None,
+) -> MaterialFit:
+    """Fit a hysteretic contact law to contact segments (module docstring).
+
+    Parameters
+    ----------
+    data : ContactData
+        In-contact samples (angle [rad], rate [rad/s], offset-corrected torque [Nm]).
+    model : {"sls", "hcu"}
+    T : float, optional
+        Sample time [s]; default the median step of ``data.t``.
+    starts : tuple of tuple of float, optional
+        Starting material parameters (default the law's own).
+    q_c0 : array_like, shape (S,), optional
+        Starting surface angles [rad] (default a Kelvin-Voigt fit's).
+    fixed : dict, optional
+        Material parameters held (only the surface angles are fitted: a held-out
+        evaluation).
+
+    Returns
+    -------
+    MaterialFit
+
+    Raises
+    ------
+    TendonarmError
+        For an unknown model.
+    """
+    if model not in MATERIAL_MODELS:
+        raise TendonarmError(
+            f"material model must be one of {', '.join(MATERIAL_MODELS)}, got {model!r}"
+        )
+    spec = MATERIAL_MODELS[model]
+    p, S = spec.n_params, data.n_seg
+    T = float(np.median(np.diff(data.t))) if T is None else float(T)
+    segments = segment_slices(np.asarray(data.sid))
+    qc0 = _start_angles(data) if q_c0 is None else np.asarray(q_c0, float)
+    lower = np.concatenate((spec.lower, np.full(S, -np.inf)))
+    upper = np.concatenate((spec.upper, np.full(S, np.inf)))
+    if fixed is not None:
+        held = np.array([float(fixed[n]) for n in spec.names])
+        lower[:p] = upper[:p] = held
+        lower[:p] -= 1e-12 * np.maximum(np.abs(held), 1.0)
+        upper[:p] += 1e-12 * np.maximum(np.abs(held), 1.0)
+        starts = (tuple(held),)
+    best = None
+    for start in starts or spec.starts:
+        sol = _solve(spec, data, np.concatenate((start, qc0)), lower, upper, segments, T)
+        if best is None or sol.cost < best.cost:
+            best = sol
+    theta = best.x
+    yhat = _predict(spec, theta, data, segments, T)
+    e = data.y - yhat
+    J = prediction_jacobian(spec, theta, data, segments, T, base=yhat)
+    cols = slice(p, None) if fixed is not None else slice(None)
+    cov = np.full((theta.size, theta.size), 0.0)
+    sub, block = sandwich_covariance(J[:, cols], e, data.sid)
+    cov[cols, cols] = sub
+    white = np.zeros_like(cov)
+    white[cols, cols] = white_covariance(J[:, cols], e)
+    params = {n: float(theta[i]) for i, n in enumerate(spec.names)}
+
+    def sd(C, i):
+        return math.sqrt(C[i, i]) if np.isfinite(C[i, i]) and C[i, i] >= 0 else math.inf
+
+    stds = {n: sd(cov, i) for i, n in enumerate(spec.names)}
+    stds_white = {n: sd(white, i) for i, n in enumerate(spec.names)}
+    corr = {}
+    for i in range(p):
+        for j in range(i + 1, p):
+            den = stds[spec.names[i]] * stds[spec.names[j]]
+            ok = math.isfinite(den) and den > 0
+            corr[f"{spec.names[i]}/{spec.names[j]}"] = float(cov[i, j] / den) if ok else math.nan
+    intervals = normal_intervals(params, stds, LEVEL)
+    for i, n in enumerate(spec.names):
+        intervals[n] = [max(intervals[n][0], spec.lower[i]), min(intervals[n][1], spec.upper[i])]
+    undetermined = (
+        [] if fixed is not None else _undetermined(spec, theta, stds, corr, lower, upper)
+    )
+    notes = [] if best.success else [f"the optimizer stopped: {best.message}"]
+    return MaterialFit(
+        model, params, stds_white, stds, intervals,
+        "sandwich",
+        corr, undetermined, [float(v) for v in theta[p:]], nrmse_fit(data.y, yhat),
+        float(np.einsum("i,i->", e, e)), int(data.y.size), yhat, theta, cov, block, notes,
+    )  # fmt: skip

@@ -1,0 +1,181 @@
+"""Confidence intervals that hold when the residuals are coloured.
+
+A fit's usual standard deviations, ``sigma^2 (J^T J)^-1``, assume white
+residuals. A force sensor behind a 40 Hz low-pass (the TU/e lever), or a model
+error that lasts a whole press, leaves residuals correlated over tens to
+hundreds of samples; the usual ± is then too narrow by about the square root of
+their correlation time in samples.
+
+- :func:`sandwich_covariance`: the sandwich (Huber 1967, White 1980)
+  ``A^-1 B A^-1`` with ``A = J^T J`` and ``B`` the covariance of the score
+  ``sum_t J_t e_t`` estimated from sums over blocks of consecutive samples
+  inside each contact segment (the batch-means form of a HAC estimator,
+  Newey & West 1987; blocks are a few correlation times long, so that blocks
+  are nearly independent).
+- :func:`correlation_time`: the residual's integrated correlation time in
+  samples, which sets the block length.
+- :func:`normal_intervals`: ``value ± z sd`` with z for a stated confidence.
+
+The segment bootstrap (whole contacts resampled with replacement, refitted) is
+:func:`tendonarm.ident.materials.fit.bootstrap_intervals`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = ["correlation_time", "normal_intervals", "sandwich_covariance", "white_covariance"]
+
+
+def correlation_time(e: Any, sid: Any, max_lag: int = 2000) -> float:
+    """Integrated correlation time of a residual [samples], ``1 + 2 sum rho_l``.
+
+    The sum runs to the first lag whose autocorrelation is below 0.05; the
+    autocorrelation is taken within segments only.
+
+    Parameters
+    ----------
+    e : array_like, shape (M,)
+        Residual.
+    sid : array_like of int, shape (M,)
+        Segment number of each sample.
+    max_lag : int
+        Longest lag looked at [samples].
+
+    Returns
+    -------
+    float
+        >= 1.
+    """
+    e = np.asarray(e, float)
+    sid = np.asarray(sid)
+    e = e - np.mean(e)
+    var = float(np.einsum("i,i->", e, e)) / max(e.size, 1)
+    if var <= 0:
+        return 1.0
+    total = 1.0
+    for lag in range(1, min(max_lag, e.size // 4)):
+        same = sid[lag:] == sid[:-lag]
+        if not np.any(same):
+            break
+        rho = float(np.einsum("i,i->", e[lag:][same], e[:-lag][same])) / (
+            np.count_nonzero(same) * var
+        )
+        if rho < 0.05:
+            break
+        total += 2.0 * rho
+    return total
+
+
+def _blocks(sid: np.ndarray, length: int) -> np.ndarray:
+    """Block number of each sample: runs of ``length`` samples inside each segment."""
+    start = np.concatenate(([True], sid[1:] != sid[:-1]))
+    first = np.maximum.accumulate(np.where(start, np.arange(sid.size), 0))
+    within = np.arange(sid.size) - first
+    key = sid.astype(np.int64) * (sid.size + 1) + within // max(length, 1)
+    return np.unique(key, return_inverse=True)[1]
+
+
+def _inverse(A: np.ndarray) -> np.ndarray:
+    scale = np.sqrt(np.abs(np.diag(A)))
+    scale[scale == 0] = 1.0
+    As = A / np.outer(scale, scale)
+    if np.linalg.cond(As) > 1e14:
+        return np.full(A.shape, np.inf)
+    return np.linalg.inv(As) / np.outer(scale, scale)
+
+
+def white_covariance(J: Any, e: Any) -> np.ndarray:
+    """The usual ``sigma^2 (J^T J)^-1`` (white residuals), shape (P, P).
+
+    Parameters
+    ----------
+    J : array_like, shape (M, P)
+        Jacobian of the prediction with respect to the parameters.
+    e : array_like, shape (M,)
+        Residual.
+
+    Returns
+    -------
+    ndarray, shape (P, P)
+        inf where ``J^T J`` is singular.
+    """
+    J = np.asarray(J, float)
+    e = np.asarray(e, float)
+    m, p = J.shape
+    rss = float(np.einsum("i,i->", e, e))
+    return rss / max(m - p, 1) * _inverse(np.einsum("ij,ik->jk", J, J))
+
+
+def sandwich_covariance(
+    J: Any, e: Any, sid: Any, block: int | None = None
+) -> tuple[np.ndarray, int]:
+    """Sandwich covariance of least-squares parameters with block-summed scores.
+
+    Parameters
+    ----------
+    J : array_like, shape (M, P)
+        Jacobian of the prediction with respect to the parameters.
+    e : array_like, shape (M,)
+        Residual.
+    sid : array_like of int, shape (M,)
+        Segment number of each sample (blocks never straddle two segments).
+    block : int, optional
+        Block length [samples]; default ``4 x`` :func:`correlation_time`, at
+        least 10, at most half the shortest segment.
+
+    Returns
+    -------
+    cov : ndarray, shape (P, P)
+        inf where ``J^T J`` is singular.
+    block : int
+        The block length used [samples].
+    """
+    J = np.asarray(J, float)
+    e = np.asarray(e, float)
+    sid = np.asarray(sid, np.int64)
+    m, p = J.shape
+    if block is None:
+        shortest = int(np.min(np.bincount(sid)[np.unique(sid)]))
+        block = int(
+            min(max(10, math.ceil(4.0 * correlation_time(e, sid))), max(shortest // 2, 10))
+        )
+    b = _blocks(sid, block)
+    g = J * e[:, None]
+    G = np.zeros((int(b.max()) + 1, p))
+    np.add.at(G, b, g)
+    n_blocks = G.shape[0]
+    meat = np.einsum("ij,ik->jk", G, G) * n_blocks / max(n_blocks - p, 1)
+    Ainv = _inverse(np.einsum("ij,ik->jk", J, J))
+    if not np.all(np.isfinite(Ainv)):
+        return Ainv, block
+    return Ainv @ meat @ Ainv, block
+
+
+def normal_intervals(values: dict, stds: dict, level: float = 0.95) -> dict:
+    """``{name: [value - z sd, value + z sd]}`` for a two-sided normal interval.
+
+    Parameters
+    ----------
+    values, stds : dict
+        Parameter values and standard deviations by name.
+    level : float
+        Confidence level, in (0, 1).
+
+    Returns
+    -------
+    dict
+        name -> [low, high] (infinite where the sd is).
+    """
+    from scipy.stats import norm
+
+    z = float(norm.ppf(0.5 + level / 2.0))
+    out = {}
+    for name, v in values.items():
+        s = stds.get(name, math.inf)
+        s = s if s is not None and math.isfinite(s) else math.inf
+        out[name] = [v - z * s, v + z * s]
+    return out

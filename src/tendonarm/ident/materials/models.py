@@ -1,0 +1,212 @@
+"""Hysteretic contact laws: a standard linear solid and Hunt-Crossley with its own unloading.
+
+Both act on the penetration ``delta = q - q_c_i`` of a contact segment ``i``
+(``q_c_i`` its surface angle, as in :mod:`tendonarm.ident.contact_models`) and
+push only: the force is clipped at zero (the lever leaves a foam that recovers
+more slowly than it retracts).
+
+**Standard linear solid** (Zener 1948; the "SLS" of Fung, *Biomechanics*, 1993,
+section 2.11): a spring ``k`` in parallel with a Maxwell arm, a spring ``k_m`` in
+series with a dashpot, relaxing with the time constant ``tau_r``::
+
+    F = k delta + k_m x,      dx/dt = d(delta)/dt - x / tau_r,   x = 0 at touch-down
+
+``x`` is the Maxwell spring's extension. Under a held penetration the force
+relaxes from ``(k + k_m) delta`` to ``k delta``; on unloading the Maxwell arm
+pulls, so the force falls on a lower branch than it rose. For ``tau_r`` much
+shorter than the motion it is Kelvin-Voigt with ``De = k_m tau_r``; for
+``tau_r`` much longer, one spring ``k + k_m``. ``x`` is propagated exactly for a
+rate held over each sample (first-order hold of the rate,
+:func:`scipy.signal.lfilter`).
+
+**Hunt-Crossley with an unloading law** (loading: Hunt & Crossley 1975;
+unloading with a permanent set: Lankarani & Nikravesh 1994, *Nonlinear
+Dynamics* 5, 193-207, their eq. for elastoplastic restitution)::
+
+    loading (delta at its running maximum delta_max):  F_e = k delta^n
+    below it (unloading and reloading):  F_e = k delta_max^n ((delta - delta_r)/(delta_max - delta_r))^m
+    delta_r = rho delta_max,     F = F_e + lambda delta^n d(delta)/dt
+
+``rho`` is the share of the deepest penetration that stays when the force has
+gone (the foam's permanent set within a touch), ``m`` the unloading exponent,
+``lambda`` Hunt-Crossley's damping. The running maximum restarts at each touch.
+Reloading below ``delta_max`` retraces the unloading branch (the memory rule of
+the elastoplastic models).
+
+:data:`MATERIAL_MODELS` holds each law with its parameter names, units, physical
+bounds and starting points; :func:`stiffness_at` gives the combination that the
+data determine best, the secant stiffness of the loading branch at a stated
+penetration.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = ["MATERIAL_MODELS", "MaterialModel", "material_force", "segment_slices", "stiffness_at"]
+
+
+@dataclass(frozen=True)
+class MaterialModel:
+    """A hysteretic contact law and what its fit needs.
+
+    Parameters
+    ----------
+    name : str
+        Key of :data:`MATERIAL_MODELS` ("sls", "hcu").
+    title : str
+        Human-readable name.
+    names : tuple of str
+        Parameter names, in the order of the parameter vector.
+    units : tuple of str
+        Their units.
+    lower, upper : tuple of float
+        Physical bounds.
+    starts : tuple of tuple of float
+        Starting points of the bounded fit (the best is kept).
+    force : callable
+        ``force(theta, delta, rate, segments, T) -> F`` [Nm], unclipped.
+    reference : str
+        Where the law comes from.
+    """
+
+    name: str
+    title: str
+    names: tuple
+    units: tuple
+    lower: tuple
+    upper: tuple
+    starts: tuple
+    force: Callable = None
+    reference: str = ""
+
+    @property
+    def n_params(self) -> int:
+        """Number of material parameters."""
+        return len(self.names)
+
+
+def segment_slices(sid: np.ndarray) -> list[slice]:
+    """Contiguous runs of equal segment number, as slices."""
+    cut = np.flatnonzero(np.diff(sid)) + 1
+    edges = np.concatenate(([0], cut, [sid.size]))
+    return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+
+
+def _maxwell(rate: np.ndarray, segments: list[slice], tau_r: float, T: float) -> np.ndarray:
+    """Extension of the Maxwell spring [rad] for a rate [rad/s] (zero at each segment start)."""
+    from scipy.signal import lfilter
+
+    a = math.exp(-T / tau_r)
+    b = tau_r * (1.0 - a)
+    x = np.empty_like(rate)
+    for s in segments:
+        r = rate[s]
+        # x[j] holds the extension at sample j: the rate of sample j-1 moved it there
+        x[s] = np.concatenate(([0.0], lfilter([b], [1.0, -a], r[:-1])))
+    return x
+
+
+def _sls_force(theta, delta, rate, segments, T):
+    k, k_m, tau_r = theta
+    inside = delta > 0.0
+    x = _maxwell(np.where(inside, rate, 0.0), segments, tau_r, T)
+    return np.where(inside, k * delta + k_m * x, 0.0)
+
+
+def _hcu_force(theta, delta, rate, segments, T):
+    k, n, lam, rho, m = theta
+    d = np.maximum(delta, 0.0)
+    dmax = np.empty_like(d)
+    for s in segments:
+        dmax[s] = np.maximum.accumulate(d[s])
+    dn = d**n
+    load = k * dn
+    with np.errstate(divide="ignore", invalid="ignore"):
+        share = np.clip((d - rho * dmax) / ((1.0 - rho) * dmax), 0.0, 1.0)
+    below = k * dmax**n * share**m
+    elastic = np.where(d >= dmax, load, np.where(dmax > 0, below, 0.0))
+    return np.where(delta > 0.0, elastic + lam * dn * rate, 0.0)
+
+
+#: The hysteretic contact laws, by name.
+MATERIAL_MODELS: dict[str, MaterialModel] = {
+    "sls": MaterialModel(
+        "sls", "standard linear solid (Zener)", ("k", "k_m", "tau_r"),
+        ("Nm/rad", "Nm/rad", "s"), (0.0, 0.0, 1e-3), (math.inf, math.inf, 10.0),
+        ((1.0, 5.0, 0.05), (3.0, 3.0, 0.3), (0.5, 5.0, 2.0)), _sls_force,
+        "Zener 1948; Fung 1993, section 2.11",
+    ),
+    "hcu": MaterialModel(
+        "hcu", "Hunt-Crossley loading, Lankarani-Nikravesh unloading",
+        ("k", "n", "lambda", "rho", "m"),
+        ("Nm/rad^n", "", "Nm s/rad^(n+1)", "", ""),
+        (0.0, 0.5, 0.0, 0.0, 0.5), (math.inf, 3.0, math.inf, 0.95, 10.0),
+        ((10.0, 1.5, 0.5, 0.3, 2.0), (5.0, 1.0, 0.1, 0.5, 1.0), (50.0, 2.2, 1.0, 0.5, 1.0)),
+        _hcu_force, "Hunt & Crossley 1975; Lankarani & Nikravesh 1994",
+    ),
+}  # fmt: skip
+
+
+def material_force(
+    model: str, params: dict, q: Any, rate: Any, q_c: Any, sid: Any = None, T: float = 5e-4
+) -> np.ndarray:
+    """The contact torque of a hysteretic law for a motion (module docstring) [Nm].
+
+    Parameters
+    ----------
+    model : {"sls", "hcu"}
+    params : dict
+        The law's parameters by name (:data:`MATERIAL_MODELS`).
+    q, rate : array_like, shape (M,)
+        Angle [rad] and its rate [rad/s], in time order.
+    q_c : float or array_like, shape (S,)
+        Surface angle [rad], one, or one per segment.
+    sid : array_like of int, shape (M,), optional
+        Segment number of each sample (default: one segment).
+    T : float
+        Sample time [s].
+
+    Returns
+    -------
+    ndarray, shape (M,)
+        Torque [Nm], >= 0.
+    """
+    spec = MATERIAL_MODELS[model]
+    q = np.asarray(q, float)
+    rate = np.asarray(rate, float)
+    sid = np.zeros(q.size, np.int64) if sid is None else np.asarray(sid, np.int64)
+    qc = np.atleast_1d(np.asarray(q_c, float))
+    delta = q - (qc[sid] if qc.size > 1 else qc[0])
+    theta = tuple(float(params[n]) for n in spec.names)
+    return np.maximum(spec.force(theta, delta, rate, segment_slices(sid), T), 0.0)
+
+
+def stiffness_at(model: str, params: dict, delta: float) -> float:
+    """Secant stiffness ``F/delta`` of the loading branch at a penetration [Nm/rad].
+
+    For the standard linear solid, its relaxed (equilibrium) stiffness ``k``;
+    for Hunt-Crossley with unloading, ``k delta^(n-1)`` (k and n trade off,
+    this combination does not).
+
+    Parameters
+    ----------
+    model : {"sls", "hcu", "kv", "hc"}
+    params : dict
+    delta : float
+        Penetration [rad], > 0.
+
+    Returns
+    -------
+    float
+    """
+    if model in ("sls",):
+        return float(params["k"])
+    if model == "kv":
+        return float(params["Ke"])
+    return float(params["k"] * delta ** (params["n"] - 1.0))
