@@ -137,7 +137,7 @@ def sandwich_covariance(
     J = np.asarray(J, float)
     e = np.asarray(e, float)
     sid = np.asarray(sid, np.int64)
-    m, p = J.shape
+    p = J.shape[1]
     if block is None:
         shortest = int(np.min(np.bincount(sid)[np.unique(sid)]))
         block = int(

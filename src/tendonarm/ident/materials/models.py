@@ -24,7 +24,8 @@ unloading with a permanent set: Lankarani & Nikravesh 1994, *Nonlinear
 Dynamics* 5, 193-207, their eq. for elastoplastic restitution)::
 
     loading (delta at its running maximum delta_max):  F_e = k delta^n
-    below it (unloading and reloading):  F_e = k delta_max^n ((delta - delta_r)/(delta_max - delta_r))^m
+    below it (unloading, reloading):
+        F_e = k delta_max^n ((delta - delta_r) / (delta_max - delta_r))^m
     delta_r = rho delta_max,     F = F_e + lambda delta^n d(delta)/dt
 
 ``rho`` is the share of the deepest penetration that stays when the force has
@@ -41,6 +42,7 @@ penetration.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -95,7 +97,7 @@ def segment_slices(sid: np.ndarray) -> list[slice]:
     """Contiguous runs of equal segment number, as slices."""
     cut = np.flatnonzero(np.diff(sid)) + 1
     edges = np.concatenate(([0], cut, [sid.size]))
-    return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    return [slice(int(a), int(b)) for a, b in itertools.pairwise(edges)]
 
 
 def _maxwell(rate: np.ndarray, segments: list[slice], tau_r: float, T: float) -> np.ndarray:

@@ -22,7 +22,7 @@ import numpy as np
 
 from tendonarm.ident.materials.models import MATERIAL_MODELS, material_force
 
-__all__ = ["LEVER_ENCODER_STEP", "LEVER_NOISE_STD", "contact_data", "synthetic_material_log"]
+__all__ = ["LEVER_ENCODER_STEP", "LEVER_NOISE_STD", "synthetic_material_log"]
 
 #: Encoder step of the TU/e lever [rad] (its README: posAccuracy).
 LEVER_ENCODER_STEP = 2.0 * math.pi / (7500 * 4 * 10)
@@ -115,42 +115,3 @@ def synthetic_material_log(
     tau = force + torque_offset + noise
     q = LEVER_ENCODER_STEP * np.round(q_true / LEVER_ENCODER_STEP)
     return t, q, tau, q_c
-
-
-def contact_data(
-    t: Any, q: Any, tau: Any, *, rate_cutoff: float = 20.0, threshold: float | None = None
-):
-    """The in-contact samples of a log, for :func:`~tendonarm.ident.materials.fit.fit_material`.
-
-    The contacts and the sensor offset come from
-    :func:`~tendonarm.ident.contact.segment_contacts`; the rate is the derivative
-    of the angle after a zero-phase 2nd-order Butterworth low-pass at
-    ``rate_cutoff``.
-
-    Parameters
-    ----------
-    t, q, tau : array_like, shape (N,)
-        Time [s] (uniform), angle [rad], torque [Nm].
-    rate_cutoff : float
-        Cut-off of the rate's smoothing [Hz].
-    threshold : float, optional
-        Contact threshold [Nm] (default: the segmentation's).
-
-    Returns
-    -------
-    data : ContactData
-    segmentation : ContactSegmentation
-    """
-    from scipy.signal import butter, filtfilt
-
-    from tendonarm.ident.contact import segment_contacts
-    from tendonarm.ident.contact_models import ContactData
-
-    t, q, tau = (np.asarray(x, float) for x in (t, q, tau))
-    T = float(np.median(np.diff(t)))
-    seg = segment_contacts(t, q, tau, threshold=threshold)
-    b, a = butter(2, rate_cutoff, fs=1.0 / T)
-    dq = np.gradient(filtfilt(b, a, q), T)
-    idx, sid = seg.index(), seg.segment_ids()
-    y = tau[idx] - seg.torque_offset
-    return ContactData(t[idx], q[idx], dq[idx], y, sid, seg.n_segments), seg

@@ -1,0 +1,199 @@
+"""Several trials of one material fitted together.
+
+:func:`fit_runs` takes the contact samples of several runs (each with its own
+segmentation, so its own sensor offset, removed before), and
+
+- fits each run alone (``runs``);
+- fits one set of material parameters to all of them (``shared``), every
+  segment of every run keeping its own surface angle;
+- refits the shared set leaving each run out in turn (``spread``: per parameter
+  the range of the leave-one-run-out estimates, and their standard deviation
+  times ``sqrt(R - 1)``, the jackknife standard error of Quenouille/Tukey);
+- compares the runs at a common penetration ``delta_ref``: each run's secant
+  stiffness of the loading branch there
+  (:meth:`~tendonarm.ident.materials.fit.MaterialFit.stiffness`, with its
+  sandwich sd), their max/min ratio, and Cochran's Q test of homogeneity
+  (Cochran 1954: ``Q = sum w_i (K_i - K_w)^2``, ``w_i = 1/sd_i^2``, chi-square
+  with ``R - 1`` degrees of freedom under one common stiffness).
+
+``consistency`` is "same material" when Q does not reject at 5 % and the ratio is
+at most :data:`SAME_MATERIAL_RATIO`; otherwise "not the same material" with the
+reason. The default ``delta_ref`` is the median penetration of the shared fit
+over all contact samples that push.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tendonarm.ident.contact_models import ContactData
+from tendonarm.ident.materials.fit import MaterialFit, fit_material
+
+__all__ = ["SAME_MATERIAL_RATIO", "JointFit", "fit_runs", "join_runs"]
+
+#: Largest max/min ratio of the runs' stiffness at the common penetration for one material.
+SAME_MATERIAL_RATIO = 1.5
+
+
+@dataclass(frozen=True, eq=False)
+class JointFit:
+    """Several runs of one material (module docstring).
+
+    Attributes
+    ----------
+    model : str
+    names : list of str
+        The runs' names.
+    runs : list of MaterialFit
+        Each run fitted alone.
+    shared : MaterialFit
+        All runs together.
+    loro : list of MaterialFit
+        The shared fit without run i.
+    delta_ref : float
+        The common penetration [rad].
+    stiffness : list of (float, float)
+        Each run's secant stiffness at ``delta_ref`` and its sd [Nm/rad].
+    spread : dict
+        Per parameter (and "K_ref"): {"min", "max", "jackknife_std"} of the
+        leave-one-run-out estimates.
+    consistency : dict
+        {"verdict", "test", "Q", "dof", "p_value", "ratio"}.
+    """
+
+    model: str
+    names: list
+    runs: list
+    shared: MaterialFit
+    loro: list
+    delta_ref: float
+    stiffness: list
+    spread: dict
+    consistency: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: ``runs``, ``shared``, ``spread``, ``consistency``."""
+        runs = []
+        for name, f, (k, s) in zip(self.names, self.runs, self.stiffness, strict=True):
+            runs.append({"run": name, **f.to_dict(), "K_ref": k, "K_ref_std": s})
+        return {
+            "model": self.model,
+            "delta_ref": self.delta_ref,
+            "runs": runs,
+            "shared": {**self.shared.to_dict(), "K_ref": self.shared.stiffness(self.delta_ref)[0]},
+            "spread": self.spread,
+            "consistency": self.consistency,
+        }
+
+
+def join_runs(datas: list) -> tuple[ContactData, list[np.ndarray]]:
+    """One ContactData of several runs (segments renumbered), and each run's segment numbers.
+
+    Parameters
+    ----------
+    datas : list of ContactData
+
+    Returns
+    -------
+    joined : ContactData
+    owners : list of ndarray of int
+        The joined segment numbers of each run.
+    """
+    sid, owners, first = [], [], 0
+    t, t0 = [], 0.0
+    for d in datas:
+        sid.append(np.asarray(d.sid) + first)
+        owners.append(np.arange(first, first + d.n_seg))
+        first += d.n_seg
+        t.append(d.t - d.t[0] + t0)
+        t0 = t[-1][-1] + 1.0
+    cat = np.concatenate
+    joined = ContactData(cat(t), cat([d.q for d in datas]), cat([d.dq for d in datas]),
+                         cat([d.y for d in datas]), cat(sid), first)  # fmt: skip
+    return joined, owners
+
+
+def _cochran(values: np.ndarray, stds: np.ndarray) -> tuple[float, int, float]:
+    from scipy.stats import chi2
+
+    ok = np.isfinite(stds) & (stds > 0)
+    w = 1.0 / stds[ok] ** 2
+    k = values[ok]
+    if k.size < 2:
+        return math.nan, 0, math.nan
+    mean = float(np.sum(w * k) / np.sum(w))
+    Q = float(np.sum(w * (k - mean) ** 2))
+    return Q, int(k.size - 1), float(chi2.sf(Q, k.size - 1))
+
+
+def fit_runs(
+    datas: list, model: str, *, names: list | None = None, T: float | None = None,
+    delta_ref: float | None = None,
+) -> JointFit:  # fmt: skip
+    """Fit one hysteretic law to several runs of a material (module docstring).
+
+    Parameters
+    ----------
+    datas : list of ContactData
+        Each run's contact samples (offset-corrected torque [Nm], angle [rad]).
+    model : {"sls", "hcu"}
+    names : list of str, optional
+        The runs' names (default "run1", ...).
+    T : float, optional
+        Sample time [s] (default the first run's median step).
+    delta_ref : float, optional
+        Common penetration [rad] (default: module docstring).
+
+    Returns
+    -------
+    JointFit
+    """
+    R = len(datas)
+    names = list(names) if names is not None else [f"run{i + 1}" for i in range(R)]
+    T = float(np.median(np.diff(datas[0].t))) if T is None else float(T)
+    runs = [fit_material(d, model, T=T) for d in datas]
+    joined, owners = join_runs(datas)
+    q_c0 = np.concatenate([f.q_c_segments for f in runs])
+    starts = tuple(tuple(f.theta[: len(f.params)]) for f in runs)
+    shared = fit_material(joined, model, T=T, q_c0=q_c0, starts=starts)
+    if delta_ref is None:
+        pen = joined.q - np.asarray(shared.q_c_segments)[joined.sid]
+        delta_ref = float(np.median(pen[(pen > 0) & (shared.yhat > 0)]))
+    start = (tuple(shared.theta[: len(shared.params)]),)
+    loro = []
+    for i in range(R):
+        rest = [d for j, d in enumerate(datas) if j != i]
+        qc = np.concatenate([shared.q_c_segments[int(o[0]) : int(o[-1]) + 1]
+                             for j, o in enumerate(owners) if j != i])  # fmt: skip
+        loro.append(fit_material(join_runs(rest)[0], model, T=T, q_c0=qc, starts=start))
+    stiffness = [f.stiffness(delta_ref) for f in runs]
+    spread = {}
+    for name in shared.params:
+        v = np.array([f.params[name] for f in loro])
+        spread[name] = {"min": float(v.min()), "max": float(v.max()),
+                        "jackknife_std": float(np.std(v) * math.sqrt(R - 1))}  # fmt: skip
+    kl = np.array([f.stiffness(delta_ref)[0] for f in loro])
+    spread["K_ref"] = {"min": float(kl.min()), "max": float(kl.max()),
+                       "jackknife_std": float(np.std(kl) * math.sqrt(R - 1))}  # fmt: skip
+    K = np.array([k for k, _ in stiffness])
+    S = np.array([s for _, s in stiffness])
+    Q, dof, p = _cochran(K, S)
+    ratio = float(K.max() / K.min()) if K.min() > 0 else math.inf
+    same = math.isfinite(p) and p >= 0.05 and ratio <= SAME_MATERIAL_RATIO
+    why = []
+    if not (math.isfinite(p) and p >= 0.05):
+        why.append(f"Cochran's Q = {Q:.3g} on {dof} dof rejects one stiffness (p = {p:.2g})")
+    if ratio > SAME_MATERIAL_RATIO:
+        why.append(f"the stiffness at {delta_ref:.3g} rad varies {ratio:.2f}x across runs "
+                   f"(more than {SAME_MATERIAL_RATIO:g}x)")  # fmt: skip
+    consistency = {
+        "verdict": "same material" if same else "not the same material: " + "; ".join(why),
+        "test": "Cochran's Q on each run's secant stiffness at delta_ref (sandwich sds), "
+                f"and max/min <= {SAME_MATERIAL_RATIO:g}",
+        "Q": Q, "dof": dof, "p_value": p, "ratio": ratio,
+    }  # fmt: skip
+    return JointFit(model, names, runs, shared, loro, delta_ref, stiffness, spread, consistency)
