@@ -59,8 +59,9 @@ def per_run(real: Path) -> tuple[list, list]:
     """Every law on every run: rows of fit %, and the contact data with the hcu fit."""
     rows, kept = [], []
     for r in RUNS:
-        log = read_log(real / "tue-1dof-haptic" / f"m2_{r}_foam.csv", "t_s", "theta_s_rad",
-                       "F_e_Nm")  # fmt: skip
+        log = read_log(
+            real / "tue-1dof-haptic" / f"m2_{r}_foam.csv", "t_s", "theta_s_rad", "F_e_Nm"
+        )
         res = identify_contact(log.t, log.q, log.tau, model="kv", force_filter=40.0)
         data = contact_data_of(res)
         kv = fit_kelvin_voigt(data)
@@ -68,14 +69,25 @@ def per_run(real: Path) -> tuple[list, list]:
         sls = fit_material(data, "sls")
         hcu = fit_material(data, "hcu")
         bound = two_branch_bound(data, hcu.q_c_segments)
-        rows.append({
-            "run": r, "segments": data.n_seg, "kv": kv.fit_percent, "hc": hc.fit_percent,
-            "sls": sls.fit_percent, "hcu": hcu.fit_percent, "two_branch_bound": bound,
-            "sls_fit": sls.to_dict(), "hcu_fit": hcu.to_dict(),
-        })  # fmt: skip
+        rows.append(
+            {
+                "run": r,
+                "segments": data.n_seg,
+                "kv": kv.fit_percent,
+                "hc": hc.fit_percent,
+                "sls": sls.fit_percent,
+                "hcu": hcu.fit_percent,
+                "two_branch_bound": bound,
+                "sls_fit": sls.to_dict(),
+                "hcu_fit": hcu.to_dict(),
+            }
+        )
         kept.append((r, data, hcu))
-        print(f"{r}: kv {kv.fit_percent:.1f}  hc {hc.fit_percent:.1f}  sls {sls.fit_percent:.1f}"
-              f"  hcu {hcu.fit_percent:.1f}  two-branch bound {bound:.1f} %", file=sys.stderr)  # fmt: skip
+        print(
+            f"{r}: kv {kv.fit_percent:.1f}  hc {hc.fit_percent:.1f}  sls {sls.fit_percent:.1f}"
+            f"  hcu {hcu.fit_percent:.1f}  two-branch bound {bound:.1f} %",
+            file=sys.stderr,
+        )
     return rows, kept
 
 
@@ -98,27 +110,40 @@ def figure(kept: list, path: Path) -> None:
         ax.set_xlabel("penetration q - q_c,i [rad]")
         ax.set_ylabel("torque [Nm]")
     axes[0].legend(markerscale=8, fontsize=8)
-    fig.suptitle("TU/e foam: loading (red) and unloading (blue) branches, Hunt-Crossley loading "
-                 "with Lankarani-Nikravesh unloading (black)")  # fmt: skip
+    fig.suptitle(
+        "TU/e foam: loading (red) and unloading (blue) branches, Hunt-Crossley loading "
+        "with Lankarani-Nikravesh unloading (black)"
+    )
     FigureCanvasAgg(fig)
     fig.savefig(path, dpi=60)
 
 
 def _joint_lines(j) -> list[str]:
     d = j.to_dict()
-    lines = [f"### joint fit, {j.model}: delta_ref = {j.delta_ref:.4g} rad", "",
-             "| run | fit [%] | K_ref [Nm/rad] | undetermined |", "| --- | --- | --- | --- |"]  # fmt: skip
+    lines = [
+        f"### joint fit, {j.model}: delta_ref = {j.delta_ref:.4g} rad",
+        "",
+        "| run | fit [%] | K_ref [Nm/rad] | undetermined |",
+        "| --- | --- | --- | --- |",
+    ]
     for r in d["runs"]:
-        lines.append(f"| {r['run']} | {r['fit_percent']:.1f} | {r['K_ref']:.3g} +- "
-                     f"{r['K_ref_std']:.2g} | {'; '.join(r['undetermined']) or '-'} |")  # fmt: skip
+        lines.append(
+            f"| {r['run']} | {r['fit_percent']:.1f} | {r['K_ref']:.3g} +- "
+            f"{r['K_ref_std']:.2g} | {'; '.join(r['undetermined']) or '-'} |"
+        )
     s = d["shared"]
-    lines += ["", f"shared: fit {s['fit_percent']:.1f} %, K_ref {s['K_ref']:.3g}, "
-              + ", ".join(f"{k} {s[k]:.4g} [{a:.3g}, {b:.3g}]" for k, (a, b) in s["intervals"].items()),
-              f"undetermined: {'; '.join(s['undetermined']) or '-'}", "",
-              "spread (leave one run out): " + ", ".join(
-                  f"{k} {v['min']:.3g}..{v['max']:.3g}" for k, v in d["spread"].items()),
-              f"consistency: {d['consistency']['verdict']} (ratio {d['consistency']['ratio']:.2f}, "
-              f"Q {d['consistency']['Q']:.3g}, p {d['consistency']['p_value']:.2g})", ""]  # fmt: skip
+    lines += [
+        "",
+        f"shared: fit {s['fit_percent']:.1f} %, K_ref {s['K_ref']:.3g}, "
+        + ", ".join(f"{k} {s[k]:.4g} [{a:.3g}, {b:.3g}]" for k, (a, b) in s["intervals"].items()),
+        f"undetermined: {'; '.join(s['undetermined']) or '-'}",
+        "",
+        "spread (leave one run out): "
+        + ", ".join(f"{k} {v['min']:.3g}..{v['max']:.3g}" for k, v in d["spread"].items()),
+        f"consistency: {d['consistency']['verdict']} (ratio {d['consistency']['ratio']:.2f}, "
+        f"Q {d['consistency']['Q']:.3g}, p {d['consistency']['p_value']:.2g})",
+        "",
+    ]
     return lines
 
 
@@ -134,12 +159,17 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     rows, kept = per_run(args.real)
     figure(kept, args.out / "foam.png")
-    lines = ["# TU/e foam: which contact law explains it", "",
-             "| run | segments | kv | hc | sls | hcu | two-branch bound |",
-             "| --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+    lines = [
+        "# TU/e foam: which contact law explains it",
+        "",
+        "| run | segments | kv | hc | sls | hcu | two-branch bound |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for r in rows:
-        lines.append(f"| {r['run']} | {r['segments']} | {r['kv']:.1f} | {r['hc']:.1f} | "
-                     f"{r['sls']:.1f} | {r['hcu']:.1f} | {r['two_branch_bound']:.1f} |")  # fmt: skip
+        lines.append(
+            f"| {r['run']} | {r['segments']} | {r['kv']:.1f} | {r['hc']:.1f} | "
+            f"{r['sls']:.1f} | {r['hcu']:.1f} | {r['two_branch_bound']:.1f} |"
+        )
     lines.append("")
     out = {"runs": rows, "joint": {}}
     for model in ("hcu",) if args.quick else ("hcu", "sls"):

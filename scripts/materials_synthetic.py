@@ -41,14 +41,16 @@ def run(model: str, seeds: int) -> dict:
         data, _ = contact_data(t, q, tau)
         f = fit_material(data, model)
         z = 1.959963984540054
-        rows.append({
-            name: (
-                f.params[name] / v - 1.0,
-                f.intervals[name][0] <= v <= f.intervals[name][1],
-                abs(f.params[name] - v) <= z * f.stds_white[name],
-            )
-            for name, v in truth.items()
-        })  # fmt: skip
+        rows.append(
+            {
+                name: (
+                    f.params[name] / v - 1.0,
+                    f.intervals[name][0] <= v <= f.intervals[name][1],
+                    abs(f.params[name] - v) <= z * f.stds_white[name],
+                )
+                for name, v in truth.items()
+            }
+        )
     out = {}
     for name in truth:
         err = np.array([r[name][0] for r in rows])
@@ -70,9 +72,11 @@ def main(argv: list[str] | None = None) -> int:
     result = {m: run(m, args.seeds) for m in TRUTH}
     for m, per in result.items():
         for name, r in per.items():
-            print(f"{m:4} {name:7} within 5 %: {r['within_5_percent']}/{r['seeds']}  median "
-                  f"|err| {r['median_abs_error_percent']:.2f} %  covered: sandwich "
-                  f"{r['covered_sandwich']}/{r['seeds']}, white {r['covered_white']}/{r['seeds']}")  # fmt: skip
+            print(
+                f"{m:4} {name:7} within 5 %: {r['within_5_percent']}/{r['seeds']}  median "
+                f"|err| {r['median_abs_error_percent']:.2f} %  covered: sandwich "
+                f"{r['covered_sandwich']}/{r['seeds']}, white {r['covered_white']}/{r['seeds']}"
+            )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(result, fh, indent=1)
