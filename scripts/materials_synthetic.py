@@ -21,7 +21,7 @@ import sys
 
 import numpy as np
 
-from tendonarm.ident.materials import fit_material
+from tendonarm.ident.materials import fit_material, stiffness_at
 from tendonarm.ident.materials.data import contact_data
 from tendonarm.ident.materials.synthetic import synthetic_material_log
 
@@ -30,6 +30,9 @@ TRUTH = {
     "sls": {"k": 3.0, "k_m": 4.0, "tau_r": 0.1},
     "hcu": {"k": 20.0, "n": 1.5, "lambda": 0.5, "rho": 0.4, "m": 2.0},
 }
+
+#: The penetration at which the secant stiffness K_ref is compared [rad].
+DELTA_REF = 0.03
 
 
 def run(model: str, seeds: int) -> dict:
@@ -41,6 +44,8 @@ def run(model: str, seeds: int) -> dict:
         data, _ = contact_data(t, q, tau)
         f = fit_material(data, model)
         z = 1.959963984540054
+        k_ref, k_sd = f.stiffness(DELTA_REF)
+        k_true = stiffness_at(model, truth, DELTA_REF)
         rows.append(
             {
                 name: (
@@ -50,15 +55,16 @@ def run(model: str, seeds: int) -> dict:
                 )
                 for name, v in truth.items()
             }
+            | {"K_ref": (k_ref / k_true - 1.0, abs(k_ref - k_true) <= z * k_sd, False)}
         )
     out = {}
-    for name in truth:
+    for name in [*truth, "K_ref"]:
         err = np.array([r[name][0] for r in rows])
         out[name] = {
             "within_5_percent": int(np.sum(np.abs(err) <= 0.05)),
             "median_abs_error_percent": float(100 * np.median(np.abs(err))),
             "covered_sandwich": int(sum(r[name][1] for r in rows)),
-            "covered_white": int(sum(r[name][2] for r in rows)),
+            "covered_white": int(sum(bool(r[name][2]) for r in rows)),
             "seeds": seeds,
         }
     return out
@@ -68,8 +74,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=100)
     parser.add_argument("--json", default=None)
+    parser.add_argument("--model", action="append", choices=sorted(TRUTH))
     args = parser.parse_args(argv)
-    result = {m: run(m, args.seeds) for m in TRUTH}
+    models = args.model or list(TRUTH)
+    result = {m: run(m, args.seeds) for m in models}
     for m, per in result.items():
         for name, r in per.items():
             print(

@@ -19,7 +19,7 @@ __all__ = ["contact_data", "contact_data_of"]
 
 
 def contact_data(
-    t: Any, q: Any, tau: Any, *, rate_cutoff: float = 20.0, threshold: float | None = None
+    t: Any, q: Any, tau: Any, *, rate_cutoff: float = 50.0, threshold: float | None = None
 ):
     """The in-contact samples of a log, for :func:`~tendonarm.ident.materials.fit.fit_material`.
 

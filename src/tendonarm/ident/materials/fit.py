@@ -268,6 +268,24 @@ def _start_angles(data: ContactData) -> np.ndarray:
     return np.where(np.isfinite(qc), qc, lowest)
 
 
+def _summaries(spec, cov, white):
+    """Sandwich and white standard deviations, and the sandwich correlations of the pairs."""
+
+    def sd(C, i):
+        return math.sqrt(C[i, i]) if np.isfinite(C[i, i]) and C[i, i] >= 0 else math.inf
+
+    names = spec.names
+    stds = {n: sd(cov, i) for i, n in enumerate(names)}
+    stds_white = {n: sd(white, i) for i, n in enumerate(names)}
+    corr = {}
+    for i in range(len(names)):
+        for j in range(i + 1, len(names)):
+            den = stds[names[i]] * stds[names[j]]
+            ok = math.isfinite(den) and den > 0
+            corr[f"{names[i]}/{names[j]}"] = float(cov[i, j] / den) if ok else math.nan
+    return stds, stds_white, corr
+
+
 def _undetermined(spec, theta, stds, corr, lower, upper) -> list[str]:
     out = []
     for i, name in enumerate(spec.names):
@@ -295,6 +313,7 @@ def fit_material(
     starts: tuple | None = None,
     q_c0: Any = None,
     fixed: dict | None = None,
+    free: tuple = (),
 ) -> MaterialFit:
     """Fit a hysteretic contact law to contact segments (module docstring).
 
@@ -312,6 +331,9 @@ def fit_material(
     fixed : dict, optional
         Material parameters held (only the surface angles are fitted: a held-out
         evaluation).
+    free : tuple of str
+        With ``fixed``: the parameters fitted all the same (e.g. the stiffness of
+        one run under a shared shape).
 
     Returns
     -------
@@ -333,11 +355,13 @@ def fit_material(
     qc0 = _start_angles(data) if q_c0 is None else np.asarray(q_c0, float)
     lower = np.concatenate((spec.lower, np.full(S, -np.inf)))
     upper = np.concatenate((spec.upper, np.full(S, np.inf)))
+    fitted = np.ones(p + S, bool)
     if fixed is not None:
         held = np.array([float(fixed[n]) for n in spec.names])
-        lower[:p] = upper[:p] = held
-        lower[:p] -= 1e-12 * np.maximum(np.abs(held), 1.0)
-        upper[:p] += 1e-12 * np.maximum(np.abs(held), 1.0)
+        fitted[:p] = [n in free for n in spec.names]
+        pin = ~fitted[:p]
+        lower[:p][pin] = held[pin] - 1e-12 * np.maximum(np.abs(held[pin]), 1.0)
+        upper[:p][pin] = held[pin] + 1e-12 * np.maximum(np.abs(held[pin]), 1.0)
         starts = (tuple(held),)
     best = None
     for start in starts or spec.starts:
@@ -348,31 +372,21 @@ def fit_material(
     yhat = _predict(spec, theta, data, segments, T)
     e = data.y - yhat
     J = prediction_jacobian(spec, theta, data, segments, T, base=yhat)
-    cols = slice(p, None) if fixed is not None else slice(None)
-    cov = np.full((theta.size, theta.size), 0.0)
+    cols = np.flatnonzero(fitted)
+    cov = np.zeros((theta.size, theta.size))
     sub, block = sandwich_covariance(J[:, cols], e, data.sid)
-    cov[cols, cols] = sub
+    cov[np.ix_(cols, cols)] = sub
     white = np.zeros_like(cov)
-    white[cols, cols] = white_covariance(J[:, cols], e)
+    white[np.ix_(cols, cols)] = white_covariance(J[:, cols], e)
     params = {n: float(theta[i]) for i, n in enumerate(spec.names)}
-
-    def sd(C, i):
-        return math.sqrt(C[i, i]) if np.isfinite(C[i, i]) and C[i, i] >= 0 else math.inf
-
-    stds = {n: sd(cov, i) for i, n in enumerate(spec.names)}
-    stds_white = {n: sd(white, i) for i, n in enumerate(spec.names)}
-    corr = {}
-    for i in range(p):
-        for j in range(i + 1, p):
-            den = stds[spec.names[i]] * stds[spec.names[j]]
-            ok = math.isfinite(den) and den > 0
-            corr[f"{spec.names[i]}/{spec.names[j]}"] = float(cov[i, j] / den) if ok else math.nan
+    stds, stds_white, corr = _summaries(spec, cov, white)
     intervals = normal_intervals(params, stds, LEVEL)
     for i, n in enumerate(spec.names):
         intervals[n] = [max(intervals[n][0], spec.lower[i]), min(intervals[n][1], spec.upper[i])]
-    undetermined = (
-        [] if fixed is not None else _undetermined(spec, theta, stds, corr, lower, upper)
-    )
+    undetermined = [
+        u for u in _undetermined(spec, theta, stds, corr, lower, upper)
+        if fixed is None or all(part in free for part in u.split(":")[0].split("/"))
+    ]  # fmt: skip
     notes = [] if best.success else [f"the optimizer stopped: {best.message}"]
     return MaterialFit(
         model, params, stds_white, stds, intervals,

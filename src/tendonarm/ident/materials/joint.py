@@ -9,10 +9,13 @@ segmentation, so its own sensor offset, removed before), and
 - refits the shared set leaving each run out in turn (``spread``: per parameter
   the range of the leave-one-run-out estimates, and their standard deviation
   times ``sqrt(R - 1)``, the jackknife standard error of Quenouille/Tukey);
-- compares the runs at a common penetration ``delta_ref``: each run's secant
-  stiffness of the loading branch there
-  (:meth:`~tendonarm.ident.materials.fit.MaterialFit.stiffness`, with its
-  sandwich sd), their max/min ratio, and Cochran's Q test of homogeneity
+- compares the runs at a common penetration ``delta_ref``: each run refitted
+  with the shared law's shape held and only its amplitude free
+  (:data:`AMPLITUDE`: k and lambda of ``hcu``, k and k_m of ``sls``; a run
+  alone does not determine the shape, measured on the TU/e foam, but it does
+  determine how stiff it is), its secant stiffness of the loading branch at
+  ``delta_ref`` (:meth:`~tendonarm.ident.materials.fit.MaterialFit.stiffness`,
+  with its sandwich sd), their max/min ratio, and Cochran's Q test of homogeneity
   (Cochran 1954: ``Q = sum w_i (K_i - K_w)^2``, ``w_i = 1/sd_i^2``, chi-square
   with ``R - 1`` degrees of freedom under one common stiffness).
 
@@ -33,7 +36,10 @@ import numpy as np
 from tendonarm.ident.contact_models import ContactData
 from tendonarm.ident.materials.fit import MaterialFit, fit_material
 
-__all__ = ["SAME_MATERIAL_RATIO", "JointFit", "fit_runs", "join_runs"]
+__all__ = ["AMPLITUDE", "SAME_MATERIAL_RATIO", "JointFit", "fit_runs", "join_runs"]
+
+#: The parameters each run keeps free when its stiffness is compared under the shared shape.
+AMPLITUDE = {"hcu": ("k", "lambda"), "sls": ("k", "k_m")}
 
 #: Largest max/min ratio of the runs' stiffness at the common penetration for one material.
 SAME_MATERIAL_RATIO = 1.5
@@ -50,6 +56,8 @@ class JointFit:
         The runs' names.
     runs : list of MaterialFit
         Each run fitted alone.
+    scaled : list of MaterialFit
+        Each run under the shared shape, its amplitude (:data:`AMPLITUDE`) free.
     shared : MaterialFit
         All runs together.
     loro : list of MaterialFit
@@ -68,6 +76,7 @@ class JointFit:
     model: str
     names: list
     runs: list
+    scaled: list
     shared: MaterialFit
     loro: list
     delta_ref: float
@@ -78,8 +87,11 @@ class JointFit:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: ``runs``, ``shared``, ``spread``, ``consistency``."""
         runs = []
-        for name, f, (k, s) in zip(self.names, self.runs, self.stiffness, strict=True):
-            runs.append({"run": name, **f.to_dict(), "K_ref": k, "K_ref_std": s})
+        for name, f, g, (k, s) in zip(self.names, self.runs, self.scaled, self.stiffness,
+                                      strict=True):  # fmt: skip
+            runs.append({"run": name, **f.to_dict(), "K_ref": k, "K_ref_std": s,
+                         "K_ref_alone": f.stiffness(self.delta_ref)[0],
+                         "scaled_fit_percent": g.fit_percent})  # fmt: skip
         return {
             "model": self.model,
             "delta_ref": self.delta_ref,
@@ -170,7 +182,12 @@ def fit_runs(
         qc = np.concatenate([shared.q_c_segments[int(o[0]) : int(o[-1]) + 1]
                              for j, o in enumerate(owners) if j != i])  # fmt: skip
         loro.append(fit_material(join_runs(rest)[0], model, T=T, q_c0=qc, starts=start))
-    stiffness = [f.stiffness(delta_ref) for f in runs]
+    scaled = [
+        fit_material(d, model, T=T, fixed=shared.params, free=AMPLITUDE[model],
+                     q_c0=shared.q_c_segments[int(o[0]) : int(o[-1]) + 1])
+        for d, o in zip(datas, owners, strict=True)
+    ]  # fmt: skip
+    stiffness = [f.stiffness(delta_ref) for f in scaled]
     spread = {}
     for name in shared.params:
         v = np.array([f.params[name] for f in loro])
@@ -192,8 +209,11 @@ def fit_runs(
                    f"(more than {SAME_MATERIAL_RATIO:g}x)")  # fmt: skip
     consistency = {
         "verdict": "same material" if same else "not the same material: " + "; ".join(why),
-        "test": "Cochran's Q on each run's secant stiffness at delta_ref (sandwich sds), "
+        "test": "Cochran's Q on each run's secant stiffness at delta_ref under the shared "
+                "shape (sandwich sds), "
                 f"and max/min <= {SAME_MATERIAL_RATIO:g}",
         "Q": Q, "dof": dof, "p_value": p, "ratio": ratio,
     }  # fmt: skip
-    return JointFit(model, names, runs, shared, loro, delta_ref, stiffness, spread, consistency)
+    return JointFit(
+        model, names, runs, scaled, shared, loro, delta_ref, stiffness, spread, consistency
+    )

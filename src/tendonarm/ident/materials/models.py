@@ -16,8 +16,8 @@ relaxes from ``(k + k_m) delta`` to ``k delta``; on unloading the Maxwell arm
 pulls, so the force falls on a lower branch than it rose. For ``tau_r`` much
 shorter than the motion it is Kelvin-Voigt with ``De = k_m tau_r``; for
 ``tau_r`` much longer, one spring ``k + k_m``. ``x`` is propagated exactly for a
-rate held over each sample (first-order hold of the rate,
-:func:`scipy.signal.lfilter`).
+penetration linear over each sample, from its increments (no smoothed rate),
+by :func:`scipy.signal.lfilter`.
 
 **Hunt-Crossley with an unloading law** (loading: Hunt & Crossley 1975;
 unloading with a permanent set: Lankarani & Nikravesh 1994, *Nonlinear
@@ -100,25 +100,37 @@ def segment_slices(sid: np.ndarray) -> list[slice]:
     return [slice(int(a), int(b)) for a, b in itertools.pairwise(edges)]
 
 
-def _maxwell(rate: np.ndarray, segments: list[slice], tau_r: float, T: float) -> np.ndarray:
-    """Extension of the Maxwell spring [rad] for a rate [rad/s] (zero at each segment start)."""
+def _maxwell(delta: np.ndarray, segments: list[slice], tau_r: float, T: float) -> np.ndarray:
+    """Extension of the Maxwell spring [rad] for a penetration [rad], per segment.
+
+    Driven by the penetration's own increments (exact for a penetration linear
+    over each sample), not by a smoothed rate: a low-pass on the rate would
+    shrink the Maxwell force of a fast press. A segment that begins inside the
+    material (its first penetration ``d0 > 0``, reached at the rate ``v0`` of its
+    first step) starts at ``x0 = v0 tau_r (1 - exp(-d0 / (v0 tau_r)))``, the
+    extension after a press at constant rate from the surface.
+    """
     from scipy.signal import lfilter
 
     a = math.exp(-T / tau_r)
-    b = tau_r * (1.0 - a)
-    x = np.empty_like(rate)
+    b = tau_r * (1.0 - a) / T
+    x = np.zeros_like(delta)
     for s in segments:
-        r = rate[s]
-        # x[j] holds the extension at sample j: the rate of sample j-1 moved it there
-        x[s] = np.concatenate(([0.0], lfilter([b], [1.0, -a], r[:-1])))
+        d = delta[s]
+        if d.size < 2:
+            continue
+        inc = np.diff(np.maximum(d, 0.0))
+        v0, d0 = inc[0] / T, max(d[0], 0.0)
+        x0 = v0 * tau_r * (1.0 - math.exp(-d0 / (v0 * tau_r))) if v0 > 0 and d0 > 0 else 0.0
+        # x[j] holds the extension at sample j: the increment into sample j moved it there
+        x[s] = np.concatenate(([x0], lfilter([b], [1.0, -a], inc, zi=[a * x0])[0]))
     return x
 
 
 def _sls_force(theta, delta, rate, segments, T):
     k, k_m, tau_r = theta
-    inside = delta > 0.0
-    x = _maxwell(np.where(inside, rate, 0.0), segments, tau_r, T)
-    return np.where(inside, k * delta + k_m * x, 0.0)
+    x = _maxwell(delta, segments, tau_r, T)
+    return np.where(delta > 0.0, k * delta + k_m * x, 0.0)
 
 
 def _hcu_force(theta, delta, rate, segments, T):
