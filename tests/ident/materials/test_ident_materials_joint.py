@@ -14,7 +14,9 @@ TRUE = {"k": 3.0, "k_m": 4.0, "tau_r": 0.1}
 def _runs(params_per_run):
     out = []
     for seed, params in enumerate(params_per_run):
-        t, q, tau, _ = synthetic_material_log("sls", params, rng=100 + seed, duration=3.0, n_press=6)
+        t, q, tau, _ = synthetic_material_log(
+            "sls", params, rng=100 + seed, duration=3.0, n_press=6
+        )
         out.append(contact_data(t, q, tau)[0])
     return out
 

@@ -11,6 +11,16 @@
 """
 
 from tendonarm.ident.materials.fit import MaterialFit, fit_material
+from tendonarm.ident.materials.joint import JointFit, fit_runs, identify_runs
 from tendonarm.ident.materials.models import MATERIAL_MODELS, material_force, stiffness_at
 
-__all__ = ["MATERIAL_MODELS", "MaterialFit", "fit_material", "material_force", "stiffness_at"]
+__all__ = [
+    "MATERIAL_MODELS",
+    "JointFit",
+    "MaterialFit",
+    "fit_material",
+    "fit_runs",
+    "identify_runs",
+    "material_force",
+    "stiffness_at",
+]

@@ -36,7 +36,14 @@ import numpy as np
 from tendonarm.ident.contact_models import ContactData
 from tendonarm.ident.materials.fit import MaterialFit, fit_material
 
-__all__ = ["AMPLITUDE", "SAME_MATERIAL_RATIO", "JointFit", "fit_runs", "join_runs"]
+__all__ = [
+    "AMPLITUDE",
+    "SAME_MATERIAL_RATIO",
+    "JointFit",
+    "fit_runs",
+    "identify_runs",
+    "join_runs",
+]
 
 #: The parameters each run keeps free when its stiffness is compared under the shared shape.
 AMPLITUDE = {"hcu": ("k", "lambda"), "sls": ("k", "k_m")}
@@ -217,3 +224,35 @@ def fit_runs(
     return JointFit(
         model, names, runs, scaled, shared, loro, delta_ref, stiffness, spread, consistency
     )
+
+
+def identify_runs(
+    logs: list, model: str = "hcu", *, names: list | None = None,
+    force_filter: float | None = None,
+) -> JointFit:  # fmt: skip
+    """Several logs of one material: segmented as ``identify_contact`` does, then :func:`fit_runs`.
+
+    Parameters
+    ----------
+    logs : list of (t, q, tau)
+        Each run's time [s], angle [rad] (contact towards +q) and torque [Nm],
+        shape (N_i,) each.
+    model : {"hcu", "sls"}
+    names : list of str, optional
+        The runs' names.
+    force_filter : float, optional
+        The force sensor's low-pass [Hz] (40 on the TU/e lever): as
+        ``identify_contact(force_filter=...)``.
+
+    Returns
+    -------
+    JointFit
+    """
+    from tendonarm.ident.contact_ident import identify_contact
+    from tendonarm.ident.materials.data import contact_data_of
+
+    datas = []
+    for t, q, tau in logs:
+        res = identify_contact(t, q, tau, model="kv", force_filter=force_filter)
+        datas.append(contact_data_of(res))
+    return fit_runs(datas, model, names=names)

@@ -1,0 +1,59 @@
+"""Recovery of the hysteretic laws on seeded synthetic lever logs, with the lever's noise.
+
+The full figure (100 seeds per law) is ``scripts/materials_synthetic.py``; here the
+first ten seeds of the same logs, against the same acceptance: parameters within
+5 % of the truth, and 95 % sandwich intervals that cover it (at least 8 of 10,
+the binomial slack of a 90 % coverage), where the white-residual ± does not.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from tendonarm.ident.materials import fit_material, stiffness_at
+from tendonarm.ident.materials.data import contact_data
+from tendonarm.ident.materials.synthetic import synthetic_material_log
+
+TRUTH = {
+    "sls": {"k": 3.0, "k_m": 4.0, "tau_r": 0.1},
+    "hcu": {"k": 20.0, "n": 1.5, "lambda": 0.5, "rho": 0.4, "m": 2.0},
+}
+SEEDS = range(10)
+
+
+def _fits(model):
+    out = []
+    for seed in SEEDS:
+        t, q, tau, _ = synthetic_material_log(model, TRUTH[model], rng=seed)
+        out.append(fit_material(contact_data(t, q, tau)[0], model))
+    return out
+
+
+def _covered(fits, name, v, stds="stds"):
+    return sum(abs(f.params[name] - v) <= 1.96 * getattr(f, stds)[name] for f in fits)
+
+
+@pytest.mark.slow
+def test_standard_linear_solid_is_recovered_with_covering_intervals():
+    fits = _fits("sls")
+    for name, v in TRUTH["sls"].items():
+        within = sum(abs(f.params[name] / v - 1) <= 0.05 for f in fits)
+        assert within >= (9 if name != "tau_r" else 7), (name, within)
+        covered = sum(f.intervals[name][0] <= v <= f.intervals[name][1] for f in fits)
+        assert covered >= 8, (name, covered)
+        # the white-residual interval is too narrow for the lever's coloured noise
+        assert _covered(fits, name, v, "stds_white") < covered
+    assert all(f.fit_percent > 90 and not f.undetermined for f in fits)
+
+
+@pytest.mark.slow
+def test_hunt_crossley_with_unloading_covers_the_truth_and_its_stiffness():
+    fits = _fits("hcu")
+    for name, v in TRUTH["hcu"].items():
+        covered = sum(f.intervals[name][0] <= v <= f.intervals[name][1] for f in fits)
+        assert covered >= 8, (name, covered)
+    # k and n trade off; the secant stiffness at 0.03 rad is what the data determine
+    k_true = stiffness_at("hcu", TRUTH["hcu"], 0.03)
+    est = [f.stiffness(0.03) for f in fits]
+    assert sum(abs(k - k_true) <= 1.96 * s for k, s in est) >= 8
+    assert sum(abs(k / k_true - 1) <= 0.05 for k, _ in est) >= 6
