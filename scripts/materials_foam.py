@@ -118,24 +118,30 @@ def figure(kept: list, path: Path) -> None:
     fig.savefig(path, dpi=60)
 
 
+def _g(v) -> str:
+    return "inf" if v is None else f"{v:.3g}"
+
+
 def _joint_lines(j) -> list[str]:
     d = j.to_dict()
     lines = [
         f"### joint fit, {j.model}: delta_ref = {j.delta_ref:.4g} rad",
         "",
-        "| run | fit [%] | K_ref [Nm/rad] | undetermined |",
-        "| --- | --- | --- | --- |",
+        "| run | fit alone [%] | K_ref alone | fit, shared shape [%] "
+        "| K_ref, shared shape [Nm/rad] | undetermined alone |",
+        "| --- | --- | --- | --- | --- | --- |",
     ]
     for r in d["runs"]:
         lines.append(
-            f"| {r['run']} | {r['fit_percent']:.1f} | {r['K_ref']:.3g} +- "
-            f"{r['K_ref_std']:.2g} | {'; '.join(r['undetermined']) or '-'} |"
+            f"| {r['run']} | {r['fit_percent']:.1f} | {r['K_ref_alone']:.3g} | "
+            f"{r['scaled_fit_percent']:.1f} | {r['K_ref']:.3g} +- {r['K_ref_std']:.2g} | "
+            f"{'; '.join(r['undetermined']) or '-'} |"
         )
     s = d["shared"]
     lines += [
         "",
         f"shared: fit {s['fit_percent']:.1f} %, K_ref {s['K_ref']:.3g}, "
-        + ", ".join(f"{k} {s[k]:.4g} [{a:.3g}, {b:.3g}]" for k, (a, b) in s["intervals"].items()),
+        + ", ".join(f"{k} {s[k]:.4g} [{_g(a)}, {_g(b)}]" for k, (a, b) in s["intervals"].items()),
         f"undetermined: {'; '.join(s['undetermined']) or '-'}",
         "",
         "spread (leave one run out): "
