@@ -80,12 +80,17 @@ def _blocks(sid: np.ndarray, length: int) -> np.ndarray:
 
 
 def _inverse(A: np.ndarray) -> np.ndarray:
-    scale = np.sqrt(np.abs(np.diag(A)))
-    scale[scale == 0] = 1.0
-    As = A / np.outer(scale, scale)
-    if np.linalg.cond(As) > 1e14:
-        return np.full(A.shape, np.inf)
-    return np.linalg.inv(As) / np.outer(scale, scale)
+    """Inverse of an information matrix; a parameter that moves nothing (a zero column,
+    e.g. the surface of a segment the law never touches) is inf alone, not everything."""
+    out = np.full(A.shape, np.inf)
+    live = np.abs(np.diag(A)) > 0
+    B = A[np.ix_(live, live)]
+    scale = np.sqrt(np.diag(B))
+    Bs = B / np.outer(scale, scale)
+    if B.size == 0 or np.linalg.cond(Bs) > 1e14:
+        return out
+    out[np.ix_(live, live)] = np.linalg.inv(Bs) / np.outer(scale, scale)
+    return out
 
 
 def white_covariance(J: Any, e: Any) -> np.ndarray:
@@ -150,9 +155,12 @@ def sandwich_covariance(
     n_blocks = G.shape[0]
     meat = np.einsum("ij,ik->jk", G, G) * n_blocks / max(n_blocks - p, 1)
     Ainv = _inverse(np.einsum("ij,ik->jk", J, J))
-    if not np.all(np.isfinite(Ainv)):
-        return Ainv, block
-    return Ainv @ meat @ Ainv, block
+    live = np.isfinite(np.diag(Ainv))
+    cov = np.full((p, p), np.inf)
+    if np.any(live):
+        Al = Ainv[np.ix_(live, live)]
+        cov[np.ix_(live, live)] = Al @ meat[np.ix_(live, live)] @ Al
+    return cov, block
 
 
 def normal_intervals(values: dict, stds: dict, level: float = 0.95) -> dict:
