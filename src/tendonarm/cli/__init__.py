@@ -34,6 +34,7 @@ _COMMANDS: dict[str, tuple[str, str, str]] = {
     "identify": ("tendonarm.cli.identify", "identify", "Identify Ke and De from a CSV log."),
     "reproduce": ("tendonarm.cli.reproduce", "reproduce", "Reproduce the thesis's experiments."),
     "bench": ("tendonarm.cli.bench", "bench", "Measure speed against baselines."),
+    "rig": ("tendonarm.cli.rig", "rig", "Run the controller on a rig, or emulate one."),
 }
 
 

@@ -29,7 +29,7 @@ from tendonarm.io.columnar import FORMATS, PRECISIONS, LogWriter
 from tendonarm.model.params import SystemParams
 from tendonarm.sim.envelope import Envelope
 
-__all__ = ["LogSink", "select_channels", "simulate_to"]
+__all__ = ["LogSink", "select_channels", "simulate_to", "write_run_folder"]
 
 #: control periods per chunk of a streamed run (a Parquet row group of up to this many rows)
 CHUNK_PERIODS = 8192
@@ -106,6 +106,9 @@ class LogSink:
         Parquet storage of the channels.
     envelope : bool
         Keep a min/max envelope of every channel for the figures.
+    extra_channels : sequence of (str, str), optional
+        ``(name, unit)`` of columns the caller appends to the controller's log
+        (a rig run's timing channels); ``clog`` then carries them last.
     """
 
     def __init__(
@@ -117,8 +120,10 @@ class LogSink:
         channels: list[str] | None = None,
         precision: str = "single",
         envelope: bool = True,
+        extra_channels=(),
     ):
         self.params = params
+        self.extra_channels = list(extra_channels)
         self.folder = Path(folder)
         self.fmt = fmt
         self.log_every = log_every
@@ -162,7 +167,8 @@ class LogSink:
 
         p = self.params
         if self.writer is None:
-            self._ch = (plant_channels(p), controller_channels(p.n_joints, p.n_tendons))
+            c_ch = controller_channels(p.n_joints, p.n_tendons) + self.extra_channels
+            self._ch = (plant_channels(p), c_ch)
             self._open(*self._ch)
         self._add_to_notes(k0, plog, clog)
         first = (-k0) % self.log_every
@@ -262,8 +268,68 @@ def simulate_to(
     SimulationResult
         The written log, opened lazily (:func:`tendonarm.load`).
     """
-    from tendonarm.sim.logged import load
     from tendonarm.sim.simulator import simulate
+
+    return write_run_folder(
+        params,
+        directory,
+        lambda sink: simulate(
+            params,
+            progress=progress,
+            rng=rng,
+            sink=sink,
+            chunk_seconds=CHUNK_PERIODS * params.controller.T,
+        ),
+        fmt=fmt,
+        log_every=log_every,
+        channels=channels,
+        precision=precision,
+        figures=figures,
+    )
+
+
+def write_run_folder(
+    params: SystemParams,
+    directory: str | Path,
+    run,
+    *,
+    fmt: str = "parquet",
+    log_every: int = 1,
+    channels: list[str] | None = None,
+    precision: str | None = None,
+    figures: bool = True,
+    extra_channels=(),
+):
+    """Write the folder of a run that streams its log into a :class:`LogSink`.
+
+    ``tendonarm simulate`` and ``tendonarm rig run`` write their folders
+    through it: ``log.parquet`` (or ``log.csv``), ``log.json``,
+    ``figures/*.png``, swapped in only once complete.
+
+    Parameters
+    ----------
+    params : SystemParams
+        The run (its duration is the log's).
+    directory : str or Path
+        The output folder.
+    run : callable
+        ``run(sink)`` feeds the sink its chunks and returns ``sink.finish(meta)``.
+    fmt, log_every, channels, precision, figures
+        As in :func:`simulate_to`.
+    extra_channels : sequence of (str, str)
+        Columns appended to the controller's log (see :class:`LogSink`).
+
+    Returns
+    -------
+    LoggedResult
+        The written log, opened lazily.
+
+    Raises
+    ------
+    ParameterError
+        A bad format, precision or ``log_every``; nothing is written.
+    """
+    from tendonarm.sim.logged import load
 
     if fmt not in FORMATS:
         raise ParameterError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
@@ -280,15 +346,9 @@ def simulate_to(
         )
     directory = Path(directory)
     with atomic_dir(directory) as tmp:
-        sink = LogSink(params, tmp, fmt, log_every, channels, precision, envelope=figures)
+        sink = LogSink(params, tmp, fmt, log_every, channels, precision, figures, extra_channels)
         try:
-            env = simulate(
-                params,
-                progress=progress,
-                rng=rng,
-                sink=sink,
-                chunk_seconds=CHUNK_PERIODS * params.controller.T,
-            )
+            env = run(sink)
         finally:
             sink.close()
         sidecar = _sidecar(params, sink)

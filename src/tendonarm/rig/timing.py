@@ -1,0 +1,154 @@
+"""Keeping time on a rig: absolute deadlines, the OS's real-time requests, the timing summary.
+
+:class:`Ticker` waits for absolute deadlines on the monotonic clock: it
+sleeps until shortly before the deadline, then spins on the clock (a sleep
+alone wakes 50-100 us late on a loaded machine). :func:`request_realtime`
+asks for SCHED_FIFO, a CPU and locked memory and says what was granted.
+:func:`timing_summary` reduces the per-period channels of a run.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import os
+import time
+
+import numpy as np
+
+__all__ = ["TIMING_CHANNELS", "Ticker", "request_realtime", "timing_summary"]
+
+#: per-period timing channels of a rig log: (name, unit, meaning)
+TIMING_CHANNELS = (
+    ("rig_period", "s", "time since the previous period started"),
+    ("rig_exec", "s", "period start (state taken) to command sent"),
+    ("rig_rtt", "s", "command sent to the rig's answering state received (NaN: none)"),
+    ("rig_late", "-", "1: the command left more than T/2 after its deadline, or periods skipped"),
+    ("rig_fresh", "-", "1: the period had a new state from the rig; 0: the last one was held"),
+)
+
+
+class Ticker:
+    """Absolute deadlines ``t0 + k T`` on ``time.monotonic_ns``.
+
+    Parameters
+    ----------
+    period_ns : int
+        T [ns].
+    spin_ns : int
+        How long before a deadline the sleep ends and the spin begins [ns].
+    """
+
+    def __init__(self, period_ns: int, spin_ns: int = 150_000):
+        self.period_ns = period_ns
+        self.spin_ns = spin_ns
+        self.t0 = time.monotonic_ns()
+
+    def deadline(self, k: int) -> int:
+        """Deadline of period ``k`` [ns]."""
+        return self.t0 + k * self.period_ns
+
+    def wait(self, deadline_ns: int) -> int:
+        """Sleep, then spin until ``deadline_ns``; return the time woken [ns].
+
+        Parameters
+        ----------
+        deadline_ns : int
+
+        Returns
+        -------
+        int
+            ``time.monotonic_ns()`` at the end of the wait (>= ``deadline_ns``).
+        """
+        clock = time.monotonic_ns
+        rest = deadline_ns - clock() - self.spin_ns
+        if rest > 0:
+            time.sleep(rest * 1e-9)
+        now = clock()
+        while now < deadline_ns:
+            now = clock()
+        return now
+
+
+def request_realtime(priority: int = 80, cpu: int | None = None) -> list[str]:
+    """Ask the OS for SCHED_FIFO, one CPU and locked memory; say what was granted.
+
+    A refusal is a line, not an error (an unprivileged user gets none of it).
+
+    Parameters
+    ----------
+    priority : int
+        SCHED_FIFO priority (1-99).
+    cpu : int, optional
+        The CPU to run on; default the last one allowed.
+
+    Returns
+    -------
+    list of str
+        One line per request: granted or refused, and why.
+    """
+    lines = []
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        lines.append(f"realtime: SCHED_FIFO priority {priority} granted")
+    except (OSError, AttributeError) as exc:
+        lines.append(f"realtime: SCHED_FIFO refused ({_why(exc)}); running SCHED_OTHER")
+    try:
+        allowed = sorted(os.sched_getaffinity(0))
+        chosen = allowed[-1] if cpu is None else cpu
+        os.sched_setaffinity(0, {chosen})
+        lines.append(f"realtime: pinned to CPU {chosen} (of {len(allowed)} allowed)")
+    except (OSError, AttributeError, ValueError) as exc:
+        lines.append(f"realtime: CPU affinity refused ({_why(exc)})")
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
+        if libc.mlockall(1 | 2) == 0:  # MCL_CURRENT | MCL_FUTURE
+            lines.append("realtime: memory locked (mlockall)")
+        else:
+            lines.append(f"realtime: mlockall refused ({os.strerror(ctypes.get_errno())})")
+    except (OSError, AttributeError, TypeError) as exc:
+        lines.append(f"realtime: mlockall unavailable ({_why(exc)})")
+    return lines
+
+
+def _why(exc: BaseException) -> str:
+    return getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
+
+
+def _pct(x: np.ndarray, q: float) -> float:
+    return float(np.percentile(x, q)) if x.size else float("nan")
+
+
+def timing_summary(timing: np.ndarray, T: float, rate_min: float) -> dict[str, float]:
+    """The timing figures of a run from its per-period channels.
+
+    Parameters
+    ----------
+    timing : ndarray, shape (n_steps, 5)
+        The columns of :data:`TIMING_CHANNELS` [s] and flags.
+    T : float
+        Control period [s].
+    rate_min : float
+        The smallest success rate over windows of 100 periods.
+
+    Returns
+    -------
+    dict
+        ``period_error_{p50,p99,max}_us`` (|period - T|), ``exec_time_*_us``,
+        ``rtt_*_us`` (over the periods with a reply), ``deadline_miss_percent``,
+        ``success_rate_percent``, ``success_rate_min100_percent``, ``periods``.
+    """
+    period, exe, rtt, late, fresh = (timing[:, i] for i in range(5))
+    err = np.abs(period[1:] - T) * 1e6
+    exe = exe * 1e6
+    rtt = rtt[np.isfinite(rtt)] * 1e6
+    out: dict[str, float] = {"periods": int(timing.shape[0])}
+    for name, x in (("period_error", err), ("exec_time", exe), ("rtt", rtt)):
+        out[f"{name}_p50_us"] = _pct(x, 50)
+        out[f"{name}_p99_us"] = _pct(x, 99)
+        out[f"{name}_max_us"] = float(x.max()) if x.size else float("nan")
+    n = max(1, timing.shape[0])
+    out["deadline_miss_percent"] = 100.0 * float(late.sum()) / n
+    out["success_rate_percent"] = 100.0 * float(fresh.sum()) / n
+    out["success_rate_min100_percent"] = 100.0 * rate_min
+    return out

@@ -1,0 +1,57 @@
+"""Lockstep over protocol v1 with a real emulator process equals ``simulate`` (to 1e-9)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _rig import ROOT
+
+from tendonarm.config import load_system
+from tendonarm.rig import UdpTransport, run
+from tendonarm.sim import simulate
+
+#: the plant channels the rig's states carry (the rest is not measured on a rig)
+_MEASURED = ("q_meas", "theta_m_meas", "tau_ext_meas", "F_n_meas", "tau_m", "f")
+
+
+def _compare(p, res) -> float:
+    """Largest relative difference over the measured and every controller channel."""
+    ref = simulate(p)
+    n_p = res.plog.shape[1]
+    nc = res.clog.shape[1] - 5
+    worst = 0.0
+    for i, name in enumerate(ref.channels[:n_p]):
+        if name.rpartition("_")[0] in _MEASURED or name in _MEASURED:
+            a, b = res.plog[:, i], ref.data[:, i]
+            worst = max(worst, np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(b))))
+    c_ref = ref.data[:, n_p : n_p + nc]
+    scale = np.maximum(1.0, np.abs(c_ref).max(axis=0))
+    worst = max(worst, float(np.max(np.abs(res.clog[:, :nc] - c_ref) / scale)))
+    return worst, ref
+
+
+_ONLINE = 'preset = "arm1x2"\nduration = 10.0\n[controller]\nenv_compensation = "online"\n'
+
+
+@pytest.mark.parametrize(
+    "text",
+    [_ONLINE, open(f"{ROOT}/examples/press_object.toml", encoding="utf-8").read()],
+    ids=["arm1x2-online-10s", "arm2x6-press-object"],
+)
+def test_lockstep_equals_simulate(emulator, tmp_path, text):
+    toml = tmp_path / "s.toml"
+    toml.write_text(text)
+    p = load_system(str(toml))
+    emu = emulator(str(toml), "--lockstep")
+    res = run(p, UdpTransport(emu.address))
+    code, err = emu.finish()
+    assert res.exit_code == 0, res.message
+    assert res.periods == p.n_steps
+    assert code == 0 and "stop flag" in err.splitlines()[-1]
+    worst, ref = _compare(p, res)
+    assert worst <= 1e-9
+    if p.controller.env_compensation == "online":  # the on-line estimate ran
+        assert ref["rls_updating"].sum() > 100
+    else:  # the arm pressed the object
+        assert abs(np.mean(ref.window(6.0, 8.0)["F_n"]) - 2.0) < 0.05
+    assert res.summary["lost"] == 0 and res.summary["corrupt"] == 0
