@@ -18,8 +18,15 @@ class EmulatorProcess:
     def __init__(self, *args: str, wait: float = 120.0):
         cmd = [sys.executable, "-m", "tendonarm", "rig", "emulate", *args, "--bind", "127.0.0.1:0"]
         self.proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-        line = self._line(wait)
-        m = re.search(r" on 127\.0\.0\.1:(\d+) ", line)
+        self.head = []
+        end = time.monotonic() + wait
+        m = None
+        while m is None and time.monotonic() < end:
+            line = self._line(end - time.monotonic())
+            if not line:
+                break
+            self.head.append(line.strip())
+            m = re.search(r" on 127\.0\.0\.1:(\d+) ", line)
         if m is None:
             self.proc.kill()
             raise RuntimeError(f"the emulator did not start: {line!r}")

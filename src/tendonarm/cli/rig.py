@@ -51,6 +51,7 @@ def header(source: str | None) -> None:
 @click.argument("source", metavar="PRESET_OR_TOML", default="arm1x2")
 @click.option("--bind", default="127.0.0.1:0", show_default=True, help="HOST:PORT to listen on.")
 @click.option("--lockstep", is_flag=True, help="One period per command, no clock.")
+@click.option("--realtime", is_flag=True, help="Ask for SCHED_FIFO, CPU 0 and locked memory.")
 @click.option("--drop", type=float, default=0.0, help="Probability a state is dropped.")
 @click.option("--delay", type=float, default=0.0, metavar="MS", help="Delay of the states [ms].")
 @click.option("--jitter", type=float, default=0.0, metavar="MS", help="+- jitter of it [ms].")
@@ -82,8 +83,8 @@ def header(source: str | None) -> None:
     show_default=True,
     help="How long to wait for the controller [s].",
 )
-def emulate(source, bind, lockstep, drop, delay, jitter, duplicate, reorder, corrupt, blackout,
-            seed, timeout, max_misses, wait) -> None:  # fmt: skip
+def emulate(source, bind, lockstep, realtime, drop, delay, jitter, duplicate, reorder, corrupt,
+            blackout, seed, timeout, max_misses, wait) -> None:  # fmt: skip
     """Emulate the rig of PRESET_OR_TOML (the simulated plant) behind protocol v1."""
     from tendonarm.config import load_system
     from tendonarm.rig.emulator import Emulator, Faults
@@ -123,6 +124,11 @@ def emulate(source, bind, lockstep, drop, delay, jitter, duplicate, reorder, cor
         say=lambda line: click.echo(line, err=True),
     )
     _sigterm_interrupts()
+    if realtime:
+        from tendonarm.rig.timing import request_realtime
+
+        for line in request_realtime(cpu=0):
+            click.echo(f"rig emulate: {line}", err=True)
     mode = "lockstep" if lockstep else "real time"
     click.echo(f"rig emulate: {params.name} on {host}:{emu.port} ({mode})", err=True)
     sys.stderr.flush()

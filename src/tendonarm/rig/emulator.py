@@ -32,12 +32,15 @@ from tendonarm.rig.safety import (
     EXIT_FAULT,
     EXIT_HANDSHAKE,
     EXIT_INTERRUPT,
+    EXIT_WATCHDOG,
     SafeStop,
     SuccessRate,
     Watchdog,
 )
 
 __all__ = ["Emulator", "Faults"]
+
+_GRACE_NS = 1_000_000_000  # the controller's first command may take this long [ns]
 
 
 @dataclass(frozen=True)
@@ -306,9 +309,11 @@ class Emulator:
 
     def _serve_realtime(self) -> str:
         T_ns = round(self.p.controller.T * 1e9)
-        got = self._receive(time.monotonic_ns() + self.wd.timeout_ns)
-        if got != 1:
-            self.wd.check(time.monotonic_ns(), "command")
+        # a start-up grace period for the first command (as Simulink Real-Time's)
+        got = self._receive(time.monotonic_ns() + max(self.wd.timeout_ns, _GRACE_NS))
+        if got == 0:
+            raise SafeStop(f"no first command in {_GRACE_NS * 1e-9:g} s", EXIT_WATCHDOG)
+        if got == 2:
             return "the controller sent the stop flag"
         boundary = self.got_ns + T_ns // 2  # end of the first period
         pending = True
@@ -369,7 +374,7 @@ class Emulator:
         return code, line
 
     def _stop_line(self, reason: str) -> str:
-        since = (time.monotonic_ns() - self.last_cmd_ns) * 1e-6 if self.last_cmd_ns else 0.0
+        since = (time.monotonic_ns() - self.last_cmd_ns) * 1e-6 if self.last_cmd_ns else None
         self.tau[:] = 0.0
         if self.applied or self.seq > 1:  # tell a live controller (lost if it is gone)
             try:
@@ -381,8 +386,9 @@ class Emulator:
         if "handshake" in reason or "no controller" in reason:
             return f"rig emulate: {reason}"
         return (
-            f"rig emulate: safe stop: {reason} at t = {self.plant.t:.3f} s, {since:.1f} ms "
-            f"after the last command; zero torque; last success rate {100 * self.rate.last:.0f} "
+            f"rig emulate: safe stop: {reason} at t = {self.plant.t:.3f} s, "
+            + ("before any command" if since is None else f"{since:.1f} ms after the last command")
+            + f"; zero torque; last success rate {100 * self.rate.last:.0f} "
             f"%; {self._counts()}"
         )
 

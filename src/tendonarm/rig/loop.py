@@ -226,16 +226,20 @@ def run(
     p = params if duration is None else params.replace(duration=float(duration))
     lp = _Loop(p, transport, Watchdog(0.02, max_misses), lockstep=False)
     arm = pr.arm_info(p)
-    rig = transport.open(arm, lp.state, handshake_timeout_s)
+    granted = request_realtime() if realtime else []
+    code, reason = 0, None
+    gc.collect()  # everything allocated so far stays; nothing is collected inside the loop
+    gc.disable()
+    try:
+        rig = transport.open(arm, lp.state, handshake_timeout_s)
+    except BaseException:
+        gc.enable()
+        raise
     lockstep = bool(rig.flags & pr.FLAG_LOCKSTEP)
     timeout_s = timeout_s if timeout_s is not None else (5.0 if lockstep else 0.02)
     lp.wd.timeout_ns = int(timeout_s * 1e9)
-    granted = request_realtime() if realtime else []
     ticker = None if lockstep else Ticker(round(p.controller.T * 1e9))
     lp.wd.feed(time.monotonic_ns())
-    code, reason = 0, None
-    gc.collect()
-    gc.disable()
     started = time.perf_counter()
     try:
         _periods(lp, ticker)

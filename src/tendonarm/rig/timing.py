@@ -116,6 +116,7 @@ def _why(exc: BaseException) -> str:
 
 
 def _pct(x: np.ndarray, q: float) -> float:
+    x = x[np.isfinite(x)]
     return float(np.percentile(x, q)) if x.size else float("nan")
 
 
@@ -146,7 +147,7 @@ def timing_summary(timing: np.ndarray, T: float, rate_min: float) -> dict[str, f
     for name, x in (("period_error", err), ("exec_time", exe), ("rtt", rtt)):
         out[f"{name}_p50_us"] = _pct(x, 50)
         out[f"{name}_p99_us"] = _pct(x, 99)
-        out[f"{name}_max_us"] = float(x.max()) if x.size else float("nan")
+        out[f"{name}_max_us"] = float(np.nanmax(x)) if np.isfinite(x).any() else float("nan")
     n = max(1, timing.shape[0])
     out["deadline_miss_percent"] = 100.0 * float(late.sum()) / n
     out["success_rate_percent"] = 100.0 * float(fresh.sum()) / n

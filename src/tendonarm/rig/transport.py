@@ -197,7 +197,7 @@ class UdpTransport:
             rig = self._handshake_reply(bytes(reply[:n]), arm)
             if rig is not None:
                 self.N, self.M = arm.n_joints, arm.n_tendons
-                if not self._receive(state, time.monotonic_ns() + int(timeout_s * 1e9), 0):
+                if not self._receive(state, time.monotonic_ns() + int(timeout_s * 1e9), 0, False):
                     raise pr.HandshakeError("the rig welcomed but sent no first state")
                 state.rtt_ns = 0
                 return rig
@@ -257,17 +257,20 @@ class UdpTransport:
         self._seq += 1
         self.stats.sent += 1
 
-    def _receive(self, state: RigState, deadline_ns: int, sent_ns: int) -> bool:
+    def _receive(self, state: RigState, deadline_ns: int, sent_ns: int, answer_only=True) -> bool:
+        """Take every valid new state until the one answering the last command (any one
+        without ``answer_only``) or the deadline; ``state`` holds the newest. Whether any came."""
         rx, stats, sock = self._rx, self.stats, self.sock
+        got = False
         while True:
             wait = (deadline_ns - time.monotonic_ns()) * 1e-9
             if wait <= 0:
-                return False
+                return got
             sock.settimeout(wait)
             try:
                 n = sock.recv_into(rx.buf)
             except (TimeoutError, ConnectionRefusedError):
-                return False
+                return got
             now = time.monotonic_ns()
             why = rx.check(n)
             if why == "type":
@@ -288,11 +291,13 @@ class UdpTransport:
             state.F_n = float(f["F_n"][0])
             state.status = int(f["status"][0])
             state.seq = self._track.last
-            ack_ok = int(f["ack"][0]) == self._seq - 1
-            state.rtt_ns = now - sent_ns if ack_ok else 0
+            answer = int(f["ack"][0]) == self._seq - 1
+            state.rtt_ns = now - sent_ns if answer else 0
             stats.received += 1
             self._copy_counts()
-            return True
+            got = True
+            if answer or not answer_only or state.status & pr.RIG_SAFE_STOP:
+                return True
 
     def _copy_counts(self) -> None:
         t, s = self._track, self.stats
