@@ -3,62 +3,74 @@
 from __future__ import annotations
 
 import os
+import queue
 import re
-import select
 import subprocess
 import sys
+import threading
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 class EmulatorProcess:
-    """``tendonarm rig emulate ... --bind 127.0.0.1:0`` in a subprocess, on its ``port``."""
+    """``tendonarm rig emulate ... --bind 127.0.0.1:0`` in a subprocess, on its ``port``.
+
+    A thread reads its stderr line by line (``lines``); the constructor waits
+    (bounded) for the line naming the port.
+    """
 
     def __init__(self, *args: str, wait: float = 120.0):
         cmd = [sys.executable, "-m", "tendonarm", "rig", "emulate", *args, "--bind", "127.0.0.1:0"]
         self.proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, cwd=ROOT)
-        self.head = []
+        self.lines: list[str] = []
+        self._q: queue.Queue = queue.Queue()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
         end = time.monotonic() + wait
         m = None
         while m is None and time.monotonic() < end:
-            line = self._line(end - time.monotonic())
-            if not line:
+            try:
+                line = self._q.get(timeout=max(0.01, end - time.monotonic()))
+            except queue.Empty:
                 break
-            self.head.append(line.strip())
+            if line is None:
+                break
             m = re.search(r" on 127\.0\.0\.1:(\d+) ", line)
         if m is None:
-            self.proc.kill()
-            raise RuntimeError(f"the emulator did not start: {line!r}")
+            self.kill()
+            raise RuntimeError(f"the emulator did not start: {self.lines}")
         self.port = int(m.group(1))
         self.address = f"127.0.0.1:{self.port}"
 
-    def _line(self, wait: float) -> str:
-        ready, _, _ = select.select([self.proc.stderr], [], [], wait)
-        return self.proc.stderr.readline() if ready else ""
+    def _read(self) -> None:
+        for line in self.proc.stderr:
+            self.lines.append(line.rstrip("\n"))
+            self._q.put(line)
+        self._q.put(None)
 
     def finish(self, timeout: float = 30.0) -> tuple[int, str]:
-        """Exit code and the rest of stderr (its last line is the emulator's verdict)."""
+        """Exit code and its whole stderr (the last line is the emulator's verdict)."""
         try:
-            _, err = self.proc.communicate(timeout=timeout)
+            self.proc.wait(timeout=timeout)
         except subprocess.TimeoutExpired:
-            self.proc.kill()
-            _, err = self.proc.communicate()
+            self.kill()
             raise
-        return self.proc.returncode, err.strip()
+        self._reader.join(timeout=10)
+        return self.proc.returncode, "\n".join(self.lines).strip()
 
     def kill(self) -> None:
         if self.proc.poll() is None:
             self.proc.kill()
-            self.proc.communicate()
+            self.proc.wait()
 
 
 def run_cli(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
     """``tendonarm ARGS`` in a subprocess (text, captured)."""
-    t0 = time.monotonic()
-    r = subprocess.run(
+    return subprocess.run(
         [sys.executable, "-m", "tendonarm", *args],
-        capture_output=True, text=True, cwd=ROOT, timeout=timeout,
-    )  # fmt: skip
-    r.wall = time.monotonic() - t0
-    return r
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=timeout,
+    )

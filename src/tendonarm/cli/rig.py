@@ -196,19 +196,22 @@ def run_cmd(source, address, duration, out, realtime, timeout, max_misses, fmt, 
             timeout_s=None if timeout is None else timeout * 1e-3,
             max_misses=max_misses,
             realtime=realtime,
+            say=None if quiet else _say,
         )
     except HandshakeError as exc:
         click.echo(f"rig run: {exc}; nothing moved", err=True)
         sys.exit(EXIT_HANDSHAKE)
-    if not quiet:
-        for line in res.realtime:
-            click.echo(line)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     save_run(res, params, out, fmt=fmt, precision=precision, figures=not no_figures)
     if not quiet:
         click.echo(_summary_text(res.summary) + f"; wrote {out}")
     click.echo(res.message, err=res.exit_code != 0)
     sys.exit(res.exit_code)
+
+
+def _say(line: str) -> None:
+    click.echo(line)
+    sys.stdout.flush()
 
 
 def _summary_text(s: dict) -> str:

@@ -377,6 +377,7 @@ class Emulator:
         since = (time.monotonic_ns() - self.last_cmd_ns) * 1e-6 if self.last_cmd_ns else None
         self.tau[:] = 0.0
         if self.applied or self.seq > 1:  # tell a live controller (lost if it is gone)
+            self.sock.settimeout(0.1)
             try:
                 for _ in range(3):
                     self._send_state(0, pr.RIG_SAFE_STOP)

@@ -193,6 +193,7 @@ def run(
     max_misses: int = 20,
     realtime: bool = False,
     handshake_timeout_s: float = 5.0,
+    say=None,
 ) -> RigRun:
     """Run the controller of ``params`` on the rig behind ``transport`` for ``duration`` s.
 
@@ -212,6 +213,8 @@ def run(
         Ask the OS for SCHED_FIFO, a CPU and locked memory (refusals are lines).
     handshake_timeout_s : float
         How long to wait for the rig at the start [s].
+    say : callable, optional
+        Receives one line once the rig has welcomed the controller.
 
     Returns
     -------
@@ -227,6 +230,8 @@ def run(
     lp = _Loop(p, transport, Watchdog(0.02, max_misses), lockstep=False)
     arm = pr.arm_info(p)
     granted = request_realtime() if realtime else []
+    for line in granted if say is not None else ():
+        say(line)
     code, reason = 0, None
     gc.collect()  # everything allocated so far stays; nothing is collected inside the loop
     gc.disable()
@@ -238,6 +243,9 @@ def run(
     lockstep = bool(rig.flags & pr.FLAG_LOCKSTEP)
     timeout_s = timeout_s if timeout_s is not None else (5.0 if lockstep else 0.02)
     lp.wd.timeout_ns = int(timeout_s * 1e9)
+    if say is not None:
+        mode = "lockstep" if lockstep else "real time"
+        say(f"rig run: welcomed by the rig ({mode}); running {p.duration:g} s")
     ticker = None if lockstep else Ticker(round(p.controller.T * 1e9))
     lp.wd.feed(time.monotonic_ns())
     started = time.perf_counter()
@@ -278,9 +286,11 @@ def _result(lp: _Loop, rig, code, reason, granted, lockstep, wall) -> RigRun:
             f"{summary['success_rate_min100_percent']:.0f} %)"
         )
     else:
+        since = (time.monotonic_ns() - lp.wd.last_ns) * 1e-6
         msg = (
-            f"safe stop: {reason} at t = {t:.3f} s (period {lp.k}); last success rate "
-            f"{100 * lp.rate.last:.0f} %; zero torque and the stop flag sent"
+            f"safe stop: {reason} at t = {t:.3f} s (period {lp.k}, {since:.1f} ms after the "
+            f"last valid state); last success rate {100 * lp.rate.last:.0f} %; zero torque and "
+            "the stop flag sent"
         )
     summary["message"] = msg
     return RigRun(code, msg, rows, summary, lp.plog[:rows], lp.clog[:rows], rig, granted)

@@ -269,8 +269,10 @@ class UdpTransport:
             sock.settimeout(wait)
             try:
                 n = sock.recv_into(rx.buf)
-            except (TimeoutError, ConnectionRefusedError):
+            except TimeoutError:
                 return got
+            except ConnectionRefusedError:
+                continue  # an ICMP error of a command sent after the rig left; its states stay
             now = time.monotonic_ns()
             why = rx.check(n)
             if why == "type":
