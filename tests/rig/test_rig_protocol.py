@@ -77,7 +77,7 @@ class _FakeRig:
         self.state = pr.PacketBuffer(pr.STATE)
 
     def welcome(self):
-        data, addr = self.sock.recvfrom(2048)
+        _, addr = self.sock.recvfrom(2048)
         self.sock.connect(addr)
         w = pr.PacketBuffer(pr.WELCOME)
         self.info.write(w)

@@ -1,0 +1,127 @@
+"""The emulator's faults and checks against real processes: loss, CRC, versions, real time."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from _rig import ROOT
+
+import tendonarm
+from tendonarm.config import load_system
+from tendonarm.rig import Command, RigState, UdpTransport
+from tendonarm.rig import protocol as pr
+from tendonarm.sim import simulate
+from tendonarm.sim.steppable import Plant
+
+_ONLINE = 'preset = "arm1x2"\nduration = 10.0\n[controller]\nenv_compensation = "online"\n'
+
+
+def _rig_run(address: str, out, *extra: str) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-m", "tendonarm", "rig", "run", *extra, "--rig", address,
+           "--realtime", "--no-figures", "--out", str(out)]  # fmt: skip
+    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=180)
+
+
+def _meta(out) -> dict:
+    return json.loads((out / "log.json").read_text())["meta"]["rig"]
+
+
+def test_five_percent_of_states_dropped_is_counted_and_the_run_completes(emulator, tmp_path):
+    emu = emulator("arm1x2", "--realtime", "--drop", "0.05", "--seed", "3")
+    r = _rig_run(emu.address, tmp_path / "run", "arm1x2", "--duration", "3")
+    assert r.returncode == 0, r.stderr
+    m = _meta(tmp_path / "run")
+    loss = 100.0 * m["lost"] / (m["lost"] + m["states_received"])
+    assert abs(loss - 5.0) <= 1.0
+    assert abs(m["success_rate_percent"] - (100.0 - loss)) <= 1.0  # the rate says so
+    assert f"success rate {m['success_rate_percent']:.1f} %" in r.stderr + r.stdout
+    code, err = emu.finish()
+    assert code == 0 and "states dropped" in err
+
+
+def test_a_flipped_bit_in_a_torque_is_rejected_counted_and_never_applied(emulator):
+    p = tendonarm.make("arm1x2")
+    emu = emulator("arm1x2", "--lockstep")
+    tr = UdpTransport(emu.address)
+    state = RigState.zeros(1, 2)
+    tr.open(pr.arm_info(p), state, 30.0)
+    u = np.array([0.3, -0.2])
+    bad = pr.PacketBuffer(pr.COMMAND)
+    bad.f["tau_m"][:2] = -u  # were it applied, the arm would go the other way
+    data = bytearray(bad.seal(1000, 0, time.monotonic_ns()))
+    data[pr.PACKETS[pr.COMMAND].dtype.fields["tau_m"][1] + 3] ^= 0x10
+    tr.sock.send(bytes(data))
+    assert tr.exchange(Command(u), state, time.monotonic_ns() + 5_000_000_000)
+    ref = Plant(p)
+    ref.measure()
+    ref.step(u)  # one period under the valid command only
+    m = ref.measure()
+    np.testing.assert_array_equal(state.q, m.q)
+    np.testing.assert_array_equal(state.theta_m, m.theta_m)
+    tr.close(Command(np.zeros(2), stop=True))
+    code, err = emu.finish()
+    assert code == 0 and "corrupt 1 (rejected by CRC, never applied)" in err.splitlines()[-1]
+    assert "1 periods stepped" in err.splitlines()[-1]
+
+
+def test_emulator_refuses_another_protocol_version_in_one_line(emulator):
+    import socket
+    import zlib
+
+    emu = emulator("arm1x2")
+    hello = pr.PacketBuffer(pr.HELLO)
+    pr.arm_info(tendonarm.make("arm1x2")).write(hello)
+    hello.seal(0, 0, 0)
+    hello.f["version"][0] = 2
+    hello.f["crc"][0] = zlib.crc32(bytes(hello.buf[:-4]))
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.settimeout(10.0)
+        s.sendto(bytes(hello.buf), ("127.0.0.1", emu.port))
+        reply = s.recv(2048)
+    assert pr.peek_header(reply)["type"] == pr.REFUSE
+    code, err = emu.finish()
+    assert code == 4
+    assert err.splitlines()[-1] == (
+        "rig emulate: handshake refused: protocol version: rig 1, controller 2; nothing moved"
+    )
+
+
+def test_real_time_online_estimate_ends_within_1_percent_of_simulate(emulator, tmp_path):
+    toml = tmp_path / "online.toml"
+    toml.write_text(_ONLINE)
+    emu = emulator(str(toml), "--realtime")
+    r = _rig_run(emu.address, tmp_path / "run", str(toml), "--precision", "double")
+    assert r.returncode == 0, r.stderr
+    m = _meta(tmp_path / "run")
+    if "SCHED_FIFO priority 80 granted" not in r.stdout and m["success_rate_percent"] < 99.0:
+        pytest.skip(f"no SCHED_FIFO and a loaded machine: success {m['success_rate_percent']} %")
+    assert m["success_rate_percent"] >= 99.0
+    ref = simulate(load_system(str(toml)))
+    res = tendonarm.load(tmp_path / "run")
+    for name in ("Ke_hat", "De_hat"):
+        assert abs(res[name][-1] / ref[name][-1] - 1.0) <= 0.01, name
+    assert np.nanpercentile(res["rig_exec"], 50) < 1e-3  # the timing channels are logged
+    emu.finish()
+
+
+def test_the_example_pipe_transport_equals_simulate():
+    sys.path.insert(0, f"{ROOT}/examples/rig")
+    try:
+        from pipe_transport import PipeTransport
+    finally:
+        sys.path.pop(0)
+    from tendonarm.rig import run
+
+    p = tendonarm.make("arm1x2").replace(duration=1.0)
+    res = run(p, PipeTransport("arm1x2"), 1.0)
+    assert res.exit_code == 0 and res.summary["lockstep"]
+    ref = simulate(p)
+    nc = res.clog.shape[1] - 5
+    n_p = res.plog.shape[1]
+    c_ref = ref.data[:, n_p : n_p + nc]
+    assert np.max(np.abs(res.clog[:, :nc] - c_ref)) <= 1e-9 * max(1.0, np.abs(c_ref).max())
