@@ -24,7 +24,8 @@ from tendonarm.bench.harness import BenchReport, Figure, package_snapshot, run_p
 __all__ = ["IN_PROCESS", "PARTS", "measure", "run_benchmarks"]
 
 #: benchmark parts in report order
-PARTS = ("closed_loop", "batch", "rls", "offline", "sweep", "compile", "startup", "end_to_end")
+PARTS = ("closed_loop", "batch", "rls", "offline", "sweep", "compile", "startup", "end_to_end",
+         "rig")  # fmt: skip
 #: the parts measured inside one Python process
 IN_PROCESS = ("closed_loop", "batch", "rls", "offline", "sweep")
 
@@ -144,6 +145,10 @@ def run_benchmarks(
             from tendonarm.bench import scale_bench
 
             report.add(*scale_bench.bench_end_to_end(quick, progress, env))
+        if "rig" in parts:
+            from tendonarm.bench import rig_bench
+
+            report.add(*rig_bench.bench_rig(quick, progress, env))
     if isolated:
         report.notes.append(
             "measured on a frozen copy of the sources with its own kernel cache (compiled once "
