@@ -100,3 +100,36 @@ def test_another_arm_is_refused_at_the_handshake_in_one_line(emulator, tmp_path)
     code, err = emu.finish()
     assert code == EXIT_HANDSHAKE
     assert "n_joints: rig 2, controller 1" in err.splitlines()[-1]
+
+
+def test_readme_documents_every_exit_code():
+    from tendonarm.rig.safety import EXIT_CODES
+
+    text = open(f"{ROOT}/README.md", encoding="utf-8").read()
+    for code in EXIT_CODES:
+        assert re.search(rf"^\| {code} \| `rig", text, re.M), code
+
+
+def test_commands_are_clamped_and_counted_and_a_non_finite_one_is_refused():
+    import numpy as np
+
+    from tendonarm.rig.safety import EXIT_FAULT, SafeStop, clamp_command
+
+    out = np.zeros(3)
+    assert clamp_command(np.array([3.5, -4.0, 1.0]), 3.0, out) == (2, 1.0)
+    np.testing.assert_array_equal(out, [3.0, -3.0, 1.0])
+    with pytest.raises(SafeStop) as e:
+        clamp_command(np.array([0.5, np.nan, 0.0]), 3.0, out)
+    assert e.value.code == EXIT_FAULT and "tau_m_2" in e.value.reason
+    np.testing.assert_array_equal(out, [3.0, -3.0, 1.0])  # nothing written
+
+
+def test_success_rate_is_over_the_last_100_with_the_minimum_over_windows():
+    from tendonarm.rig.safety import SuccessRate
+
+    r = SuccessRate(100)
+    for k in range(1000):
+        r.add(k % 20 != 0 and not 500 <= k < 530)  # 5 % lost, then 30 in a row
+    assert r.mean == pytest.approx((1000 - 50 - 28) / 1000)
+    assert r.min == pytest.approx(0.67)  # a window holding the 30 and 3 of the 5 %
+    assert r.last == pytest.approx(0.95)
