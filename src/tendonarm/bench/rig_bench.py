@@ -95,15 +95,17 @@ def bench_rig(
             if emu.poll() is None:
                 emu.kill()
                 emu.wait()
-        if r.returncode != 0:
+        log = Path(tmp) / "run" / "log.json"
+        if not log.is_file():  # a safe stop still writes it: this is a failure to start
             raise RuntimeError(f"tendonarm rig run failed: {r.stderr.strip()[-300:]}")
-        meta = json.loads((Path(tmp) / "run" / "log.json").read_text())["meta"]["rig"]
+        meta = json.loads(log.read_text())["meta"]["rig"]
     load1 = os.getloadavg()[0]
     fifo = "granted" if any("SCHED_FIFO priority" in x for x in meta["realtime"]) else "refused"
     note = (
         f"{meta['periods']} periods; success rate {meta['success_rate_percent']:.2f} %; "
         f"SCHED_FIFO {fifo}; load average {load0:.1f} before, {load1:.1f} after "
         f"(2-core machine: remeasure idle); run wall {wall:.1f} s"
+        + ("" if r.returncode == 0 else f"; the run ended in a safe stop: {meta['message']}")
     )
     return [
         Figure(
