@@ -103,6 +103,8 @@ def bench_rig(
     fifo = "granted" if any("SCHED_FIFO priority" in x for x in meta["realtime"]) else "refused"
     note = (
         f"{meta['periods']} periods; success rate {meta['success_rate_percent']:.2f} %; "
+        f"round trip without the rig's own time (its hold_ns), p50 "
+        f"{meta['rtt_link_p50_us']:.0f} us; "
         f"SCHED_FIFO {fifo}; load average {load0:.1f} before, {load1:.1f} after "
         f"(2-core machine: remeasure idle); run wall {wall:.1f} s"
         + ("" if r.returncode == 0 else f"; the run ended in a safe stop: {meta['message']}")

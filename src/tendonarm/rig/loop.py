@@ -98,6 +98,7 @@ class _Loop:
         self.nc = len(self.ctrl.spec.channels)
         self.plog = np.full((n, len(p_ch)), np.nan)
         self.clog = np.zeros((n, self.nc + len(TIMING_CHANNELS)))
+        self.hold = np.full(n, np.nan)  # the rig's own share of each round trip [s]
         size = {"q": N, "tau_ext": N, "theta_m": M, "f": M}
         self.cols = [
             (np.array([p_ch.index(f"{c}_{i + 1}") for i in range(size[s])]), s)
@@ -170,6 +171,7 @@ def _periods(lp: _Loop, ticker: Ticker | None) -> None:
         if sent - start > T_ns // 2 and ticker is not None:
             late = 1.0
         rtt = lp.state.rtt_ns * 1e-9 if got and lp.state.rtt_ns else np.nan
+        lp.hold[k] = lp.state.hold_ns * 1e-9 if got and lp.state.rtt_ns else np.nan
         lp.clog[k, lp.nc :] = ((start - prev) * 1e-9, (sent - start) * 1e-9, rtt, late, fresh)
         lp.rate.add(fresh)
         prev = start
@@ -270,6 +272,10 @@ def _result(lp: _Loop, rig, code, reason, granted, lockstep, wall) -> RigRun:
     rows = max(lp.rows, 1)
     T = lp.p.controller.T
     summary = timing_summary(lp.clog[:rows, lp.nc :], T, lp.rate.min)
+    net = (lp.clog[:rows, lp.nc + 2] - lp.hold[:rows]) * 1e6
+    net = net[np.isfinite(net)]
+    # the round trip without the rig's own time (the emulator's plant step): the link's
+    summary["rtt_link_p50_us"] = float(np.median(net)) if net.size else float("nan")
     st = lp.tr.stats
     summary.update(
         packets_sent=st.sent, states_received=st.received, lost=st.lost,

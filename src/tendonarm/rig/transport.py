@@ -43,6 +43,8 @@ class RigState:
         Bits ``RIG_*`` of :mod:`tendonarm.rig.protocol`.
     rtt_ns : int
         Command sent to this state received [ns] (0 if unknown).
+    hold_ns : int
+        The rig's own time from that command received to this state sent [ns].
     seq : int
         The state's sequence number.
     """
@@ -54,6 +56,7 @@ class RigState:
     F_n: float = 0.0
     status: int = 0
     rtt_ns: int = 0
+    hold_ns: int = 0
     seq: int = -1
 
     @classmethod
@@ -292,6 +295,7 @@ class UdpTransport:
             state.f[:] = f["f"][:M]
             state.F_n = float(f["F_n"][0])
             state.status = int(f["status"][0])
+            state.hold_ns = int(f["hold_ns"][0])
             state.seq = self._track.last
             answer = int(f["ack"][0]) == self._seq - 1
             state.rtt_ns = now - sent_ns if answer else 0
