@@ -49,9 +49,35 @@ def test_lockstep_equals_simulate(emulator, tmp_path, text):
     assert res.periods == p.n_steps
     assert code == 0 and "stop flag" in err.splitlines()[-1]
     worst, ref = _compare(p, res)
+    print(f"lockstep {p.name}: largest relative difference {worst:.3g}")
     assert worst <= 1e-9
     if p.controller.env_compensation == "online":  # the on-line estimate ran
         assert ref["rls_updating"].sum() > 100
     else:  # the arm pressed the object
         assert abs(np.mean(ref.window(6.0, 8.0)["F_n"]) - 2.0) < 0.05
     assert res.summary["lost"] == 0 and res.summary["corrupt"] == 0
+    if p.controller.env_compensation == "online":
+        _identify_matches_simulate(res, p, tmp_path)
+
+
+def _identify_matches_simulate(res, p, tmp_path):
+    """The rig run's folder loads and ``tendonarm identify`` gives simulate's numbers on it."""
+    import json
+
+    from click.testing import CliRunner
+
+    import tendonarm
+    from tendonarm.cli import cli
+    from tendonarm.rig.record import save_run
+    from tendonarm.sim.stream import simulate_to
+
+    save_run(res, p, tmp_path / "rig", precision="double", figures=False)
+    simulate_to(p, tmp_path / "sim", precision="double", figures=False)
+    logged = tendonarm.load(tmp_path / "rig")
+    assert logged["rig_fresh"].sum() == p.n_steps
+    out = []
+    for d in ("rig", "sim"):
+        r = CliRunner().invoke(cli, ["identify", str(tmp_path / d), "--json"])
+        assert r.exit_code == 0, r.output
+        out.append(json.loads(r.stdout))
+    assert out[0]["Ke"] == out[1]["Ke"] and out[0]["De"] == out[1]["De"]
