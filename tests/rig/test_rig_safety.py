@@ -48,6 +48,7 @@ def test_killed_controller_leaves_the_emulator_in_safe_stop_within_25_ms(emulato
     assert code == EXIT_WATCHDOG, err
     m = re.search(r"safe stop: watchdog: .* ([\d.]+) ms after the last command; zero torque", line)
     assert m is not None, line
+    print(line)
     assert float(m.group(1)) <= 25.0
     assert re.search(r"last success rate \d+ %", line)
 
@@ -69,6 +70,7 @@ def test_stopped_emulator_stops_rig_run_within_25_ms_and_its_log_loads(emulator,
         r"^safe stop: .* at t = [\d.]+ s \(period \d+, ([\d.]+) ms after the last", lines[0]
     )
     assert m is not None, lines[0]
+    print(lines[0])
     assert float(m.group(1)) <= 25.0
     assert "last success rate" in lines[0]
     res = tendonarm.load(tmp_path / "run")
