@@ -40,7 +40,8 @@ window.addEventListener("load", function () {
   var imgs = document.getElementsByTagName("img");
   for (var i = 0; i < imgs.length; i++) {
     var im = imgs[i];
-    out.push({alt: im.alt, ok: im.complete && im.naturalWidth > 0,
+    out.push({alt: im.alt, src: im.getAttribute("src") || "",
+              ok: im.complete && im.naturalWidth > 0,
               w: im.naturalWidth, h: im.naturalHeight});
   }
   var pre = document.createElement("pre");
@@ -77,7 +78,7 @@ def _base_args(browser: str) -> list[str]:
 
 
 def check_images(page: Path, browser: str, timeout: float = 120.0) -> list[dict]:
-    """Load ``page`` with the probe injected; return one dict per <img>: alt, ok, w, h."""
+    """Load ``page`` with the probe injected; return one dict per <img>: alt, src, ok, w, h."""
     text = page.read_text(encoding="utf-8")
     probed = text.replace("</body>", _PROBE + "</body>", 1)
     # the copy sits beside the page so that relative image paths resolve the same way
@@ -87,23 +88,34 @@ def check_images(page: Path, browser: str, timeout: float = 120.0) -> list[dict]
         fh.write(probed)
         probe_path = Path(fh.name)
     try:
-        with tempfile.TemporaryDirectory() as profile:
-            cmd = [
-                *_base_args(browser),
-                f"--user-data-dir={profile}",
-                "--dump-dom",
-                probe_path.resolve().as_uri(),
-            ]
-            proc = subprocess.run(
-                cmd, capture_output=True, text=True, timeout=timeout, check=False
-            )
+        dom, stderr = dump_dom(probe_path, browser, timeout)
     finally:
         probe_path.unlink(missing_ok=True)
-    m = re.search(r'<pre id="img-check">(.*?)</pre>', proc.stdout, re.S)
+    # a page's own scripts may add attributes (pydata-sphinx-theme adds tabindex)
+    m = re.search(r'<pre id="img-check"[^>]*>(.*?)</pre>', dom, re.S)
     if not m:
-        raise RuntimeError("the probe did not run; chromium said: " + proc.stderr[-2000:])
+        raise RuntimeError("the probe did not run; chromium said: " + stderr[-2000:])
     raw = m.group(1).replace("&quot;", '"').replace("&amp;", "&").replace("&lt;", "<")
     return json.loads(raw.replace("&gt;", ">"))
+
+
+def dump_dom(page: Path, browser: str, timeout: float = 120.0) -> tuple[str, str]:
+    """The DOM of ``page`` once Chromium has loaded it and run its scripts.
+
+    Returns
+    -------
+    (str, str)
+        The serialized DOM (Chromium's ``--dump-dom``) and Chromium's stderr.
+    """
+    with tempfile.TemporaryDirectory() as profile:
+        cmd = [
+            *_base_args(browser),
+            f"--user-data-dir={profile}",
+            "--dump-dom",
+            page.resolve().as_uri(),
+        ]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
+    return proc.stdout, proc.stderr
 
 
 def screenshot(

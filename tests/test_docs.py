@@ -9,7 +9,9 @@
 
 from __future__ import annotations
 
+import functools
 import importlib
+import importlib.util
 import re
 from pathlib import Path
 
@@ -59,18 +61,19 @@ _XREF = re.compile(r":(?:mod|func|class|meth|attr|data):`~?(tendonarm(?:\.\w+)+)
 
 
 def _resolve(dotted: str) -> bool:
-    parts = dotted.split(".")
-    for cut in range(len(parts), 0, -1):
-        try:
-            obj = importlib.import_module(".".join(parts[:cut]))
-        except ImportError:
-            continue
-        for attr in parts[cut:]:
-            if not hasattr(obj, attr):
-                return False
-            obj = getattr(obj, attr)
-        return True
-    return False
+    # the documentation site resolves its cross-references the same way (docs/_ext)
+    ext = _site_extension()
+    return ext.lookup(dotted) is not ext.MISSING
+
+
+@functools.cache
+def _site_extension():
+    spec = importlib.util.spec_from_file_location(
+        "tendonarm_docs", ROOT / "docs" / "_ext" / "tendonarm_docs.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def test_docstring_cross_references_resolve():

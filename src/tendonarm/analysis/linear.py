@@ -98,6 +98,11 @@ class JointLoop:
     def with_changes(self, **changes: Any) -> JointLoop:
         """A copy with fields replaced.
 
+        Parameters
+        ----------
+        **changes
+            Field names and their new values.
+
         Returns
         -------
         JointLoop

@@ -24,7 +24,18 @@ __all__ = ["run_benchmarks"]
 
 
 def run_benchmarks(*args, **kwargs):
-    """Run every benchmark; see :func:`tendonarm.bench.suite.run_benchmarks`."""
+    """Run every benchmark; see :func:`tendonarm.bench.suite.run_benchmarks`.
+
+    Parameters
+    ----------
+    *args, **kwargs
+        The arguments of :func:`tendonarm.bench.suite.run_benchmarks`.
+
+    Returns
+    -------
+    BenchReport
+        Every figure with its baselines.
+    """
     from tendonarm.bench.suite import run_benchmarks as run
 
     return run(*args, **kwargs)

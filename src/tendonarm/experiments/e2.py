@@ -93,7 +93,7 @@ class E2Result(ExperimentResult):
         RMS spring stiffness error [N/m], joint stiffness error [Nm/rad] and joint
         angle error [rad] of each case.
     peak_z : dict of str to float
-        Largest |z - z^d| of any spring [N/m].
+        Largest ``|z - z^d|`` of any spring [N/m].
     max_penetration : dict of str to float
         Deepest penetration of joint 1 into the environment [rad].
     infeasible : dict of str to int

@@ -662,7 +662,7 @@ def cross_correlation(e: Any, u: Any, max_lag: int = 25, alpha: float = 0.01) ->
     convention), so ``e(t) = u(t - 3)`` peaks at tau = +3.  For e white and
     independent of u, ``var R_eu(tau) ~ (1/N) sum_k R_e(k) R_u(k)`` (Bartlett's
     formula, Ljung, *System Identification*, 16.6), summed over
-    |k| <= max_lag; the band is ``z_{1-alpha/2}`` times its square root, which
+    ``|k| <= max_lag``; the band is ``z_{1-alpha/2}`` times its square root, which
     reduces to 2.576/sqrt(N) for a white input.
 
     Parameters
@@ -672,7 +672,7 @@ def cross_correlation(e: Any, u: Any, max_lag: int = 25, alpha: float = 0.01) ->
     u : array_like, shape (N,) or (N, 1)
         Input, same length.
     max_lag : int
-        Largest |lag|, 1 <= max_lag <= N - 1.
+        Largest ``|lag|``, 1 <= max_lag <= N - 1.
     alpha : float
         Per-lag significance level (0.01: 99 %).
 

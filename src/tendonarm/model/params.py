@@ -806,7 +806,7 @@ class SystemParams:
         sensors) differ by at most 1.2e-4 rad in q, 0.009 N in f and 0.02 Nm in
         the contact torque; the work balance closes to 2e-5 of the work flux
         (5e-6 with 2). The plant alone converges at 4th order. Raise it for
-        stiff environments: RK4 needs the fastest mode's |lambda| T/substeps
+        stiff environments: RK4 needs the fastest mode's ``|lambda| T / substeps``
         below about 2.8.
     seed : int
         Seed of the sensor noise.

@@ -259,7 +259,7 @@ def write_report(
     *,
     dpi: int = 100,
 ) -> Path:
-    """Render every figure and write report.html, figures/*.png, results.json into ``directory``.
+    """Render every figure and write report.html, ``figures/*.png``, results.json into ``directory``.
 
     Parameters
     ----------

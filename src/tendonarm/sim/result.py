@@ -152,7 +152,13 @@ class SimulationResult:
 
     # -- export -----------------------------------------------------------------------------
     def to_pandas(self):
-        """A ``pandas.DataFrame`` indexed by ``time`` [s] (needs pandas)."""
+        """A ``pandas.DataFrame`` indexed by ``time`` [s] (needs pandas).
+
+        Returns
+        -------
+        pandas.DataFrame
+            One column per channel, its units in ``df.attrs["units"]``.
+        """
         try:
             import pandas as pd
         except ImportError:  # pragma: no cover - depends on the environment
