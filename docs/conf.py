@@ -30,7 +30,6 @@ version = release
 extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
-    "sphinx.ext.mathjax",
     "numpydoc",
     "myst_parser",
     "sphinx_gallery.gen_gallery",
@@ -40,7 +39,6 @@ extensions = [
 # design.md and develop.md are Markdown (they are read on GitHub too); myst-parser reads them
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 myst_heading_anchors = 3  # develop.md links to its own sections (#the-kernel-cache)
-myst_enable_extensions = ["dollarmath"]
 
 exclude_patterns = ["_build", "**/*.ipynb", "auto_examples/*.py", "auto_examples/*.zip"]
 templates_path = ["_templates"]
@@ -85,6 +83,7 @@ sphinx_gallery_conf = {
     "reset_modules": ("tendonarm_docs.reset_figures",),
     "download_all_examples": False,
     "remove_config_comments": True,
+    "capture_repr": (),  # what an example prints is shown, not the repr of its last line
     "show_memory": False,
     "min_reported_time": 1,
     "doc_module": ("tendonarm",),
@@ -95,7 +94,8 @@ sphinx_gallery_conf = {
 # -- HTML --------------------------------------------------------------------------------
 html_theme = "pydata_sphinx_theme"
 html_title = f"tendonarm {release}"
-html_static_path: list[str] = []
+html_static_path = ["_static"]
+html_css_files = ["tendonarm.css"]
 html_theme_options = {
     "navbar_align": "left",
     "show_toc_level": 2,

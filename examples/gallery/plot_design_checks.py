@@ -26,7 +26,7 @@ for c in checks:
 # The closed-loop poles in the z-plane: every one inside the unit circle, the joint
 # loop's close to 1 (its bandwidth is far below the 1 kHz sampling rate).
 
-fig = Figure(figsize=(9.0, 4.5), layout="constrained")
+fig = Figure(figsize=(9.0, 5.0), layout="constrained")
 ax_all, ax_zoom = fig.subplots(1, 2)
 circle = np.exp(1j * np.linspace(0.0, 2.0 * np.pi, 400))
 for ax in (ax_all, ax_zoom):
@@ -37,7 +37,7 @@ for ax in (ax_all, ax_zoom):
     ax.set_aspect("equal")
 ax_zoom.set(xlim=(0.9, 1.01), ylim=(-0.05, 0.05), title="near z = 1")
 ax_all.set_title("closed-loop poles, arm1x2")
-ax_all.legend(fontsize="small", loc="lower left")
+fig.legend(*ax_all.get_legend_handles_labels(), loc="outside lower center", ncols=2)
 
 # %%
 # A controller that over-compensates the environment (an estimate ``Ke_hat`` above the

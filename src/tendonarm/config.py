@@ -64,6 +64,11 @@ def load_system(source: str | Path, *, check: bool = True) -> SystemParams:
         The name is neither a preset nor a readable TOML file, or the file's
         content is invalid, or a loop is unstable (one line naming the key and
         the fix).
+
+    See Also
+    --------
+    tendonarm.make : The same from Python.
+    tendonarm.SystemParams : What the file describes.
     """
     text = str(source)
     known = {spec.name for spec in presets.list_presets()}

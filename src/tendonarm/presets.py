@@ -68,6 +68,11 @@ def list_presets() -> list[PresetSpec]:
     -------
     list of PresetSpec
         Name, one-line summary and factory of each.
+
+    See Also
+    --------
+    tendonarm.make : Build a preset, with the keys that differ.
+    tendonarm.register : Add a preset.
     """
     return [_REGISTRY[k] for k in sorted(_REGISTRY)]
 
@@ -92,6 +97,18 @@ def make(name: str, **changes: Any) -> SystemParams:
     ------
     ParameterError
         For an unknown preset name (the message lists the known ones) or a bad change.
+
+    See Also
+    --------
+    tendonarm.list_presets : The registered presets.
+    tendonarm.load_system : A scenario from a TOML file.
+    tendonarm.simulate : Run a scenario.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: appendix B (the 2x6 arm's MATLAB set-up, whose constants
+       the presets keep).
     """
     try:
         spec = _REGISTRY[name]

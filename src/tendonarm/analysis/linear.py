@@ -159,6 +159,20 @@ def joint_loop(
     Returns
     -------
     JointLoop
+
+    See Also
+    --------
+    tendonarm.analysis.closed_loop : Its transfer function.
+    tendonarm.analysis.predicted_dc_gain_db : Its static gain.
+    tendonarm.design_controller : The gains it reads.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 4.4.3 (the joint angle control) and 5.6 (the experiment
+       with and without the feedback of the environment torque).
+    .. [2] K. J. Åström and R. M. Murray, *Feedback Systems: An Introduction for Scientists and
+       Engineers*, 2nd ed. Princeton University Press, 2021.
     """
     N = params.n_joints
     if not 0 <= joint < N:
@@ -206,6 +220,18 @@ def closed_loop(loop: JointLoop, *, env_feedback: bool) -> control.TransferFunct
     control.TransferFunction
         SISO, continuous time, over the common denominator ``Dg Dc Dv`` (no
         cancellation attempted, so its order is the loop's full order).
+
+    See Also
+    --------
+    tendonarm.analysis.joint_loop : The loop's numbers.
+    tendonarm.analysis.dc_gain_db : Its static gain.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 5.6, Figures 5.8-5.10.
+    .. [2] K. J. Åström and R. M. Murray, *Feedback Systems: An Introduction for Scientists and
+       Engineers*, 2nd ed. Princeton University Press, 2021.
     """
     P = np.polynomial.polynomial
     # polynomials in ascending powers of s; the loop is assembled over a common
@@ -251,6 +277,11 @@ def dc_gain_db(sys: control.TransferFunction) -> float:
     -------
     float
         ``20 log10 |T(0)|`` [dB].
+
+    See Also
+    --------
+    tendonarm.analysis.closed_loop : The transfer function.
+    tendonarm.analysis.predicted_dc_gain_db : The same in closed form.
     """
     g = float(np.real(control.dcgain(sys)))
     return 20.0 * math.log10(abs(g))
@@ -270,6 +301,17 @@ def predicted_dc_gain_db(loop: JointLoop, *, env_feedback: bool) -> float:
     -------
     float
         ``20 log10(Kp / (Kp + Ke - Ke_hat))`` [dB].
+
+    See Also
+    --------
+    tendonarm.analysis.dc_gain_db : The same from python-control.
+    tendonarm.analysis.joint_loop : The loop's numbers.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 5.6, Table 5.4 (-12.45 dB without the feedback of
+       tau_env).
     """
     ke_hat = loop.Ke_hat if env_feedback else 0.0
     return 20.0 * math.log10(loop.Kp / (loop.Kp + loop.Ke - ke_hat))

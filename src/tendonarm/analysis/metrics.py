@@ -21,6 +21,10 @@ def rms(x) -> float:
     -------
     float
         ``sqrt(mean(x**2))`` [unit of x].
+
+    See Also
+    --------
+    tendonarm.analysis.rms_error : Of a difference.
     """
     a = np.asarray(x, dtype=np.float64)
     if a.size == 0:
@@ -40,6 +44,11 @@ def rms_error(actual, reference) -> float:
     -------
     float
         The RMS of the difference [unit of the signals].
+
+    See Also
+    --------
+    tendonarm.analysis.rms : Of one signal.
+    tendonarm.analysis.window_mask : Select the samples first.
     """
     a = np.asarray(actual, dtype=np.float64)
     b = np.asarray(reference, dtype=np.float64)
@@ -64,6 +73,11 @@ def window_mask(t, t0: float, t1: float | None = None) -> np.ndarray:
     -------
     ndarray of bool, shape (n_steps,)
         True where ``t0 <= t < t1``.
+
+    See Also
+    --------
+    tendonarm.analysis.steady_state : The mean over a window.
+    tendonarm.analysis.rms_error : An error over a window.
     """
     t = np.asarray(t, dtype=np.float64)
     mask = t >= t0
@@ -88,6 +102,10 @@ def steady_state(t, x, t0: float) -> np.ndarray:
     -------
     ndarray, shape () or (n,)
         Mean of ``x`` over ``t >= t0`` [unit of x].
+
+    See Also
+    --------
+    tendonarm.analysis.window_mask : The samples it averages.
     """
     mask = window_mask(t, t0)
     if not mask.any():
@@ -109,6 +127,10 @@ def relative_error(value: float, truth: float) -> float:
     -------
     float
         ``|value - truth| / |truth|`` [-].
+
+    See Also
+    --------
+    tendonarm.analysis.rms_error : An error between signals.
     """
     if truth == 0:
         raise TendonarmError("relative_error: the truth is zero")

@@ -59,6 +59,11 @@ class Measurement:
     F_n : float
         Normal contact force of a task-space contact from the force sensor [N]
         (the force task and the task-space on-line estimate read it).
+
+    See Also
+    --------
+    tendonarm.Controller : Reads it every period.
+    tendonarm.Plant : Gives it.
     """
 
     t: float
@@ -119,6 +124,25 @@ class Controller:
         Steps taken since the start or the last :meth:`reset`.
     n_infeasible : int
         Tension commands that had to be clipped.
+
+    See Also
+    --------
+    tendonarm.Plant : The simulated arm, stepped the same way.
+    tendonarm.Measurement : What one period reads.
+    tendonarm.simulate : The compiled closed loop.
+    tendonarm.design_controller : Its gains and matrices.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 4.4 (the layered controller) and 6.2 (the on-line
+       estimation).
+    .. [2] K. Ohnishi, M. Shibata and T. Murakami, "Motion control for advanced mechatronics,"
+       *IEEE/ASME Transactions on Mechatronics*, vol. 1, no. 1, pp. 56-67, 1996 (the disturbance
+       observer).
+    .. [3] T. Murakami, F. Yu and K. Ohnishi, "Torque sensorless control in
+       multidegree-of-freedom manipulator," *IEEE Transactions on Industrial Electronics*, vol. 40,
+       no. 2, pp. 259-265, 1993 (the reaction force observer).
     """
 
     def __init__(

@@ -110,6 +110,10 @@ class ControllerDesign:
         Joint PD with filter (``cp.qKp``, ``cp.qKd``, ``cp.qcut``).
     exact_motor_kd : bool
         Whether ``motor_Kd`` is the exact triple-pole placement.
+
+    See Also
+    --------
+    tendonarm.design_controller : Makes it.
     """
 
     name: str
@@ -257,6 +261,25 @@ def design_controller(params: SystemParams, *, exact_motor_kd: bool = False) -> 
     ParameterError
         A PD filter pole ``3 p - b/J`` is not positive (the triple pole is
         too slow for the plant's own damping).
+
+    See Also
+    --------
+    tendonarm.ControllerDesign : What it returns.
+    tendonarm.analysis.joint_loop : The joint loop as a linear model.
+    tendonarm.simulate : Runs the design.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 4.4 (the layered controller: motor, tension, stiffness
+       and joint loops) and appendix B (the set-up code whose numbers this reproduces).
+    .. [2] K. Ohnishi, M. Shibata and T. Murakami, "Motion control for advanced mechatronics,"
+       *IEEE/ASME Transactions on Mechatronics*, vol. 1, no. 1, pp. 56-67, 1996.
+    .. [3] T. Murakami, F. Yu and K. Ohnishi, "Torque sensorless control in
+       multidegree-of-freedom manipulator," *IEEE Transactions on Industrial Electronics*, vol. 40,
+       no. 2, pp. 259-265, 1993.
+    .. [4] G. F. Franklin, J. D. Powell and M. L. Workman, *Digital Control of Dynamic Systems*,
+       3rd ed. Addison-Wesley, 1998 (Tustin discretisation of the filters).
     """
     cp = params.controller
     T = cp.T

@@ -111,6 +111,11 @@ def select(only: str | None) -> list[ExperimentSpec]:
     ------
     TendonarmError
         For an unknown id (the message lists the known ones).
+
+    See Also
+    --------
+    tendonarm.experiments.EXPERIMENTS : The registry.
+    tendonarm.report.write_report : The report of their results.
     """
     from tendonarm.errors import TendonarmError
 

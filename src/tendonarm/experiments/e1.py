@@ -344,6 +344,18 @@ def run_e1(quick: bool = False, rng: Any = None, progress: Progress | None = Non
     Returns
     -------
     E1Result
+
+    See Also
+    --------
+    tendonarm.fit_output_error : The thesis's method.
+    tendonarm.fit_least_squares : Least squares on filtered signals.
+    tendonarm.fit_recursive : Recursive least squares.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 5.3-5.4, Figure 5.4, Table 5.2.
+    .. [2] L. Ljung, *System Identification: Theory for the User*, 2nd ed. Prentice Hall, 1999.
     """
     p = e1_params(duration=6.0 if quick else 10.0)
     seed = seed_int(rng)

@@ -289,6 +289,16 @@ def run_e2(quick: bool = False, rng: Any = None, progress: Progress | None = Non
     Returns
     -------
     E2Result
+
+    See Also
+    --------
+    tendonarm.simulate : The runs.
+    tendonarm.experiments.run_e1 : Where the identified parameters come from.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 5.5, Table 5.3, Figures 5.6-5.7.
     """
     gen = np.random.default_rng(rng)
     duration = 8.0 if quick else 16.0

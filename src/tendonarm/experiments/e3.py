@@ -418,6 +418,18 @@ def run_e3(quick: bool = False, rng: Any = None, progress: Progress | None = Non
     Returns
     -------
     E3Result
+
+    See Also
+    --------
+    tendonarm.analysis.joint_loop : The linear model it compares with.
+    tendonarm.analysis.closed_loop : Its transfer function.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 5.6, Table 5.4, Figures 5.8-5.10.
+    .. [2] K. J. Åström and R. M. Murray, *Feedback Systems: An Introduction for Scientists and
+       Engineers*, 2nd ed. Princeton University Press, 2021.
     """
     seed = np.random.default_rng(rng)
     p = e3_params(env_feedback=True)

@@ -163,6 +163,21 @@ def run_e4(quick: bool = False, rng: Any = None, progress: Progress | None = Non
     Returns
     -------
     E4Result
+
+    See Also
+    --------
+    tendonarm.bartlett_test : The whiteness test.
+    tendonarm.ident.LaggedFibonacciGenerator : The excitation.
+    tendonarm.ident.CRandLCG : C's ``rand()``.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 6.2.3-6.2.4, Figure 6.8.
+    .. [2] D. E. Knuth, *The Art of Computer Programming, Vol. 2: Seminumerical Algorithms*, 3rd
+       ed. Addison-Wesley, 1997, section 3.2.2.
+    .. [3] M. S. Bartlett, *An Introduction to Stochastic Processes*. Cambridge University
+       Press, 1955.
     """
     n = 9500
     std = 0.05

@@ -441,6 +441,18 @@ def run_e5(quick: bool = False, rng: Any = None, progress: Progress | None = Non
     Returns
     -------
     E5Result
+
+    See Also
+    --------
+    tendonarm.simulate : The runs.
+    tendonarm.RecursiveLeastSquares : The estimator, off-line.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 6.2.5, Figures 6.9-6.14.
+    .. [2] K. J. Åström and B. Wittenmark, *Adaptive Control*, 2nd ed. Addison-Wesley, 1995
+       (forgetting, wind-up and conditional updating).
     """
     seed = seed_int(rng)
     n_rep = 0 if quick else N_REPEATS

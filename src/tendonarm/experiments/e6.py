@@ -396,6 +396,22 @@ def run_e6(quick: bool = False, rng: Any = None, progress: Progress | None = Non
     Returns
     -------
     E6Result
+
+    See Also
+    --------
+    tendonarm.simulate : The runs.
+    tendonarm.Controller : The controller, stepped from Python.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 3.5 (force control) and appendix B (the 2x6 arm pressing
+       an object).
+    .. [2] K. Ohnishi, M. Shibata and T. Murakami, "Motion control for advanced mechatronics,"
+       *IEEE/ASME Transactions on Mechatronics*, vol. 1, no. 1, pp. 56-67, 1996 (the disturbance
+       observer).
+    .. [3] N. Hogan, "Impedance control: an approach to manipulation: Part I - Theory," *ASME
+       Journal of Dynamic Systems, Measurement, and Control*, vol. 107, no. 1, pp. 1-7, 1985.
     """
     seed = seed_int(rng)
     n_total = 2 * len(CONTROLLERS) + 2

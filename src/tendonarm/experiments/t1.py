@@ -138,6 +138,17 @@ def run_t1(quick: bool = False, rng: Any = None, progress: Progress | None = Non
     Returns
     -------
     T1Result
+
+    See Also
+    --------
+    tendonarm.ident.forgetting_factor : beta = exp(-T/Tf).
+    tendonarm.experiments.select : Choose experiments by id.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 5.4, Table 5.1.
+    .. [2] L. Ljung, *System Identification: Theory for the User*, 2nd ed. Prentice Hall, 1999.
     """
     T = 0.001
     Tf = tuple(SEED_BETA)

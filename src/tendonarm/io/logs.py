@@ -481,6 +481,11 @@ def read_log(
     -----
     UserWarning
         If the angle spans more than one turn (2 pi), which suggests degrees.
+
+    See Also
+    --------
+    tendonarm.ident.identify_contact : Identify the contact in the log.
+    tendonarm.load : A ``tendonarm simulate`` output folder.
     """
     path = Path(path)
     encoding = _sniff_text(path)

@@ -810,6 +810,18 @@ class SystemParams:
         below about 2.8.
     seed : int
         Seed of the sensor noise.
+
+    See Also
+    --------
+    tendonarm.make : A preset with changes.
+    tendonarm.load_system : A scenario from a TOML file.
+    tendonarm.simulate : Run it.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: chapter 4 (the tendon arm's model and controller) and
+       appendix B (its parameters).
     """
 
     name: str

@@ -66,6 +66,10 @@ def figure_png(fig, dpi: int = 100) -> bytes:
     -------
     bytes
         The PNG file's content.
+
+    See Also
+    --------
+    tendonarm.report.render_html : Embeds them.
     """
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
@@ -106,6 +110,10 @@ def results_json(results: Sequence[ExperimentResult], meta: Mapping[str, Any]) -
     -------
     str
         Indented JSON; NaN and inf written as null.
+
+    See Also
+    --------
+    tendonarm.report.write_report : Writes it beside the page.
     """
     data: dict[str, Any] = {}
     for r in results:
@@ -150,6 +158,10 @@ def render_html(
     -------
     str
         The HTML page.
+
+    See Also
+    --------
+    tendonarm.report.write_report : Writes it with the figures and the JSON.
     """
     parts = [
         "<!DOCTYPE html>",
@@ -231,6 +243,10 @@ def default_meta(*, quick: bool, rng: Any, wall_time_s: Mapping[str, float]) -> 
     dict
         Version, UTC date, quick, rng, wall times and the versions of Python and the
         numerical libraries.
+
+    See Also
+    --------
+    tendonarm.report.write_report : Takes it.
     """
     import matplotlib
     import numba
@@ -259,7 +275,7 @@ def write_report(
     *,
     dpi: int = 100,
 ) -> Path:
-    """Render every figure and write report.html, ``figures/*.png``, results.json into ``directory``.
+    """Write report.html, ``figures/*.png`` and results.json into ``directory``.
 
     Parameters
     ----------
@@ -275,6 +291,12 @@ def write_report(
     -------
     Path
         ``directory / "report.html"``.
+
+    See Also
+    --------
+    tendonarm.report.render_html : The page alone.
+    tendonarm.report.results_json : The JSON alone.
+    tendonarm.experiments.select : The experiments to run.
     """
     directory = Path(directory)
     fig_dir = directory / "figures"

@@ -399,6 +399,11 @@ def simulate_batch(
     Returns
     -------
     BatchResult
+
+    See Also
+    --------
+    tendonarm.simulate : One run.
+    tendonarm.sweep : A grid of runs, on a Dask cluster if one is given.
     """
     params, n_jobs = _checked_runs(params_list, n_jobs, duration, on_error)
     batch = _Batch(params, keep_logs)

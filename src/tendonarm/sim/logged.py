@@ -173,6 +173,11 @@ def load(directory: str | Path) -> LoggedResult:
     ------
     LogFormatError
         The folder holds no log, or its files are unreadable.
+
+    See Also
+    --------
+    tendonarm.SimulationResult : The result of a run in memory.
+    tendonarm.read_log : A measured CSV log.
     """
     return LoggedResult(directory)
 

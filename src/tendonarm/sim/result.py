@@ -39,6 +39,11 @@ class SimulationResult:
         ``n_infeasible`` (clipped tension commands), ``compiled``,
         ``wall_time_s``, ``versions``.
 
+    See Also
+    --------
+    tendonarm.simulate : Makes it.
+    tendonarm.load : Reads one written by ``tendonarm simulate``.
+
     Examples
     --------
     >>> import tendonarm

@@ -72,6 +72,11 @@ def state_names(p: SystemParams) -> list[str]:
     -------
     list of str
         ``q_j``, ``dq_j``, ``theta_m_i``, ``dtheta_m_i``, ``h_i``, then ``work``.
+
+    See Also
+    --------
+    tendonarm.sim.initial_state : The state at rest.
+    tendonarm.simulate : Takes ``x0`` in this order.
     """
     N, M = p.n_joints, p.n_tendons
     return (
@@ -110,6 +115,11 @@ def initial_state(
     -------
     ndarray, shape (2 N + 3 M + 1,)
         The state, ordered as :func:`state_names`.
+
+    See Also
+    --------
+    tendonarm.sim.state_names : The names of its entries.
+    tendonarm.simulate : Starts from it by default.
     """
     N, M = p.n_joints, p.n_tendons
     C = controller_arrays(p) if C is None else C
@@ -199,6 +209,10 @@ def simulate(
     NumericalError
         The state became non-finite (an unstable loop); the message names the
         time and the first non-finite state.
+
+    See Also
+    --------
+    tendonarm.simulate_batch, tendonarm.SimulationResult, tendonarm.Controller
     """
     p = params if duration is None else params.replace(duration=float(duration))
     # a streamed run draws its noise chunk by chunk (the same numbers) and has no zero

@@ -81,6 +81,18 @@ class Plant:
     ----------
     k : int
         Control periods stepped.
+
+    See Also
+    --------
+    tendonarm.Controller : The controller stepped the same way.
+    tendonarm.simulate : The compiled closed loop.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 4.3 and appendix A (the arm's model).
+    .. [2] E. Hairer, S. P. Nørsett and G. Wanner, *Solving Ordinary Differential Equations I:
+       Nonstiff Problems*, 2nd ed. Springer, 1993 (the Runge-Kutta step).
     """
 
     def __init__(self, params: SystemParams, *, x0: Any = None, rng=None):
