@@ -125,12 +125,17 @@ def api_problems(api_dir: Path) -> list[str]:
                 "not list; add each as a line of an autosummary block under "
                 f"'.. currentmodule:: {package}'"
             )
-        if extra:
-            where = "tendonarm.__all__ (docs/api/tendonarm.rst lists it)"
+        top = [n for n in extra if package != "tendonarm" and n in expected_entries("tendonarm")]
+        gone = [n for n in extra if n not in top]
+        if top:
             problems.append(
-                f"docs/api/{page} lists {extra} under {package}, which "
-                f"{package}.__all__ does not export or which is documented at the top "
-                f"level ({where}); remove those lines"
+                f"docs/api/{page} lists {top} under {package}, which tendonarm exports too: "
+                "remove those lines (docs/api/tendonarm.rst documents them once)"
+            )
+        if gone:
+            problems.append(
+                f"docs/api/{page} lists {gone} under {package}, which {package}.__all__ "
+                "does not export; remove those lines"
             )
     return problems
 
