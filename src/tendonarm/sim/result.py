@@ -39,6 +39,11 @@ class SimulationResult:
         ``n_infeasible`` (clipped tension commands), ``compiled``,
         ``wall_time_s``, ``versions``.
 
+    See Also
+    --------
+    tendonarm.simulate : Makes it.
+    tendonarm.load : Reads one written by ``tendonarm simulate``.
+
     Examples
     --------
     >>> import tendonarm
@@ -152,7 +157,13 @@ class SimulationResult:
 
     # -- export -----------------------------------------------------------------------------
     def to_pandas(self):
-        """A ``pandas.DataFrame`` indexed by ``time`` [s] (needs pandas)."""
+        """A ``pandas.DataFrame`` indexed by ``time`` [s] (needs pandas).
+
+        Returns
+        -------
+        pandas.DataFrame
+            One column per channel, its units in ``df.attrs["units"]``.
+        """
         try:
             import pandas as pd
         except ImportError:  # pragma: no cover - depends on the environment
