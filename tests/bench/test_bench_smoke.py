@@ -1,10 +1,12 @@
 """`tendonarm bench --quick --json` once; the harness and the baselines on small inputs.
 
+The baselines that need MuJoCo or padasip are in the repository's benchmarks/
+(tests/benchmarks); the package has none (checked here).
+
 No timing assertions: only that every figure exists, is positive and finite,
 and that the baselines compute the same estimates as tendonarm.
 """
 
-import importlib.util
 import json
 import math
 import subprocess
@@ -17,7 +19,6 @@ from click.testing import CliRunner
 import tendonarm
 from tendonarm.bench import baselines as bl
 from tendonarm.bench.harness import Baseline, BenchReport, Figure, format_value, summarize
-from tendonarm.bench.mujoco_model import mid_range_stiffness, mujoco_xml
 from tendonarm.cli import cli
 
 REQUIRED = (
@@ -68,8 +69,9 @@ def test_bench_quick_json_has_every_figure_positive_and_finite():
         assert fig["statistic"] and fig["unit"]
         for b in fig["baselines"]:
             assert (b["speedup"] is None) == (b["value"] is None)
-    if importlib.util.find_spec("mujoco") is None:
-        assert "not installed" in out["unavailable"]["mujoco_rollout_realtime_factor"]
+    # the lab's baselines are not in the package: the report says where they are
+    assert not any("mujoco" in n or "padasip" in n for n in out["baselines"])
+    assert any("python -m benchmarks.external" in n for n in out["notes"])
 
 
 def test_cli_rejects_bad_options_with_one_line():
@@ -131,8 +133,6 @@ def test_rls_baselines_agree_with_tendonarm_and_an_exact_solution():
     np.testing.assert_allclose(bl.numpy_rls(G, y, BETA, P0), ref, rtol=1e-9)
     py = bl.python_rls(G[:, 0].tolist(), G[:, 1].tolist(), y.tolist(), BETA, P0)
     np.testing.assert_allclose(py, ref, rtol=1e-9)
-    if importlib.util.find_spec("padasip") is not None:
-        np.testing.assert_allclose(bl.padasip_rls(G, y, BETA, P0), ref, rtol=1e-9)
     # without noise and forgetting, RLS from a large P0 is the least-squares solution
     Gn = G[:500]
     yn = Gn @ np.array([2.5, -0.75])
@@ -155,30 +155,44 @@ def test_scipy_fit_baselines_recover_a_known_environment():
     assert Ke_ls == pytest.approx(Ke, rel=2e-2) and De_ls == pytest.approx(De, rel=5e-2)
 
 
-def test_mujoco_model_is_the_arm2x6_plant():
-    p = tendonarm.make("arm2x6")
-    xml = mujoco_xml(p)
-    assert xml.count("<fixed ") == 6 and xml.count('type="hinge"') == 8
-    assert 'springlength="-1 0"' in xml and 'timestep="0.001"' in xml
-    k = mid_range_stiffness(p)
-    # the SAT stiffness z = a2 (f + a1) at f_max / 2 = 27.3 N: about 6 kN/m
-    assert np.all((k > 5000) & (k < 7000))
-    if importlib.util.find_spec("mujoco") is None:
-        pytest.skip("mujoco not installed (optional: pip install 'tendonarm[bench]')")
-    import mujoco
+def test_the_package_holds_no_benchmark_lab():
+    """No module of the installed package imports MuJoCo or padasip, or is the lab's."""
+    import ast
+    from pathlib import Path
 
-    m = mujoco.MjModel.from_xml_string(xml)
-    d = mujoco.MjData(m)
-    assert (m.nq, m.nu, m.ntendon) == (8, 6, 6)
-    # tendon length = r theta + Jj q, the elongation of tendonarm's routing
-    d.qpos[:] = [0.3, -0.2, 0.1, 0.2, -0.1, 0.05, 0.0, -0.3]
-    mujoco.mj_forward(m, d)
-    q, th = d.qpos[:2], d.qpos[2:]
-    l_expected = np.asarray(p.motor.radius) * th + p.Jj_array @ q
-    np.testing.assert_allclose(d.ten_length, l_expected, rtol=1e-12, atol=1e-15)
-    # pull-only: a slack tendon carries no force, a stretched one k l
-    f = -np.asarray(d.ten_length) * k
-    passive = d.qfrc_passive[2:] + np.asarray(p.motor.damping) * d.qvel[2:]
-    np.testing.assert_allclose(
-        passive, np.where(d.ten_length > 0, f, 0.0) * p.motor.radius, rtol=1e-9, atol=1e-12
+    src = Path(tendonarm.__file__).parent
+    assert not (src / "bench" / "mujoco_model.py").exists()
+    assert not (src / "bench" / "profile_loop.py").exists()
+    offenders = []
+    for path in src.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = (
+                [a.name for a in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
+            for name in names:
+                if name.split(".")[0] in ("mujoco", "padasip", "benchmarks"):
+                    offenders.append(f"{path.relative_to(src)}: {name}")
+    assert not offenders, offenders
+
+
+def test_sweep_part_without_dask_is_a_note_not_a_failure():
+    """Without the sweep extra the suite leaves the sweep out and says how to install it."""
+    code = (
+        "import sys, json; sys.modules['distributed'] = None\n"
+        "from tendonarm.bench.suite import measure\n"
+        "figures, notes = measure(True, parts=('sweep',))\n"
+        "print(json.dumps([len(figures), notes]))"
     )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    n, notes = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert n == 0 and notes == [
+        "sweep not measured: tendonarm sweep needs dask.distributed, which is not installed: "
+        'pip install "tendonarm[sweep]"'
+    ]

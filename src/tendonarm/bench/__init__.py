@@ -1,7 +1,12 @@
 """Benchmarks: tendonarm's kernels against baselines doing the same work.
 
 ``tendonarm bench`` runs :func:`run_benchmarks`; every figure is measured with
-its baselines in the same run. Modules:
+its baselines in the same run, on what a user has installed (numpy, scipy,
+plain Python, the same source uncompiled). The developers' lab is not part of
+the package: the comparisons with MuJoCo and padasip (``python -m
+benchmarks.external``) and the profile of a control period (``python -m
+benchmarks.profile_loop``) live in the repository's top-level ``benchmarks/``
+and run from a checkout. Modules:
 
 - :mod:`~tendonarm.bench.suite`: runs the parts below and collects the report;
 - :mod:`~tendonarm.bench.harness`: figures with their baselines, repeats, the
@@ -11,11 +16,9 @@ its baselines in the same run. Modules:
   against a Python loop over :func:`~tendonarm.sim.simulate`;
 - :mod:`~tendonarm.bench.ident_bench`: RLS and the off-line fits;
 - :mod:`~tendonarm.bench.baselines`: numpy and plain-Python RLS and fits;
-- :mod:`~tendonarm.bench.mujoco_model`: MuJoCo's plant-only rollout;
-- :mod:`~tendonarm.bench.probe`: the measurements that need a fresh interpreter;
-- :mod:`~tendonarm.bench.profile_loop`: ``python -m tendonarm.bench.profile_loop``,
-  the breakdown of a control period (plant derivative, controller step, heap
-  layouts) that the README's Speed section quotes.
+- :mod:`~tendonarm.bench.scale_bench`: the command line end to end, sweeps;
+- :mod:`~tendonarm.bench.probe`: the measurements that need a fresh interpreter
+  (compile times, the uncompiled loop, the in-process figures on a frozen copy).
 """
 
 from __future__ import annotations

@@ -6,7 +6,6 @@ results can be compared (the benchmark checks the estimates agree):
 * :func:`numpy_rls`: RLS with exponential forgetting, one sample at a time
   on numpy arrays (what one writes first with numpy).
 * :func:`python_rls`: the same for two parameters in plain Python floats.
-* :func:`padasip_rls`: padasip's ``FilterRLS`` (optional dependency).
 * :func:`scipy_svf_ls`: the SVF least squares with ``scipy.signal.lfilter``
   and ``numpy.linalg.lstsq``.
 * :func:`scipy_output_error`: the output-error fit with the model simulated
@@ -22,7 +21,6 @@ import numpy as np
 
 __all__ = [
     "numpy_rls",
-    "padasip_rls",
     "python_rls",
     "python_rls_update",
     "scipy_output_error",
@@ -83,15 +81,6 @@ def python_rls(g0: list, g1: list, y: list, beta: float, P0: float) -> list:
     for u0, u1, yk in zip(g0, g1, y, strict=True):
         upd(s, u0, u1, yk, beta)
     return s[:2]
-
-
-def padasip_rls(G: np.ndarray, y: np.ndarray, beta: float, P0: float) -> np.ndarray:
-    """padasip's ``FilterRLS(n, mu=beta, eps=1/P0).run(y, G)``; returns the final weights."""
-    import padasip
-
-    f = padasip.filters.FilterRLS(G.shape[1], mu=beta, eps=1.0 / P0, w="zeros")
-    f.run(y, G)
-    return np.asarray(f.w, dtype=float)
 
 
 def _svf_filters(wf: float, T: float):

@@ -8,15 +8,12 @@ the benchmark checks that their final estimates agree. tendonarm's kernel
 additionally keeps the covariance in Joseph form and checks it is positive
 definite at every sample; the baselines do not.
 
-The off-line log is :func:`tendonarm.ident.synthetic.synthetic_contact_log`
+The off-line log is :func:`tendonarm.ident.synthetic_contact_log`
 of the arm1x2 environment (Ke = 3.7819 Nm/rad, De = 3.8482 Nm s/rad, 15 s at
 1 kHz, 30 dB torque noise, the thesis's joint encoder).
 """
 
 from __future__ import annotations
-
-import importlib.util
-import time
 
 import numpy as np
 
@@ -40,21 +37,20 @@ P0 = 1e3
 KE, DE = 3.7819, 3.8482
 
 
-def _has(module: str, *names: str) -> bool:
-    if importlib.util.find_spec(module) is None:
-        return False
-    mod = importlib.import_module(module)
-    return all(hasattr(mod, n) for n in names)
+def _has(*names: str) -> bool:
+    import tendonarm.ident
+
+    return all(hasattr(tendonarm.ident, n) for n in names)
 
 
 def recursive_available() -> bool:
-    """Whether ``tendonarm.ident.recursive.RecursiveLeastSquares`` exists."""
-    return _has("tendonarm.ident.recursive", "RecursiveLeastSquares")
+    """Whether ``tendonarm.ident.RecursiveLeastSquares`` exists."""
+    return _has("RecursiveLeastSquares")
 
 
 def offline_available() -> bool:
-    """Whether ``fit_output_error`` and ``fit_least_squares`` exist."""
-    return _has("tendonarm.ident.offline", "fit_output_error", "fit_least_squares")
+    """Whether ``tendonarm.ident`` has ``fit_output_error`` and ``fit_least_squares``."""
+    return _has("fit_output_error", "fit_least_squares")
 
 
 def synthetic_regression(n: int, rng=0, T: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
@@ -73,7 +69,7 @@ def synthetic_regression(n: int, rng=0, T: float = 1e-3) -> tuple[np.ndarray, np
 
 
 def _rls():
-    from tendonarm.ident.recursive import RecursiveLeastSquares
+    from tendonarm.ident import RecursiveLeastSquares
 
     return RecursiveLeastSquares(2, beta=BETA, P0=P0, windup="none")
 
@@ -135,47 +131,6 @@ def bench_rls(quick: bool = False, progress: bool = False) -> list[Figure]:
             if not quick
             else _rel(np.array(bl.python_rls(g0[:n_np], g1[:n_np], yl[:n_np], BETA, P0)), ref)
         )
-    if importlib.util.find_spec("padasip") is not None:
-        from importlib.metadata import version
-
-        import padasip
-
-        pa_version = version("padasip")
-
-        with step(f"RLS baseline: padasip FilterRLS ({n_np} samples)", progress):
-            t_pa, _ = _per_sample(lambda: bl.padasip_rls(G[:n_np], y[:n_np], BETA, P0), n_np, 1)
-            agree.append(_rel(bl.padasip_rls(G[:n_np], y[:n_np], BETA, P0), ref))
-            f = padasip.filters.FilterRLS(2, mu=BETA, eps=1.0 / P0, w="zeros")
-            rows = [np.ascontiguousarray(r) for r in G[:n_np]]
-            t0 = time.perf_counter()
-            for r, yk in zip(rows, yl[:n_np], strict=True):
-                f.adapt(yk, r)
-            t_pa_upd = (time.perf_counter() - t0) / n_np
-        pa_run = Baseline(
-            "rls_padasip_ns_per_sample",
-            t_pa * 1e9,
-            f"padasip {pa_version} FilterRLS.run",
-            f"{n_np} samples, scaled",
-        )
-        pa_upd = Baseline(
-            "rls_update_padasip_us",
-            t_pa_upd * 1e6,
-            f"padasip {pa_version} FilterRLS.adapt per sample",
-            f"{n_np} calls",
-        )
-    else:
-        pa_run = Baseline(
-            "rls_padasip_ns_per_sample",
-            None,
-            "padasip FilterRLS",
-            "not installed (pip install 'tendonarm[bench]')",
-        )
-        pa_upd = Baseline(
-            "rls_update_padasip_us",
-            None,
-            "padasip FilterRLS.adapt",
-            "not installed (pip install 'tendonarm[bench]')",
-        )
     agreement = max(agree)
     run_fig = Figure(
         "rls_ns_per_sample",
@@ -185,7 +140,6 @@ def bench_rls(quick: bool = False, progress: bool = False) -> list[Figure]:
         f"{stat_run} runs of 10^6 samples",
         target=30.0,
         baselines=(
-            pa_run,
             Baseline(
                 "rls_numpy_ns_per_sample",
                 t_np * 1e9,
@@ -212,7 +166,6 @@ def bench_rls(quick: bool = False, progress: bool = False) -> list[Figure]:
         f"{stat_upd} x {n_upd} calls",
         target=2.0,
         baselines=(
-            pa_upd,
             Baseline("rls_update_numpy_us", t_np * 1e6, "a plain numpy RLS step"),
             Baseline("rls_update_python_us", t_py * 1e6, "a plain-Python two-parameter step"),
         ),
@@ -232,14 +185,14 @@ def contact_log(res=None, duration: float = 15.0, rng=0):
 
     ``res`` is ignored unless it is a SimulationResult (then its contact
     samples are used); the default is
-    :func:`~tendonarm.ident.synthetic.synthetic_contact_log`.
+    :func:`~tendonarm.ident.synthetic_contact_log`.
     """
     if res is not None and hasattr(res, "channels"):
         q = res["q_1"]
         q_c = res.params.environment.q_c
         inside = q > q_c
         return res.time[inside], q[inside] - q_c, res["tau_ext_meas_1"][inside]
-    from tendonarm.ident.synthetic import synthetic_contact_log
+    from tendonarm.ident import synthetic_contact_log
 
     t, q, tau = synthetic_contact_log(KE, DE, q_c=0.2, duration=duration, rng=rng)
     return t, q - 0.2, tau
@@ -247,7 +200,7 @@ def contact_log(res=None, duration: float = 15.0, rng=0):
 
 def fit_ls(log):
     """tendonarm's ``fit_least_squares`` of the log."""
-    from tendonarm.ident.offline import fit_least_squares
+    from tendonarm.ident import fit_least_squares
 
     t, q, tau = log
     return fit_least_squares(t, q, tau)
@@ -255,7 +208,7 @@ def fit_ls(log):
 
 def fit_oe(log):
     """tendonarm's ``fit_output_error`` of the log."""
-    from tendonarm.ident.offline import fit_output_error
+    from tendonarm.ident import fit_output_error
 
     t, q, tau = log
     return fit_output_error(t, q, tau)

@@ -2,9 +2,10 @@
 
 * :func:`bench_closed_loop`: arm2x6 (and arm1x2) under the full controller
   at 1 kHz, one core, compiled; against the same source uncompiled
-  (``NUMBA_DISABLE_JIT=1`` in a subprocess, a shorter run scaled) and
-  MuJoCo's plant-only rollout of the equivalent model; and ``python_step_us``,
-  one round of ``Plant`` and ``Controller`` stepped from Python.
+  (``NUMBA_DISABLE_JIT=1`` in a subprocess, a shorter run scaled); and
+  ``python_step_us``, one round of ``Plant`` and ``Controller`` stepped from
+  Python. (MuJoCo's plant-only rollout is in the repository's
+  ``benchmarks/external.py``, not in the package.)
 * :func:`bench_compile`: every kernel's first call in a subprocess with a
   fresh ``NUMBA_CACHE_DIR`` (cold), then again with the same directory (cached).
 * :func:`bench_startup`: ``tendonarm simulate arm1x2 --duration 1`` as a
@@ -13,7 +14,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import subprocess
 import sys
@@ -29,11 +29,26 @@ from tendonarm.bench.harness import (
     summarize,
 )
 
-__all__ = ["bench_closed_loop", "bench_compile", "bench_startup"]
+__all__ = ["bench_closed_loop", "bench_compile", "bench_startup", "loop_walls"]
 
 
-def _loop_walls(preset: str, duration: float, repeats: int) -> list[float]:
-    """Wall times [s] of the compiled loop alone (``meta['wall_time_s']``), after a warm-up."""
+def loop_walls(preset: str, duration: float, repeats: int) -> list[float]:
+    """Wall times of the compiled loop alone (``meta['wall_time_s']``), after a warm-up.
+
+    Parameters
+    ----------
+    preset : str
+        A registered preset.
+    duration : float
+        Simulated time per repeat [s].
+    repeats : int
+        How many timed runs.
+
+    Returns
+    -------
+    list of float
+        One wall time per repeat [s].
+    """
     import tendonarm
     from tendonarm.sim import simulate
 
@@ -64,43 +79,13 @@ def _substeps(preset: str) -> int:
     return tendonarm.make(preset).substeps
 
 
-def _mujoco_baselines(quick: bool) -> list[Baseline]:
-    if importlib.util.find_spec("mujoco") is None:
-        note = "not installed (pip install 'tendonarm[bench]')"
-        return [
-            Baseline("mujoco_rollout_realtime_factor", None, "MuJoCo plant-only rollout", note)
-        ]
-    import tendonarm
-    from tendonarm.bench.mujoco_model import rollout_realtime_factor
-
-    p = tendonarm.make("arm2x6")
-    out = []
-    duration, reps = (2.0, 3) if quick else (10.0, 5)
-    for name, integ, loop, dur in (
-        ("mujoco_rollout_realtime_factor", "Euler", False, duration),
-        ("mujoco_rollout_rk4_realtime_factor", "RK4", False, duration),
-        ("mujoco_mj_step_loop_realtime_factor", "Euler", True, duration / 4),
-    ):
-        f, stat, info = rollout_realtime_factor(p, dur, reps, integrator=integ, python_loop=loop)
-        out.append(
-            Baseline(
-                name,
-                f,
-                f"MuJoCo {info['mujoco']} plant only, {integ}, dt = 1 ms, {info['method']}",
-                f"{info['us_per_step']:.2f} us/step, {stat} x {dur:g} s; linear pull-only "
-                "tendon springs of the SAT's mid-range stiffness, no wall, no controller",
-            )
-        )
-    return out
-
-
 def bench_closed_loop(quick: bool = False, progress: bool = False) -> list[Figure]:
     """Closed-loop real-time factors of arm2x6 and arm1x2 with their baselines."""
     from tendonarm.bench._progress import step
 
     duration, reps = (2.0, 3) if quick else (8.0, 5)
     with step("closed loop arm2x6", progress):
-        walls = _loop_walls("arm2x6", duration, reps)
+        walls = loop_walls("arm2x6", duration, reps)
     best, stat = summarize(walls)
     n_periods = round(duration / 0.001)
     with step("closed loop uncompiled (NUMBA_DISABLE_JIT=1)", progress):
@@ -114,8 +99,6 @@ def bench_closed_loop(quick: bool = False, progress: bool = False) -> list[Figur
             f"{d_u:g} s simulated in {u['wall_s']:.2f} s in a subprocess, scaled",
         )
     ]
-    with step("MuJoCo plant-only baseline", progress):
-        base += _mujoco_baselines(quick)
     arm2x6 = Figure(
         "closed_loop_realtime_factor",
         duration / best,
@@ -138,7 +121,7 @@ def bench_closed_loop(quick: bool = False, progress: bool = False) -> list[Figur
     )
     d1 = 2.0 if quick else 5.0
     with step("closed loop arm1x2", progress):
-        w1 = _loop_walls("arm1x2", d1, reps)
+        w1 = loop_walls("arm1x2", d1, reps)
     b1, stat1 = summarize(w1)
     arm1x2 = Figure(
         "closed_loop_arm1x2_realtime_factor",

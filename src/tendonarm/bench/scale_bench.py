@@ -23,7 +23,19 @@ from pathlib import Path
 
 from tendonarm.bench.harness import Baseline, Figure, package_snapshot
 
-__all__ = ["bench_end_to_end", "bench_sweep"]
+__all__ = ["bench_end_to_end", "bench_sweep", "sweep_missing"]
+
+
+def sweep_missing() -> str | None:
+    """Why ``tendonarm.sweep`` cannot run here (the sweep extra is missing), or None.
+
+    Returns
+    -------
+    str or None
+    """
+    from tendonarm.sweeps import missing_dependency
+
+    return missing_dependency()
 
 
 def _run(cmd: list[str], cwd: str, env: dict[str, str]) -> tuple[float, float, float]:

@@ -21,12 +21,17 @@ import time
 
 from tendonarm.bench.harness import BenchReport, Figure, package_snapshot, run_probe
 
-__all__ = ["IN_PROCESS", "PARTS", "measure", "run_benchmarks"]
+__all__ = ["EXTERNAL", "IN_PROCESS", "PARTS", "measure", "run_benchmarks"]
 
 #: benchmark parts in report order
 PARTS = ("closed_loop", "batch", "rls", "offline", "sweep", "compile", "startup", "end_to_end")
 #: the parts measured inside one Python process
 IN_PROCESS = ("closed_loop", "batch", "rls", "offline", "sweep")
+#: where the baselines that need MuJoCo or padasip are (the repository, not the package)
+EXTERNAL = (
+    "MuJoCo and padasip baselines: from a checkout, `pip install mujoco padasip` then "
+    "`python -m benchmarks.external`"
+)
 
 
 def measure(
@@ -64,7 +69,11 @@ def measure(
     if "sweep" in parts:
         from tendonarm.bench import scale_bench
 
-        figures += scale_bench.bench_sweep(quick, progress)
+        missing = scale_bench.sweep_missing()
+        if missing is None:
+            figures += scale_bench.bench_sweep(quick, progress)
+        else:
+            notes.append(f"sweep not measured: {missing}")
     return figures, notes
 
 
@@ -149,6 +158,7 @@ def run_benchmarks(
             "measured on a frozen copy of the sources with its own kernel cache (compiled once "
             "by the cold-compile probe), in subprocesses"
         )
+    report.notes.append(EXTERNAL)
     report.notes.append(
         "speed-ups are tendonarm over the baseline (>1: tendonarm faster); times are wall "
         "times on a machine that may be shared, so minima of repeats are reported"

@@ -52,9 +52,11 @@ def bench(
 ) -> None:
     """Measure the closed loop, the batch, RLS, the off-line fits, compile time and start-up.
 
-    Every figure is printed with its baselines (the same source uncompiled,
-    MuJoCo, padasip, numpy, plain Python, scipy) and the speed-up; progress
-    goes to stderr.
+    Every figure is printed with its baselines measured in the same run (the
+    same source uncompiled, numpy, plain Python, scipy, simulate_batch) and the
+    speed-up; progress goes to stderr. The sweep figure needs the sweep extra.
+    The comparisons with MuJoCo and padasip are not in the package: from a
+    checkout, `python -m benchmarks.external`.
     """
     from tendonarm.bench.suite import PARTS, run_benchmarks
 

@@ -1,4 +1,6 @@
-"""Profile of the closed loop and the estimators: ``python -m tendonarm.bench.profile_loop``.
+"""Profile of the closed loop and the estimators: ``python -m benchmarks.profile_loop``.
+
+Run from a checkout of the repository (it is not installed with the package).
 
 Prints, as markdown, what ``tendonarm bench`` does not break down:
 
