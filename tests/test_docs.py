@@ -4,7 +4,8 @@
 - nothing cites the project's shared folder but the real-log tests (../shared/real);
 - every Sphinx cross-reference to ``tendonarm.*`` in a docstring resolves;
 - every relative link in README.md and docs/*.md names a file of the repository;
-- every repository path named in the code, the tests and the docs exists.
+- every repository path named in the code, the tests and the docs exists;
+- every Python example of README.md runs (unless a comment above it says why not).
 """
 
 from __future__ import annotations
@@ -116,3 +117,45 @@ def test_paths_named_in_code_and_docs_exist():
         if not (ROOT / p).exists() and not (ROOT / "src" / "tendonarm" / p).exists()
     )
     assert not missing, f"files named that do not exist: {missing}"
+
+
+_SKIP_MARK = re.compile(r"<!--\s*skip-test:\s*(.+?)\s*-->\s*$")
+
+
+def _readme_python_blocks() -> list:
+    """Every ```python block of README.md: (first line, source, reason to skip or None)."""
+    lines = (ROOT / "README.md").read_text().splitlines()
+    blocks, i = [], 0
+    while i < len(lines):
+        if lines[i].strip() == "```python":
+            start = i + 1
+            end = lines.index("```", start)
+            above = next((ln for ln in reversed(lines[:i]) if ln.strip()), "")
+            skip = _SKIP_MARK.search(above)
+            blocks.append((start + 1, "\n".join(lines[start:end]), skip[1] if skip else None))
+            i = end
+        i += 1
+    return blocks
+
+
+@pytest.mark.parametrize(
+    "source, skip",
+    [
+        pytest.param(src, skip, id=f"README.md:{line}")
+        for line, src, skip in _readme_python_blocks()
+    ],
+)
+def test_readme_python_examples_run(source, skip, tmp_path, monkeypatch, request):
+    """Each README Python block runs as written, in a fresh namespace and an empty folder;
+    a block that cannot (it reads a folder a shell command above wrote, or runs a whole
+    sweep) says why in a ``<!-- skip-test: ... -->`` comment above it."""
+    where = request.node.callspec.id
+    if skip:
+        pytest.skip(f"{where}: {skip}")
+    monkeypatch.chdir(tmp_path)
+    exec(compile(source, where, "exec"), {"__name__": "__readme__"})
+
+
+def test_readme_has_runnable_python_examples():
+    blocks = _readme_python_blocks()
+    assert len(blocks) >= 3 and sum(skip is None for *_, skip in blocks) >= 2

@@ -4,15 +4,23 @@ The public API is curated here; subpackages mirror the architecture:
 ``model`` (parameters and the plant's pure functions), ``control`` (the
 layered controller), ``ident`` (identification of the environment), ``sim``
 (the compiled fixed-step simulator), ``analysis``, ``experiments``.
+
+Three kinds of thing are loaded, each by its own ``load_*``:
+:func:`load_scenario` (a preset name or a TOML file -> ``SystemParams``),
+:func:`load_result` (a ``tendonarm simulate`` output folder ->
+``SimulationResult``, lazily) and :func:`load_log` (a measured CSV log ->
+``Log``, for identification). The older names ``load_system``, ``load`` and
+``read_log`` still work and warn (``DeprecationWarning``).
 """
 
 from tendonarm._version import __version__
-from tendonarm.config import load_system
+from tendonarm.config import load_system as load_scenario
 from tendonarm.errors import LogFormatError, NumericalError, ParameterError, TendonarmError
 from tendonarm.model.params import (
     ArmParams,
     ControllerParams,
     EnvironmentParams,
+    ForceParams,
     HysteresisParams,
     MotorParams,
     ReferenceParams,
@@ -39,17 +47,30 @@ _LAZY = {
     "fit_recursive": "tendonarm.ident",
     "bartlett_test": "tendonarm.ident",
     "synthetic_contact_log": "tendonarm.ident",
-    "read_log": "tendonarm.io.logs",
-    "load": "tendonarm.sim.logged",
+    "load_log": "tendonarm.io.logs:read_log",
+    "load_result": "tendonarm.sim.logged:load",
     "sweep": "tendonarm.sweeps",
 }
+# old name -> new name: still served, with a DeprecationWarning
+_DEPRECATED = {"load": "load_result", "load_system": "load_scenario", "read_log": "load_log"}
 
 
 def __getattr__(name: str):
+    if name in _DEPRECATED:
+        import warnings
+
+        new = _DEPRECATED[name]
+        warnings.warn(
+            f"tendonarm.{name} is deprecated; use tendonarm.{new} (the same function)",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return getattr(__import__(__name__), new)
     if name in _LAZY:
         import importlib
 
-        value = getattr(importlib.import_module(_LAZY[name]), name)
+        module, _, attr = _LAZY[name].partition(":")
+        value = getattr(importlib.import_module(module), attr or name)
         globals()[name] = value
         return value
     raise AttributeError(f"module 'tendonarm' has no attribute {name!r}")
@@ -63,6 +84,7 @@ __all__ = [
     "ArmParams",
     "ControllerParams",
     "EnvironmentParams",
+    "ForceParams",
     "HysteresisParams",
     "LogFormatError",
     "MotorParams",
@@ -75,7 +97,7 @@ __all__ = [
     "TendonarmError",
     "__version__",
     "list_presets",
-    "load_system",
+    "load_scenario",
     "make",
     "register",
     *sorted(_LAZY),

@@ -5,7 +5,8 @@
 >>> p.n_joints, p.n_tendons
 (2, 6)
 
-``register`` adds a user's own preset; ``list_presets`` shows them all.
+``register`` adds a user's own preset under a new name (a name already taken
+is refused unless ``replace=True``); ``list_presets`` shows them all.
 """
 
 from __future__ import annotations
@@ -43,8 +44,14 @@ class PresetSpec:
 _REGISTRY: dict[str, PresetSpec] = {}
 
 
-def register(name: str, factory: Callable[[], SystemParams], summary: str = "") -> None:
-    """Register ``factory`` under ``name`` (a later registration replaces an earlier one).
+def register(
+    name: str,
+    factory: Callable[[], SystemParams],
+    summary: str = "",
+    *,
+    replace: bool = False,
+) -> None:
+    """Register ``factory`` under ``name``; a name already taken is refused unless ``replace``.
 
     Parameters
     ----------
@@ -55,7 +62,22 @@ def register(name: str, factory: Callable[[], SystemParams], summary: str = "") 
     summary : str, optional
         One line for ``tendonarm presets``; default: the first line of the
         factory's docstring.
+    replace : bool
+        Replace the preset registered under ``name`` (a built-in one too);
+        without it, registering a taken name raises.
+
+    Raises
+    ------
+    ParameterError
+        ``name`` is already registered and ``replace`` is False (the message
+        names the factory that holds it).
     """
+    if name in _REGISTRY and not replace:
+        held = _REGISTRY[name].factory
+        raise ParameterError(
+            f"preset {name!r} is already registered (by {held.__module__}.{held.__qualname__}); "
+            "choose another name, or pass replace=True to replace it"
+        )
     _REGISTRY[name] = PresetSpec(
         name, summary or (factory.__doc__ or "").strip().splitlines()[0], factory
     )

@@ -113,7 +113,7 @@ def test_the_true_values_are_e5s_at_the_lever():
 
 @pytest.mark.parametrize("name", ["clean", "noisy"])
 def test_the_penetration_channel_is_the_measured_end_point(runs, name):
-    res = tendonarm.load(runs[name])
+    res = tendonarm.load_result(runs[name])
     side = json.loads((runs[name] / "log.json").read_text())
     assert side["channels"]["penetration"] == "m"
     assert "joint encoder" in side["descriptions"]["penetration"]
@@ -176,7 +176,7 @@ def test_the_default_smoothing_would_smear_the_impact(runs):
     from tendonarm.ident.contact_models import fit_kelvin_voigt
     from tendonarm.ident.offline import _Context
 
-    res = tendonarm.load(runs["clean"])
+    res = tendonarm.load_result(runs["clean"])
     ctx = _Context(res.time, res["penetration"], res["F_n_meas"], False)
     seg = segment_contacts(ctx.t, ctx.q, ctx.tau)
     default = fit_kelvin_voigt(_contact_data(ctx, seg), offset=False)
@@ -193,13 +193,13 @@ def test_an_observer_run_is_identified_from_the_force_sensor(runs):
     assert d["Ke"] == pytest.approx(KE_TRUE, rel=0.02)
     assert d["De"] == pytest.approx(DE_TRUE, rel=0.02)
     # the run is not the sensor's: the controller pressed with the observer's estimate
-    obs, sen = tendonarm.load(runs["observer"]), tendonarm.load(runs["clean"])
+    obs, sen = tendonarm.load_result(runs["observer"]), tendonarm.load_result(runs["clean"])
     assert np.allclose(obs["F_n_used"], obs["F_n_hat"])
     assert not np.allclose(obs["F_n_used"], sen["F_n_used"], atol=1e-2)
 
 
 def test_a_moving_object_gets_a_poor_verdict(runs):
-    res = tendonarm.load(runs["moving"])
+    res = tendonarm.load_result(runs["moving"])
     s = np.asarray(res["object_s"], dtype=float)
     assert np.ptp(s) > 0.01 * np.ptp(np.asarray(res["penetration"])[s > 0])
     d, err = _json(runs["moving"])

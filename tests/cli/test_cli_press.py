@@ -26,7 +26,7 @@ def _run(args, cwd):
 
 
 def _mean_force(folder: Path, t0: float) -> float:
-    res = tendonarm.load(folder)  # the log.parquet simulate wrote
+    res = tendonarm.load_result(folder)  # the log.parquet simulate wrote
     F = np.asarray(res["F_n"], dtype=float).ravel()
     return float(F[np.asarray(res.time) >= t0].mean())
 

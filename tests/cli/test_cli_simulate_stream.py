@@ -30,7 +30,7 @@ def test_simulate_parquet_csv_log_every_channels(tmp_path):
         "--channels", "q,f,tau_ext", "--no-figures", "--quiet", cwd=tmp_path,
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
-    res = tendonarm.load(tmp_path / "p")
+    res = tendonarm.load_result(tmp_path / "p")
     f = tuple(f"f_{i}" for i in range(1, 7))
     assert res.channels == ("q_1", "q_2", *f, "tau_ext_1", "tau_ext_2")
     assert res.n_steps == 100 and pq.ParquetFile(res.path).metadata.num_rows == 100

@@ -37,7 +37,7 @@ def folder(tmp_path_factory):
 def test_identify_reads_the_parquet_folder(folder):
     log = read_log_folder(folder)
     assert log.columns == ("time", "q_meas_1", "tau_ext_meas_1") and log.n_samples == 10_000
-    res = tendonarm.load(folder)
+    res = tendonarm.load_result(folder)
     assert res.sidecar()["params"]["environment"]["Ke"] == 6.0
     fit = identify(log.t, log.q, log.tau, "ls", offset=True)
     assert fit.Ke == pytest.approx(6.0, rel=0.05) and fit.De == pytest.approx(2.5, rel=0.15)

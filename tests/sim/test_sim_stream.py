@@ -69,7 +69,7 @@ def test_csv_format_keeps_the_csv_text_of_save(tmp_path, base, memory):
 @pytest.mark.parametrize("fmt", ["parquet", "csv"])
 def test_load_gives_window_pandas_and_plot(tmp_path, base, memory, fmt):
     simulate_to(base, tmp_path / "run", fmt=fmt, figures=False)
-    res = tendonarm.load(tmp_path / "run")
+    res = tendonarm.load_result(tmp_path / "run")
     w = res.window(0.5, 0.7)
     ref = memory.window(0.5, 0.7)
     assert w.n_steps == ref.n_steps == 200
@@ -103,7 +103,7 @@ def test_a_diverging_run_leaves_no_folder(tmp_path):
 
 def test_load_refuses_a_folder_without_a_log(tmp_path):
     with pytest.raises(LogFormatError, match=r"no log\.parquet or log\.csv"):
-        tendonarm.load(tmp_path)
+        tendonarm.load_result(tmp_path)
 
 
 def test_envelope_keeps_every_extreme_in_order():

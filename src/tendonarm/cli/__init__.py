@@ -20,20 +20,36 @@ from tendonarm.errors import NumericalError, TendonarmError
 # name -> (module, attribute, one-line help)
 _COMMANDS: dict[str, tuple[str, str, str]] = {
     "presets": ("tendonarm.cli.simulate", "presets", "List the named presets."),
-    "simulate": ("tendonarm.cli.simulate", "simulate", "Simulate a preset or a TOML scenario."),
+    "simulate": (
+        "tendonarm.cli.simulate",
+        "simulate",
+        "Simulate a preset or a TOML scenario; write its log and figures.",
+    ),
     "design": (
         "tendonarm.cli.design",
         "design",
-        "Print the controller's derived design quantities.",
+        "Print a scenario's controller design: gains, filters, log layout.",
     ),
     "sweep": (
         "tendonarm.cli.sweep",
         "sweep",
-        "Run a scenario over a grid of parameters and seeds (dask).",
+        "Run a scenario over a grid of parameters and seeds on dask (the sweep extra).",
     ),
-    "identify": ("tendonarm.cli.identify", "identify", "Identify Ke and De from a CSV log."),
-    "reproduce": ("tendonarm.cli.reproduce", "reproduce", "Reproduce the thesis's experiments."),
-    "bench": ("tendonarm.cli.bench", "bench", "Measure speed against baselines."),
+    "identify": (
+        "tendonarm.cli.identify",
+        "identify",
+        "Identify a contact model (Kelvin-Voigt or Hunt-Crossley) from a log.",
+    ),
+    "reproduce": (
+        "tendonarm.cli.reproduce",
+        "reproduce",
+        "Run the thesis's experiments in simulation; write an HTML report.",
+    ),
+    "bench": (
+        "tendonarm.cli.bench",
+        "bench",
+        "Measure tendonarm's speed on this machine against baselines.",
+    ),
 }
 
 
