@@ -99,7 +99,16 @@ def _kernel_sources() -> list[Path]:
 
 
 @functools.cache
-def _source_hash() -> str:
+def source_hash() -> str:
+    """A hash of the kernel sources: what the cache folder and a sweep's run keys are named by.
+
+    Returns
+    -------
+    str
+        16 hex digits of the SHA-1 of every file of :func:`_kernel_sources`
+        (path and content); any change of a kernel, or of a module a kernel
+        reads from, changes it.
+    """
     h = hashlib.sha1()
     for path in _kernel_sources():
         h.update(path.relative_to(_PACKAGE).as_posix().encode())
@@ -121,7 +130,7 @@ def cache_dir() -> Path:
     base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "tendonarm", "numba"
     )
-    return Path(base) / _source_hash()
+    return Path(base) / source_hash()
 
 
 class _KernelCacheLocator(_SourceFileBackedLocatorMixin, _CacheLocator):

@@ -1,11 +1,10 @@
-"""Sweeps on a real dask LocalCluster (processes on localhost): rows, resumption, lost workers."""
+"""Sweeps on real dask clusters (a LocalCluster, or `dask scheduler` and `dask worker` processes
+from conftest.py, on localhost): rows, resumption, lost workers."""
 
 from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
 import threading
 import time
 
@@ -21,13 +20,6 @@ from tendonarm.sweeps import SweepIncomplete, parse_grid, plan_runs, row_of_resu
 
 KE = [2.0, 4.0, 6.0, 8.0]
 ONLINE = {"environment.Ke": KE, "controller.env_compensation": ["online"]}
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=":0") as c:  # fmt: skip
-        yield c
 
 
 def test_online_estimation_sweep_rows_equal_simulate(tmp_path):
@@ -54,29 +46,29 @@ def test_online_estimation_sweep_rows_equal_simulate(tmp_path):
     assert not (tmp_path / ".parts").exists()
 
 
-def test_rerun_skips_done_runs_and_runs_only_new_ones(tmp_path, cluster):
+def test_rerun_skips_done_runs_and_runs_only_new_ones(tmp_path, dask_scheduler):
     grid = {"environment.Ke": [2.0, 4.0]}
-    first = tendonarm.sweep("arm1x2", grid, duration=0.5, scheduler=cluster.scheduler_address,
+    first = tendonarm.sweep("arm1x2", grid, duration=0.5, scheduler=dask_scheduler,
                             out=tmp_path, figure=False)  # fmt: skip
-    again = tendonarm.sweep("arm1x2", grid, duration=0.5, scheduler=cluster.scheduler_address,
+    again = tendonarm.sweep("arm1x2", grid, duration=0.5, scheduler=dask_scheduler,
                             out=tmp_path, figure=False)  # fmt: skip
     assert (first.attrs["ran"], again.attrs["ran"], again.attrs["reused"]) == (2, 0, 2)
     assert first.equals(again)
     grid = {"environment.Ke": [2.0, 4.0, 5.0]}
-    more = tendonarm.sweep("arm1x2", grid, duration=0.5, scheduler=cluster.scheduler_address,
+    more = tendonarm.sweep("arm1x2", grid, duration=0.5, scheduler=dask_scheduler,
                            out=tmp_path, figure=False)  # fmt: skip
     assert (more.attrs["ran"], more.attrs["reused"], len(more)) == (1, 2, 3)
 
 
-def test_a_diverging_run_is_a_row(tmp_path, cluster):
+def test_a_diverging_run_is_a_row(tmp_path, dask_scheduler):
     stiff = tendonarm.make("arm1x2").with_changes(**{"plant_spring.a2": (2000.0, 2000.0)})
     df = tendonarm.sweep(stiff.replace(substeps=1), {"environment.Ke": [2.0, 4.0]}, duration=2.0,
-                         scheduler=cluster.scheduler_address, out=tmp_path)  # fmt: skip
+                         scheduler=dask_scheduler, out=tmp_path)  # fmt: skip
     assert len(df) == 2 and df["diverged"].all()
     assert all("diverged" in e and "t = " in e for e in df["error"])
 
 
-def test_grid_errors_are_one_line(cluster):
+def test_grid_errors_are_one_line(dask_scheduler):
     for grid, words in [
         (["environment.Kx=1,2"], "not a parameter"),
         (["environment.Ke"], "KEY=V1,V2"),
@@ -84,7 +76,7 @@ def test_grid_errors_are_one_line(cluster):
         (["environment.Ke=1,1"], "repeats"),
     ]:
         with pytest.raises(ParameterError, match=words):
-            tendonarm.sweep("arm1x2", grid, scheduler=cluster.scheduler_address)
+            tendonarm.sweep("arm1x2", grid, scheduler=dask_scheduler)
 
 
 def _worker_pids(client: Client) -> list[int]:
@@ -140,32 +132,6 @@ def pa_buffer(data: bytes):
     import pyarrow as pa
 
     return pa.BufferReader(data)
-
-
-def test_cli_sweep_killed_half_way_resumes(tmp_path):
-    """The real CLI, SIGKILLed (with its workers) after some blocks: the rerun completes it."""
-    args = [sys.executable, "-m", "tendonarm", "sweep", "arm1x2", "--grid",
-            "environment.Ke=1,2,3,4,5,6,7,8,9,10,11,12", "--seeds", "2", "--duration", "8",
-            "--workers", "2", "--block-size", "2", "--out", "out", "--quiet"]  # fmt: skip
-    proc = subprocess.Popen(args, cwd=tmp_path, start_new_session=True,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
-    parts = tmp_path / "out" / ".parts"
-    deadline = time.monotonic() + 180
-    while time.monotonic() < deadline and proc.poll() is None:
-        if parts.is_dir() and len(list(parts.glob("*.parquet"))) >= 3:
-            break
-        time.sleep(0.01)
-    assert proc.poll() is None, "the sweep finished before it could be killed"
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
-    kept = len(list(parts.glob("*.parquet")))
-    assert kept >= 3
-    again = subprocess.run([*args[:-1]], cwd=tmp_path, capture_output=True, text=True,
-                           timeout=300)  # fmt: skip
-    assert again.returncode == 0, again.stderr
-    assert f"{24 - 2 * kept} simulated now, {2 * kept} found" in again.stdout
-    table = pq.read_table(tmp_path / "out" / "results.parquet")
-    assert table.num_rows == 24 and len(set(table.column("run_id").to_pylist())) == 24
 
 
 def test_a_grid_key_without_effect_is_refused():

@@ -9,7 +9,21 @@ from pathlib import Path
 import click
 
 
-@click.command("sweep")
+class _NeedsSweepExtra(click.Command):
+    """A command that first checks the ``sweep`` extra is installed (``--help`` works without)."""
+
+    def parse_args(self, ctx: click.Context, args: list[str]) -> list[str]:
+        if not {"-h", "--help"} & set(args):
+            from tendonarm.errors import TendonarmError
+            from tendonarm.sweeps import missing_dependency
+
+            missing = missing_dependency()
+            if missing:
+                raise TendonarmError(missing)
+        return super().parse_args(ctx, args)
+
+
+@click.command("sweep", cls=_NeedsSweepExtra)
 @click.argument("source", metavar="PRESET_OR_TOML")
 @click.option(
     "--grid",
@@ -52,11 +66,15 @@ def sweep(
     no_figure: bool,
     quiet: bool,
 ) -> None:
-    """Run SCENARIO over a grid of parameters and seeds; write DIR/results.parquet.
+    """Run PRESET_OR_TOML over a grid of parameters and seeds on dask; write DIR/results.parquet.
 
     Each task runs a block of scenarios through the compiled batch driver; a
     finished block is saved at once, so a sweep that is interrupted or loses a
-    worker resumes where it stopped when the same command is run again.
+    worker resumes where it stopped when the same command is run again (Ctrl-C
+    writes every finished row into results.parquet first). A run is keyed by
+    its parameters, the tendonarm version and the kernels' source hash, so a
+    rerun after an upgrade simulates every run again. Needs the sweep extra:
+    pip install "tendonarm[sweep]".
     """
     from tendonarm.errors import ParameterError
 
@@ -81,8 +99,8 @@ def sweep(
     except KeyboardInterrupt:
         # unlike other commands a sweep keeps what it finished: say so, and how to resume
         click.echo(
-            f"interrupted; the finished runs are saved in {out}, run the same command to "
-            "complete the sweep",
+            f"interrupted; the finished runs are saved in {out / 'results.parquet'}, run the "
+            "same command to complete the sweep",
             err=True,
         )
         sys.exit(130)

@@ -2,8 +2,10 @@
 
 A sweep is the Cartesian product of its grid (dotted parameter names, each with
 a list of values) times its seeds. Every run is identified by a hash of its
-complete parameters (:func:`run_id`), so a rerun recognises what is done
-whatever order or grid produced it. :func:`row_of_batch` turns the summaries
+complete parameters, the package version and the kernels' source hash
+(:func:`run_id`), so a rerun recognises what is done whatever order or grid
+produced it, and never takes a row another version of the code computed.
+:func:`row_of_batch` turns the summaries
 :func:`~tendonarm.sim.batch.simulate_batch` computes into result rows, and
 :func:`row_of_result` computes the same row from a full
 :class:`~tendonarm.sim.result.SimulationResult` (the two agree to rounding).
@@ -23,7 +25,16 @@ import numpy as np
 from tendonarm.errors import ParameterError
 from tendonarm.model.params import SystemParams
 
-__all__ = ["METRICS", "Run", "parse_grid", "plan_runs", "row_of_batch", "row_of_result", "run_id"]
+__all__ = [
+    "METRICS",
+    "Run",
+    "code_version",
+    "parse_grid",
+    "plan_runs",
+    "row_of_batch",
+    "row_of_result",
+    "run_id",
+]
 
 #: the measured columns of a result row, with their units
 METRICS = {
@@ -50,9 +61,40 @@ class Run:
         return p if duration is None else p.replace(duration=float(duration))
 
 
+def code_version() -> dict[str, str]:
+    """What computed a row besides its parameters: the package version and the kernels' hash.
+
+    Returns
+    -------
+    dict
+        ``{"tendonarm_version": tendonarm.__version__, "kernel_hash": ...}``,
+        the hash of the compiled kernels' sources that also names their cache
+        (:func:`tendonarm._jit.source_hash`).
+    """
+    import tendonarm
+    from tendonarm._jit import source_hash
+
+    return {"tendonarm_version": tendonarm.__version__, "kernel_hash": source_hash()}
+
+
 def run_id(params: SystemParams) -> str:
-    """A key of the run: a hash of every parameter (the seed and the duration included)."""
-    text = json.dumps(params.to_dict(), sort_keys=True, default=str)
+    """A key of the run: a hash of every parameter and of :func:`code_version`.
+
+    The seed and the duration are parameters; the version and the kernels'
+    hash make a rerun after an upgrade, or after a change of a kernel,
+    simulate every run again instead of returning rows the old code computed.
+
+    Parameters
+    ----------
+    params : SystemParams
+        The run's complete parameters.
+
+    Returns
+    -------
+    str
+        20 hex digits.
+    """
+    text = json.dumps({"params": params.to_dict(), **code_version()}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
@@ -178,7 +220,13 @@ def plan_runs(
 
 
 def _row(run: Run, **metrics: Any) -> dict[str, Any]:
-    return {"run_id": run.run_id, **dict(run.values), "seed": run.seed, **metrics}
+    return {
+        "run_id": run.run_id,
+        **dict(run.values),
+        "seed": run.seed,
+        **metrics,
+        **code_version(),
+    }
 
 
 def row_of_batch(run: Run, res, i: int) -> dict[str, Any]:

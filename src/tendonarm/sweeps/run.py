@@ -27,16 +27,49 @@ from typing import Any
 from tendonarm.errors import ParameterError, TendonarmError
 from tendonarm.io.atomic import atomic_file, write_text_atomic
 from tendonarm.model.params import SystemParams
-from tendonarm.sweeps.plan import METRICS, Run, parse_grid, plan_runs, row_of_batch
+from tendonarm.sweeps.plan import (
+    METRICS,
+    Run,
+    code_version,
+    parse_grid,
+    plan_runs,
+    row_of_batch,
+)
 
-__all__ = ["SweepIncomplete", "run_block", "sweep"]
+__all__ = ["SweepDependencyError", "SweepIncomplete", "missing_dependency", "run_block", "sweep"]
 
 RESULTS = "results.parquet"
 PARTS = ".parts"
+#: what a sweep needs beyond the core package (the ``sweep`` extra)
+_NEEDS = (("distributed", "dask.distributed"), ("pandas", "pandas"))
 
 
 class SweepIncomplete(TendonarmError):
     """Some runs of a sweep did not come back (their workers died); rerun to complete them."""
+
+
+class SweepDependencyError(TendonarmError, ImportError):
+    """A sweep needs the ``sweep`` extra (dask.distributed, pandas), which is not installed."""
+
+
+def missing_dependency() -> str | None:
+    """The one-line reason a sweep cannot run here, or None when it can.
+
+    Returns
+    -------
+    str or None
+        ``"tendonarm sweep needs dask.distributed, which is not installed: pip
+        install \"tendonarm[sweep]\""`` (or pandas), None with both importable.
+    """
+    import importlib.util
+
+    for module, name in _NEEDS:
+        if importlib.util.find_spec(module) is None:
+            return (
+                f"tendonarm sweep needs {name}, which is not installed: "
+                'pip install "tendonarm[sweep]"'
+            )
+    return None
 
 
 def run_block(base: SystemParams, runs: list[Run], duration: float | None) -> list[dict]:
@@ -222,7 +255,13 @@ def sweep(
     SweepIncomplete
         Some blocks were lost with their workers; the finished rows are saved
         and the same call completes the rest.
+    SweepDependencyError
+        dask.distributed or pandas is not installed (``pip install
+        "tendonarm[sweep]"``); also an ``ImportError``.
     """
+    missing = missing_dependency()
+    if missing:
+        raise SweepDependencyError(missing)
     import pandas as pd
 
     started = time.perf_counter()
@@ -247,9 +286,14 @@ def sweep(
         if out_dir is not None:
             (out_dir / PARTS).mkdir(parents=True, exist_ok=True)
             write_text_atomic(out_dir / "sweep.json", json.dumps(meta, indent=2) + "\n")
-        lost = _execute(
-            base, todo, duration, workers, scheduler, out_dir, done, progress, block_size
-        )
+        try:
+            lost = _execute(
+                base, todo, duration, workers, scheduler, out_dir, done, progress, block_size
+            )
+        except KeyboardInterrupt:
+            if out_dir is not None:  # every finished row into results.parquet, then stop
+                _merge(out_dir, plan, done, meta)
+            raise
     rows = (
         _merge(out_dir, plan, done, meta)
         if out_dir is not None
@@ -288,7 +332,19 @@ def _units(base: SystemParams, grid) -> dict[str, str]:
 
 
 def _columns(grid) -> list[str]:
-    return ["run_id", *grid, "seed", *METRICS, "error"]
+    return ["run_id", *grid, "seed", *METRICS, "error", *code_version()]
+
+
+def _check_code(rows: list[dict], mine: dict[str, str]) -> None:
+    """Refuse rows that another version of tendonarm computed (a worker not upgraded)."""
+    for row in rows:
+        theirs = {k: row.get(k) for k in mine}
+        if theirs != mine:
+            raise TendonarmError(
+                f"a dask worker runs tendonarm {theirs['tendonarm_version']} (kernels "
+                f"{theirs['kernel_hash']}) but this client {mine['tendonarm_version']} (kernels "
+                f"{mine['kernel_hash']}); install the same version on every machine"
+            )
 
 
 def _execute(base, todo, duration, workers, scheduler, out_dir, done, progress, block_size):
@@ -300,6 +356,7 @@ def _execute(base, todo, duration, workers, scheduler, out_dir, done, progress, 
     if scheduler is None and progress:
         announce_compilation("sweep")  # the local workers share this machine's cache
     client, cluster = _client(workers, scheduler)
+    mine = code_version()
     lost: list[Run] = []
     bar = None
     try:
@@ -324,6 +381,7 @@ def _execute(base, todo, duration, workers, scheduler, out_dir, done, progress, 
                     lost += b
                     continue
                 raise
+            _check_code(rows, mine)
             for row in rows:
                 done[row["run_id"]] = row
             if out_dir is not None:
