@@ -1,4 +1,4 @@
-"""``tendonarm.load(DIR)``: a log folder opened lazily, as the object ``simulate`` returns.
+"""``tendonarm.load_result(DIR)``: a log folder opened lazily, as the object ``simulate`` returns.
 
 :class:`LoggedResult` is a :class:`~tendonarm.sim.result.SimulationResult`
 whose samples stay on disk: ``res["q"]`` reads only those columns,

@@ -204,7 +204,7 @@ class SimulationResult:
 
     @staticmethod
     def load(directory: str | Path) -> SimulationResult:
-        """Open the log folder ``directory`` lazily (see :func:`tendonarm.load`).
+        """Open the log folder ``directory`` lazily (see :func:`tendonarm.load_result`).
 
         Parameters
         ----------

@@ -260,7 +260,7 @@ def simulate_to(
     Returns
     -------
     SimulationResult
-        The written log, opened lazily (:func:`tendonarm.load`).
+        The written log, opened lazily (:func:`tendonarm.load_result`).
     """
     from tendonarm.sim.logged import load
     from tendonarm.sim.simulator import simulate
