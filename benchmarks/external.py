@@ -217,7 +217,8 @@ def main(argv: list[str] | None = None) -> int:
     report.add(bench_mujoco(args.quick), *bench_padasip(args.quick))
     report.notes.append("speed-ups are tendonarm over the baseline (>1: tendonarm faster)")
     report.wall_s = time.perf_counter() - t0
-    print(report.to_json() if args.json else report.format_text())
+    text = report.format_text().replace("tendonarm bench", "python -m benchmarks.external", 1)
+    print(report.to_json() if args.json else text)
     return 0
 
 

@@ -19,7 +19,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 SOURCES = sorted(
     p
-    for folder in ("src", "tests", "scripts")
+    for folder in ("src", "tests", "scripts", "benchmarks")
     for p in (ROOT / folder).rglob("*.py")
     if ".venv" not in p.parts
 )
@@ -99,7 +99,7 @@ def test_relative_links_name_existing_files(page):
 
 
 _REPO_PATH = re.compile(
-    r"\b(?:tests|docs|scripts|src|notes|bench)/[\w./-]+\.(?:py|md|json|m|toml|csv)\b"
+    r"\b(?:tests|docs|scripts|src|notes|bench|benchmarks)/[\w./-]+\.(?:py|md|json|m|toml|csv)\b"
 )
 
 
