@@ -49,7 +49,28 @@ def test_external_quick_json_from_a_checkout():
 
 
 def test_profile_loop_imports_what_it_profiles():
-    """The profiler reaches into the package's kernels: it must still find them."""
+    """The profiler reaches into the package's kernels (inside its functions): every name it
+    imports, and every attribute of a module it imports as a name, must still exist."""
+    import ast
+    import importlib
+
     import benchmarks.profile_loop as prof
 
     assert callable(prof.main) and callable(prof.derivative_cost)
+    tree = ast.parse(Path(prof.__file__).read_text())
+    aliases = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module.startswith("tendonarm"):
+            module = importlib.import_module(node.module)
+            for a in node.names:
+                assert hasattr(module, a.name), f"{node.module}.{a.name}"
+        elif isinstance(node, ast.Import):
+            aliases |= {a.asname: a.name for a in node.names if a.asname}
+    for node in ast.walk(tree):
+        if (
+            isinstance(node, ast.Attribute)
+            and isinstance(node.value, ast.Name)
+            and node.value.id in aliases
+        ):
+            module = importlib.import_module(aliases[node.value.id])
+            assert hasattr(module, node.attr), f"{aliases[node.value.id]}.{node.attr}"
