@@ -102,7 +102,7 @@ def test_real_time_online_estimate_ends_within_1_percent_of_simulate(emulator, t
         pytest.skip(f"no SCHED_FIFO and a loaded machine: success {m['success_rate_percent']} %")
     assert m["success_rate_percent"] >= 99.0
     ref = simulate(load_system(str(toml)))
-    res = tendonarm.load(tmp_path / "run")
+    res = tendonarm.load_result(tmp_path / "run")
     for name in ("Ke_hat", "De_hat"):
         assert abs(res[name][-1] / ref[name][-1] - 1.0) <= 0.01, name
     assert np.nanpercentile(res["rig_exec"], 50) < 1e-3  # the timing channels are logged

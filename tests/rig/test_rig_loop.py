@@ -73,7 +73,7 @@ def _identify_matches_simulate(res, p, tmp_path):
 
     save_run(res, p, tmp_path / "rig", precision="double", figures=False)
     simulate_to(p, tmp_path / "sim", precision="double", figures=False)
-    logged = tendonarm.load(tmp_path / "rig")
+    logged = tendonarm.load_result(tmp_path / "rig")
     assert logged["rig_fresh"].sum() == p.n_steps
     out = []
     for d in ("rig", "sim"):

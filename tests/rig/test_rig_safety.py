@@ -73,7 +73,7 @@ def test_stopped_emulator_stops_rig_run_within_25_ms_and_its_log_loads(emulator,
     print(lines[0])
     assert float(m.group(1)) <= 25.0
     assert "last success rate" in lines[0]
-    res = tendonarm.load(tmp_path / "run")
+    res = tendonarm.load_result(tmp_path / "run")
     assert 0.3 < res.time[-1] < 29.0 and res["rig_exec"].shape == res.time.shape
     meta = json.loads((tmp_path / "run" / "log.json").read_text())["meta"]["rig"]
     assert meta["exit_code"] == expected and meta["message"] == lines[0]
@@ -85,7 +85,7 @@ def test_thirty_states_lost_in_a_row_end_in_a_watchdog_stop(emulator, tmp_path):
     _, err = ctl.communicate(timeout=120)
     assert ctl.returncode == EXIT_WATCHDOG, err
     assert re.search(r"safe stop: watchdog: (20 periods in a row|no valid state for)", err)
-    res = tendonarm.load(tmp_path / "run")
+    res = tendonarm.load_result(tmp_path / "run")
     assert 0.5 < res.time[-1] < 0.56  # stopped 20 periods into the blackout
     code, emu_err = emu.finish()  # then it got the stop flag, the blackout still on
     assert code == 0 and "stop flag" in emu_err.splitlines()[-1]
