@@ -64,3 +64,12 @@ def arrays_type(name: str, fields, module: str, doc: str):
     cls = collections.namedtuple(name, list(fields), module=module)
     cls.__doc__ = doc
     return cls
+
+
+def bundle_type(name: str, declaration, module: str, doc: str):
+    """A named tuple class with one field per entry ``(field, *description)`` of ``declaration``.
+
+    The kernels' bundles of buffers (``PlantBuffers``, ``ControllerBuffers``,
+    ``LoopChunk``) are declared as such tuples beside the code that owns them.
+    """
+    return arrays_type(name, tuple(entry[0] for entry in declaration), module, doc)

@@ -38,9 +38,7 @@ CHANGES = {
     "f_min": (24.0, {}, "arm2x6"),  # binds: the run commands tensions down to 20.5 N
     "f_max": (35.0, {}, "arm2x6"),  # binds at the impact
     "nominal_q": ((0.0, 1.0), {}, "arm2x6"),
-    "DOBcut": ("refused", {}, "arm2x6"),
     "mTC": (350.0, {}, "arm2x6"),
-    "Grcut": ("refused", {}, "arm2x6"),
     "fCcut": (140.0, {}, "arm2x6"),
     "RFOBcut": (90.0, {}, "arm2x6"),
     "qTC": (9.0, {}, "arm2x6"),
@@ -166,6 +164,27 @@ def test_impossible_force_scenarios_are_refused_with_the_key(changes, match):
     with pytest.raises(ParameterError, match=match):
         p = tendonarm.make("arm2x6", **{**PRESS, **changes})
         simulate(p)
+
+
+@pytest.mark.parametrize("key", ["DOBcut", "Grcut"])
+def test_the_thesis_only_cut_offs_are_not_parameters(key):
+    """Appendix B's cp.DOB_fil and cp.Gr have no place in the controller: no such key."""
+    from tendonarm.config import system_from_dict
+
+    with pytest.raises(ParameterError, match=f"unknown key 'controller.{key}'"):
+        system_from_dict({"preset": "arm2x6", "controller": {key: 500.0}})
+
+
+def test_an_idle_filter_is_refused_against_its_declared_default():
+    """The idle-filter check compares with the dataclass's default, not a copy of it."""
+    from tendonarm.model import params as params_module
+
+    p = tendonarm.make("arm1x2")  # a joint-level contact: the workspace observer idles
+    default = params_module.field_default(ControllerParams, "WRFOBcut")
+    assert default == ControllerParams.__dataclass_fields__["WRFOBcut"].default
+    with pytest.raises(ParameterError, match="WRFOBcut"):
+        p.with_changes(**{"controller.WRFOBcut": default * 0.5})
+    assert p.with_changes(**{"controller.WRFOBcut": default}) == p
 
 
 def test_online_estimate_without_an_environment_is_refused():

@@ -16,7 +16,7 @@ from tendonarm.control.spec import (
     controller_spec,
     memory_size,
 )
-from tendonarm.control.stack import controller_init, controller_step, new_scratch
+from tendonarm.control.stack import controller_buffers, controller_init, controller_step
 from tendonarm.control.thesis import thesis_filters
 from tendonarm.sim.plant import PLANT_CHANNELS, plant_arrays
 from tendonarm.sim.simulator import plant_channels
@@ -108,10 +108,8 @@ def test_one_step_writes_every_log_column_and_memory_slot(spec, params):
     log = np.full(len(spec.channels), np.nan)
     th = (l0 - params.Jj_array @ q0) / np.asarray(params.motor.radius)
     tau = np.zeros(M)
-    controller_step(
-        C, 0.0, q0, th, np.zeros(N), 0.0, np.zeros(M), np.zeros(N), z, cs, tau, log,
-        new_scratch(N, M),
-    )  # fmt: skip
+    Z = controller_buffers(C, z, cs)
+    controller_step(C, Z, 0.0, q0, th, np.zeros(N), 0.0, np.zeros(M), np.zeros(N), tau, log)
     assert np.all(np.isfinite(log)), [
         c for (c, _), v in zip(spec.channels, log, strict=True) if np.isnan(v)
     ]

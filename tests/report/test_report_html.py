@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[2]
 class _Fake(ExperimentResult):
     id = "X1"
     title = "A <b>bold</b> & risky title"
-    seed_ref = "nowhere"
+    thesis_ref = "nowhere"
 
     def to_dict(self):
         return {"value": float("nan"), "arr": [1, 2], "inf": math.inf}

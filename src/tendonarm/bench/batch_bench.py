@@ -43,14 +43,14 @@ def bench_batch(
     """Wall time of 1000 x 15 s arm1x2 runs with ``simulate_batch``; baseline simulate() calls."""
     from tendonarm.bench._progress import bar, step
     from tendonarm.sim import simulate
-    from tendonarm.sim.batch import _default_jobs, simulate_batch
+    from tendonarm.sim.batch import default_jobs, simulate_batch
 
     target_runs = 1000
     duration = 15.0
     if n_runs is None:
         n_runs = 8 if quick else target_runs
     n_loop = 1 if quick else 10
-    jobs = n_jobs or _default_jobs()
+    jobs = n_jobs or default_jobs()
     params = sweep(n_runs, duration)
     # compile or load the driver outside the timing
     simulate_batch(params[:1], n_jobs=1, duration=0.01)

@@ -36,8 +36,8 @@ __all__ = [
 
 
 def _state_at(p, t_end):
-    from tendonarm.control.stack import controller_arrays, memory_size
-    from tendonarm.sim.kernel import run_loop
+    from tendonarm.control.stack import controller_arrays, controller_buffers, memory_size
+    from tendonarm.sim.kernel import loop_chunk, plant_buffers, run_loop
     from tendonarm.sim.plant import plant_arrays
     from tendonarm.sim.simulator import controller_channels, initial_state, plant_channels
 
@@ -50,24 +50,10 @@ def _state_at(p, t_end):
     n = round(t_end / p.controller.T)
     plog = np.zeros((n, len(plant_channels(p))))
     clog = np.zeros((n, len(controller_channels(N, M))))
-    st = run_loop(
-        P,
-        C,
-        x,
-        0,
-        n,
-        p.substeps,
-        p.sensors.joint_encoder_step,
-        p.sensors.motor_encoder_step,
-        0,
-        np.zeros((1, M)),
-        np.zeros((n, 2 * N + 1)),
-        np.zeros((n, N)),
-        z,
-        cs,
-        plog,
-        clog,
-    )
+    st = np.empty(3, dtype=np.int64)
+    noise, excite = np.zeros((n, 2 * N + 1)), np.zeros((n, N))
+    io = loop_chunk(np.zeros((1, M)), noise, excite, plog, clog, st, 0)
+    run_loop(P, C, plant_buffers(p, x), controller_buffers(C, z, cs), io, 0, n)
     if st[0] >= 0:
         raise RuntimeError(f"{p.name} diverged while reaching the profiled state")
     return P, C, x, z, cs
@@ -75,6 +61,8 @@ def _state_at(p, t_end):
 
 def _per_period(loop, p, P, C, x0, z0, cs0, open_loop=0, n=4000, reps=5):
     """Min over repeats of the wall time per period [us]; the logs of the last repeat."""
+    from tendonarm.control.stack import controller_buffers
+    from tendonarm.sim.kernel import loop_chunk, plant_buffers
     from tendonarm.sim.simulator import controller_channels, plant_channels
 
     N, M = p.n_joints, p.n_tendons
@@ -86,24 +74,9 @@ def _per_period(loop, p, P, C, x0, z0, cs0, open_loop=0, n=4000, reps=5):
         x = x0.copy()
         z = z0.copy()
         cs = cs0.copy()
-        args = (
-            P,
-            C,
-            x,
-            2000,
-            n,
-            p.substeps,
-            p.sensors.joint_encoder_step,
-            p.sensors.motor_encoder_step,
-            open_loop,
-            tau,
-            np.zeros((n, 2 * N + 1)),
-            np.zeros((n, N)),
-            z,
-            cs,
-            plog,
-            clog,
-        )
+        io = loop_chunk(tau, np.zeros((n, 2 * N + 1)), np.zeros((n, N)), plog, clog,
+                        np.empty(3, dtype=np.int64), open_loop)  # fmt: skip
+        args = (P, C, plant_buffers(p, x), controller_buffers(C, z, cs), io, 2000, n)
         t0 = time.perf_counter()
         loop(*args)
         ts.append(time.perf_counter() - t0)

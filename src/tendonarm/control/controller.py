@@ -30,7 +30,7 @@ import numpy as np
 
 from tendonarm._jit import is_compiled
 from tendonarm.control.spec import ControllerSpec, controller_spec
-from tendonarm.control.stack import controller_init, controller_step_kernel, new_scratch
+from tendonarm.control.stack import controller_buffers, controller_init, controller_step_kernel
 from tendonarm.errors import ParameterError
 from tendonarm.model.params import SystemParams, as_array
 
@@ -135,9 +135,10 @@ class Controller:
         self.spec: ControllerSpec = controller_spec(params)
         N, M = params.n_joints, params.n_tendons
         self._C = self.spec.arrays
-        self._z = self.spec.bank.new_state()
-        self._cs = np.zeros(self.spec.memory_size)
-        self._cw = new_scratch(N, M)
+        self._buffers = controller_buffers(
+            self._C, self.spec.bank.new_state(), np.zeros(self.spec.memory_size)
+        )
+        self._z, self._cs = self._buffers.z, self._buffers.cs
         self._log = np.zeros(len(self.spec.channels))
         self._tau = np.zeros(M)
         self._l0 = np.zeros(M)
@@ -152,9 +153,9 @@ class Controller:
         self._q0 = as_array(params.arm.q0 if q0 is None else q0).copy()
         self._rows = list(self._exc)  # one view per step's excitation, made once
         self.reset()
-        # the kernel's arguments; step() sets the time (1), F_n (5) and the excitation row (7)
-        self._argv = [self._C, 0.0, self._q, self._th, self._te, 0.0, self._f, self._rows[0],
-                      self._z, self._cs, self._tau, self._log, self._cw]  # fmt: skip
+        # the kernel's arguments; step() sets the time (2), F_n (6) and the excitation row (8)
+        self._argv = [self._C, self._buffers, 0.0, self._q, self._th, self._te, 0.0, self._f,
+                      self._rows[0], self._tau, self._log]  # fmt: skip
         self._entry = compiled_entry(controller_step_kernel, *self._argv)
 
     @property
@@ -215,10 +216,10 @@ class Controller:
         if not math.isfinite(t):
             raise ParameterError(f"measurement time must be finite, got {m.t!r}")
         argv = self._argv
-        argv[1] = t
-        argv[5] = float(m.F_n)
+        argv[2] = t
+        argv[6] = float(m.F_n)
         k = self.k
-        argv[7] = self._rows[k] if k < len(self._rows) else self._rows[-1]
+        argv[8] = self._rows[k] if k < len(self._rows) else self._rows[-1]
         self.n_infeasible += self._entry(*argv)
         self.k = k + 1
         return self._tau.copy()

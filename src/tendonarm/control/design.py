@@ -33,7 +33,13 @@ from tendonarm.model.arm import mass_matrix
 from tendonarm.model.params import SystemParams, as_array
 from tendonarm.model.routing import extended_jacobian_T, stiffness_map
 
-__all__ = ["ControllerDesign", "design_controller", "triple_pole_gains"]
+__all__ = [
+    "ControllerDesign",
+    "design_controller",
+    "format_vector",
+    "pd_with_filter_s",
+    "triple_pole_gains",
+]
 
 
 def triple_pole_gains(inertia, damping, pole, *, exact: bool = True):
@@ -195,7 +201,7 @@ class ControllerDesign:
             f"controller design of {self.name!r}: N = {N} joints, M = {M} tendons, "
             f"T = {self.T:g} s",
             "",
-            f"nominal inertia Mn [kg m^2] at q = {_fmt_vec(self.nominal_q)} rad",
+            f"nominal inertia Mn [kg m^2] at q = {format_vector(self.nominal_q)} rad",
             *_fmt_mat(self.Mn),
             "",
             f"stiffness map H [m^2] ({S} x {M}, rows k_ab in upper-triangle order)",
@@ -208,19 +214,19 @@ class ControllerDesign:
             *_fmt_mat(self.pinvJaT),
             "",
             f"tension limits       f_min = {self.fmin:.6g} N, f_max = {self.fmax:.6g} N",
-            f"H d      [Nm/rad]    {_fmt_vec(self.Hd)}",
-            f"medisj   [Nm/rad]    {_fmt_vec(self.medisj)}  (all tensions at f_max/2)",
-            f"s_j^d    [Nm/rad]    {_fmt_vec(self.stiffness_ref)}",
+            f"H d      [Nm/rad]    {format_vector(self.Hd)}",
+            f"medisj   [Nm/rad]    {format_vector(self.medisj)}  (all tensions at f_max/2)",
+            f"s_j^d    [Nm/rad]    {format_vector(self.stiffness_ref)}",
             "",
             "motor PD with filter"
             + (" (exact triple pole)" if self.exact_motor_kd else " (thesis's Kd, no - D)"),
-            f"  Kp   [Nm/rad]      {_fmt_vec(self.motor_Kp)}",
-            f"  Kd   [Nm s/rad]    {_fmt_vec(self.motor_Kd)}",
-            f"  cut  [rad/s]       {_fmt_vec(self.motor_cut)}",
+            f"  Kp   [Nm/rad]      {format_vector(self.motor_Kp)}",
+            f"  Kd   [Nm s/rad]    {format_vector(self.motor_Kd)}",
+            f"  cut  [rad/s]       {format_vector(self.motor_cut)}",
             "joint PD with filter (exact triple pole)",
-            f"  Kp   [Nm/rad]      {_fmt_vec(self.joint_Kp)}",
-            f"  Kd   [Nm s/rad]    {_fmt_vec(self.joint_Kd)}",
-            f"  cut  [rad/s]       {_fmt_vec(self.joint_cut)}",
+            f"  Kp   [Nm/rad]      {format_vector(self.joint_Kp)}",
+            f"  Kd   [Nm s/rad]    {format_vector(self.joint_Kd)}",
+            f"  cut  [rad/s]       {format_vector(self.joint_cut)}",
         ]
         return "\n".join(out)
 
@@ -228,7 +234,8 @@ class ControllerDesign:
         return self.to_table()
 
 
-def _fmt_vec(x) -> str:
+def format_vector(x) -> str:
+    """``[a, b, ...]`` with 6 significant digits (no ``-0``), as ``tendonarm design`` prints."""
     return "[" + ", ".join(f"{v + 0.0:.6g}" for v in np.atleast_1d(x)) + "]"  # no "-0"
 
 
@@ -311,7 +318,8 @@ def design_controller(params: SystemParams, *, exact_motor_kd: bool = False) -> 
     )
 
 
-def _pd_s(Kp: float, Kd: float, wc: float) -> tuple[np.ndarray, np.ndarray]:
+def pd_with_filter_s(Kp: float, Kd: float, wc: float) -> tuple[np.ndarray, np.ndarray]:
+    """The PD with filter ``(Kp + Kd s) wc/(s + wc)`` in continuous time, (num, den) in s."""
     return np.array([Kd * wc, Kp * wc]), np.array([1.0, wc])
 
 

@@ -17,7 +17,7 @@ parallel force/position control) fed forward directly. With a stiffness
 estimate equal to the object's the arm's reference and the object meet at
 ``F_ref``; a wrong ``Ke_hat`` leaves the compliant position loop (about 3 to
 10 N/m at the end point for arm2x6) holding the difference, and the
-integral removes it. The seed's compensation at the measured state would,
+integral removes it. The thesis's compensation at the measured state would,
 with ``Ke_hat`` above the object's ``Ke`` plus that loop's stiffness, be a
 positive feedback.
 

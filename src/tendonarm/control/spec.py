@@ -55,7 +55,12 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from tendonarm import _layout
-from tendonarm.control.design import ControllerDesign, _fmt_vec, _pd_s, design_controller
+from tendonarm.control.design import (
+    ControllerDesign,
+    design_controller,
+    format_vector,
+    pd_with_filter_s,
+)
 from tendonarm.control.filters import (
     FilterBank,
     filtered_derivative,
@@ -221,7 +226,7 @@ def _joint_pd_instance(part):
         d = c.d
         ba = joint_pd_parts(d.joint_Kp, d.joint_Kd, d.joint_cut, c.T)[part][j]
         Kp, Kd = (d.joint_Kp[j], 0.0) if part == 0 else (0.0, d.joint_Kd[j])
-        return ba, _pd_s(Kp, Kd, d.joint_cut[j])
+        return ba, pd_with_filter_s(Kp, Kd, d.joint_cut[j])
 
     return one
 
@@ -253,7 +258,7 @@ def _prefilter_instance(c, i):
 def _motor_pd_instance(c, i):
     d = c.d
     gains = (d.motor_Kp[i], d.motor_Kd[i], d.motor_cut[i])
-    return pd_with_filter(*gains, c.T), _pd_s(*gains)
+    return pd_with_filter(*gains, c.T), pd_with_filter_s(*gains)
 
 
 def _svf_instance(k):
@@ -515,30 +520,198 @@ SCRATCH = (
 SCRATCH_ROWS = _layout.offsets(SCRATCH, {})
 SCRATCH_ROWS_TOTAL = _layout.total(SCRATCH, {})
 
-# the parameters of the compiled step, then the derived integer fields
-_PARAMETERS = (
-    "N M S T",
+
+@dataclass(frozen=True)
+class Term:
+    """A parameter of the compiled step: its field of ``ControllerArrays`` and where it comes from.
+
+    ``field`` is the dotted ``SystemParams`` field it is read from (read as
+    it is, through ``conv`` if given), or the fields it is derived from, in
+    which case ``get(ctx)`` computes it; ``thesis`` is the thesis's name of
+    the quantity (Appendix B's ``cp.*``, ``mp.*``, ``sp.*`` or the symbol of
+    its equation), "" where the thesis has none.
+    """
+
+    kernel: str
+    field: str
+    unit: str
+    thesis: str
+    what: str
+    get: Callable[[Any], Any] | None = None
+    conv: Callable[[Any], Any] | None = None
+
+    def value(self, ctx) -> Any:
+        """The value for the controller of ``ctx`` (:func:`controller_spec`'s build context)."""
+        if self.get is not None:
+            return self.get(ctx)
+        v: Any = ctx.p
+        for part in self.field.split("."):
+            v = getattr(v, part)
+        return v if self.conv is None else self.conv(v)
+
+
+def _ref_vector(name):
+    def get(c):
+        v = getattr(c.p.reference, name)
+        return as_array(v) if v else np.zeros(c.p.n_joints)
+
+    return get
+
+
+def _s_base(c):
+    ref = c.cp.stiffness_ref
+    return np.ascontiguousarray(
+        as_array(ref) if ref is not None else np.asarray(c.d.medisj, float)
+    )
+
+
+def _wall(c):
+    return np.array([*c.p.environment.wall_point, *c.p.environment.wall_normal])
+
+
+def _start_xy(c):
+    return np.ascontiguousarray(end_point_kernel(as_array(c.p.arm.q0), as_array(c.p.arm.length)))
+
+
+def _press(c):
+    if not c.p.force.enabled:
+        return np.zeros(2)
+    try:
+        return default_press_point(_wall(c), _start_xy(c), as_array(c.p.arm.length),
+                                   c.p.force.qmargin)  # fmt: skip
+    except ValueError as exc:
+        raise ParameterError(f"force.reference: {exc}") from None
+
+
+def _spring(name):
+    return lambda c: as_array(getattr(c.cp.spring, name))
+
+
+_TASK_SPACE = ("wall", "object")
+
+#: Every parameter of the compiled step, in the order of ControllerArrays: the one
+#: translation of the thesis's names and the parameter fields into the kernel's.
+TERMS: tuple[Term, ...] = (
+    Term("N", "arm.n_joints", "-", "N", "joints", lambda c: c.p.n_joints),
+    Term("M", "n_tendons", "-", "M", "tendons", lambda c: c.p.n_tendons),
+    Term("S", "arm.n_joints", "-", "", "stiffness entries N(N + 1)/2",
+         lambda c: c.p.n_joints * (c.p.n_joints + 1) // 2),
+    Term("T", "controller.T", "s", "sp.samptime", "control period"),
     # references
-    "ref_kind q_base q_amp ref_start ref_period s_base s_amp s_period",
+    Term("ref_kind", "reference.kind", "-", "", "joint reference shape (REF_CODES)",
+         lambda c: REF_CODES[c.p.reference.kind]),
+    Term("q_base", "arm.q0, reference.offset", "rad", "", "joint reference at rest",
+         lambda c: as_array(c.p.arm.q0) + _ref_vector("offset")(c)),
+    Term("q_amp", "reference.amplitude", "rad", "", "joint reference amplitude",
+         _ref_vector("amplitude")),
+    Term("ref_start", "reference.start", "s", "", "start of the joint reference"),
+    Term("ref_period", "reference.period", "s", "", "period of the joint reference"),
+    Term("s_base", "controller.stiffness_ref", "Nm/rad", "cp.medisj",
+         "commanded joint stiffness s_j^d (4.3.5)", _s_base),
+    Term("s_amp", "reference.stiffness_amplitude", "-", "", "relative stiffness swing"),
+    Term("s_period", "reference.stiffness_period", "s", "", "period of the stiffness swing"),
     # allocation (4.14): pinv(J_a^T) (M, N + S), an orthonormal basis of its null space
-    "pinvJaT null Hd f_min f_max",
+    Term("pinvJaT", "Jj, controller.nominal_q", "-", "",
+         "allocation pinv(J_a^T) (4.14)", lambda c: np.ascontiguousarray(c.d.pinvJaT)),
+    Term("null", "Jj, controller.nominal_q", "-", "", "null space of J_a^T (orthonormal)",
+         lambda c: _null_space(np.asarray(c.d.JaT))),
+    Term("Hd", "Jj, controller.spring", "Nm/rad", "cp.Hd", "the allocation's H d (4.14)",
+         lambda c: np.ascontiguousarray(np.asarray(c.d.Hd, float))),
+    Term("f_min", "controller.f_min", "N", "cp.fmin", "lowest tension command",
+         lambda c: float(c.d.fmin)),
+    Term("f_max", "controller.f_max", "N", "cp.fmax", "highest tension command",
+         lambda c: float(c.d.fmax)),
     # the controller's spring model (4.6, 4.8), routing and motors
-    "a1 a2 a3 c d Jj r tau_limit",
+    Term("a1", "controller.spring.a1", "N", "cp.SATap", "spring model f_a (4.6)", _spring("a1")),
+    Term("a2", "controller.spring.a2", "1/m", "cp.SATap", "spring model f_a (4.6)", _spring("a2")),
+    Term("a3", "controller.spring.a3", "N", "cp.SATap", "spring model f_a (4.6)", _spring("a3")),
+    Term("c", "controller.spring.a2", "1/m", "", "spring stiffness z = c f + d (4.8)",
+         lambda c: _spring("a2")(c).copy()),
+    Term("d", "controller.spring.a2, a3", "N/m", "", "spring stiffness z = c f + d (4.8)",
+         lambda c: -_spring("a2")(c) * _spring("a3")(c)),
+    Term("Jj", "Jj", "m", "cp.Jj", "joint routing matrix J_j",
+         lambda c: np.ascontiguousarray(c.p.Jj_array)),
+    Term("r", "motor.radius", "m", "cp.rp", "pulley radii r_m", conv=as_array),
+    Term("tau_limit", "motor.torque_limit", "Nm", "sp.trqlimit", "motor torque limit",
+         conv=float),
     # nominal arm of the feed-forward (4.17); pd_mix = Mn diag(Mn)^-1 decouples the D parts
-    "mass length com inertia friction g feedforward pd_mix",
+    Term("mass", "arm.mass", "kg", "cp.ma", "link masses (the controller's model)",
+         conv=as_array),
+    Term("length", "arm.length", "m", "cp.La", "link lengths", conv=as_array),
+    Term("com", "arm.com", "m", "cp.Ga", "centres of mass along the links", conv=as_array),
+    Term("inertia", "arm.inertia", "kg m^2", "", "link inertias", conv=as_array),
+    Term("friction", "arm.friction", "Nm s/rad", "cp.la", "joint viscous friction",
+         conv=as_array),
+    Term("g", "arm.g, arm.gravity", "m/s^2", "", "gravity (0 without)",
+         lambda c: c.p.arm.g if c.p.arm.gravity else 0.0),
+    Term("feedforward", "controller.feedforward", "-", "", "feed-forward of the arm (4.17)",
+         conv=int),
+    Term("pd_mix", "arm (nominal)", "-", "cp.Mn", "Mn diag(Mn)^-1 on the joint PD's D parts",
+         lambda c: np.ascontiguousarray(np.asarray(c.d.Mn) / np.diag(c.d.Mn)[None, :])),
     # switches and the environment model the controller compensates
-    "dob ideal_tension env_mode Ke_hat De_hat q_c_hat env_kind env_joint env_side wall",
+    Term("dob", "controller.dob", "-", "", "disturbance observer on (4.16)", conv=int),
+    Term("ideal_tension", "controller.tension_feedback", "-", "", "1: ideal tension sensor",
+         lambda c: int(c.cp.tension_feedback == "ideal")),
+    Term("env_mode", "controller.env_compensation", "-", "", "ENV_COMP_CODES",
+         lambda c: ENV_COMP_CODES[c.cp.env_compensation]),
+    Term("Ke_hat", "controller.Ke_hat", "env", "", "the compensated (start) stiffness"),
+    Term("De_hat", "controller.De_hat", "env", "", "the compensated (start) damping"),
+    Term("q_c_hat", "controller.q_c_hat", "rad", "q_c", "the contact angle assumed",
+         lambda c: c.p.environment.q_c if c.cp.q_c_hat is None else c.cp.q_c_hat),
+    Term("env_kind", "environment.kind", "-", "", "ENV_KIND_CODES (an object as a wall)",
+         lambda c: ENV_WALL if c.p.environment.kind == "object"
+         else ENV_KIND_CODES[c.p.environment.kind]),
+    Term("env_joint", "environment.joint", "-", "", "the joint of a joint-level contact"),
+    Term("env_side", "environment.side", "-", "", "side of a joint-level contact (+1, -1)",
+         conv=float),
+    Term("wall", "environment.wall_point, wall_normal", "m, -", "mp.xye0",
+         "surface point and outward normal", _wall),
     # on-line estimator (6.1, 6.2)
-    "est_beta est_P0 est_start est_stop est_settle est_conditional",
+    Term("est_beta", "controller.estimator_Tf, T", "-", "beta",
+         "forgetting factor exp(-T/Tf) (5.6)",
+         lambda c: math.exp(-c.cp.T / c.cp.estimator_Tf)),
+    Term("est_P0", "controller.estimator_P0", "env^2", "P_0", "initial covariance (5.4)"),
+    Term("est_start", "controller.estimator_start", "s", "", "the estimate adapts from"),
+    Term("est_stop", "controller.estimator_stop", "s", "", "the estimate freezes at (0 never)"),
+    Term("est_settle", "controller.estimator_svf_cut", "s", "",
+         "contact time before updating: 6 / wf", lambda c: 6.0 / c.cp.estimator_svf_cut),
+    Term("est_conditional", "controller.estimator_conditional", "-", "",
+         "conditional updating (6.12)", conv=int),
     # its change test (ident.changes): on, settings (h, a_s, a_l, learn), reset covariance
-    "est_detect est_det est_P_reset",
+    Term("est_detect", "controller.estimator_detect_changes", "-", "", "change test on",
+         conv=int),
+    Term("est_det", "controller.T", "-", "", "change test settings (h, a_s, a_l, learn)",
+         lambda c: _DETECTOR.settings(c.cp.T)),
+    Term("est_P_reset", "controller.estimator_P0", "env^2", "",
+         "covariance after a detected change", lambda c: _DETECTOR.reset * c.cp.estimator_P0),
     # the interaction layer (tendonarm.control.force)
-    "task_space force_on force_obs F_ref F_start F_thr F_rel F_Ki qmargin elbow press start_xy",
-    # the filter bank: coefficients and each filter's own order
-    "fb fa forder",
-)
+    Term("task_space", "environment.kind", "-", "", "1: a wall or an object",
+         lambda c: int(c.p.environment.kind in _TASK_SPACE)),
+    Term("force_on", "force.reference", "-", "", "1: the force task runs",
+         lambda c: int(c.p.force.enabled)),
+    Term("force_obs", "controller.force_estimate", "-", "sp.fsensor",
+         "1: the force loop reads the observer", lambda c: int(c.cp.force_estimate == "observer")),
+    Term("F_ref", "force.reference", "N", "sp.Fref", "contact force to press with", conv=float),
+    Term("F_start", "force.start", "s", "", "start of the force task", conv=float),
+    Term("F_thr", "force.threshold", "N", "sp.Fthr", "contact detection threshold", conv=float),
+    Term("F_rel", "force.release", "N", "", "contact release level (default threshold / 2)",
+         lambda c: float(c.p.force.release_level)),
+    Term("F_Ki", "force.integral_gain", "1/s", "cp.FKi", "gain of the force integral",
+         conv=float),
+    Term("qmargin", "force.qmargin", "rad", "sp.qmargin", "elbow margin of the press target",
+         conv=float),
+    Term("elbow", "arm.q0", "-", "", "elbow branch of the inverse kinematics (+1, -1)",
+         lambda c: 1.0 if c.p.n_joints < 2 or c.p.arm.q0[1] >= 0.0 else -1.0),
+    Term("press", "environment, force.qmargin", "m", "", "the press point on the surface",
+         _press),
+    Term("start_xy", "arm.q0", "m", "", "the end point at rest", _start_xy),
+)  # fmt: skip
+
+#: The filter bank's fields of ControllerArrays (coefficients and each filter's own order).
+_BANK = ("fb", "fa", "forder")
 _FIELDS = (
-    tuple(" ".join(_PARAMETERS).split())
+    tuple(t.kernel for t in TERMS)
+    + _BANK
     + tuple(f"i_{r.name}" for r in ROLES)
     + tuple(f"m_{name}" for name, _ in MEMORY)
     + tuple(f"o_{name}" for name, _, _ in CONTROLLER_CHANNELS)
@@ -777,8 +950,8 @@ class ControllerSpec:
                         continue
                     seen.append((b, a))
                     label = f"{r.name}_{k + 1}" + (f".{s + 1}" if r.sections > 1 else "")
-                    out.append(f"  {label:<{width}}  b = {_fmt_vec(b)}")
-                    out.append(f"  {'':<{width}}  a = {_fmt_vec(a)}")
+                    out.append(f"  {label:<{width}}  b = {format_vector(b)}")
+                    out.append(f"  {'':<{width}}  a = {format_vector(a)}")
         sizes = _layout.sizes_of(self.n_joints, self.n_tendons)
         offs = _layout.offsets(CONTROLLER_CHANNELS, sizes)
         out += [
@@ -832,71 +1005,6 @@ def _build_roles(ctx: _Ctx):
     return tuple(roles), FilterBank(filters, names)
 
 
-def _parameters(p: SystemParams, d: ControllerDesign) -> dict[str, Any]:
-    """The numeric fields of :data:`ControllerArrays` (all but the bank and the indices)."""
-    cp = p.controller
-    N = p.n_joints
-    ref = p.reference
-    q0 = as_array(p.arm.q0)
-    offset = as_array(ref.offset) if ref.offset else np.zeros(N)
-    amp = as_array(ref.amplitude) if ref.amplitude else np.zeros(N)
-    s_base = (
-        as_array(cp.stiffness_ref) if cp.stiffness_ref is not None else np.asarray(d.medisj, float)
-    )
-    env = p.environment
-    a1, a2, a3 = (as_array(v) for v in (cp.spring.a1, cp.spring.a2, cp.spring.a3))
-    wall = np.array([*env.wall_point, *env.wall_normal])
-    force = p.force
-    length = as_array(p.arm.length)
-    start_xy = np.ascontiguousarray(end_point_kernel(q0, length))
-    press = np.zeros(2)
-    if force.enabled:
-        try:
-            press = default_press_point(wall, start_xy, length, force.qmargin)
-        except ValueError as exc:
-            raise ParameterError(f"force.reference: {exc}") from None
-    interaction = dict(
-        task_space=int(env.kind in ("wall", "object")),
-        force_on=int(force.enabled),
-        force_obs=int(cp.force_estimate == "observer"),
-        F_ref=float(force.reference),
-        F_start=float(force.start),
-        F_thr=float(force.threshold),
-        F_rel=float(force.release_level),
-        F_Ki=float(force.integral_gain),
-        qmargin=float(force.qmargin),
-        elbow=1.0 if N < 2 or q0[1] >= 0.0 else -1.0,
-        press=press,
-        start_xy=start_xy,
-    )
-    return interaction | dict(
-        N=N, M=p.n_tendons, S=N * (N + 1) // 2, T=cp.T,
-        ref_kind=REF_CODES[ref.kind], q_base=q0 + offset, q_amp=amp, ref_start=ref.start,
-        ref_period=ref.period, s_base=np.ascontiguousarray(s_base),
-        s_amp=ref.stiffness_amplitude, s_period=ref.stiffness_period,
-        pinvJaT=np.ascontiguousarray(d.pinvJaT), null=_null_space(np.asarray(d.JaT)),
-        Hd=np.ascontiguousarray(np.asarray(d.Hd, float)), f_min=float(d.fmin),
-        f_max=float(d.fmax),
-        a1=a1, a2=a2, a3=a3, c=a2.copy(), d=-a2 * a3,
-        Jj=np.ascontiguousarray(p.Jj_array), r=as_array(p.motor.radius),
-        tau_limit=float(p.motor.torque_limit),
-        mass=as_array(p.arm.mass), length=as_array(p.arm.length), com=as_array(p.arm.com),
-        inertia=as_array(p.arm.inertia), friction=as_array(p.arm.friction),
-        g=p.arm.g if p.arm.gravity else 0.0, feedforward=int(cp.feedforward),
-        pd_mix=np.ascontiguousarray(np.asarray(d.Mn) / np.diag(d.Mn)[None, :]),
-        dob=int(cp.dob), ideal_tension=int(cp.tension_feedback == "ideal"),
-        env_mode=ENV_COMP_CODES[cp.env_compensation], Ke_hat=cp.Ke_hat, De_hat=cp.De_hat,
-        q_c_hat=env.q_c if cp.q_c_hat is None else cp.q_c_hat,
-        env_kind=ENV_WALL if env.kind == "object" else ENV_KIND_CODES[env.kind],
-        env_joint=env.joint, env_side=float(env.side), wall=wall,
-        est_beta=math.exp(-cp.T / cp.estimator_Tf), est_P0=cp.estimator_P0,
-        est_start=cp.estimator_start, est_stop=cp.estimator_stop,
-        est_settle=6.0 / cp.estimator_svf_cut, est_conditional=int(cp.estimator_conditional),
-        est_detect=int(cp.estimator_detect_changes), est_det=_DETECTOR.settings(cp.T),
-        est_P_reset=_DETECTOR.reset * cp.estimator_P0,
-    )  # fmt: skip
-
-
 def controller_spec(
     params: SystemParams, design: ControllerDesign | None = None
 ) -> ControllerSpec:
@@ -926,7 +1034,7 @@ def controller_spec(
         as_array(params.motor.damping),
     )
     roles, bank = _build_roles(ctx)
-    values = _parameters(params, d)
+    values = {t.kernel: t.value(ctx) for t in TERMS}
     values.update(fb=bank.b, fa=bank.a, forder=bank.orders)
     values.update({f"i_{r.name}": r.first for r in roles})
     mem = _layout.offsets(MEMORY, sizes)

@@ -66,6 +66,7 @@ import math
 
 import numpy as np
 
+from tendonarm import _layout
 from tendonarm._jit import jit, jit_hot, jit_hot_inline
 from tendonarm.control.filters import (
     filter_chain_init,
@@ -102,9 +103,12 @@ from tendonarm.model.environment import ENV_JOINT, ENV_WALL, environment_torque_
 from tendonarm.model.spring import sat_force, sat_inverse
 
 __all__ = [
+    "CONTROLLER_BUFFERS",
     "CONTROLLER_CHANNELS",
     "ControllerArrays",
+    "ControllerBuffers",
     "controller_arrays",
+    "controller_buffers",
     "controller_channels",
     "controller_init",
     "controller_step",
@@ -129,6 +133,46 @@ def new_scratch(N, M):
     """Scratch for :func:`controller_step`, so that the step allocates nothing."""
     S = N * (N + 1) // 2
     return np.zeros((CW_ROWS, max(N + S, M, 2)))
+
+
+#: The controller's run-time buffers, the fields of :data:`ControllerBuffers`:
+#: (name, shape, what). The step reads and writes nothing else but its arguments.
+CONTROLLER_BUFFERS = (
+    ("z", "(n_filters, max_order)", "filter states, one row per filter of the bank"),
+    ("cs", "(memory_size(N, M),)", "the step's memory, slots C.m_<slot> (spec.MEMORY)"),
+    ("cw", "(CW_ROWS, max(N + S, M, 2))", "scratch rows CW_* (spec.SCRATCH)"),
+)
+
+#: The controller's filter states, memory and scratch, one bundle for the compiled step.
+ControllerBuffers = _layout.bundle_type(
+    "ControllerBuffers",
+    CONTROLLER_BUFFERS,
+    __name__,
+    "The controller's filter states z, memory cs and scratch cw (see CONTROLLER_BUFFERS).",
+)
+
+
+def controller_buffers(C, z=None, cs=None) -> ControllerBuffers:
+    """The buffers :func:`controller_step` runs on, for controller arrays ``C``.
+
+    Parameters
+    ----------
+    C : ControllerArrays
+        The controller (its bank's size, N and M).
+    z, cs : ndarray, optional
+        Filter states (n_filters, max_order) and memory (memory_size(N, M),) to
+        use (for example from :func:`controller_init`); default zeros.
+
+    Returns
+    -------
+    ControllerBuffers
+        ``z``, ``cs`` and fresh scratch ``cw``.
+    """
+    if z is None:
+        z = np.zeros((C.fb.shape[0], C.fb.shape[1] - 1))
+    if cs is None:
+        cs = np.zeros(memory_size(C.N, C.M))
+    return ControllerBuffers(z=z, cs=cs, cw=new_scratch(C.N, C.M))
 
 
 # -- compiled pieces ------------------------------------------------------------------------
@@ -521,132 +565,102 @@ def estimator_step(C, t, q_m, tau_ext_m, z, cs, F_n=0.0, d_m=math.nan):
 
 
 @jit_hot_inline
-def controller_step(C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, tau_m, log, cw):
-    """One control period: measurements in, saturated motor torques ``tau_m`` (M,) out.
+def contact_force(C, Z, q_m, F_n_m):
+    """The interaction layer's sensing: the contact force of a task-space contact.
 
-    Parameters
-    ----------
-    C : ControllerArrays
-    t : float
-        Time of this sample [s].
-    q_m, th_m : ndarray, shape (N,), (M,)
-        Joint and motor encoder readings [rad].
-    tau_ext_m : ndarray, shape (N,)
-        External torque from the force sensor [Nm] (on-line estimation).
-    F_n_m : float
-        The force sensor's normal contact force of a task-space contact [N].
-    f_true : ndarray, shape (M,)
-        True tensions [N], used only with the ideal tension sensor.
-    excite : ndarray, shape (N,)
-        Additive excitation of the joint torque command [Nm].
-    z, cs : ndarray
-        Filter states and step memory (updated in place).
-    tau_m : ndarray, shape (M,)
-        Receives the motor torques [Nm].
-    log : ndarray, shape (n_controller_channels,)
-        Receives this step's controller channels (see CONTROLLER_CHANNELS).
-    cw : ndarray
-        Scratch from :func:`new_scratch`.
-
-    Returns
-    -------
-    infeasible : int
-        1 if the tension command had to be clipped.
+    The workspace reaction-force observer (4.18) gives ``F_hat`` [N] from the
+    joint encoders ``q_m`` (N,) [rad] and the tensions of the last period; the
+    force sensor's ``F_n_m`` [N] passes its low-pass. Returns ``(F_hat,
+    F_used, d_m)``: the observer's force, the one the force loop reads, and the
+    measured end point's penetration [m] (the RLS's regressor, logged); zeros
+    without a task-space contact.
     """
     N = C.N
     M = C.M
-    S = C.S
-    T = C.T
-    b = C.fb
-    a = C.fa
-    # 1. joint reference, velocity estimate, joint control (4.4.3)
+    z = Z.z
+    cs = Z.cs
+    cw = Z.cw
+    if C.task_space != 1:
+        return 0.0, 0.0, 0.0
+    d_m = task_penetration(C, q_m)
+    tau_dis = cw[CW_OTAU, :N]
+    joint_disturbance_observer(
+        C.fb, C.fa, C.forder, z, C.i_wrfob_dd, C.i_wrfob_d, C.i_wrfob_f, q_m,
+        cs[C.m_f_obs : C.m_f_obs + M], C.Jj, C.mass, C.length, C.com, C.inertia,
+        C.friction, C.g, cw[CW_RNEA : CW_RNEA + 5, :N], cw[CW_ODD, :N], cw[CW_OD, :N],
+        tau_dis,
+    )  # fmt: skip
+    Jw = cw[CW_JW : CW_JW + 2, :N]
+    link_angles(q_m, cw[CW_SIN, :N], cw[CW_COS, :N])
+    end_point_jacobian_sc(cw[CW_SIN, :N], cw[CW_COS, :N], C.length, Jw)
+    # the environment's torque on the arm is -tau_ext: tau_ext_hat = -tau_dis
+    F_hat = -normal_force_from_torque(tau_dis, Jw, C.wall[2], C.wall[3])
+    F_sensor = bank_step(C, z, C.i_sfil, F_n_m)
+    F_used = F_hat if C.force_obs == 1 else F_sensor
+    return F_hat, F_used, d_m
+
+
+@jit_hot_inline
+def force_task(C, Z, t, F_used, Ke_hat):
+    """The force task (:mod:`tendonarm.control.force`): approach, detect the contact, press.
+
+    Writes the joint reference ``q^d`` (N,) [rad] into its scratch row (the
+    filtered end-point target through the inverse kinematics) and updates the
+    contact flag and the force integral in ``Z.cs``. Returns ``(f_r, depth,
+    contact)``: the filtered force reference [N], the reference's penetration
+    ``f_r / Ke_hat`` [m] and the contact state (0 or 1).
+    """
+    z = Z.z
+    cs = Z.cs
+    qd = Z.cw[CW_QD, : C.N]
+    active = t >= C.F_start
+    f_r = filter_chain_n(C.fb, C.fa, z, C.forder, C.i_fref, 4, C.F_ref if active else 0.0)
+    F_loop = bank_step(C, z, C.i_ftau, F_used)
+    contact = contact_state(int(cs[C.m_force_contact]), F_loop, C.F_thr, C.F_rel)
+    cs[C.m_force_contact] = float(contact)
+    if contact == 1 and active and C.F_Ki > 0.0:
+        f_i = cs[C.m_force_int] + C.T * C.F_Ki * (f_r - F_loop)
+        # anti wind-up: the integral never asks for more than the reference itself
+        cs[C.m_force_int] = min(max(f_i, -C.F_ref), C.F_ref)
+    elif contact == 0:
+        cs[C.m_force_int] = 0.0
+    depth = f_r / (Ke_hat if Ke_hat > 1e-9 else 1e-9)
+    tx = C.start_xy[0]
+    ty = C.start_xy[1]
+    if active:
+        tx, ty = press_target(C.wall, C.press[0], C.press[1], depth)
+    px = filter_chain_n(C.fb, C.fa, z, C.forder, C.i_qref, 4, tx)
+    py = filter_chain_n(C.fb, C.fa, z, C.forder, C.i_qref + 4, 4, ty)
+    qd[0], qd[1] = two_link_ik(px, py, C.length[0], C.length[1], C.elbow, C.qmargin)
+    return f_r, depth, contact
+
+
+@jit_hot_inline
+def joint_reference(C, Z, t):
+    """The joint reference ``q^d`` (N,) [rad] through its 4th-order pre-filter (4.4.3).
+
+    Written into its scratch row of ``Z.cw``.
+    """
+    qd = Z.cw[CW_QD, : C.N]
     shape = reference_shape(C.ref_kind, t, C.ref_start, C.ref_period)
+    for j in range(C.N):
+        qd[j] = filter_chain_n(
+            C.fb, C.fa, Z.z, C.forder, C.i_qref + 4 * j, 4, C.q_base[j] + C.q_amp[j] * shape
+        )
+
+
+@jit_hot_inline
+def environment_compensation(C, Z, q_m, dq_hat, Ke_hat, De_hat):
+    """``tau_env_hat`` (N,) [Nm] into its scratch row: the environment torque fed forward.
+
+    The force task feeds forward the contact force of its reference (with the
+    force integral); otherwise the environment model at the measured state
+    (``env_compensation`` "fixed" or "online"), or nothing ("off").
+    """
+    N = C.N
+    cw = Z.cw
     qd = cw[CW_QD, :N]
     dqd = cw[CW_DQD, :N]
-    ddqd = cw[CW_DDQD, :N]
-    dq_hat = cw[CW_DQH, :N]
-    # 0. the contact force: the workspace reaction-force observer (4.18) and the sensor
-    F_hat = 0.0
-    F_used = 0.0
-    d_m = 0.0
-    if C.task_space == 1:
-        # the measured end point's penetration: the RLS's regressor, and logged as it is
-        d_m = task_penetration(C, q_m)
-        tau_dis = cw[CW_OTAU, :N]
-        joint_disturbance_observer(
-            b, a, C.forder, z, C.i_wrfob_dd, C.i_wrfob_d, C.i_wrfob_f, q_m,
-            cs[C.m_f_obs : C.m_f_obs + M], C.Jj, C.mass, C.length, C.com, C.inertia,
-            C.friction, C.g, cw[CW_RNEA : CW_RNEA + 5, :N], cw[CW_ODD, :N], cw[CW_OD, :N],
-            tau_dis,
-        )  # fmt: skip
-        Jw = cw[CW_JW : CW_JW + 2, :N]
-        link_angles(q_m, cw[CW_SIN, :N], cw[CW_COS, :N])
-        end_point_jacobian_sc(cw[CW_SIN, :N], cw[CW_COS, :N], C.length, Jw)
-        # the environment's torque on the arm is -tau_ext: tau_ext_hat = -tau_dis
-        F_hat = -normal_force_from_torque(tau_dis, Jw, C.wall[2], C.wall[3])
-        F_sensor = bank_step(C, z, C.i_sfil, F_n_m)
-        F_used = F_hat if C.force_obs == 1 else F_sensor
-    updating = 0
-    if C.env_mode == ENV_COMP_ONLINE:
-        F_rls = F_hat if C.force_obs == 1 else F_n_m
-        updating = estimator_step(C, t, q_m, tau_ext_m, z, cs, F_rls, d_m)
-    Ke_hat = cs[C.m_alpha]
-    De_hat = cs[C.m_alpha + 1]
-    # the force task: approach, detect the contact, press (tendonarm.control.force)
-    f_r = 0.0
-    depth = 0.0
-    contact = 0
-    if C.force_on == 1:
-        active = t >= C.F_start
-        f_r = filter_chain_n(b, a, z, C.forder, C.i_fref, 4, C.F_ref if active else 0.0)
-        F_loop = bank_step(C, z, C.i_ftau, F_used)
-        contact = contact_state(int(cs[C.m_force_contact]), F_loop, C.F_thr, C.F_rel)
-        cs[C.m_force_contact] = float(contact)
-        if contact == 1 and active and C.F_Ki > 0.0:
-            f_i = cs[C.m_force_int] + T * C.F_Ki * (f_r - F_loop)
-            # anti wind-up: the integral never asks for more than the reference itself
-            cs[C.m_force_int] = min(max(f_i, -C.F_ref), C.F_ref)
-        elif contact == 0:
-            cs[C.m_force_int] = 0.0
-        depth = f_r / (Ke_hat if Ke_hat > 1e-9 else 1e-9)
-        tx = C.start_xy[0]
-        ty = C.start_xy[1]
-        if active:
-            tx, ty = press_target(C.wall, C.press[0], C.press[1], depth)
-        px = filter_chain_n(b, a, z, C.forder, C.i_qref, 4, tx)
-        py = filter_chain_n(b, a, z, C.forder, C.i_qref + 4, 4, ty)
-        qd[0], qd[1] = two_link_ik(px, py, C.length[0], C.length[1], C.elbow, C.qmargin)
-    else:
-        for j in range(N):
-            qd[j] = filter_chain_n(
-                b, a, z, C.forder, C.i_qref + 4 * j, 4, C.q_base[j] + C.q_amp[j] * shape
-            )
-    for j in range(N):
-        dqd[j] = (qd[j] - cs[C.m_q_ref_prev + j]) / T
-        ddqd[j] = (dqd[j] - cs[C.m_dq_ref_prev + j]) / T
-        cs[C.m_q_ref_prev + j] = qd[j]
-        cs[C.m_dq_ref_prev + j] = dqd[j]
-        dq_hat[j] = bank_step(C, z, C.i_vel + j, q_m[j])
-    y = cw[CW_Y, : N + S]
-    if C.feedforward == 1:
-        tff = cw[CW_TFF, :N]
-        rnea_work(
-            qd,
-            dqd,
-            ddqd,
-            C.mass,
-            C.length,
-            C.com,
-            C.inertia,
-            C.g,
-            cw[CW_RNEA : CW_RNEA + 5, :N],
-            tff,
-        )
-        for j in range(N):
-            y[j] = tff[j] + C.friction[j] * dqd[j]
-    else:
-        for j in range(N):
-            y[j] = 0.0
     tau_env_hat = cw[CW_ENV, :N]
     for j in range(N):
         tau_env_hat[j] = 0.0
@@ -657,21 +671,55 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, ta
         # feedback), with the force integral; without a contact model ("off") only that
         on = 0.0 if C.env_mode == ENV_COMP_OFF else 1.0
         reference_contact_torque(
-            C, qd, dqd, q_m, on * Ke_hat, on * De_hat, cs[C.m_force_int], tau_env_hat,
+            C, qd, dqd, q_m, on * Ke_hat, on * De_hat, Z.cs[C.m_force_int], tau_env_hat,
             cw[CW_SIN, :N], cw[CW_COS, :N], cw[CW_JW : CW_JW + 2, :N],
         )  # fmt: skip
     elif C.env_mode != ENV_COMP_OFF:
         environment_estimate(
-            C,
-            q_m,
-            dq_hat,
-            Ke_hat,
-            De_hat,
-            tau_env_hat,
-            cw[CW_SIN, :N],
-            cw[CW_COS, :N],
-            cw[CW_JW : CW_JW + 2, :N],
-        )
+            C, q_m, dq_hat, Ke_hat, De_hat, tau_env_hat,
+            cw[CW_SIN, :N], cw[CW_COS, :N], cw[CW_JW : CW_JW + 2, :N],
+        )  # fmt: skip
+
+
+@jit_hot_inline
+def joint_control(C, Z, q_m, excite, Ke_hat, De_hat, log):
+    """1. Joint angle control (4.4.3): the joint torque command ``tau_j^d`` (N,) [Nm].
+
+    From ``q^d`` in its scratch row: its differences ``dq^d``, ``ddq^d``, the
+    velocity estimate, the feed-forward of the arm dynamics (4.17), the
+    environment compensation, the PD with filter (the D parts mixed by
+    ``Mn diag(Mn)^-1``) and the excitation ``excite`` (N,) [Nm]; written into
+    the first N entries of the allocation's input row, and logged.
+    """
+    N = C.N
+    T = C.T
+    z = Z.z
+    cs = Z.cs
+    cw = Z.cw
+    qd = cw[CW_QD, :N]
+    dqd = cw[CW_DQD, :N]
+    ddqd = cw[CW_DDQD, :N]
+    dq_hat = cw[CW_DQH, :N]
+    for j in range(N):
+        dqd[j] = (qd[j] - cs[C.m_q_ref_prev + j]) / T
+        ddqd[j] = (dqd[j] - cs[C.m_dq_ref_prev + j]) / T
+        cs[C.m_q_ref_prev + j] = qd[j]
+        cs[C.m_dq_ref_prev + j] = dqd[j]
+        dq_hat[j] = bank_step(C, z, C.i_vel + j, q_m[j])
+    y = cw[CW_Y, : N + C.S]
+    if C.feedforward == 1:
+        tff = cw[CW_TFF, :N]
+        rnea_work(
+            qd, dqd, ddqd, C.mass, C.length, C.com, C.inertia, C.g,
+            cw[CW_RNEA : CW_RNEA + 5, :N], tff,
+        )  # fmt: skip
+        for j in range(N):
+            y[j] = tff[j] + C.friction[j] * dqd[j]
+    else:
+        for j in range(N):
+            y[j] = 0.0
+    environment_compensation(C, Z, q_m, dq_hat, Ke_hat, De_hat)
+    tau_env_hat = cw[CW_ENV, :N]
     u_d = cw[CW_UD, :N]
     for j in range(N):
         ej = qd[j] - q_m[j]
@@ -686,18 +734,39 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, ta
         log[C.o_tau_j_ref + j] = y[j]
         log[C.o_tau_env_hat + j] = tau_env_hat[j]
         log[C.o_dq_hat + j] = dq_hat[j]
-    # 2. stiffness reference (4.3.5)
+
+
+@jit_hot_inline
+def stiffness_reference(C, Z, t, log):
+    """2. The joint stiffness reference ``s_j^d`` (S,) [Nm/rad] through its pre-filter (4.3.5).
+
+    Written, less ``H d``, after the torque command in the allocation's input row; logged.
+    """
+    N = C.N
+    y = Z.cw[CW_Y, : N + C.S]
     wave = 1.0 + C.s_amp * math.sin(2.0 * math.pi * t / C.s_period)
-    for s in range(S):
-        sd = filter_chain_n(b, a, z, C.forder, C.i_sref + 4 * s, 4, C.s_base[s] * wave)
+    for s in range(C.S):
+        sd = filter_chain_n(C.fb, C.fa, Z.z, C.forder, C.i_sref + 4 * s, 4, C.s_base[s] * wave)
         log[C.o_s_ref + s] = sd
         y[N + s] = sd - C.Hd[s]
-    # 3. tension allocation (4.14)
-    fd = cw[CW_FD, :M]
-    excess = allocate_tensions_excess(C, y, fd)
-    infeasible = 1 if excess != 0.0 else 0
-    # 4. equivalent tension control (4.4.1) and 5. motor angle control (4.4.2)
-    for i in range(M):
+
+
+@jit_hot_inline
+def tension_control(C, Z, q_m, th_m, f_true, tau_m, log):
+    """4. Equivalent tension control (4.4.1) and 5. motor angle control (4.4.2).
+
+    From the tension command ``f^d`` in its scratch row and the encoders
+    ``q_m`` (N,), ``th_m`` (M,) [rad]: the reaction-force observer (4.15) (or
+    the true tensions ``f_true`` (M,) [N] through the same G_L with the ideal
+    sensor), the disturbance observer, the inverse spring model, the
+    pre-filter ``G_F G_m^-1`` and the motor PD give the saturated motor
+    torques ``tau_m`` (M,) [Nm]; logged.
+    """
+    N = C.N
+    z = Z.z
+    cs = Z.cs
+    fd = Z.cw[CW_FD, : C.M]
+    for i in range(C.M):
         l_m = C.r[i] * th_m[i]
         for j in range(N):
             l_m += C.Jj[i, j] * q_m[j]
@@ -737,6 +806,72 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, ta
         log[C.o_l_ref + i] = ld
         log[C.o_theta_m_ref + i] = thd
         log[C.o_z_ref + i] = C.c[i] * fd[i] + C.d[i]
+
+
+@jit_hot_inline
+def controller_step(C, Z, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, tau_m, log):
+    """One control period: measurements in, saturated motor torques ``tau_m`` (M,) out.
+
+    The layers in the order of :data:`~tendonarm.control.spec.LAYERS`'s step:
+    the contact force (:func:`contact_force`), the on-line estimate
+    (:func:`estimator_step`), the joint reference (:func:`force_task` or
+    :func:`joint_reference`), :func:`joint_control`,
+    :func:`stiffness_reference`, the allocation
+    (:func:`allocate_tensions_excess`), :func:`tension_control`; each is
+    inlined. They pass vectors through the scratch rows of ``Z.cw``.
+
+    Parameters
+    ----------
+    C : ControllerArrays
+    Z : ControllerBuffers
+        Filter states, step memory (updated in place) and scratch
+        (:func:`controller_buffers`).
+    t : float
+        Time of this sample [s].
+    q_m, th_m : ndarray, shape (N,), (M,)
+        Joint and motor encoder readings [rad].
+    tau_ext_m : ndarray, shape (N,)
+        External torque from the force sensor [Nm] (on-line estimation).
+    F_n_m : float
+        The force sensor's normal contact force of a task-space contact [N].
+    f_true : ndarray, shape (M,)
+        True tensions [N], used only with the ideal tension sensor.
+    excite : ndarray, shape (N,)
+        Additive excitation of the joint torque command [Nm].
+    tau_m : ndarray, shape (M,)
+        Receives the motor torques [Nm].
+    log : ndarray, shape (n_controller_channels,)
+        Receives this step's controller channels (see CONTROLLER_CHANNELS).
+
+    Returns
+    -------
+    infeasible : int
+        1 if the tension command had to be clipped.
+    """
+    cs = Z.cs
+    # 0. the contact force: the workspace reaction-force observer (4.18) and the sensor
+    F_hat, F_used, d_m = contact_force(C, Z, q_m, F_n_m)
+    updating = 0
+    if C.env_mode == ENV_COMP_ONLINE:
+        F_rls = F_hat if C.force_obs == 1 else F_n_m
+        updating = estimator_step(C, t, q_m, tau_ext_m, Z.z, cs, F_rls, d_m)
+    Ke_hat = cs[C.m_alpha]
+    De_hat = cs[C.m_alpha + 1]
+    f_r = 0.0
+    depth = 0.0
+    contact = 0
+    if C.force_on == 1:
+        f_r, depth, contact = force_task(C, Z, t, F_used, Ke_hat)
+    else:
+        joint_reference(C, Z, t)
+    # 1. joint control (4.4.3), 2. stiffness reference (4.3.5)
+    joint_control(C, Z, q_m, excite, Ke_hat, De_hat, log)
+    stiffness_reference(C, Z, t, log)
+    # 3. tension allocation (4.14)
+    excess = allocate_tensions_excess(C, Z.cw[CW_Y, : C.N + C.S], Z.cw[CW_FD, : C.M])
+    infeasible = 1 if excess != 0.0 else 0
+    # 4. equivalent tension control (4.4.1) and 5. motor angle control (4.4.2)
+    tension_control(C, Z, q_m, th_m, f_true, tau_m, log)
     log[C.o_Ke_hat] = Ke_hat
     log[C.o_De_hat] = De_hat
     log[C.o_P_Ke] = cs[C.m_P]
@@ -754,10 +889,6 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, ta
 
 
 @jit_hot
-def controller_step_kernel(
-    C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, tau_m, log, cw
-):
+def controller_step_kernel(C, Z, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, tau_m, log):
     """:func:`controller_step` as a kernel of its own (for ``control.controller.Controller``)."""
-    return controller_step(
-        C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, tau_m, log, cw
-    )
+    return controller_step(C, Z, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, tau_m, log)

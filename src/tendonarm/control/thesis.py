@@ -24,7 +24,12 @@ from typing import Any
 
 import numpy as np
 
-from tendonarm.control.design import ControllerDesign, _fmt_vec, _pd_s, design_controller
+from tendonarm.control.design import (
+    ControllerDesign,
+    design_controller,
+    format_vector,
+    pd_with_filter_s,
+)
 from tendonarm.control.filters import (
     FilterBank,
     lowpass,
@@ -38,9 +43,15 @@ from tendonarm.control.filters import (
 )
 from tendonarm.model.params import SystemParams, as_array
 
-__all__ = ["LOWPASS_ROLES", "ThesisFilters", "thesis_filters"]
+__all__ = ["LOWPASS_ROLES", "THESIS_ONLY_CUTS", "ThesisFilters", "thesis_filters"]
 
-# role -> (ControllerParams field of the cut-off, order): the thesis's cp.* low-passes
+#: Cut-offs of Appendix B that only the thesis's set-up code uses [rad/s]: its
+#: ``cp.DOB_fil`` and ``cp.Gr`` have no place in the running controller (design.md
+#: section 3), so they are not parameters; ``thesis_filters`` computes them from these.
+THESIS_ONLY_CUTS: dict[str, float] = {"DOBcut": 500.0, "Grcut": 300.0}
+
+# role -> (ControllerParams field of the cut-off, or a key of THESIS_ONLY_CUTS, order):
+# the thesis's cp.* low-passes
 LOWPASS_ROLES: dict[str, tuple[str, int]] = {
     "dob": ("DOBcut", 2),  # cp.DOB_fil
     "rfob": ("RFOBcut", 2),  # cp.RFOB_fil, G_L of (4.15)
@@ -152,8 +163,8 @@ class ThesisFilters:
         for role, (b, a) in self.filters.items():
             run = self.running_as(role)
             note = f"runs as {', '.join(run)}" if run else "NOT RUN"
-            out.append(f"  {role:<{width}}  b = {_fmt_vec(b)}  [{note}]")
-            out.append(f"  {'':<{width}}  a = {_fmt_vec(a)}")
+            out.append(f"  {role:<{width}}  b = {format_vector(b)}  [{note}]")
+            out.append(f"  {'':<{width}}  a = {format_vector(a)}")
         return out
 
     def plot(self, ax=None, roles: list[str] | None = None):
@@ -206,7 +217,7 @@ def thesis_filters(params: SystemParams, design: ControllerDesign | None = None)
     disc: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     sections: dict[str, tuple[float, ...]] = {}
     for role, (attr, order) in LOWPASS_ROLES.items():
-        cut = float(getattr(cp, attr))
+        cut = float(THESIS_ONLY_CUTS[attr] if attr in THESIS_ONLY_CUTS else getattr(cp, attr))
         cont[role] = lowpass_s(cut, order)
         disc[role] = lowpass(cut, order, T)  # section by section: well conditioned
         sections[role] = (cut, order)
@@ -222,10 +233,10 @@ def thesis_filters(params: SystemParams, design: ControllerDesign | None = None)
         cont[f"motor_model_{k + 1}"] = (np.array([1.0]), np.array([Jm[k], Dm[k]]))
         disc[f"motor_model_{k + 1}"] = motor_velocity_model(Jm[k], Dm[k], T)
     for k in range(M):
-        cont[f"motor_pd_{k + 1}"] = _pd_s(d.motor_Kp[k], d.motor_Kd[k], d.motor_cut[k])
+        cont[f"motor_pd_{k + 1}"] = pd_with_filter_s(d.motor_Kp[k], d.motor_Kd[k], d.motor_cut[k])
         disc[f"motor_pd_{k + 1}"] = pd_with_filter(d.motor_Kp[k], d.motor_Kd[k], d.motor_cut[k], T)
     for j in range(N):
-        cont[f"joint_pd_{j + 1}"] = _pd_s(d.joint_Kp[j], d.joint_Kd[j], d.joint_cut[j])
+        cont[f"joint_pd_{j + 1}"] = pd_with_filter_s(d.joint_Kp[j], d.joint_Kd[j], d.joint_cut[j])
         disc[f"joint_pd_{j + 1}"] = pd_with_filter(d.joint_Kp[j], d.joint_Kd[j], d.joint_cut[j], T)
     cont["velocity"] = (np.array([cp.velocity_cut, 0.0]), np.array([1.0, cp.velocity_cut]))
     disc["velocity"] = pseudo_derivative(cp.velocity_cut, T)

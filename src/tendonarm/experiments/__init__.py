@@ -68,7 +68,7 @@ class ExperimentSpec:
         ``T1``, ``E1`` ... ``E5``.
     title : str
         One line, as the report's section heading.
-    seed_ref : str
+    thesis_ref : str
         Sections, figures and tables of the thesis that the experiment reproduces.
     run : callable
         ``run(quick=False, rng=None, progress=None)`` -> :class:`ExperimentResult`.
@@ -76,20 +76,20 @@ class ExperimentSpec:
 
     id: str
     title: str
-    seed_ref: str
+    thesis_ref: str
     run: Callable[..., ExperimentResult]
 
 
 EXPERIMENTS: dict[str, ExperimentSpec] = {
     spec.id: spec
     for spec in (
-        ExperimentSpec("T1", T1Result.title, T1Result.seed_ref, run_t1),
-        ExperimentSpec("E1", E1Result.title, E1Result.seed_ref, run_e1),
-        ExperimentSpec("E2", E2Result.title, E2Result.seed_ref, run_e2),
-        ExperimentSpec("E3", E3Result.title, E3Result.seed_ref, run_e3),
-        ExperimentSpec("E4", E4Result.title, E4Result.seed_ref, run_e4),
-        ExperimentSpec("E5", E5Result.title, E5Result.seed_ref, run_e5),
-        ExperimentSpec("E6", E6Result.title, E6Result.seed_ref, run_e6),
+        ExperimentSpec("T1", T1Result.title, T1Result.thesis_ref, run_t1),
+        ExperimentSpec("E1", E1Result.title, E1Result.thesis_ref, run_e1),
+        ExperimentSpec("E2", E2Result.title, E2Result.thesis_ref, run_e2),
+        ExperimentSpec("E3", E3Result.title, E3Result.thesis_ref, run_e3),
+        ExperimentSpec("E4", E4Result.title, E4Result.thesis_ref, run_e4),
+        ExperimentSpec("E5", E5Result.title, E5Result.thesis_ref, run_e5),
+        ExperimentSpec("E6", E6Result.title, E6Result.thesis_ref, run_e6),
     )
 }
 

@@ -160,14 +160,14 @@ def format_cell(v: Any) -> str:
 class ExperimentResult:
     """Protocol of every experiment's frozen result dataclass.
 
-    Subclasses define the class attributes ``id``, ``title``, ``seed_ref`` and
+    Subclasses define the class attributes ``id``, ``title``, ``thesis_ref`` and
     implement :meth:`to_dict`, :meth:`figures`, :meth:`tables`,
     :meth:`summary` and :meth:`checks`.
     """
 
     id: str = ""
     title: str = ""
-    seed_ref: str = ""
+    thesis_ref: str = ""
 
     def to_dict(self) -> dict[str, Any]:  # pragma: no cover - abstract
         """The experiment's numbers, as results.json holds them.

@@ -108,7 +108,7 @@ class E1Result(ExperimentResult):
 
     id = "E1"
     title = "Off-line identification of the environment"
-    seed_ref = "sections 5.3-5.4, Figure 5.4, Table 5.2"
+    thesis_ref = "sections 5.3-5.4, Figure 5.4, Table 5.2"
 
     def errors(self) -> dict[str, tuple[float, float]]:
         """Relative errors of each method's estimate against the truth.

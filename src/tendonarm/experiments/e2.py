@@ -123,7 +123,7 @@ class E2Result(ExperimentResult):
 
     id = "E2"
     title = "The 2x6 arm with the old and the identified environment parameters"
-    seed_ref = "section 5.5, Table 5.3, Figures 5.6-5.7"
+    thesis_ref = "section 5.5, Table 5.3, Figures 5.6-5.7"
 
     def to_dict(self) -> dict[str, Any]:
         return {

@@ -161,7 +161,7 @@ class E3Result(ExperimentResult):
 
     id = "E3"
     title = "Feedback of the environment torque: Bode diagrams and step responses"
-    seed_ref = "section 5.6, Table 5.4, Figures 5.8-5.10"
+    thesis_ref = "section 5.6, Table 5.4, Figures 5.8-5.10"
 
     def to_dict(self) -> dict[str, Any]:
         return {

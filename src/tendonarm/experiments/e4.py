@@ -60,7 +60,7 @@ class E4Result(ExperimentResult):
 
     id = "E4"
     title = "Whiteness of the excitation: C rand() against the Lagged Fibonacci generator"
-    seed_ref = "sections 6.2.3-6.2.4, Figure 6.8"
+    thesis_ref = "sections 6.2.3-6.2.4, Figure 6.8"
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"n_samples": self.n_samples}

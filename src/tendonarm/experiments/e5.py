@@ -146,7 +146,7 @@ class E5Result(ExperimentResult):
 
     id = "E5"
     title = "On-line identification: conventional vs proposed compensation"
-    seed_ref = "section 6.2.5, Figures 6.9-6.14"
+    thesis_ref = "section 6.2.5, Figures 6.9-6.14"
 
     def to_dict(self) -> dict[str, Any]:
         return {

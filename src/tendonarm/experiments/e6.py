@@ -198,7 +198,7 @@ class E6Result(ExperimentResult):
 
     id = "E6"
     title = "Interaction control: pressing an object with a commanded force"
-    seed_ref = "Appendix B (sp.Fref, sp.Fthr, cp.FKi, mp.object), chapter 3.5"
+    thesis_ref = "Appendix B (sp.Fref, sp.Fthr, cp.FKi, mp.object), chapter 3.5"
 
     def _error(self, key: str) -> float:
         return self.runs[key].force_error_percent

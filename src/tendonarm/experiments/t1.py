@@ -60,7 +60,7 @@ class T1Result(ExperimentResult):
 
     id = "T1"
     title = "Forgetting factor of the RLS"
-    seed_ref = "Table 5.1, equation (5.6)"
+    thesis_ref = "Table 5.1, equation (5.6)"
 
     def to_dict(self) -> dict[str, Any]:
         return {

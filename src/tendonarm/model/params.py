@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field, fields, is_dataclass, replace
+from dataclasses import MISSING, dataclass, field, fields, is_dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -36,6 +36,7 @@ __all__ = [
     "SystemParams",
     "apply_changes",
     "as_array",
+    "field_default",
 ]
 
 
@@ -530,10 +531,6 @@ class ControllerParams:
         the workspace reaction-force observer's 3rd-order low-pass, the force
         sensor's 2nd-order low-pass, the 2nd-order low-pass of the force the
         force loop uses, and the 4th-order pre-filter of the force reference.
-    Grcut, DOBcut : float
-        The thesis's ``cp.Gr`` and ``cp.DOB_fil`` have no place in this
-        controller (see :mod:`tendonarm.control.stack`); any value other
-        than the thesis's is refused rather than ignored.
     force_estimate : {"sensor", "observer"}
         What the force loop and a task-space on-line estimate use as the
         contact force: the force sensor or the workspace reaction-force
@@ -550,9 +547,7 @@ class ControllerParams:
     f_min: float | None = None
     f_max: float | None = None
     nominal_q: tuple[float, ...] | None = None
-    DOBcut: float = 500.0
     mTC: float = 400.0
-    Grcut: float = 300.0
     fCcut: float = 150.0
     RFOBcut: float = 100.0
     qTC: float = 10.0
@@ -586,9 +581,7 @@ class ControllerParams:
             raise ParameterError("ControllerParams.spring must be a SpringParams")
         _scalar(self, "T", min_value=0.0, strict=True)
         for name in (
-            "DOBcut",
             "mTC",
-            "Grcut",
             "fCcut",
             "RFOBcut",
             "qTC",
@@ -640,13 +633,6 @@ class ControllerParams:
                 f"ControllerParams.model_error = {self.model_error} must be below 0.5 "
                 "(a relative error; the thesis's sp.wm uses 0.05)"
             )
-        for name, seed_value in (("Grcut", 300.0), ("DOBcut", 500.0)):
-            if getattr(self, name) != seed_value:
-                raise ParameterError(
-                    f"ControllerParams.{name} has no effect in this controller (the thesis's "
-                    f"filter has no place in its structure, see tendonarm.control.stack); "
-                    "remove the key"
-                )
 
 
 @dataclass(frozen=True)
@@ -981,6 +967,31 @@ class SystemParams:
         return _to_dict(self)
 
 
+def field_default(cls: type, name: str) -> Any:
+    """The default of field ``name`` of the parameter dataclass ``cls`` (as declared there).
+
+    Parameters
+    ----------
+    cls : type
+        A parameter dataclass (``ControllerParams`` ...).
+    name : str
+        One of its fields, with a default.
+
+    Returns
+    -------
+    object
+        The field's default value.
+    """
+    for f in fields(cls):
+        if f.name == name:
+            if f.default is not MISSING:
+                return f.default
+            if f.default_factory is not MISSING:
+                return f.default_factory()
+            break
+    raise KeyError(f"{cls.__name__}.{name} has no default")
+
+
 def _check_interaction(p: SystemParams) -> None:
     """Refuse a force task or an on-line estimate the scenario cannot carry out."""
     env = p.environment
@@ -996,19 +1007,19 @@ def _check_interaction(p: SystemParams) -> None:
             'controller.force_estimate = "observer" estimates a task-space contact force; '
             f'the environment kind is "{env.kind}": use a "wall" or "object"'
         )
-    # a filter that would act on nothing is refused, not ignored
+    # a filter that would act on nothing is refused, not ignored: changed from its default
     idle = []
     if not task_space:
-        idle += [("WRFOBcut", 200.0, "the workspace observer needs a wall or object")]
+        idle += [("WRFOBcut", "the workspace observer needs a wall or object")]
     if not task_space or cp.force_estimate == "observer":
-        idle += [("Sfilcut", 500.0, "it filters the task-space force sensor the loop reads")]
+        idle += [("Sfilcut", "it filters the task-space force sensor the loop reads")]
     if not p.force.enabled:
         idle += [
-            ("frefcut", 100.0, "it pre-filters force.reference"),
-            ("ftaucut", 50.0, "it filters the force the force task reads"),
+            ("frefcut", "it pre-filters force.reference"),
+            ("ftaucut", "it filters the force the force task reads"),
         ]
-    for name, seed_value, why in idle:
-        if getattr(cp, name) != seed_value:
+    for name, why in idle:
+        if getattr(cp, name) != field_default(ControllerParams, name):
             raise ParameterError(
                 f"controller.{name} has no effect in this scenario ({why}); remove the key"
             )

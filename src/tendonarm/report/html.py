@@ -111,7 +111,7 @@ def results_json(results: Sequence[ExperimentResult], meta: Mapping[str, Any]) -
     for r in results:
         d = dict(r.to_dict())
         d["checks"] = r.checks()
-        d["thesis_ref"] = r.seed_ref
+        d["thesis_ref"] = r.thesis_ref
         data[r.id] = d
     data["meta"] = dict(meta)
     return json.dumps(_jsonable(data), indent=2, ensure_ascii=False) + "\n"
@@ -185,7 +185,7 @@ def render_html(
         parts.append(f"<h2>{html.escape(r.id)}: {html.escape(r.title)}</h2>")
         wall = walls.get(r.id)
         extra = f" · ran in {wall:.1f} s" if wall is not None else ""
-        parts.append(f'<p class="thesis-ref">Thesis: {html.escape(r.seed_ref)}{extra}</p>')
+        parts.append(f'<p class="thesis-ref">Thesis: {html.escape(r.thesis_ref)}{extra}</p>')
         parts.append(f"<p>{html.escape(r.summary())}</p>")
         checks = r.checks()
         if checks:

@@ -39,11 +39,12 @@ from typing import Any
 
 import numpy as np
 
+from tendonarm import _layout
 from tendonarm._jit import is_compiled, jit
 from tendonarm.control.stack import controller_arrays, controller_channels
 from tendonarm.errors import NumericalError, ParameterError
 from tendonarm.model.params import SystemParams
-from tendonarm.sim.kernel import run_loop
+from tendonarm.sim.kernel import LoopChunk, loop_chunk, run_loop
 from tendonarm.sim.simulator import (
     build_result,
     divergence_error,
@@ -60,15 +61,36 @@ STATISTICS = ("mean", "rms", "min", "max", "final")
 _CHUNK = 256  # rows of the reusable log buffer: about 90 kB for arm2x6, stays in L2
 
 
-@jit
-def _accumulate(plog, clog, n_rows, acc, iq, iqref, track):
-    """Add rows ``0 .. n_rows-1`` of a chunk to the running statistics.
+#: The running statistics of one run, the fields of :data:`Summary`: (name, shape, what).
+SUMMARY_FIELDS = (
+    ("acc", "(5, n_plant + n_controller)", "sum, sum of squares, min, max, last per channel"),
+    ("iq", "(N,) int64", "plant column of each q_j"),
+    ("iqref", "(N,) int64", "controller column of each q_ref_j"),
+    ("track", "(N,)", "sum of squared tracking errors q_j - q_ref_j [rad^2]"),
+    ("out", "(4,) int64", "receives n_rows, k_fail, i_fail, n_infeasible"),
+)
 
-    ``acc`` (5, n_plant + n_controller) holds sum, sum of squares, min, max
-    and last value per channel; ``track`` (N,) the sum of squared tracking
-    errors ``q_j - q_ref_j`` (plant column ``iq[j]``, controller column
-    ``iqref[j]``).
+#: The accumulators of :func:`run_summarized`, one bundle.
+Summary = _layout.bundle_type(
+    "Summary",
+    SUMMARY_FIELDS,
+    __name__,
+    "The running statistics of one batch run (see SUMMARY_FIELDS).",
+)
+
+
+@jit
+def accumulate(IO, n_rows, S):
+    """Add rows ``0 .. n_rows-1`` of a chunk's logs ``IO.plog``, ``IO.clog`` to ``S``.
+
+    ``S.acc`` (5, n_plant + n_controller) holds sum, sum of squares, min, max
+    and last value per channel; ``S.track`` (N,) the sum of squared tracking
+    errors ``q_j - q_ref_j`` (plant column ``S.iq[j]``, controller column
+    ``S.iqref[j]``).
     """
+    plog = IO.plog
+    clog = IO.clog
+    acc = S.acc
     n_p = plog.shape[1]
     n_c = clog.shape[1]
     for k in range(n_rows):
@@ -90,77 +112,47 @@ def _accumulate(plog, clog, n_rows, acc, iq, iqref, track):
             if v > acc[3, n_p + c]:
                 acc[3, n_p + c] = v
             acc[4, n_p + c] = v
-        for j in range(iq.shape[0]):
-            e = plog[k, iq[j]] - clog[k, iqref[j]]
-            track[j] += e * e
+        for j in range(S.iq.shape[0]):
+            e = plog[k, S.iq[j]] - clog[k, S.iqref[j]]
+            S.track[j] += e * e
 
 
 @jit
-def _run_summarized(
-    P,
-    C,
-    x,
-    n_steps,
-    n_sub,
-    joint_step,
-    motor_step,
-    open_loop,
-    tau_ol,
-    noise,
-    excite,
-    z,
-    cs,
-    plog,
-    clog,
-    acc,
-    iq,
-    iqref,
-    track,
-    out,
-):
-    """One whole run through the simulator's loop in chunks of ``plog.shape[0]`` periods.
+def run_summarized(P, C, B, Z, IO, S):
+    """One whole run through the simulator's loop in chunks of ``IO.plog.shape[0]`` periods.
 
-    ``open_loop`` is 0, passed as a variable so that ``run_loop`` is
-    compiled for an int64 as the simulator calls it, not for a literal.
-    ``out`` (4,) int64 receives ``[n_rows, k_fail, i_fail, n_infeasible]``:
-    the logged periods, the period after which the state became non-finite
-    and its first bad entry (-1, -1 for a completed run), and the number of
-    clipped tension commands.
+    ``IO`` holds the whole run's noise and excitation and one chunk's log
+    buffers; each chunk runs :func:`~tendonarm.sim.kernel.run_loop` on its
+    rows, and :func:`accumulate` folds its logs into ``S``. ``S.out`` (4,)
+    int64 receives ``[n_rows, k_fail, i_fail, n_infeasible]``: the logged
+    periods, the period after which the state became non-finite and its first
+    bad entry (-1, -1 for a completed run), and the number of clipped tension
+    commands.
     """
-    chunk = plog.shape[0]
+    chunk = IO.plog.shape[0]
+    n_steps = IO.noise.shape[0]
+    status = IO.status
+    out = S.out
     n_inf = 0
     out[1] = -1
     out[2] = -1
     n_rows = 0
     for k0 in range(0, n_steps, chunk):
         n = min(chunk, n_steps - k0)
-        status = run_loop(
-            P,
-            C,
-            x,
-            k0,
-            n,
-            n_sub,
-            joint_step,
-            motor_step,
-            open_loop,
-            tau_ol,
-            noise[k0 : k0 + n],
-            excite[k0 : k0 + n],
-            z,
-            cs,
-            plog[0:n],
-            clog[0:n],
-        )
+        rows = LoopChunk(
+            IO.tau_ol, IO.noise[k0 : k0 + n], IO.excite[k0 : k0 + n], IO.plog[0:n],
+            IO.clog[0:n], status, IO.open_loop,
+        )  # fmt: skip
+        run_loop(P, C, B, Z, rows, k0, n)
         n_inf += status[2]
         if status[0] >= 0:
             # the failing period was logged before its integration blew up
-            _accumulate(plog, clog, status[0] + 1, acc, iq, iqref, track)
+            accumulate(IO, status[0] + 1, S)
             n_rows += status[0] + 1
             out[1] = k0 + status[0]
             out[2] = status[1]
             break
-        _accumulate(plog, clog, n, acc, iq, iqref, track)
+        accumulate(IO, n, S)
         n_rows += n
     out[0] = n_rows
     out[3] = n_inf
@@ -355,7 +347,8 @@ def _same_arrays(a, b) -> bool:
     return True
 
 
-def _default_jobs() -> int:
+def default_jobs() -> int:
+    """The number of cores this process may use (the default of ``n_jobs``)."""
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not on Linux
@@ -449,7 +442,7 @@ def _checked_runs(params_list, n_jobs, duration, on_error) -> tuple[tuple[System
     if any((p.n_joints, p.n_tendons) != (N, M) for p in params):
         raise ParameterError("simulate_batch: every run must have the same N joints and M tendons")
     if n_jobs is None:
-        n_jobs = _default_jobs()
+        n_jobs = default_jobs()
     if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
         raise ParameterError(f"n_jobs must be a positive integer, got {n_jobs!r}")
     return params, min(n_jobs, len(params))
@@ -516,9 +509,14 @@ class _Batch:
         if not hasattr(b, "plog"):
             b.plog = np.zeros((_CHUNK, len(self.p_ch)))
             b.clog = np.zeros((_CHUNK, len(self.c_ch)))
-            b.acc = np.empty((5, len(self.names)))
-            b.track = np.empty(len(self.iq))
-            b.out = np.empty(4, dtype=np.int64)
+            b.status = np.empty(3, dtype=np.int64)
+            b.summary = Summary(
+                acc=np.empty((5, len(self.names))),
+                iq=self.iq,
+                iqref=self.iqref,
+                track=np.empty(len(self.iq)),
+                out=np.empty(4, dtype=np.int64),
+            )
         return b
 
     def run_one(self, r: int) -> None:
@@ -530,35 +528,18 @@ class _Batch:
         if self.keep_logs:
             plog = np.zeros((p.n_steps, len(self.p_ch)))
             clog = np.zeros((p.n_steps, len(self.c_ch)))
-        acc = b.acc
+        S = b.summary
+        acc = S.acc
         acc[0:2] = 0.0
         acc[2] = np.inf
         acc[3] = -np.inf
         acc[4] = np.nan
-        b.track[:] = 0.0
-        _run_summarized(
-            P=run.P,
-            C=run.C,
-            x=run.x,
-            n_steps=p.n_steps,
-            n_sub=p.substeps,
-            joint_step=p.sensors.joint_encoder_step,
-            motor_step=p.sensors.motor_encoder_step,
-            open_loop=0,
-            tau_ol=run.tau_ol,
-            noise=run.noise,
-            excite=run.excitation,
-            z=run.z,
-            cs=run.cs,
-            plog=plog,
-            clog=clog,
-            acc=acc,
-            iq=self.iq,
-            iqref=self.iqref,
-            track=b.track,
-            out=b.out,
-        )
-        rows, k_fail, i_fail, inf = (int(v) for v in b.out)
+        S.track[:] = 0.0
+        # open_loop is 0, passed as a variable so that run_loop is compiled for an int64
+        # as the simulator calls it, not for a literal
+        io = loop_chunk(run.tau_ol, run.noise, run.excitation, plog, clog, b.status, 0)
+        run_summarized(run.P, run.C, run.B, run.Z, io, S)
+        rows, k_fail, i_fail, inf = (int(v) for v in S.out)
         self.n_logged[r] = rows
         self.n_inf[r] = inf
         self.final_state[r] = run.x
@@ -566,7 +547,7 @@ class _Batch:
             self.stats[r, :, 0] = acc[0] / rows
             self.stats[r, :, 1] = np.sqrt(np.maximum(acc[1], 0.0) / rows)
             self.stats[r, :, 2:5] = acc[2:5].T
-            self.tracking[r] = np.sqrt(b.track / rows)
+            self.tracking[r] = np.sqrt(S.track / rows)
         if k_fail >= 0:
             self.failed[r] = True
             self.errors[r] = str(divergence_error(p, k_fail, i_fail))

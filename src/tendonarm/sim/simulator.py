@@ -13,6 +13,7 @@ from tendonarm._interrupt import raise_if_interrupted
 from tendonarm._jit import is_compiled
 from tendonarm.control.stack import (
     controller_arrays,
+    controller_buffers,
     controller_channels,
     controller_init,
     memory_size,
@@ -22,7 +23,7 @@ from tendonarm.model.params import SystemParams, as_array
 from tendonarm.model.routing import stiffness_map
 from tendonarm.model.sensors import SensorNoiseStream, sensor_noise
 from tendonarm.model.spring import ExponentialSpring
-from tendonarm.sim.kernel import PLANT_CHANNELS, run_loop
+from tendonarm.sim.kernel import PLANT_CHANNELS, loop_chunk, plant_buffers, run_loop
 from tendonarm.sim.plant import plant_arrays
 from tendonarm.sim.result import SimulationResult
 
@@ -37,7 +38,8 @@ __all__ = [
     "state_names",
 ]
 
-_ENV_UNITS = {
+#: Units of the environment's (Ke, De) by environment kind: joint-level or in force.
+ENV_UNITS = {
     "joint": ("Nm/rad", "Nm s/rad"),
     "wall": ("N/m", "N s/m"),
     "object": ("N/m", "N s/m"),
@@ -49,7 +51,7 @@ def plant_channels(p: SystemParams) -> list[tuple[str, str]]:
     """Names and units of the plant's logged channels, in column order."""
     N, M = p.n_joints, p.n_tendons
     sizes = {"N": N, "M": M}
-    ke_unit, de_unit = _ENV_UNITS[p.environment.kind]
+    ke_unit, de_unit = ENV_UNITS[p.environment.kind]
     out = []
     for name, key, unit in PLANT_CHANNELS:
         if key == "1":
@@ -209,13 +211,12 @@ def simulate(
         p, open_loop_torque=open_loop_torque, x0=x0, excitation=excitation, rng=rng, stream=stream
     )
     n_steps = p.n_steps
-    P, C, x, z, cs = run.P, run.C, run.x, run.z, run.cs
-    open_loop, tau_ol = run.open_loop, run.tau_ol
-    p_ch, c_ch = run.p_ch, run.c_ch
+    tau_ol = run.tau_ol
     chunk = max(1, round(chunk_seconds / p.controller.T))
     rows = n_steps if sink is None else min(chunk, n_steps)
-    plog = np.zeros((rows, len(p_ch)))
-    clog = np.zeros((rows, len(c_ch)))
+    plog = np.zeros((rows, len(run.p_ch)))
+    clog = np.zeros((rows, len(run.c_ch)))
+    status = np.empty(3, dtype=np.int64)
     bar = _progress_bar(p) if progress else None
     started = _time.perf_counter()
     n_infeasible = 0
@@ -223,23 +224,15 @@ def simulate(
         for k0 in range(0, n_steps, chunk):
             k1 = min(n_steps, k0 + chunk)
             o = k0 if sink is None else 0  # where this chunk goes in the log buffers
-            status = run_loop(
-                P,
-                C,
-                x,
-                k0,
-                k1 - k0,
-                p.substeps,
-                p.sensors.joint_encoder_step,
-                p.sensors.motor_encoder_step,
-                open_loop,
+            io = loop_chunk(
                 tau_ol[k0:k1] if tau_ol.shape[0] > 1 else tau_ol,
                 *run.inputs(k0, k1),
-                z,
-                cs,
                 plog[o : o + k1 - k0],
                 clog[o : o + k1 - k0],
+                status,
+                run.open_loop,
             )
+            run_loop(run.P, run.C, run.B, run.Z, io, k0, k1 - k0)
             n_infeasible += int(status[2])
             if status[0] >= 0:
                 raise divergence_error(p, k0 + int(status[0]), int(status[1]))
@@ -252,13 +245,14 @@ def simulate(
         if bar is not None:
             bar.close()
     wall = _time.perf_counter() - started
+    open_loop = run.open_loop
     meta = {"n_infeasible": n_infeasible, "wall_time_s": wall, "open_loop": bool(open_loop)}
     if sink is not None:
         result = sink.finish(meta)  # with the notes of the whole run
     else:
         from tendonarm.control.force_report import run_notes
 
-        result = build_result(p, plog, clog, p_ch, c_ch, meta)
+        result = build_result(p, plog, clog, run.p_ch, run.c_ch, meta)
         result.meta["notes"] = run_notes(result) if not open_loop else []
     for note in result.meta["notes"]:
         if not note[0].isdigit():  # the estimator's and the force task's, not the count
@@ -282,7 +276,10 @@ class RunSetup:
     or a :class:`~tendonarm.model.sensors.SensorNoiseStream` that draws it chunk
     by chunk; ``excitation`` (n_steps, N) [Nm], or None for none;
     ``open_loop`` (0/1) and ``tau_ol`` (1 or n_steps, M) [Nm]; ``p_ch``,
-    ``c_ch``: the plant's and controller's log channels (name, unit).
+    ``c_ch``: the plant's and controller's log channels (name, unit); ``B``,
+    ``Z``: the kernels' bundles of the plant's and the controller's buffers,
+    holding ``x`` and ``z``, ``cs`` (:func:`~tendonarm.sim.kernel.plant_buffers`,
+    :func:`~tendonarm.control.stack.controller_buffers`).
     """
 
     params: SystemParams
@@ -297,6 +294,8 @@ class RunSetup:
     tau_ol: np.ndarray
     p_ch: list
     c_ch: list
+    B: Any = None
+    Z: Any = None
 
     def inputs(self, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray]:
         """The noise and excitation rows of periods ``k0 .. k1 - 1``, as the loop takes them.
@@ -381,7 +380,8 @@ def prepare_run(
         exc = np.ascontiguousarray(excitation_signal(p, rng=seed))
     return RunSetup(
         p, C, plant_arrays(p), x, z, cs, noise, exc, open_loop, tau_ol,
-        plant_channels(p), controller_channels(N, M),
+        plant_channels(p), controller_channels(N, M), plant_buffers(p, x),
+        controller_buffers(C, z, cs),
     )  # fmt: skip
 
 
@@ -400,7 +400,7 @@ def divergence_error(p: SystemParams, k_bad: int, i_bad: int) -> NumericalError:
 def build_result(p, plog, clog, p_ch, c_ch, meta) -> SimulationResult:
     """A :class:`SimulationResult` from the loop's plant and controller logs (and ``meta``)."""
     t = np.arange(plog.shape[0]) * p.controller.T
-    data, channels = _with_derived(p, plog, clog, p_ch, c_ch)
+    data, channels = with_derived_channels(p, plog, clog, p_ch, c_ch)
     return SimulationResult(
         time=t,
         data=data,
@@ -411,8 +411,25 @@ def build_result(p, plog, clog, p_ch, c_ch, meta) -> SimulationResult:
     )
 
 
-def _with_derived(p, plog, clog, p_ch, c_ch):
-    """Append elongations, true spring and joint stiffness to the logged channels."""
+def with_derived_channels(p, plog, clog, p_ch, c_ch):
+    """Append elongations, true spring and joint stiffness to the logged channels.
+
+    Parameters
+    ----------
+    p : SystemParams
+        The run.
+    plog, clog : ndarray, shape (n_rows, n_plant), (n_rows, n_controller)
+        The loop's plant and controller log rows.
+    p_ch, c_ch : list of (str, str)
+        Their channels' names and units (:func:`plant_channels`, ``controller_channels``).
+
+    Returns
+    -------
+    data : ndarray, shape (n_rows, n_plant + n_controller + 2M + S)
+        The logs with ``l_i`` [m], ``z_i`` [N/m] and ``s_k`` [Nm/rad] appended.
+    channels : list of (str, str)
+        Names and units of ``data``'s columns.
+    """
     N, M = p.n_joints, p.n_tendons
     idx = {name: i for i, (name, _) in enumerate(p_ch)}
     q = plog[:, [idx[f"q_{j + 1}"] for j in range(N)]]

@@ -19,13 +19,13 @@ MESSAGE = "compiling kernels, first run only (about a minute; later runs start a
 
 
 def _entry_kernels(kind: str) -> list:
-    from tendonarm.sim.kernel import run_loop, run_loop_core
+    from tendonarm.sim.kernel import run_loop
 
-    kernels = [run_loop, run_loop_core]
+    kernels = [run_loop]
     if kind == "sweep":
-        from tendonarm.sim.batch import _accumulate, _run_summarized
+        from tendonarm.sim.batch import accumulate, run_summarized
 
-        kernels += [_run_summarized, _accumulate]
+        kernels += [run_summarized, accumulate]
     return kernels
 
 

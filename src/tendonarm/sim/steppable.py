@@ -23,14 +23,19 @@ from tendonarm.errors import ParameterError
 from tendonarm.model.params import SystemParams
 from tendonarm.model.sensors import SensorNoiseStream
 from tendonarm.sim.kernel import (
-    N_VECTORS,
+    F_N_M,
+    Q_M,
+    TAU_EXT_M,
     TAU_M,
+    TH_M,
+    F,
     advance_plant,
     log_plant_row,
+    plant_buffers,
     plant_vectors,
     sample_plant,
 )
-from tendonarm.sim.plant import new_workspace, plant_arrays
+from tendonarm.sim.plant import plant_arrays
 from tendonarm.sim.simulator import divergence_error, initial_state, plant_channels, state_names
 
 __all__ = ["Plant"]
@@ -39,28 +44,26 @@ _NOISE_BLOCK = 1024  # periods of force-sensor noise drawn at once
 
 
 @jit_hot
-def plant_measure_kernel(P, x, t, joint_step, motor_step, noise_row, V, Mq, Jw, W, env):
+def plant_measure_kernel(P, B, t, noise_row, env):
     """:func:`sample_plant` under the held torque; ``env`` (2,) receives Ke, De."""
-    Ke, De = sample_plant(
-        P, x, t, joint_step, motor_step, noise_row, plant_vectors(P, x, V), Mq, Jw, W
-    )
+    Ke, De = sample_plant(P, B, t, noise_row, plant_vectors(P, B))
     env[0] = Ke
     env[1] = De
     return 0
 
 
 @jit_hot
-def plant_step_kernel(P, x, u, n_sub, dt, V, Mq, Jw, W, env, row):
+def plant_step_kernel(P, B, u, env, row):
     """Saturate ``u`` into the held torque, log the period into ``row``, advance one period.
 
     Returns the index of the first non-finite state entry, or -1.
     """
-    vec = plant_vectors(P, x, V)
+    vec = plant_vectors(P, B)
     tau_m = vec[TAU_M]
     for i in range(P.M):
         tau_m[i] = min(max(u[i], -P.tau_limit), P.tau_limit)
-    log_plant_row(P, x, vec, W, env[0], env[1], row)
-    return advance_plant(P, x, env[0], env[1], n_sub, dt, vec, Mq, Jw, W)
+    log_plant_row(P, B, vec, env[0], env[1], row)
+    return advance_plant(P, B, env[0], env[1], vec)
 
 
 class Plant:
@@ -94,10 +97,7 @@ class Plant:
                 raise ParameterError(f"x0 must have shape {x.shape} (see state_names)")
             x = x0.copy()
         self._x = np.ascontiguousarray(x)
-        self._V = np.zeros((N_VECTORS, max(x.size, M, N)))
-        self._Mq = np.zeros((N, N))
-        self._Jw = np.zeros((2, N))
-        self._W = new_workspace(N)
+        self._B = plant_buffers(params, self._x)
         self._env = np.zeros(2)
         self._u = np.zeros(M)
         self._row = np.zeros(len(plant_channels(params)))
@@ -110,17 +110,14 @@ class Plant:
         self._sampled = -1  # the period whose sample V holds
         self.k = 0
         self._draw_noise()
-        s = params.sensors
-        steps = (s.joint_encoder_step, s.motor_encoder_step)
-        scratch = (self._V, self._Mq, self._Jw, self._W, self._env)
-        self._measure_args = [self._P, self._x, 0.0, *steps, self._noise, *scratch]
+        self._measure_args = [self._P, self._B, 0.0, self._noise, self._env]
         self._measure = compiled_entry(plant_measure_kernel, *self._measure_args)
-        dt = self._T / params.substeps
-        self._step_args = (self._P, self._x, self._u, params.substeps, dt, *scratch, self._row)
+        self._step_args = (self._P, self._B, self._u, self._env, self._row)
         self._step = compiled_entry(plant_step_kernel, *self._step_args)
-        V = self._V  # the rows sample_plant fills: q_m, th_m, tau_ext_m, f
-        self._views = (V[9, :N], V[10, :M], V[12, :N], V[5, :M])
-        self._F_n = V[13, :1]  # the force sensor's normal force F_n_m
+        # the rows sample_plant fills: q_m, th_m, tau_ext_m, f, and the normal force F_n_m
+        V = self._B.V
+        self._views = (V[Q_M, :N], V[TH_M, :M], V[TAU_EXT_M, :N], V[F, :M])
+        self._F_n = V[F_N_M, :1]
 
     def _draw_noise(self) -> None:
         # a generator's stream does not depend on how it is split: the rows are simulate's

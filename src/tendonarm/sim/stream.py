@@ -136,12 +136,12 @@ class LogSink:
         self.run_notes = RunNotes(params)  # the notes of the whole run, not of the kept rows
 
     def _open(self, p_ch, c_ch) -> None:
-        from tendonarm.sim.simulator import _with_derived
+        from tendonarm.sim.simulator import with_derived_channels
 
         self._groups = _channel_groups(p_ch, c_ch)
         probe_p = np.zeros((1, len(p_ch)))
         probe_c = np.zeros((1, len(c_ch)))
-        _, ch = _with_derived(self.params, probe_p, probe_c, p_ch, c_ch)
+        _, ch = with_derived_channels(self.params, probe_p, probe_c, p_ch, c_ch)
         self.names = tuple(c for c, _ in ch)
         self.units = tuple(u for _, u in ch)
         self.keep = select_channels(self.names, self.groups)
@@ -158,7 +158,7 @@ class LogSink:
 
     def __call__(self, k0: int, plog: np.ndarray, clog: np.ndarray) -> None:
         from tendonarm.control.stack import controller_channels
-        from tendonarm.sim.simulator import _with_derived, plant_channels
+        from tendonarm.sim.simulator import plant_channels, with_derived_channels
 
         p = self.params
         if self.writer is None:
@@ -167,7 +167,7 @@ class LogSink:
         self._add_to_notes(k0, plog, clog)
         first = (-k0) % self.log_every
         rows = slice(first, None, self.log_every)
-        data, _ = _with_derived(p, plog[rows], clog[rows], *self._ch)
+        data, _ = with_derived_channels(p, plog[rows], clog[rows], *self._ch)
         t = (k0 + first + self.log_every * np.arange(data.shape[0])) * p.controller.T
         self.writer.write(t, data if len(self.keep) == data.shape[1] else data[:, self.keep])
         if self.envelope is not None:

@@ -147,9 +147,9 @@ def _client(workers: int | None, scheduler: str | None):
                 "`dask scheduler` and check the address"
             ) from None
     if workers is None:
-        from tendonarm.sim.batch import _default_jobs
+        from tendonarm.sim.batch import default_jobs
 
-        workers = _default_jobs()
+        workers = default_jobs()
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ParameterError(f"--workers must be a positive integer, got {workers!r}")
     cluster = LocalCluster(
@@ -280,9 +280,9 @@ def sweep(
 
 def _units(base: SystemParams, grid) -> dict[str, str]:
     """Units of the grid keys the figure can name (the environment's and the duration)."""
-    from tendonarm.sim.simulator import _ENV_UNITS
+    from tendonarm.sim.simulator import ENV_UNITS
 
-    ke, de = _ENV_UNITS[base.environment.kind]
+    ke, de = ENV_UNITS[base.environment.kind]
     known = {"environment.Ke": ke, "environment.De": de, "duration": "s", "environment.q_c": "rad"}
     return {k: known[k] for k in grid if k in known}
 
