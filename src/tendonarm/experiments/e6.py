@@ -9,7 +9,7 @@ plane x = 0.2 m through ``mp.xye0``. Its Ke and De are E5's joint-level
 values seen at the end of link 1 (the force sensor's lever 0.2455 m of
 chapters 5-6: ``Ke = Ke_joint / L^2``): the truth 3.4490/L^2 = 57.23 N/m,
 3.6120/L^2 = 59.93 N s/m, the off-line estimate 3.7819/L^2 = 62.75 N/m,
-3.8482/L^2 = 63.85 N s/m (9.7 % and 6.5 % off, as in E5). The seed's
+3.8482/L^2 = 63.85 N s/m (9.7 % and 6.5 % off, as in E5). The thesis's
 ``sp.Fref`` = 0.3 N is below its own ``sp.Fthr`` = 1 N, which would never
 detect the contact, so the reference is 2 N.
 
@@ -269,7 +269,7 @@ class E6Result(ExperimentResult):
                 "clipped tensions",
             ),
             tuple(rows),
-            f"The object's Ke = {KE_TRUE:.2f} N/m, De = {DE_TRUE:.2f} N s/m. The seed gives "
+            f"The object's Ke = {KE_TRUE:.2f} N/m, De = {DE_TRUE:.2f} N s/m. The thesis gives "
             "these runs as figures only (figxy, figs, figF), no numbers.",
         )
         cases = (("matched", self.runs["proposed"]), ("mismatched", self.mismatch))
