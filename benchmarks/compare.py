@@ -25,8 +25,9 @@ first in even rounds, HEAD first in odd ones), each revision with its own
   difference of periods, so that start-up and per-call costs cancel.
 
 valgrind 3.19 does not decode AVX-512, which numba uses on this machine's CPU (znver4),
-and numba keys its cache by the CPU it compiles for. So by default every process of
-both revisions compiles for ``NUMBA_CPU_NAME=haswell`` (AVX2, FMA): one cold compile
+and numba keys its cache by the CPU name and features it compiles for. So by default every
+process of both revisions compiles for ``NUMBA_CPU_NAME=haswell`` with valgrind's feature
+list in ``NUMBA_CPU_FEATURES`` (AVX2, FMA; :data:`HASWELL`): one cold compile
 per revision fills the cache that the wall-time and the counted processes share, and
 the counts are of the very code that was timed. ``--cpu host`` times the host CPU's
 code instead, at the price of a second compile per revision for the counted processes
@@ -52,6 +53,18 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 PROBE = HERE / "compare_probe.py"
+
+# What valgrind 3.19's virtual CPU offers (llvmlite's get_host_cpu_features() under
+# valgrind on this machine). numba keys its cache by CPU name *and* features, and takes the
+# features from the host unless NUMBA_CPU_FEATURES is set: without a fixed list, the counted
+# processes (which see valgrind's CPU) would miss the cache filled natively and compile
+# under valgrind, for hours.
+HASWELL = {
+    "NUMBA_CPU_NAME": "haswell",
+    "NUMBA_CPU_FEATURES": "+aes,+avx,+avx2,+bmi,+bmi2,+cmov,+crc32,+cx16,+cx8,+f16c,+fma,+fxsr,"
+    "+invpcid,+lzcnt,+mmx,+movbe,+pclmul,+popcnt,+rdrnd,+rdseed,+sahf,+sse,+sse2,+sse3,+sse4.1,"
+    "+sse4.2,+ssse3,+xsave",
+}
 
 _CALLGRIND_C = r"""
 #include <valgrind/callgrind.h>
@@ -91,7 +104,7 @@ class Revision:
         self.sha = export(rev, self.root)
         self.cache = tmp / f"cache-{label}"
         self.cache_vg = tmp / f"cache-{label}-haswell"
-        self.cpu: dict[str, str] = {}  # NUMBA_CPU_NAME of the cold and wall processes
+        self.cpu: dict[str, str] = {}  # NUMBA_CPU_* of the cold and wall processes
 
     def env(self, cache: Path, **extra: str) -> dict:
         env = dict(os.environ)
@@ -179,9 +192,9 @@ def _dumps(folder: Path) -> dict[str, int]:
 
 def instr_rounds(revs, processes: int, lib: Path, presets, n1: int, n2: int) -> dict:
     """Instructions per period, loop call and simulate(), per process, per preset and revision."""
-    flags = {"NUMBA_CPU_NAME": "haswell", "TA_CALLGRIND_LIB": str(lib)}
+    flags = {**HASWELL, "TA_CALLGRIND_LIB": str(lib)}
     for rev in revs:  # compiled natively: compiling under valgrind would take hours
-        if rev.cpu.get("NUMBA_CPU_NAME") == "haswell":
+        if rev.cpu == HASWELL:
             rev.cache_vg = rev.cache  # the wall runs' cache has every kernel it needs
         else:
             rev.probe(["cold"], rev.cache_vg, **flags)
@@ -294,7 +307,8 @@ def parse_args(argv):
     ap.add_argument(
         "--cpu",
         default="haswell",
-        help="NUMBA_CPU_NAME of the timed processes, or 'host' (default haswell)",
+        choices=("haswell", "host"),
+        help="the CPU the timed processes compile for (default haswell, as the counted ones)",
     )
     ap.add_argument("--no-instr", action="store_true", help="skip the callgrind counts")
     ap.add_argument("--quick", action="store_true", help="2 rounds, 2 counted processes")
@@ -313,7 +327,7 @@ def main(argv=None) -> int:
         shutil.copy(PROBE, tmp)  # a copy: editing the probe during a run changes nothing
         revs = [Revision("base", a.base, tmp), Revision("head", a.head, tmp)]
         for rev in revs:
-            rev.cpu = {} if a.cpu == "host" else {"NUMBA_CPU_NAME": a.cpu}
+            rev.cpu = {} if a.cpu == "host" else HASWELL
         print(f"base {revs[0].sha}, head {revs[1].sha}, in {tmp}", file=sys.stderr)
         raw: dict = {}
 
