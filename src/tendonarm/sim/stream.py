@@ -266,7 +266,7 @@ def simulate_to(
     Returns
     -------
     SimulationResult
-        The written log, opened lazily (:func:`tendonarm.load`).
+        The written log, opened lazily (:func:`tendonarm.load_result`).
     """
     from tendonarm.sim.simulator import simulate
 
