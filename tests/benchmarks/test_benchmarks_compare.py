@@ -1,0 +1,85 @@
+"""benchmarks/compare.py: the callgrind count it relies on, and the revision export."""
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from benchmarks.compare import _dumps, alternate, build_callgrind_lib, export, stats
+
+ROOT = Path(__file__).resolve().parents[2]
+
+_WORK = r"""
+#include <stdio.h>
+void ta_start(void); void ta_stop(void); void ta_dump(const char *label);
+volatile double x = 1.0;
+int main(void) {
+    /* the first run is a warm-up (lazy bindings, first use of snprintf's paths),
+       as compare_probe.py runs a short simulation uncounted before it counts */
+    int ns[4] = {1000, 1000, 2000, 3000};  /* labels of one length */
+    char label[32];
+    for (int k = 0; k < 4; k++) {
+        ta_start();
+        for (int i = 0; i < ns[k]; i++) x = x * 1.0000001 + 1.0;
+        snprintf(label, sizeof label, k ? "work-%d" : "warm-up-%d", ns[k]);
+        ta_dump(label);
+        ta_stop();
+    }
+    return 0;
+}
+"""
+
+
+@pytest.mark.skipif(
+    shutil.which("valgrind") is None or shutil.which("gcc") is None,
+    reason="needs valgrind and gcc (apt-get install valgrind gcc)",
+)
+def test_instructions_per_iteration_are_exact_and_start_up_cancels(tmp_path):
+    """Two run lengths differenced: one count per iteration from either pair, in every process."""
+    lib = build_callgrind_lib(tmp_path)
+    (tmp_path / "work.c").write_text(_WORK)
+    exe = tmp_path / "work"
+    subprocess.run(
+        [
+            "gcc",
+            "-O1",
+            "-o",
+            str(exe),
+            str(tmp_path / "work.c"),
+            str(lib),
+            f"-Wl,-rpath,{tmp_path}",
+        ],
+        check=True,
+    )
+    per_iteration = []
+    for run in range(2):
+        out = tmp_path / f"run{run}"
+        out.mkdir()
+        subprocess.run(
+            ["valgrind", "--tool=callgrind", "--instr-atstart=no",
+             f"--callgrind-out-file={out}/callgrind.out", str(exe)],
+            check=True, capture_output=True,
+        )  # fmt: skip
+        c = _dumps(out)
+        assert set(c) == {"warm-up-1000", "work-1000", "work-2000", "work-3000"}
+        first = (c["work-2000"] - c["work-1000"]) / 1000
+        second = (c["work-3000"] - c["work-2000"]) / 1000
+        assert first == second and 2 <= first < 50  # a handful of instructions per iteration
+        assert c["work-1000"] > 1000 * first  # the fixed part that the difference removes
+        per_iteration.append(first)
+    assert per_iteration[0] == per_iteration[1]
+    assert stats(per_iteration)["spread"] == 0.0
+
+
+def test_export_writes_the_tree_of_a_revision(tmp_path, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    sha = export("29cb5e4", tmp_path / "base")
+    assert sha.startswith("29cb5e4")
+    assert (tmp_path / "base" / "src" / "tendonarm" / "sim" / "kernel.py").is_file()
+    assert not (tmp_path / "base" / "benchmarks" / "compare.py").exists()  # it is younger
+
+
+def test_rounds_alternate_which_revision_goes_first():
+    order = [(r, rev) for r, rev in alternate(["base", "head"], 3)]
+    assert order == [(0, "base"), (0, "head"), (1, "head"), (1, "base"), (2, "base"), (2, "head")]
