@@ -279,6 +279,11 @@ def summarise(raw: dict, revs: list[Revision]) -> list[dict]:
     return rows
 
 
+def _digits(s: dict) -> str:
+    """Format of a figure: instruction counts in full, times to four digits."""
+    return "0f" if s["median"] >= 1e4 else "4g"
+
+
 def print_table(rows: list[dict], revs: list[Revision]) -> None:
     b, h = revs[0].label, revs[1].label
     print(
@@ -287,7 +292,8 @@ def print_table(rows: list[dict], revs: list[Revision]) -> None:
     )
     for r in rows:
         cells = [
-            f"{r[k]['median']:10.4g} ({r[k]['min']:.4g}, {100 * r[k]['spread']:.2f} %)"
+            f"{r[k]['median']:10.{_digits(r[k])}} ({r[k]['min']:.{_digits(r[k])}}, "
+            f"{100 * r[k]['spread']:.2f} %)"
             for k in (b, h)
         ]
         print(
