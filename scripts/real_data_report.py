@@ -29,7 +29,7 @@ import sys
 from pathlib import Path
 
 from tendonarm.errors import TendonarmError
-from tendonarm.ident.contact_ident import identify_contact
+from tendonarm.ident.pipeline.identify import identify_contact
 from tendonarm.io.logs import read_log
 
 _HAPTIC = ("t_s", "theta_s_rad", "F_e_Nm")  # the slave lever's angle and contact torque
@@ -68,7 +68,7 @@ def run_family(real: Path, name: str, out: Path) -> list[str]:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from tendonarm.ident.contact_plot import plot_contact
+    from tendonarm.ident.diagnostics.contact_plot import plot_contact
 
     folder, patterns, cols, options, ident_options = FAMILIES[name]
     paths = sorted(p for pattern in patterns for p in (real / folder).glob(pattern))

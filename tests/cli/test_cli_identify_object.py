@@ -171,13 +171,13 @@ def test_the_text_output_states_newtons_and_metres(runs, tmp_path):
 def test_the_default_smoothing_would_smear_the_impact(runs):
     # the pipeline's default rate smoothing (4 x the motion's 99 % bandwidth) on the same
     # log, surface known, gives a poor fit: why identify chooses the smoothing for an object
-    from tendonarm.ident.contact import segment_contacts
-    from tendonarm.ident.contact_ident import _contact_data
-    from tendonarm.ident.contact_models import fit_kelvin_voigt
-    from tendonarm.ident.offline import _Context
+    from tendonarm.ident.contact_models.kelvin_voigt import fit_kelvin_voigt
+    from tendonarm.ident.offline.context import LogContext
+    from tendonarm.ident.pipeline.identify import _contact_data
+    from tendonarm.ident.segmentation.segments import segment_contacts
 
     res = tendonarm.load(runs["clean"])
-    ctx = _Context(res.time, res["penetration"], res["F_n_meas"], False)
+    ctx = LogContext(res.time, res["penetration"], res["F_n_meas"], False)
     seg = segment_contacts(ctx.t, ctx.q, ctx.tau)
     default = fit_kelvin_voigt(_contact_data(ctx, seg), offset=False)
     d, _ = _json(runs["clean"])

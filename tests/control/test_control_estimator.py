@@ -1,6 +1,6 @@
 """The compiled in-loop estimator against its twin, ident.recursive.RecursiveLeastSquares.
 
-Both run the same step, ``ident.recursive._rls2_step``: the controller's
+Both run the same step, ``ident.recursive.rls2_step``: the controller's
 estimator must give the streaming estimator's numbers bit for bit, on the
 same regressors.
 """
@@ -11,7 +11,7 @@ import pytest
 import tendonarm
 from tendonarm.control.spec import controller_spec
 from tendonarm.control.stack import estimator_step
-from tendonarm.ident.recursive import RecursiveLeastSquares
+from tendonarm.ident.recursive.rls import RecursiveLeastSquares
 
 
 @pytest.mark.parametrize(("windup", "conditional"), [("conditional", True), ("none", False)])

@@ -1,6 +1,6 @@
 """Change detection in the compiled loop's on-line estimator (issue 12, "and in the loop").
 
-The loop's estimator runs the change test of :mod:`tendonarm.ident.changes` on its
+The loop's estimator runs the change test of :mod:`tendonarm.ident.recursive.changes` on its
 a-priori error before each update (``controller.estimator_detect_changes``); its
 twin is the streaming estimator ``ident.recursive.RecursiveLeastSquares`` with
 the same detector, fed with the loop's own regressors.
@@ -13,8 +13,8 @@ from test_control_estimator import fresh_estimator, svf_output  # the twin's set
 import tendonarm
 from tendonarm.control.stack import estimator_step
 from tendonarm.errors import ParameterError
-from tendonarm.ident.changes import ChangeDetector
-from tendonarm.ident.recursive import RecursiveLeastSquares
+from tendonarm.ident.recursive.changes import ChangeDetector
+from tendonarm.ident.recursive.rls import RecursiveLeastSquares
 from tendonarm.sim.simulator import simulate
 
 KE0, DE0, KE1, DE1 = 3.449, 3.612, 4.5, 2.0  # the environment before and after its step

@@ -1,4 +1,4 @@
-"""Change detection on the RLS prediction error (tendonarm.ident.changes), wired into the RLS.
+"""Change detection on the RLS prediction error (tendonarm.ident.recursive.changes), wired into the RLS.
 
 Targets of issue 12: with Tf = 1 s a step of the environment (Ke 3.8 -> 9.2) is
 tracked within 5 % in under 1 s (exponential forgetting alone needs
@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from tendonarm.errors import TendonarmError
-from tendonarm.ident.changes import ChangeDetector, _change_test_step_py
-from tendonarm.ident.offline import fit_recursive
-from tendonarm.ident.recursive import RecursiveLeastSquares
+from tendonarm.ident.recursive.changes import ChangeDetector, change_test_step_py
+from tendonarm.ident.recursive.fit import fit_recursive
+from tendonarm.ident.recursive.rls import RecursiveLeastSquares
 from tendonarm.ident.synthetic import synthetic_contact_log
 
 K1, K2, DE = 3.8, 9.2, 3.85
@@ -85,7 +85,7 @@ def test_the_step_function_is_scalar_and_alarms_on_a_variance_jump():
     alarms = []
     for k in range(4000):
         e = rng.normal(0.0, 1.0 if k < 3000 else 30.0)
-        alarm, *state = _change_test_step_py(*state, e, 0.0, h, a_s, a_l, learn)
+        alarm, *state = change_test_step_py(*state, e, 0.0, h, a_s, a_l, learn)
         assert all(isinstance(v, float) for v in state)
         if alarm:
             alarms.append(k)

@@ -11,11 +11,12 @@ import numpy as np
 import pytest
 
 from tendonarm.errors import TendonarmError
-from tendonarm.ident.contact import segment_contacts
-from tendonarm.ident.contact_ident import identify_contact, sensor_filtered
-from tendonarm.ident.contact_models import ContactData, fit_kelvin_voigt
-from tendonarm.ident.hunt_crossley_online import hunt_crossley_online
-from tendonarm.ident.offline import _smooth_derivative, motion_bandwidth
+from tendonarm.ident.contact_models.fitting import ContactData
+from tendonarm.ident.contact_models.kelvin_voigt import fit_kelvin_voigt
+from tendonarm.ident.offline.context import motion_bandwidth, smooth_derivative
+from tendonarm.ident.pipeline.identify import identify_contact, sensor_filtered
+from tendonarm.ident.recursive.hunt_crossley_online import hunt_crossley_online
+from tendonarm.ident.segmentation.segments import segment_contacts
 from tendonarm.ident.synthetic import synthetic_contact_log, synthetic_hunt_crossley_log
 
 K, N, LAM, QC, OFFSET, NOISE = 60.0, 1.5, 8.0, 0.1, 0.05, 0.002
@@ -68,7 +69,7 @@ def test_a_preloaded_spring_left_for_a_moment_is_segmented(seed):
     The lowest tenth of the torques is mostly the loaded spring (it follows the angle),
     so free motion is found in a narrower set; Ke and De come back from the contacts.
     """
-    from tendonarm.ident.contact import _free_motion
+    from tendonarm.ident.segmentation.segments import _free_motion
 
     rng = np.random.default_rng(seed)
     Ke, De, T = 3.7, 0.02, 5e-4
@@ -158,7 +159,7 @@ def test_hunt_crossley_offline_recovers_the_truth(contact, seed):
 @pytest.mark.parametrize("contact", ["intermittent", "held"])
 def test_hunt_crossley_online_within_5_percent_after_20_s(method, contact):
     t, q, tau = _log(contact, 1)
-    dq, _ = _smooth_derivative(q, t[1] - t[0], motion_bandwidth(q, t[1] - t[0]))
+    dq, _ = smooth_derivative(q, t[1] - t[0], motion_bandwidth(q, t[1] - t[0]))
     on = hunt_crossley_online(t, q, dq, tau - OFFSET, QC, method=method, force_floor=10 * NOISE)
     print(method, contact, on.k, on.n, on.lam)
     assert t[-1] > 19.9
@@ -224,8 +225,8 @@ def test_contact_options_are_checked():
 
 def test_compiled_kernels_equal_their_python_source():
     """The hysteresis and the two-stage kernel compiled and as plain Python (NUMBA_DISABLE_JIT)."""
-    from tendonarm.ident.contact import _hysteresis
-    from tendonarm.ident.hunt_crossley_online import _two_stage_kernel
+    from tendonarm.ident.recursive.hunt_crossley_online import _two_stage_kernel
+    from tendonarm.ident.segmentation.segments import _hysteresis
 
     x = np.sin(np.linspace(0, 20, 3000)) + 0.1 * np.random.default_rng(1).standard_normal(3000)
     a = np.empty(x.size, np.bool_)

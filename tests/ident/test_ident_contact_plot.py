@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tendonarm.ident.contact_ident import identify_contact
-from tendonarm.ident.contact_plot import plot_contact
+from tendonarm.ident.diagnostics.contact_plot import plot_contact
+from tendonarm.ident.pipeline.identify import identify_contact
 from tendonarm.ident.synthetic import synthetic_hunt_crossley_log
 
 NOISE = 0.002

@@ -1,4 +1,4 @@
-"""Tests of tendonarm.ident.excitation: LFG, C rand() LCG, white noise, PRBS, multisine."""
+"""Tests of tendonarm.ident.signals.excitation: LFG, C rand() LCG, white noise, PRBS, multisine."""
 
 from __future__ import annotations
 
@@ -14,14 +14,8 @@ import pytest
 from scipy import stats
 
 from tendonarm.errors import TendonarmError
-from tendonarm.ident.excitation import (
-    PRBS_TAPS,
-    CRandLCG,
-    LaggedFibonacciGenerator,
-    multisine,
-    prbs,
-    white_noise,
-)
+from tendonarm.ident.signals.excitation import PRBS_TAPS, multisine, prbs, white_noise
+from tendonarm.ident.signals.generators import CRandLCG, LaggedFibonacciGenerator
 
 # --------------------------------------------------------------------------- LFG
 
@@ -352,7 +346,7 @@ def test_multisine_phases_and_crest_factor():
 
 _SNIPPET = """
 import json, numpy as np
-from tendonarm.ident.excitation import LaggedFibonacciGenerator, CRandLCG, prbs
+from tendonarm.ident.signals import LaggedFibonacciGenerator, CRandLCG, prbs
 print(json.dumps({
     "lfg": LaggedFibonacciGenerator(9).integers(400).tolist(),
     "lcg": CRandLCG(9).integers(400).tolist(),

@@ -12,9 +12,11 @@ import types
 import numpy as np
 import pytest
 
-from tendonarm.ident import contact_ident
-from tendonarm.ident.contact_ident import identify_contact
-from tendonarm.ident.hunt_crossley_causal import hunt_crossley_causal
+from tendonarm.ident.offline import context as offline_context
+from tendonarm.ident.pipeline import identify as contact_ident
+from tendonarm.ident.pipeline import judgement
+from tendonarm.ident.pipeline.identify import identify_contact
+from tendonarm.ident.recursive.hunt_crossley_causal import hunt_crossley_causal
 from tendonarm.ident.synthetic import synthetic_hunt_crossley_log
 
 K, N, LAM, QC, OFFSET, NOISE = 60.0, 1.5, 8.0, 0.1, 0.05, 0.002
@@ -98,17 +100,17 @@ def test_identify_does_not_hand_it_the_fit(monkeypatch):
     moved = identify_contact(t, q, tau, model="hc", method="rls")
     assert moved.fit.q_c == pytest.approx(plain.fit.q_c + 5e-3)  # the fit did move
     assert {k: v for k, v in moved.online.items() if k != "fit_percent"} == honest
-    direct = hunt_crossley_causal(*contact_ident.offline._prepare(t, q, tau, False)[:3])
+    direct = hunt_crossley_causal(*offline_context._prepare(t, q, tau, False)[:3])
     assert direct.k == honest["k"] and direct.lam == honest["lambda"]
 
 
 def test_compiled_kernel_equals_its_python_source():
-    from tendonarm.ident import hunt_crossley_causal as hc
+    from tendonarm.ident.recursive import hunt_crossley_causal as hc
 
     _, q, tau = _log(4)
     m = 8000
     outs = []
-    for kernel in (hc._causal_kernel, getattr(hc._causal_kernel, "py_func", hc._causal_kernel)):
+    for kernel in (hc.causal_kernel, getattr(hc.causal_kernel, "py_func", hc.causal_kernel)):
         out = np.empty((m, 6))
         cont = np.empty((m, 2))
         Ad, Bd = hc._svf_discrete(2 * np.pi * 20.0, 1e-3)
@@ -168,9 +170,9 @@ def test_the_verdict_judges_the_online_estimate_not_the_offline_fit():
     ctx = types.SimpleNamespace(t=res.t, q=res.q, dq_s=res.dq, tau=res.tau)
     data = contact_ident._contact_data(ctx, res.segmentation)
     bad = dict(res.online, k=0.5 * res.online["k"])
-    verdict = contact_ident._judge_online(bad, data, res.fit, res.segmentation, res.verdict)
+    verdict = judgement.judge_online(bad, data, res.fit, res.segmentation, res.verdict)
     assert verdict.text.startswith("poor: the on-line estimate fits the contacts")
     assert "--method ls" in verdict.warning
     bad = dict(res.online, n=3.4)
-    verdict = contact_ident._judge_online(bad, data, res.fit, res.segmentation, res.verdict)
+    verdict = judgement.judge_online(bad, data, res.fit, res.segmentation, res.verdict)
     assert "outside the sane range" in verdict.text

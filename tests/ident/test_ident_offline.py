@@ -10,14 +10,12 @@ import pytest
 from matplotlib.figure import Figure
 
 from tendonarm.errors import LogFormatError, TendonarmError
-from tendonarm.ident.offline import (
-    fit_least_squares,
-    fit_output_error,
-    fit_recursive,
-    identify,
-    motion_bandwidth,
-)
-from tendonarm.ident.result import nrmse_fit
+from tendonarm.ident.numerics import nrmse_fit
+from tendonarm.ident.offline.context import motion_bandwidth
+from tendonarm.ident.offline.fits import identify
+from tendonarm.ident.offline.least_squares import fit_least_squares
+from tendonarm.ident.offline.output_error import fit_output_error
+from tendonarm.ident.recursive.fit import fit_recursive
 from tendonarm.ident.synthetic import default_band, synthetic_contact_log
 
 # The thesis's ranges: Ke 1..1000 Nm/rad, De 0.1..20 Nm s/rad (docs/design.md, section 4).
@@ -144,7 +142,7 @@ def test_residual_tests_and_fit_of_a_correct_model():
     assert r.fit_percent == pytest.approx(nrmse_fit(r.y, r.yhat))
     np.testing.assert_allclose(r.residual, r.y - r.yhat)
     # the residual of a wrong model (the damping dropped) is not white
-    from tendonarm.ident.whiteness import bartlett_test
+    from tendonarm.ident.signals.whiteness import bartlett_test
 
     idx = np.searchsorted(t, r.t)
     assert not bartlett_test(r.y - r.Ke * q[idx]).passed
@@ -258,14 +256,14 @@ def test_result_keeps_views_of_a_read_only_log_and_computes_yhat_on_demand(tmp_p
 
 
 def test_an_estimator_on_a_prepared_log_reuses_it():
-    from tendonarm.ident import offline
+    from tendonarm.ident.offline import context as offline
 
     t, q, tau = synthetic_contact_log(30.0, 3.8, duration=3.0, rng=33)
-    ctx = offline._Context(t, q, tau, False)
-    assert offline._context(ctx.t, ctx.q, ctx.tau, False) is ctx
+    ctx = offline.LogContext(t, q, tau, False)
+    assert offline.log_context(ctx.t, ctx.q, ctx.tau, False) is ctx
     a = fit_least_squares(ctx.t, ctx.q, ctx.tau)
     assert np.shares_memory(a._rate, ctx.dq_s)
-    assert offline._context(t, q, tau, False) is not ctx  # the caller's (writable) arrays
+    assert offline.log_context(t, q, tau, False) is not ctx  # the caller's (writable) arrays
     del ctx
     b = fit_least_squares(t, q, tau)
     assert (a.Ke, a.De, a.Ke_std, a.fit_percent) == (b.Ke, b.De, b.Ke_std, b.fit_percent)

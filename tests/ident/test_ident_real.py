@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tendonarm.ident.contact_ident import identify_contact
+from tendonarm.ident.pipeline.identify import identify_contact
 from tendonarm.io.logs import read_log
 
 REAL = Path(__file__).resolve().parents[2].parent / "shared" / "real"

@@ -13,13 +13,9 @@ import padasip
 import pytest
 
 from tendonarm.errors import NumericalError, TendonarmError
-from tendonarm.ident import regressors as rg
-from tendonarm.ident.offline import fit_recursive
-from tendonarm.ident.recursive import (
-    WINDUP_SCHEMES,
-    RecursiveLeastSquares,
-    forgetting_factor,
-)
+from tendonarm.ident.recursive.fit import fit_recursive
+from tendonarm.ident.recursive.rls import WINDUP_SCHEMES, RecursiveLeastSquares, forgetting_factor
+from tendonarm.ident.signals import regressors as rg
 from tendonarm.ident.synthetic import synthetic_contact_log
 
 T = 1e-3
@@ -289,7 +285,7 @@ def test_compiled_and_uncompiled_kernels_agree(tmp_path):
 )
 def test_two_parameter_kernel_equals_the_general_kernel(windup, mode):
     """The scalar n = 2 kernel that run() uses is the general kernel, written out."""
-    from tendonarm.ident.recursive import _no_detection, _rls_kernel
+    from tendonarm.ident.recursive.rls_kernels import no_detection, rls_kernel
 
     rng = np.random.default_rng(4)
     n = 30000
@@ -300,8 +296,8 @@ def test_two_parameter_kernel_equals_the_general_kernel(windup, mode):
     track = rls.run(G, y)
     alpha, P = np.zeros(2), np.eye(2)
     outs = [np.empty((n, 2)), np.empty((n, 2)), np.empty(n), np.empty(n), np.zeros(n, bool)]
-    status = _rls_kernel(
-        G, y, alpha, P, rls.beta, mode, rls.threshold, rls.P_max, True, *outs, *_no_detection(2)
+    status = rls_kernel(
+        G, y, alpha, P, rls.beta, mode, rls.threshold, rls.P_max, True, *outs, *no_detection(2)
     )
     assert status[0] == 0
     np.testing.assert_allclose(track.alpha, outs[0], rtol=1e-7, atol=1e-10)

@@ -12,7 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tendonarm.errors import TendonarmError
-from tendonarm.ident import regressors as rg
+from tendonarm.ident.signals import regressors as rg
+from tendonarm.ident.signals import svf
 from tendonarm.ident.synthetic import synthetic_contact_log
 
 T = 1e-3
@@ -48,7 +49,7 @@ def test_svf_foh_is_exact_for_a_ramp():
     # F(s) = wf^2/(s+wf)^2 driven by u = t from rest: y = t - 2/wf + (2/wf + t) e^{-wf t}
     wf = 40.0
     t = np.arange(3000) * T
-    out = rg.state_variable_filter(t, T, wf, "foh")  # steady state of u(0) = 0 is rest
+    out = svf.state_variable_filter(t, T, wf, "foh")  # steady state of u(0) = 0 is rest
     y = t - 2 / wf + (2 / wf + t) * np.exp(-wf * t)
     dy = 1 - np.exp(-wf * t) * (1 + wf * t)
     np.testing.assert_allclose(out[:, 0], y, atol=1e-13)
@@ -60,9 +61,9 @@ def test_svf_zoh_exact_for_a_step_and_tustin_matches_scipy_bilinear():
     n = 2000
     u = np.ones(n)
     u[0] = 0.0  # a step held from sample 0 on (ZOH sees u[0] held over [0, T))
-    out = rg.state_variable_filter(np.r_[np.ones(n)], T, wf, "zoh")
+    out = svf.state_variable_filter(np.r_[np.ones(n)], T, wf, "zoh")
     np.testing.assert_allclose(out[:, 0], 1.0)  # steady state of a constant stays
-    Phi, g0, _g1 = rg.svf_discretize(wf, T, "zoh")
+    Phi, g0, _g1 = svf.svf_discretize(wf, T, "zoh")
     x = np.zeros(2)
     ys = [0.0]
     for _ in range(n - 1):
@@ -76,7 +77,7 @@ def test_svf_zoh_exact_for_a_step_and_tustin_matches_scipy_bilinear():
     u = rng.normal(size=500)
     u[0] = 0.0
     ref = scipy.signal.lfilter(b, a, u)
-    mine = rg.state_variable_filter(u, T, wf, "tustin")[:, 0]
+    mine = svf.state_variable_filter(u, T, wf, "tustin")[:, 0]
     np.testing.assert_allclose(mine, ref, atol=1e-12)
 
 
@@ -203,7 +204,7 @@ def test_streaming_svf_matches_the_batch_regression(derivative):
     _t, q, tau = synthetic_contact_log(30.0, 3.8, rng=5, duration=3.0)
     wf = 2 * math.pi * 20
     reg = rg.svf_regression(q, tau, T, wf, offset=True, derivative=derivative)
-    s = rg.StreamingSVF(wf, T, offset=True, derivative=derivative)
+    s = svf.StreamingSVF(wf, T, offset=True, derivative=derivative)
     rows = []
     for qk, tk in zip(q, tau, strict=True):
         out = s.update(qk, tk)
@@ -235,10 +236,10 @@ def test_svf_discretize_closed_form_equals_the_augmented_exponential(method):
         G1, G2 = E[:2, 2], E[:2, 3]
         ref = (E[:2, :2], G1, np.zeros(2)) if method == "zoh" else (E[:2, :2], G1 - G2, G2)
         row_scale = np.array([1.0, wf])  # the second state is a derivative
-        for mine, theirs in zip(rg.svf_discretize(wf, T, method), ref, strict=True):
+        for mine, theirs in zip(svf.svf_discretize(wf, T, method), ref, strict=True):
             err = np.abs(mine - theirs) / (row_scale[:, None] if mine.ndim == 2 else row_scale)
             assert np.all(err < 1e-13), (x, mine, theirs)
-        Phi, g0, g1 = rg.svf_discretize(wf, T, method)
+        Phi, g0, g1 = svf.svf_discretize(wf, T, method)
         # a constant input keeps the steady state [u, 0]
         np.testing.assert_allclose(Phi[:, 0] + g0 + g1, [1.0, 0.0], atol=1e-13 * wf)
 
@@ -249,7 +250,7 @@ def test_exp_remainder_is_the_regularized_incomplete_gamma():
     for n in (1, 2, 3):
         for x in np.logspace(-8, 2, 200):
             ref = scipy.special.gammainc(n + 1, x)
-            assert rg._exp_remainder(n, x) == pytest.approx(ref, rel=1e-13)
+            assert svf._exp_remainder(n, x) == pytest.approx(ref, rel=1e-13)
 
 
 # -- the memory-lean kernels: SVF into a column, its adjoint, the blocked R factor ------------
@@ -257,20 +258,20 @@ def test_exp_remainder_is_the_regularized_incomplete_gamma():
 
 def _svf_inputs(n=3001, seed=5):
     rng = np.random.default_rng(seed)
-    Phi, g0, g1 = rg.svf_discretize(2 * math.pi * 20.0, T)
+    Phi, g0, g1 = svf.svf_discretize(2 * math.pi * 20.0, T)
     return rng.standard_normal(n), Phi, g0, g1
 
 
 def test_svf_lowpass_kernel_is_the_first_state_of_the_svf_kernel():
     u, Phi, g0, g1 = _svf_inputs()
     full = np.empty((u.size, 2))
-    rg._svf_kernel(u, Phi, g0, g1, True, full)
+    rg.svf_kernel(u, Phi, g0, g1, True, full)
     G = np.empty((u.size, 3))  # a strided column, as svf_regression fills it
-    rg._svf_lowpass_kernel(u, Phi, g0, g1, True, G[:, 1])
+    svf.svf_lowpass_kernel(u, Phi, g0, g1, True, G[:, 1])
     np.testing.assert_array_equal(G[:, 1], full[:, 0])
     one = np.empty(u.size)
-    rg._svf_lowpass_kernel(u, Phi, g0, g1, False, one)
-    rg._svf_kernel(u, Phi, g0, g1, False, full)
+    svf.svf_lowpass_kernel(u, Phi, g0, g1, False, one)
+    rg.svf_kernel(u, Phi, g0, g1, False, full)
     np.testing.assert_array_equal(one, full[:, 0])
 
 
@@ -282,15 +283,15 @@ def test_svf_adjoint_kernel_is_the_transpose_of_the_filter():
     z = np.random.default_rng(7).standard_normal(n)
     z[0] = 0.0  # the filter from rest has no feed-through of its first sample
     Hz = np.empty((n, 2))
-    rg._svf_kernel(z, Phi, g0, g1, False, Hz)
+    rg.svf_kernel(z, Phi, g0, g1, False, Hz)
     HTw = np.empty(n)
-    rg._svf_adjoint_kernel(w[start:stop], start, Phi, g0, g1, HTw)
+    svf.svf_adjoint_kernel(w[start:stop], start, Phi, g0, g1, HTw)
     lhs = float(np.dot(Hz[start:stop, 0], w[start:stop]))
     assert lhs == pytest.approx(float(np.dot(z, HTw)), rel=1e-12)
     padded = np.zeros(n)
     padded[start:stop] = w[start:stop]
     buf = np.empty((n, 2))
-    rg._svf_kernel(np.ascontiguousarray(padded[::-1]), Phi, g0, g1, False, buf)
+    rg.svf_kernel(np.ascontiguousarray(padded[::-1]), Phi, g0, g1, False, buf)
     np.testing.assert_array_equal(HTw, buf[::-1, 0])
 
 
@@ -300,7 +301,7 @@ def test_r_factor_over_row_blocks_is_the_qr_of_the_whole_matrix(monkeypatch):
     y = G @ [1.0, -2.0, 3.0] + rng.standard_normal(1003)
     scale = np.sqrt(np.sum(G**2, axis=0))
     monkeypatch.setattr(rg, "_R_BLOCK", 100)  # 11 blocks, the last of 3 rows
-    R = rg._r_factor(G, scale, y)
+    R = rg.r_factor(G, scale, y)
     A = np.column_stack([G / scale, y])
     R_ref = np.linalg.qr(A, mode="r")
     np.testing.assert_allclose(np.abs(R), np.abs(R_ref), rtol=1e-10, atol=1e-12)
@@ -320,11 +321,11 @@ def test_lean_kernels_compiled_equal_plain_python(tmp_path):
 
     code = (
         "import json, math, numpy as np\n"
-        "from tendonarm.ident import regressors as rg\n"
+        "from tendonarm.ident.signals import svf\n"
         "u = np.random.default_rng(5).standard_normal(3001)\n"
-        "Phi, g0, g1 = rg.svf_discretize(2 * math.pi * 20.0, 1e-3)\n"
-        "a = np.empty(3001); rg._svf_lowpass_kernel(u, Phi, g0, g1, True, a)\n"
-        "b = np.empty(3001); rg._svf_adjoint_kernel(u[40:-17], 40, Phi, g0, g1, b)\n"
+        "Phi, g0, g1 = svf.svf_discretize(2 * math.pi * 20.0, 1e-3)\n"
+        "a = np.empty(3001); svf.svf_lowpass_kernel(u, Phi, g0, g1, True, a)\n"
+        "b = np.empty(3001); svf.svf_adjoint_kernel(u[40:-17], 40, Phi, g0, g1, b)\n"
         "print(json.dumps([a.tolist(), b.tolist()]))\n"
     )
     env = dict(os.environ, NUMBA_DISABLE_JIT="1")
@@ -334,7 +335,7 @@ def test_lean_kernels_compiled_equal_plain_python(tmp_path):
     plain_a, plain_b = (np.array(v) for v in json.loads(done.stdout))
     u, Phi, g0, g1 = _svf_inputs()
     a, b = np.empty(u.size), np.empty(u.size)
-    rg._svf_lowpass_kernel(u, Phi, g0, g1, True, a)
-    rg._svf_adjoint_kernel(u[40:-17], 40, Phi, g0, g1, b)
+    svf.svf_lowpass_kernel(u, Phi, g0, g1, True, a)
+    svf.svf_adjoint_kernel(u[40:-17], 40, Phi, g0, g1, b)
     np.testing.assert_allclose(a, plain_a, rtol=1e-13, atol=1e-15)
     np.testing.assert_allclose(b, plain_b, rtol=1e-13, atol=1e-15)

@@ -8,9 +8,10 @@ import pickle
 import numpy as np
 import pytest
 
-from tendonarm.ident import whiteness
-from tendonarm.ident.offline import _gram, fit_least_squares, fit_recursive
-from tendonarm.ident.result import IdentificationResult
+from tendonarm.ident.diagnostics.result import IdentificationResult
+from tendonarm.ident.offline.least_squares import fit_least_squares, gram
+from tendonarm.ident.recursive.fit import fit_recursive
+from tendonarm.ident.signals import residuals, whiteness
 from tendonarm.ident.synthetic import synthetic_contact_log
 
 
@@ -28,7 +29,7 @@ def test_lazy_tests_equal_the_eager_ones(log):
     r = fit_least_squares(t, q, tau, offset=True)
     u = _angle_on_compared_samples(t, q, r)
     w = whiteness.bartlett_test(r.residual)
-    a = whiteness.residual_analysis(r.residual, u - u.mean(), max_lag=25)
+    a = residuals.residual_analysis(r.residual, u - u.mean(), max_lag=25)
     assert r.whiteness.to_dict() == w.to_dict()
     assert r.residuals.to_dict() == a.to_dict()
     assert r.residuals.independent == a.independent and r.residuals.white == a.white
@@ -38,7 +39,7 @@ def test_lazy_tests_equal_the_eager_ones(log):
 def test_fit_runs_no_residual_test_until_one_is_read(log, monkeypatch):
     t, q, tau = log
     calls = []
-    real_bartlett, real_analysis = whiteness.bartlett_test, whiteness.residual_analysis
+    real_bartlett, real_analysis = whiteness.bartlett_test, residuals.residual_analysis
     monkeypatch.setattr(
         whiteness, "bartlett_test", lambda *a, **k: calls.append("b") or real_bartlett(*a, **k)
     )
@@ -102,5 +103,5 @@ def test_gram_is_the_matrix_product():
     rng = np.random.default_rng(3)
     X = rng.normal(size=(20001, 3))
     Y = rng.normal(size=(20001, 3))
-    np.testing.assert_allclose(_gram(X), X.T @ X, rtol=1e-12)
-    np.testing.assert_allclose(_gram(X, Y), X.T @ Y, rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(gram(X), X.T @ X, rtol=1e-12)
+    np.testing.assert_allclose(gram(X, Y), X.T @ Y, rtol=1e-10, atol=1e-10)

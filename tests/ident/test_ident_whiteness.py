@@ -1,4 +1,4 @@
-"""Tests of tendonarm.ident.whiteness: Bartlett, Ljung-Box, correlations, residual analysis."""
+"""Tests of tendonarm.ident.signals.whiteness: Bartlett, Ljung-Box, correlations, residual analysis."""
 
 from __future__ import annotations
 
@@ -16,15 +16,15 @@ from matplotlib.figure import Figure
 from scipy import stats
 
 from tendonarm.errors import TendonarmError
-from tendonarm.ident.excitation import CRandLCG, LaggedFibonacciGenerator, white_noise
-from tendonarm.ident.whiteness import (
+from tendonarm.ident.signals.correlation import autocorrelation, cross_correlation
+from tendonarm.ident.signals.excitation import white_noise
+from tendonarm.ident.signals.generators import CRandLCG, LaggedFibonacciGenerator
+from tendonarm.ident.signals.residuals import residual_analysis
+from tendonarm.ident.signals.whiteness import (
     BartlettResult,
-    autocorrelation,
     bartlett_test,
-    cross_correlation,
     ljung_box,
     plot_bartlett_comparison,
-    residual_analysis,
 )
 
 

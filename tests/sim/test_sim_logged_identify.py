@@ -6,7 +6,7 @@ import pytest
 
 import tendonarm
 from tendonarm.errors import LogFormatError
-from tendonarm.ident.offline import identify
+from tendonarm.ident.offline.fits import identify
 from tendonarm.sim.logged import read_log_folder
 from tendonarm.sim.stream import simulate_to
 

@@ -73,7 +73,7 @@ def synthetic_regression(n: int, rng=0, T: float = 1e-3) -> tuple[np.ndarray, np
 
 
 def _rls():
-    from tendonarm.ident.recursive import RecursiveLeastSquares
+    from tendonarm.ident.recursive.rls import RecursiveLeastSquares
 
     return RecursiveLeastSquares(2, beta=BETA, P0=P0, windup="none")
 
@@ -247,7 +247,7 @@ def contact_log(res=None, duration: float = 15.0, rng=0):
 
 def fit_ls(log):
     """tendonarm's ``fit_least_squares`` of the log."""
-    from tendonarm.ident.offline import fit_least_squares
+    from tendonarm.ident.offline.least_squares import fit_least_squares
 
     t, q, tau = log
     return fit_least_squares(t, q, tau)
@@ -255,7 +255,7 @@ def fit_ls(log):
 
 def fit_oe(log):
     """tendonarm's ``fit_output_error`` of the log."""
-    from tendonarm.ident.offline import fit_output_error
+    from tendonarm.ident.offline.output_error import fit_output_error
 
     t, q, tau = log
     return fit_output_error(t, q, tau)

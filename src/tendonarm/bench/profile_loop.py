@@ -214,7 +214,7 @@ def substep_accuracy(preset: str, duration: float):
 
 def rls():
     """ns per sample over 10^6 samples: the general-n kernel and the two-parameter one."""
-    import tendonarm.ident.recursive as rec
+    import tendonarm.ident.recursive.rls_kernels as rec
     from tendonarm.bench.ident_bench import BETA, P0, synthetic_regression
 
     G, y = synthetic_regression(1_000_000)
@@ -225,7 +225,7 @@ def rls():
         e = np.empty((0, 2))
         e1 = np.empty(0)
         kernel(G, y, alpha, P, BETA, 0, 0.0, 1e300, False, e, e, e1, e1, np.zeros(0, bool),
-               *rec._no_detection(2))  # fmt: skip
+               *rec.no_detection(2))  # fmt: skip
         return alpha
 
     def best(kernel):
@@ -237,13 +237,13 @@ def rls():
             ts.append(time.perf_counter() - t0)
         return min(ts) / G.shape[0] * 1e9
 
-    a0 = run(rec._rls_kernel)
-    a2 = run(rec._rls2_kernel)
+    a0 = run(rec.rls_kernel)
+    a2 = run(rec.rls2_kernel)
     return [
-        ("general-n kernel (_rls_kernel)", best(rec._rls_kernel), 0.0),
+        ("general-n kernel (rls_kernel)", best(rec.rls_kernel), 0.0),
         (
-            "two-parameter kernel (_rls2_kernel, what RecursiveLeastSquares runs for n = 2)",
-            best(rec._rls2_kernel),
+            "two-parameter kernel (rls2_kernel, what RecursiveLeastSquares runs for n = 2)",
+            best(rec.rls2_kernel),
             float(np.max(np.abs(a2 - a0) / np.abs(a0))),
         ),
     ]

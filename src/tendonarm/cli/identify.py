@@ -148,7 +148,7 @@ MOVED = 0.01
 def _moved_object(folder: Path, result):
     """A poor verdict when the object moved during contact by more than MOVED of the
     penetration's span (``object_s`` is in every simulate log of an object), else None."""
-    from tendonarm.ident.verdict import Verdict
+    from tendonarm.ident.diagnostics.verdict import Verdict
     from tendonarm.sim.logged import load
 
     res = load(folder)
@@ -395,7 +395,7 @@ def identify(
     )
     task_space = info is not None and info.task_space
 
-    from tendonarm.ident.contact_ident import identify_contact
+    from tendonarm.ident.pipeline.identify import identify_contact
 
     result = identify_contact(
         t, q, tau, model=model, method=method, contact=contact,
@@ -423,7 +423,7 @@ def identify(
     if track is not None:
         tracked.to_csv(track)
     if plot_dir is not None:
-        from tendonarm.ident.contact_plot import plot_contact
+        from tendonarm.ident.diagnostics.contact_plot import plot_contact
 
         plot_dir.mkdir(parents=True, exist_ok=True)
         stem = log.stem if not log.is_dir() else log.resolve().name

@@ -68,7 +68,7 @@ from tendonarm.control.filters import (
 )
 from tendonarm.control.force import controller_model, default_press_point
 from tendonarm.errors import ParameterError
-from tendonarm.ident.changes import ChangeDetector
+from tendonarm.ident.recursive.changes import ChangeDetector
 from tendonarm.model.arm import end_point_kernel
 from tendonarm.model.environment import ENV_KIND_CODES, ENV_WALL
 from tendonarm.model.params import SystemParams, as_array
@@ -97,7 +97,7 @@ REF_CODES = {"hold": REF_HOLD, "step": REF_STEP, "sine": REF_SINE, "square": REF
 ENV_COMP_OFF, ENV_COMP_FIXED, ENV_COMP_ONLINE = 0, 1, 2
 ENV_COMP_CODES = {"off": ENV_COMP_OFF, "fixed": ENV_COMP_FIXED, "online": ENV_COMP_ONLINE}
 #: The in-loop change test (controller.estimator_detect_changes): the settings of
-#: tendonarm.ident.changes, measured there at 1 kHz.
+#: tendonarm.ident.recursive.changes, measured there at 1 kHz.
 _DETECTOR = ChangeDetector()
 
 

@@ -95,8 +95,9 @@ from tendonarm.control.spec import (
     controller_channels,
     memory_size,
 )
-from tendonarm.ident.changes import _change_test_step
-from tendonarm.ident.recursive import WINDUP_SCHEMES, _rls2_step
+from tendonarm.ident.recursive.changes import change_test_step
+from tendonarm.ident.recursive.rls import WINDUP_SCHEMES
+from tendonarm.ident.recursive.rls_kernels import rls2_step
 from tendonarm.model.arm import end_point_jacobian_sc, link_angles, rnea_kernel, rnea_work
 from tendonarm.model.environment import ENV_JOINT, ENV_WALL, environment_torque_kernel
 from tendonarm.model.spring import sat_force, sat_inverse
@@ -443,7 +444,7 @@ def estimator_step(C, t, q_m, tau_ext_m, z, cs, F_n=0.0, d_m=math.nan):
     ``est_start <= t < est_stop`` and the arm has been in contact for longer
     than the filter's settling time.
 
-    With ``est_detect`` the change test of :mod:`tendonarm.ident.changes` runs on
+    With ``est_detect`` the change test of :mod:`tendonarm.ident.recursive.changes` runs on
     the a-priori error ``e = y - gamma^T alpha`` and ``r = gamma^T P gamma``
     before each update, as in ``ident.recursive.RecursiveLeastSquares``: on an
     alarm the covariance becomes ``est_P_reset`` I before this sample's update,
@@ -484,7 +485,7 @@ def estimator_step(C, t, q_m, tau_ext_m, z, cs, F_n=0.0, d_m=math.nan):
     if C.est_detect == 1:
         r = gamma0 * (p00 * gamma0 + p01 * gamma1) + gamma1 * (p01 * gamma0 + p11 * gamma1)
         d = C.m_chg
-        alarm, cs[d], cs[d + 1], cs[d + 2], cs[d + 3] = _change_test_step(
+        alarm, cs[d], cs[d + 1], cs[d + 2], cs[d + 3] = change_test_step(
             cs[d], cs[d + 1], cs[d + 2], cs[d + 3], y - (gamma0 * cs[a] + gamma1 * cs[a + 1]),
             r, C.est_det[0], C.est_det[1], C.est_det[2], C.est_det[3],
         )  # fmt: skip
@@ -497,7 +498,7 @@ def estimator_step(C, t, q_m, tau_ext_m, z, cs, F_n=0.0, d_m=math.nan):
             filter_init(C.fb, C.fa, z, C.i_svf_dq, qc)
             filter_init(C.fb, C.fa, z, C.i_svf_tau, y_in)
             cs[C.m_contact_time] = 0.0
-    _, updated, a0, a1, q00, q01, q11 = _rls2_step(
+    _, updated, a0, a1, q00, q01, q11 = rls2_step(
         cs[a], cs[a + 1], p00, p01, p11, gamma0, gamma1, y, C.est_beta, mode,
         2.0 * (1.0 - C.est_beta), 0.0,
     )  # fmt: skip

@@ -31,8 +31,10 @@ from tendonarm.experiments._common import (
     seed_int,
     spread,
 )
-from tendonarm.ident.offline import fit_least_squares, fit_output_error, fit_recursive
-from tendonarm.ident.result import IdentificationResult
+from tendonarm.ident.diagnostics.result import IdentificationResult
+from tendonarm.ident.offline.least_squares import fit_least_squares
+from tendonarm.ident.offline.output_error import fit_output_error
+from tendonarm.ident.recursive.fit import fit_recursive
 from tendonarm.model.params import SystemParams
 from tendonarm.presets import make
 from tendonarm.sim import simulate

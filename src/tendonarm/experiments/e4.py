@@ -23,8 +23,8 @@ from tendonarm.experiments._common import (
     new_figure,
     report_progress,
 )
-from tendonarm.ident.excitation import white_noise
-from tendonarm.ident.whiteness import BartlettResult, bartlett_test
+from tendonarm.ident.signals.excitation import white_noise
+from tendonarm.ident.signals.whiteness import BartlettResult, bartlett_test
 
 __all__ = ["GENERATORS", "E4Result", "run_e4"]
 

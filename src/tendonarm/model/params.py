@@ -515,7 +515,7 @@ class ControllerParams:
         Conditional updating against wind-up (6.12).
     estimator_detect_changes : bool
         Detect an abrupt change of the environment from the estimator's
-        prediction error (the change test of :mod:`tendonarm.ident.changes`, its
+        prediction error (the change test of :mod:`tendonarm.ident.recursive.changes`, its
         default settings) and restart the estimate on each: the covariance
         back to ``estimator_P0``, the state-variable filters from the current
         sample. The alarms are logged as ``rls_updating = 2``. Needs

@@ -128,7 +128,7 @@ def initial_state(
 
 def excitation_signal(p: SystemParams, rng=None) -> np.ndarray:
     """Joint-torque excitation of ``p.reference``: white noise in its window, (n_steps, N) [Nm]."""
-    from tendonarm.ident.excitation import white_noise
+    from tendonarm.ident.signals.excitation import white_noise
 
     ref = p.reference
     n, N = p.n_steps, p.n_joints

@@ -10,8 +10,8 @@ where ``dq_s`` is a zero-phase derivative of the measured angle (a central
 difference of order 16, low-passed without phase lag at four times the motion's
 bandwidth so that encoder quantization does not dominate it). The residual
 ``e = tau - tau_hat`` is then, for a correct model, the force sensor's noise,
-and its whiteness (Bartlett's test, :func:`tendonarm.ident.whiteness.bartlett_test`)
-and its correlation with the motion (:func:`tendonarm.ident.whiteness.residual_analysis`)
+and its whiteness (Bartlett's test, :func:`tendonarm.ident.signals.whiteness.bartlett_test`)
+and its correlation with the motion (:func:`tendonarm.ident.signals.residuals.residual_analysis`)
 are meaningful, and fit percentages of different methods are comparable.
 
 The residual tests cost more than the fit itself (FFTs over the whole log), so a
@@ -29,67 +29,10 @@ from typing import Any
 
 import numpy as np
 
+from tendonarm.ident.numerics import json_number, jsonable
 from tendonarm.io.atomic import atomic_file
 
-__all__ = ["IdentificationResult", "IdentificationTrack", "nrmse_fit"]
-
-
-def nrmse_fit(y: Any, yhat: Any) -> float:
-    """MATLAB-style fit: ``100 (1 - ||y - yhat|| / ||y - mean(y)||)`` [%].
-
-    100 % is a perfect fit, 0 % no better than the mean; it can be negative.
-
-    Parameters
-    ----------
-    y, yhat : array_like, shape (N,)
-
-    Returns
-    -------
-    float
-        NaN if ``yhat`` is not finite or ``y`` is constant.
-    """
-    y = np.asarray(y, dtype=float)
-    yhat = np.asarray(yhat, dtype=float)
-    d = y - y.mean()
-    den = math.sqrt(_sum_of_products(d, d))
-    if den == 0 or not np.all(np.isfinite(yhat)):
-        return math.nan
-    e = y - yhat
-    return 100.0 * (1.0 - math.sqrt(_sum_of_products(e, e)) / den)
-
-
-def _sum_of_products(a: np.ndarray, b: np.ndarray) -> float:
-    """``sum(a * b)`` without BLAS.
-
-    ``np.dot`` of more than ~10^4 doubles wakes OpenBLAS's threads, which then spin
-    for milliseconds and, on a busy machine, take the core the caller needs (a fit
-    measured 87 ms instead of 8 ms that way); einsum's own loop never does.
-    """
-    return float(np.einsum("i,i->", a, b))
-
-
-def _num(x: Any) -> float | None:
-    """JSON-safe float: None for NaN/inf/None."""
-    if x is None:
-        return None
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, bool | str) or obj is None:
-        return obj
-    if isinstance(obj, int | np.integer):
-        return int(obj)
-    if isinstance(obj, float | np.floating):
-        return _num(obj)
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    return str(obj)
+__all__ = ["IdentificationResult", "IdentificationTrack"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -196,7 +139,7 @@ class _OnFirstAccess:
 
 
 def _prediction_of(res: IdentificationResult) -> np.ndarray:
-    """``Ke (angle - q_c) + De rate`` (:meth:`tendonarm.ident.offline._Context.predict`)."""
+    """``Ke (angle - q_c) + De rate`` (:meth:`tendonarm.ident.offline.context.LogContext.predict`)."""
     if res._angle is None or res._rate is None:
         return np.empty(0)
     if not all(math.isfinite(v) for v in (res.Ke, res.De, 0.0 if res.q_c is None else res.q_c)):
@@ -209,7 +152,7 @@ def _prediction_of(res: IdentificationResult) -> np.ndarray:
 
 def _whiteness_of(res: IdentificationResult):
     from tendonarm.errors import TendonarmError
-    from tendonarm.ident.whiteness import bartlett_test
+    from tendonarm.ident.signals.whiteness import bartlett_test
 
     e = res.residual
     if e.size == 0 or not np.all(np.isfinite(e)):
@@ -222,7 +165,7 @@ def _whiteness_of(res: IdentificationResult):
 
 def _residuals_of(res: IdentificationResult):
     from tendonarm.errors import TendonarmError
-    from tendonarm.ident.whiteness import residual_analysis
+    from tendonarm.ident.signals.residuals import residual_analysis
 
     e = res.residual
     if e.size == 0 or not np.all(np.isfinite(e)):
@@ -324,27 +267,27 @@ class IdentificationResult:
         w = None
         if self.whiteness is not None:
             w = {
-                "statistic": _num(self.whiteness.statistic),
-                "bound": _num(self.whiteness.bound),
+                "statistic": json_number(self.whiteness.statistic),
+                "bound": json_number(self.whiteness.bound),
                 "passed": bool(self.whiteness.passed),
-                "p_value": _num(self.whiteness.p_value),
+                "p_value": json_number(self.whiteness.p_value),
             }
         out: dict[str, Any] = {
             "method": self.method,
-            "Ke": _num(self.Ke),
-            "De": _num(self.De),
-            "Ke_std": _num(self.Ke_std),
-            "De_std": _num(self.De_std),
-            "q_c": _num(self.q_c),
-            "q_c_std": _num(self.q_c_std),
-            "fit_percent": _num(self.fit_percent),
+            "Ke": json_number(self.Ke),
+            "De": json_number(self.De),
+            "Ke_std": json_number(self.Ke_std),
+            "De_std": json_number(self.De_std),
+            "q_c": json_number(self.q_c),
+            "q_c_std": json_number(self.q_c_std),
+            "fit_percent": json_number(self.fit_percent),
             "n_samples": int(self.n_samples),
             "whiteness": w,
         }
         if self.residuals is not None:
             out["residuals_white"] = bool(self.residuals.white)
             out["residuals_independent"] = bool(self.residuals.independent)
-        out["details"] = _jsonable(self.details)
+        out["details"] = jsonable(self.details)
         return out
 
     def summary(self) -> str:

@@ -2,7 +2,7 @@
 
 :func:`identify_contact` chains the steps:
 
-1. :func:`~tendonarm.ident.contact.segment_contacts` (``contact="auto"``) finds the
+1. :func:`~tendonarm.ident.segmentation.segment_contacts` (``contact="auto"``) finds the
    contact segments and the force sensor's offset, or takes the whole log
    (``contact="all"``, or a log found to be in contact throughout);
 2. the model, ``"kv"`` (Kelvin-Voigt), ``"hc"`` (Hunt-Crossley) or ``"auto"``:
@@ -13,8 +13,8 @@
 3. the method: off-line (``ls``, ``oe``; for Hunt-Crossley both are its
    non-linear least squares, the force being algebraic in the motion) or
    recursive (``rls``, ``svf-rls``; for Hunt-Crossley the on-line estimators of
-   :mod:`tendonarm.ident.hunt_crossley_online`);
-4. a :class:`~tendonarm.ident.verdict.Verdict`.
+   :mod:`tendonarm.ident.recursive.hunt_crossley_online`);
+4. a :class:`~tendonarm.ident.diagnostics.verdict.Verdict`.
 
 A Kelvin-Voigt log in continuous contact goes through today's estimators
 (:func:`tendonarm.ident.offline.identify`), unchanged and as fast as before, and
@@ -26,217 +26,28 @@ is fitted inside the segments only (:mod:`tendonarm.ident.contact_models`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from tendonarm.errors import TendonarmError
 from tendonarm.ident import offline
-from tendonarm.ident.contact import ContactSegmentation, segment_contacts
-from tendonarm.ident.contact_models import (
-    N_RANGE,
-    ContactData,
-    ContactModelFit,
-    cross_validate,
-    fit_hunt_crossley,
-    fit_kelvin_voigt,
-)
-from tendonarm.ident.result import IdentificationResult, _jsonable, _num, _sum_of_products
-from tendonarm.ident.verdict import GOOD_FIT, MUCH_BETTER, Verdict, angle_quantum, judge
+from tendonarm.ident.contact_models.fitting import ContactData, ContactModelFit
+from tendonarm.ident.contact_models.hunt_crossley import fit_hunt_crossley
+from tendonarm.ident.contact_models.kelvin_voigt import fit_kelvin_voigt
+from tendonarm.ident.contact_models.validation import select_model
+from tendonarm.ident.offline.context import LogContext, smooth_derivative
+from tendonarm.ident.pipeline.contact_result import ContactIdentification
+from tendonarm.ident.pipeline.judgement import contact_verdict, judge_online
+from tendonarm.ident.recursive.fit import fit_recursive
+from tendonarm.ident.segmentation.segments import ContactSegmentation, segment_contacts
 
-__all__ = ["MODELS", "ContactIdentification", "identify_contact", "sensor_filtered"]
+__all__ = ["MODELS", "identify_contact", "sensor_filtered"]
 
 #: Values of ``model=`` (``--model``).
 MODELS = ("kv", "hc", "auto")
 
 _RECURSIVE = ("rls", "svf-rls")
-_NAMES = {"kv": "Kelvin-Voigt", "hc": "Hunt-Crossley"}
-
-
-@dataclass(frozen=True, eq=False)
-class ContactIdentification:
-    """The identification of a contact (module docstring).
-
-    Attributes
-    ----------
-    model : str
-        The model reported, "kv" or "hc".
-    method : str
-    segmentation : ContactSegmentation
-    fit : ContactModelFit or None
-        The in-contact fit of ``model`` (None when today's estimator gave the
-        result and its values are within the bounds).
-    base : IdentificationResult or None
-        Today's Kelvin-Voigt estimator on the whole log (continuous contact).
-    alternative : ContactModelFit or None
-        The other model on the same samples (``model="auto"``, or intermittent contact).
-    selection : dict or None
-        ``model="auto"``: held-out RMS errors, BIC of both, and the reason.
-    online : dict or None
-        Hunt-Crossley on-line estimator summary (recursive methods).
-    changes : list of float or None
-        Detected change times [s] (``detect_changes``).
-    verdict : Verdict
-    source : str
-        Where the reported parameters come from: "base", "fit" or "online".
-    t, q, tau, dq : ndarray, shape (N,)
-        The log on its uniform grid [s, rad, Nm, rad/s] (for the figures).
-    notes : list of str
-    """
-
-    model: str
-    method: str
-    segmentation: ContactSegmentation
-    fit: ContactModelFit | None
-    base: IdentificationResult | None
-    alternative: ContactModelFit | None
-    selection: dict | None
-    online: dict | None
-    changes: list | None
-    verdict: Verdict
-    source: str
-    t: np.ndarray = field(repr=False)
-    q: np.ndarray = field(repr=False)
-    tau: np.ndarray = field(repr=False)
-    dq: np.ndarray = field(repr=False)
-    notes: list = field(default_factory=list)
-    online_run: Any = field(default=None, repr=False)  # CausalHuntCrossley (its track)
-
-    # --- values ----------------------------------------------------------------------
-
-    def parameters(self) -> dict[str, float]:
-        """The model's parameters (Ke, De or k, n, lambda)."""
-        if self.source == "online":
-            return {"k": self.online["k"], "n": self.online["n"], "lambda": self.online["lambda"]}
-        if self.source == "fit":
-            return {k: v for k, v in self.fit.params.items() if k != "torque_offset"}
-        return {"Ke": self.base.Ke, "De": self.base.De}
-
-    @property
-    def q_c(self) -> float | None:
-        """Contact angle [rad] (None: not estimated, q measured from the contact)."""
-        if self.source == "base":
-            return self.base.q_c
-        return self.fit.q_c if (self.fit.n_par > 2 or self.model == "hc") else None
-
-    @property
-    def torque_offset(self) -> float:
-        """The force sensor's no-contact torque [Nm]."""
-        if self.fit is not None and "torque_offset" in self.fit.params:
-            return self.segmentation.torque_offset + self.fit.params["torque_offset"]
-        return self.segmentation.torque_offset
-
-    @property
-    def no_contact(self) -> bool:
-        """True when the log shows no contact at all (its verdict says so)."""
-        return self.verdict.text.startswith("poor: no contact found")
-
-    @property
-    def fit_percent(self) -> float:
-        """In-contact NRMSE fit of the torque [%] of the reported parameters."""
-        if self.source == "online" and "fit_percent" in self.online:
-            return self.online["fit_percent"]
-        return self.fit.fit_percent if self.fit is not None else self.base.fit_percent
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary with the keys of ``tendonarm identify --json``."""
-        out: dict[str, Any] = self.base.to_dict() if self.base is not None else {}
-        out["method"] = self.method
-        out["model"] = self.model
-        for key in ("Ke", "De", "Ke_std", "De_std"):
-            out.pop(key, None)
-        for name, value in self.parameters().items():
-            out[name] = _num(value)
-            std = None
-            if self.source == "fit":
-                std = self.fit.stds.get(name)
-            elif self.source == "base":
-                std = getattr(self.base, f"{name}_std", None)
-            out[f"{name}_std"] = _num(std)
-        out["q_c"] = _num(self.q_c)
-        if self.fit is not None:
-            out["q_c_std"] = _num(self.fit.stds.get("q_c")) if self.q_c is not None else None
-            out["q_c_segments"] = [_num(v) for v in self.fit.q_c_segments]
-            out["correlation"] = {k: _num(v) for k, v in self.fit.correlation.items()}
-            out["bounds_active"] = list(self.fit.bounds_active)
-        out["torque_offset"] = _num(self.torque_offset)
-        seg = self.segmentation
-        out["segments"] = [] if self.no_contact else seg.times(self.t)
-        out["contact_fraction"] = 0.0 if self.no_contact else seg.fraction
-        out["contact"] = {
-            "mode": seg.mode, "continuous": seg.continuous,
-            "threshold_on": _num(seg.threshold_on), "threshold_off": _num(seg.threshold_off),
-            "noise_std": _num(seg.noise_std),
-        }  # fmt: skip
-        out["fit_percent"] = _num(self.fit_percent)
-        out["verdict"] = self.verdict.text
-        if not self.verdict.good:
-            out["verdict_reasons"] = list(self.verdict.reasons)
-        if self.alternative is not None:
-            a = self.alternative
-            out["alternative"] = {"model": a.model, **{k: _num(v) for k, v in a.params.items()},
-                                  "fit_percent": _num(a.fit_percent)}  # fmt: skip
-        if self.selection is not None:
-            out["selection"] = _jsonable(self.selection)
-        if self.online is not None:
-            out["online"] = _jsonable(self.online)
-        if self.changes is not None:
-            out["changes"] = [float(c) for c in self.changes]
-        notes = list(out.get("details", {}).get("notes", [])) if self.base is not None else []
-        out["notes"] = notes + list(self.notes)
-        out.setdefault("details", {})["notes"] = out["notes"]  # where they were before
-        return out
-
-    def summary(self) -> str:
-        """A few human-readable lines."""
-        lines = []
-        if self.source == "base" and self.fit is None:
-            lines = [ln for ln in self.base.summary().splitlines() if not ln.startswith("note")]
-            lines.insert(1, "model       kv (Kelvin-Voigt)")
-        else:
-            lines.append(f"method      {self.method}")
-            lines.append(f"model       {self.model} ({_NAMES[self.model]})")
-            stds = self.fit.stds if self.source == "fit" else {}
-            units = {
-                "Ke": "Nm/rad",
-                "De": "Nm s/rad",
-                "k": "Nm/rad^n",
-                "n": "",
-                "lambda": "Nm s/rad^(n+1)",
-            }
-            for name, v in self.parameters().items():
-                s = stds.get(name)
-                tail = f" +- {s:.3g}" if s is not None and math.isfinite(s) else ""
-                lines.append(f"{name:<11} {v:.6g}{tail} {units[name]}".rstrip())
-            if self.q_c is not None:
-                s = self.fit.stds.get("q_c") if self.fit is not None else None
-                tail = f" +- {s:.3g}" if s is not None and math.isfinite(s) else ""
-                lines.append(f"q_c         {self.q_c:.6g}{tail} rad")
-            lines.append(f"fit         {self.fit_percent:.2f} % (in-contact torque, NRMSE)")
-        seg = self.segmentation
-        if self.no_contact:
-            lines.append("contact     none found")
-        else:
-            lines.append(
-                f"contact     {seg.n_segments} segment(s), {100 * seg.fraction:.1f} % of the time"
-                + ("" if seg.continuous else f", sensor offset {seg.torque_offset:.4g} Nm")
-            )
-        if self.selection is not None:
-            lines.append(f"selection   {self.selection['reason']}")
-        if self.changes is not None:
-            at = ", ".join(f"{c:.3f}" for c in self.changes)
-            lines.append(
-                f"changes     {len(self.changes)} detected" + (f" at {at} s" if at else "")
-            )
-        lines.append(f"verdict     {self.verdict.text}")
-        notes = list(self.base.details.get("notes", [])) if self.base is not None else []
-        for note in notes + list(self.notes):
-            lines.append(f"note        {note}")
-        return "\n".join(lines)
-
-
-# --------------------------------------------------------------------------- pipeline
 
 
 def _contact_data(ctx, seg: ContactSegmentation) -> ContactData:
@@ -256,41 +67,6 @@ def _fit(model: str, data: ContactData, seg: ContactSegmentation, offset: bool,
     return fit_hunt_crossley(data, kv=kv, fit_offset=seg.continuous)
 
 
-def _select(
-    data: ContactData, kv: ContactModelFit, hc: ContactModelFit, hinge: bool
-) -> tuple[str, dict]:
-    cv = {m: cross_validate(data, m, hinge=hinge) for m in ("kv", "hc")}
-    bic = {"kv": kv.bic, "hc": hc.bic}
-    hc_wins = cv["hc"] < cv["kv"] and bic["hc"] < bic["kv"] and not hc.ill_posed
-    if hc.ill_posed:
-        reason = f"kv: the Hunt-Crossley fit is ill-posed ({hc.ill_posed})"
-    elif hc_wins:
-        reason = (
-            f"hc: lower held-out RMS error ({cv['hc']:.4g} vs {cv['kv']:.4g} Nm) and lower "
-            f"BIC ({bic['hc']:.1f} vs {bic['kv']:.1f})"
-        )
-    elif cv["hc"] < cv["kv"]:
-        reason = (
-            f"kv: Hunt-Crossley's held-out error is lower ({cv['hc']:.4g} vs {cv['kv']:.4g} "
-            f"Nm) but its BIC is not ({bic['hc']:.1f} vs {bic['kv']:.1f}): the simpler model"
-        )
-    else:
-        reason = (
-            f"kv: Hunt-Crossley does not predict held-out segments better ({cv['hc']:.4g} vs "
-            f"{cv['kv']:.4g} Nm)"
-        )
-    return ("hc" if hc_wins else "kv"), {"held_out_rms": cv, "bic": bic, "reason": reason}
-
-
-def _penetration_steps(q: np.ndarray) -> tuple[float, float]:
-    """Span of the angle readings in contact (central 90 %) in angle quanta, and the quantum."""
-    quantum = angle_quantum(q)
-    if not math.isfinite(quantum) or quantum <= 0:
-        return math.inf, quantum
-    lo, hi = np.quantile(q, [0.05, 0.95])
-    return float(hi - lo) / quantum, quantum
-
-
 def _check_options(model: str, method: str, detect_changes: bool) -> None:
     """Refuse an unknown model or method, and change detection where it cannot run."""
     if model not in MODELS:
@@ -307,101 +83,9 @@ def _check_options(model: str, method: str, detect_changes: bool) -> None:
         )
 
 
-def _missing_contact_angle(seg, data, chosen: str, offset: bool, fit_percent: float) -> str | None:
-    """Why a continuous Kelvin-Voigt fit with ``q_c = 0`` is poor when ``--offset`` mends it."""
-    if not (seg.continuous and chosen == "kv" and not offset) or fit_percent >= GOOD_FIT:
-        return None
-    Ke, q_c, fit = _straight_law_with_offset(data.q, data.dq, data.y)
-    if not (fit >= GOOD_FIT and Ke > 0):
-        return None
-    return (
-        f"the force does not vanish at q = 0 (with the contact angle estimated: Ke = "
-        f"{Ke:.4g}, q_c = {q_c:.4g} rad, fit {fit:.1f} %)"
-    )
-
-
-def _straight_law_with_offset(q, dq, y) -> tuple[float, float, float]:
-    """``y = Ke (q - q_c) + De dq`` (De >= 0) from its 3 x 3 normal equations: Ke, q_c, fit [%].
-
-    Sums only, no (N, 3) design matrix: it runs on a long log's verdict.
-    """
-    m = y.size
-    s_q, s_dq, s_y = float(np.sum(q)), float(np.sum(dq)), float(np.sum(y))
-    A = np.array([
-        [_sum_of_products(q, q), _sum_of_products(q, dq), s_q],
-        [_sum_of_products(q, dq), _sum_of_products(dq, dq), s_dq],
-        [s_q, s_dq, float(m)],
-    ])  # fmt: skip
-    g = np.array([_sum_of_products(q, y), _sum_of_products(dq, y), s_y])
-    theta = np.linalg.solve(A, g)
-    if theta[1] < 0:  # De at its bound: the 2 x 2 problem in (Ke, c)
-        keep = [0, 2]
-        theta = np.zeros(3)
-        theta[keep] = np.linalg.solve(A[np.ix_(keep, keep)], g[keep])
-    yy = _sum_of_products(y, y)
-    rss = max(yy - 2.0 * theta @ g + theta @ A @ theta, 0.0)
-    var = yy - s_y**2 / m
-    fit = 100.0 * (1.0 - math.sqrt(rss / var)) if var > 0 else math.nan
-    Ke = float(theta[0])
-    return Ke, (-float(theta[2]) / Ke if Ke != 0 else math.nan), fit
-
-
-def _verdict(chosen, seg, data, fit, base, alternative, selection, q_read, offset):
-    """The result's :class:`~tendonarm.ident.verdict.Verdict` (fit, bounds, resolution, rival)."""
-    q_in = q_read[seg.index()]
-    if not seg.continuous:  # over the confirmed part: the onsets' ramps lag the stop's angle
-        q_in = q_in[data.y > seg.threshold_on]
-    steps, quantum = _penetration_steps(q_in)
-    other = None
-    if alternative is not None and selection is None:  # auto already compared, held out
-        other = (alternative.model, alternative.fit_percent, alternative.rms)
-    ref = fit
-    if ref is None:
-        white = base.whiteness  # before the residual is held here (two at once, a long log)
-        e = base.residual
-        rms = float(np.sqrt(np.mean(e**2))) if e.size else math.nan
-        verdict = judge(chosen, base.fit_percent, penetration_steps=steps, quantum=quantum,
-                        other=other, rms=rms, whiteness=white,
-                        compared=selection is not None,
-                        q_c_missing=_missing_contact_angle(
-                            seg, data, chosen, offset, base.fit_percent))  # fmt: skip
-    else:
-        from tendonarm.ident.whiteness import bartlett_test
-
-        e = data.y - ref.yhat
-        try:
-            white = bartlett_test(e) if np.ptp(e) > 0 else None
-        except TendonarmError:
-            white = None
-        binding = list(ref.binding)
-        q_c_missing = _missing_contact_angle(seg, data, chosen, offset, ref.fit_percent)
-        if q_c_missing:  # the bounds bind because q_c = 0 is wrong, not the law
-            binding = []
-        elif (ref.model == "kv" and "Ke" in ref.bounds_active
-              and not any("Ke" in b for b in binding)):  # fmt: skip
-            binding.insert(
-                0, "Ke >= 0: the torque does not rise with the angle (is there contact?)"
-            )
-        no_contact = None
-        if seg.continuous and ref.model == "kv" and "Ke" in ref.bounds_active and not q_c_missing:
-            # no free motion was found, yet the torque does not rise with the angle:
-            # the joint never pressed into anything (the lever's free-motion run)
-            no_contact = (
-                f"the torque does not rise with the angle (it spans {np.ptp(data.y):.3g} Nm "
-                "with no free-motion level to tell contact from)"
-            )
-        verdict = judge(
-            chosen, ref.fit_percent, ill_posed=ref.ill_posed, binding=binding,
-            no_contact=no_contact,
-            penetration_steps=steps, quantum=quantum, other=other, rms=ref.rms, whiteness=white,
-            compared=selection is not None, q_c_missing=q_c_missing,
-        )  # fmt: skip
-    return verdict
-
-
 def _online_hunt_crossley(ctx, seg, online: str, Tf, threshold):
     """The causal on-line Hunt-Crossley estimator over the raw log (nothing from the fit)."""
-    from tendonarm.ident.hunt_crossley_causal import hunt_crossley_causal
+    from tendonarm.ident.recursive.hunt_crossley_causal import hunt_crossley_causal
 
     if seg.continuous:
         raise TendonarmError(
@@ -410,42 +94,6 @@ def _online_hunt_crossley(ctx, seg, online: str, Tf, threshold):
         )
     on = hunt_crossley_causal(ctx.t, ctx.q, ctx.tau, method=online, Tf=Tf, threshold=threshold)
     return on.to_dict(), on
-
-
-def _judge_online(online: dict, data, fit, seg, verdict: Verdict) -> Verdict:
-    """The on-line estimate's own fit of the contacts, against the off-line fit's.
-
-    Its final (k, n, lambda) are held and only each segment's contact angle is fitted
-    (as for a held-out segment): the fit % the on-line parameters can reach at best.
-    A verdict that judged the off-line fit must not vouch for numbers it did not make.
-    """
-    fixed = {"k": online["k"], "n": online["n"], "lambda": online["lambda"],
-             "torque_offset": fit.params.get("torque_offset", 0.0)}  # fmt: skip
-    reason = None
-    if not all(math.isfinite(v) for v in fixed.values()):
-        reason = "the on-line estimate is not finite"
-    else:
-        held = fit_hunt_crossley(data, fixed=fixed, n_range=(-math.inf, math.inf))
-        online["fit_percent"] = held.fit_percent
-        lo, hi = N_RANGE
-        if not lo <= online["n"] <= hi:
-            reason = f"the on-line n = {online['n']:.4g} is outside the sane range [{lo}, {hi}]"
-        elif held.fit_percent < GOOD_FIT or fit.rms < MUCH_BETTER * held.rms:
-            reason = (
-                f"the on-line estimate fits the contacts {held.fit_percent:.1f} % against the "
-                f"off-line fit's {fit.fit_percent:.1f} % (k = {fit.params['k']:.4g}, n = "
-                f"{fit.params['n']:.4g}, lambda = {fit.params['lambda']:.4g}): it has not "
-                f"converged on this log ({online.get('n_contacts', '?')} contacts found, "
-                f"{seg.n_segments} segmented off-line)"
-            )
-    if reason is None:
-        return verdict
-    advice = "use --method ls for the off-line fit, or give the estimator a longer log"
-    return Verdict(
-        f"poor: {reason}",
-        f"{advice} (Hunt-Crossley on-line: {reason})",
-        [reason, *verdict.reasons],
-    )
 
 
 def _kelvin_voigt_continuous(ctx, data, method: str, options: dict, notes: list):
@@ -466,7 +114,7 @@ def _kelvin_voigt_continuous(ctx, data, method: str, options: dict, notes: list)
 def _contact_samples(t, q, tau, resample, contact, contact_threshold, force_filter,
                      surface_known=False):  # fmt: skip
     """The log's context, its raw angle readings, contact segments, contact samples and notes."""
-    ctx = offline._Context(t, q, tau, resample)
+    ctx = LogContext(t, q, tau, resample)
     q_read = ctx.q  # the readings, quantized by the encoder (for the resolution check)
     notes = list(ctx.notes)
     # the contacts are found on the readings; only the fit sees the filtered angle
@@ -474,7 +122,7 @@ def _contact_samples(t, q, tau, resample, contact, contact_threshold, force_filt
                            surface_known=surface_known)  # fmt: skip
     notes += list(seg.notes)
     if force_filter is not None:
-        ctx = offline._Context(ctx.t, sensor_filtered(ctx.q, ctx.T, force_filter), ctx.tau, False)
+        ctx = LogContext(ctx.t, sensor_filtered(ctx.q, ctx.T, force_filter), ctx.tau, False)
         notes.append(
             f"the angle passed through the force sensor's {force_filter:g} Hz first-order "
             "low-pass before the fit (the torque and the model carry the same lag)"
@@ -520,7 +168,7 @@ def identify_contact(
     offset, surface_known : bool
         Estimate q_c in continuous Kelvin-Voigt contact (intermittent contact and Hunt-Crossley
         always do); q is a penetration [m] into a known surface: :func:`_known_surface_rate`.
-    Tf, windup : see :func:`~tendonarm.ident.offline.fit_recursive`.
+    Tf, windup : see :func:`~tendonarm.ident.fit_recursive`.
     svf_cut : float, optional
         SVF bandwidth [rad/s] of today's estimators.
     detect_changes : bool
@@ -550,7 +198,7 @@ def identify_contact(
     if model == "auto":
         kv = fit_kelvin_voigt(data, offset=fit_qc, hinge=not seg.continuous)
         hc = fit_hunt_crossley(data, kv=kv if fit_qc else None, fit_offset=seg.continuous)
-        chosen, selection = _select(data, kv, hc, hinge=not seg.continuous)
+        chosen, selection = select_model(data, kv, hc, hinge=not seg.continuous)
         fit, alternative = (hc, kv) if chosen == "hc" else (kv, hc)
         if chosen == "kv" and seg.continuous:
             fit = None  # today's estimator reports it
@@ -595,9 +243,9 @@ def identify_contact(
         )
     if fit is not None:
         notes.extend(fit.notes)
-    verdict = _verdict(chosen, seg, data, fit, base, alternative, selection, q_read, offset)
+    verdict = contact_verdict(chosen, seg, data, fit, base, alternative, selection, q_read, offset)
     if online_out is not None:
-        verdict = _judge_online(online_out, data, fit, seg, verdict)
+        verdict = judge_online(online_out, data, fit, seg, verdict)
         source = "online"
     elif fit is None or (base is not None and not seg.continuous):
         source = "base"  # today's estimator, or the recursive one over the contacts
@@ -647,7 +295,7 @@ def _recursive_in_contact(ctx, seg, method, Tf, windup, detect_changes, offset=T
     """Today's recursive estimator over the contact samples only (offset-corrected)."""
     idx = seg.index()
     t = ctx.T * np.arange(idx.size) + ctx.t[0]  # contact samples back to back
-    return offline.fit_recursive(
+    return fit_recursive(
         t, ctx.q[idx], ctx.tau[idx] - seg.torque_offset, method, Tf=Tf, offset=offset,
         windup=windup, detect_changes=detect_changes,
     )  # fmt: skip
@@ -668,14 +316,14 @@ def _known_surface_rate(ctx, seg) -> str:
     fit does: four times the motion's 99 % bandwidth (the default) smears an
     impact faster than the motion (E6's approach at 0.75 Hz: 55 % fit), a wide
     one lets the encoders' noise in. The zero-phase low-pass of
-    :func:`~tendonarm.ident.offline._smooth_derivative` is tried from that
+    :func:`~tendonarm.ident.smooth_derivative` is tried from that
     default up to a quarter of the Nyquist frequency in steps of sqrt(2); the
     best in-contact fit is kept in ``ctx``. Returns the note saying so.
     """
     f = f0 = ctx.f99
     best = (-math.inf, f0, ctx.dq_s, ctx.trim)
     while 4.0 * f < 0.25 / ctx.T:
-        ctx.dq_s, ctx.trim = offline._smooth_derivative(ctx.q, ctx.T, f)
+        ctx.dq_s, ctx.trim = smooth_derivative(ctx.q, ctx.T, f)
         score = fit_kelvin_voigt(_contact_data(ctx, seg), offset=False).fit_percent
         if score > best[0]:
             best = (score, f, ctx.dq_s, ctx.trim)

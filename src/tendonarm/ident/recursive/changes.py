@@ -30,7 +30,7 @@ test learns for ``learn`` seconds: the estimator converges in the first half,
 ``s2`` is the mean of ``v`` over the second (the new environment's own noise
 level).
 
-:func:`_change_test_step` is the detector as one scalar step (numba-compilable, no
+:func:`change_test_step` is the detector as one scalar step (numba-compilable, no
 allocation), for the compiled RLS kernels of :mod:`tendonarm.ident.recursive`
 and for a control loop's own estimator; :class:`ChangeDetector` holds its
 settings.
@@ -46,11 +46,11 @@ import numpy as np
 from tendonarm._jit import jit_inline
 from tendonarm.errors import TendonarmError
 
-__all__ = ["ChangeDetector"]
+__all__ = ["ChangeDetector", "change_test_step", "change_test_step_py"]
 
 
 @jit_inline
-def _change_test_step(m, s2, n, hold, e, r, h, a_s, a_l, learn):
+def change_test_step(m, s2, n, hold, e, r, h, a_s, a_l, learn):
     """One step of the change test on the a-priori error ``e``, ``r = gamma^T P(t-1) gamma``.
 
     State ``(m, s2, n, hold)`` (start from zeros) and settings ``(h, a_s, a_l,
@@ -78,7 +78,7 @@ def _change_test_step(m, s2, n, hold, e, r, h, a_s, a_l, learn):
     return False, m, s2, n, hold
 
 
-_change_test_step_py = getattr(_change_test_step, "py_func", _change_test_step)
+change_test_step_py = getattr(change_test_step, "py_func", change_test_step)
 
 
 @dataclass(frozen=True)
@@ -131,7 +131,7 @@ class ChangeDetector:
         Returns
         -------
         ndarray, shape (4,)
-            ``(h, a_s, a_l, learn)`` as :func:`_change_test_step` takes them: the
+            ``(h, a_s, a_l, learn)`` as :func:`change_test_step` takes them: the
             threshold [-], the short window's and the noise estimate's smoothing
             factors per sample [-] and the learning time in samples.
         """

@@ -14,7 +14,7 @@ known contact angle ``q_c`` (``delta = q - q_c``) and a known sensor offset:
   Robotics 21(5), 2005): stage 1 is an RLS on ``[k, lambda]`` with
   ``gamma = delta^n_hat [1, dq]`` (the current exponent estimate), stage 2 an
   RLS on n from ``ln F - ln(k_hat + lambda_hat dq) = n ln delta``; each feeds
-  the other. Stage 1 is :func:`~tendonarm.ident.recursive._rls2_step`.
+  the other. Stage 1 is :func:`~tendonarm.ident.recursive.rls_kernels.rls2_step`.
 
 Samples with ``F`` or ``delta`` below a floor are skipped (their logarithms are
 dominated by noise). The kernels are plain numeric Python compiled with numba.
@@ -30,9 +30,10 @@ import numpy as np
 
 from tendonarm._jit import jit, jit_inline
 from tendonarm.errors import NumericalError, TendonarmError
-from tendonarm.ident.recursive import RecursiveLeastSquares, _rls2_step, forgetting_factor
+from tendonarm.ident.recursive.rls import RecursiveLeastSquares, forgetting_factor
+from tendonarm.ident.recursive.rls_kernels import rls2_step
 
-__all__ = ["ONLINE_METHODS", "OnlineHuntCrossley", "hunt_crossley_online"]
+__all__ = ["ONLINE_METHODS", "OnlineHuntCrossley", "hunt_crossley_online", "two_stage_step"]
 
 #: Names of the on-line Hunt-Crossley estimators.
 ONLINE_METHODS = ("single-stage", "two-stage")
@@ -71,14 +72,14 @@ class OnlineHuntCrossley:
 
 
 @jit_inline
-def _two_stage_step(a0, a1, p00, p01, p11, n_hat, pn, ln_d, dq, F, beta):
+def two_stage_step(a0, a1, p00, p01, p11, n_hat, pn, ln_d, dq, F, beta):
     """One sample of Diolaiti's two-stage RLS, in scalars; ``ln_d = ln delta``.
 
     Returns the new ``(k, lambda, p00, p01, p11, n, p_n)``.
     """
     dn = math.exp(n_hat * ln_d)
     # stage 1: F = k delta^n + lambda delta^n dq with n = n_hat
-    _, _, a0, a1, p00, p01, p11 = _rls2_step(
+    _, _, a0, a1, p00, p01, p11 = rls2_step(
         a0, a1, p00, p01, p11, dn, dn * dq, F, beta, 0, 0.0, 1e300
     )
     # stage 2: ln F - ln(k + lambda dq) = n ln delta
@@ -106,7 +107,7 @@ def _two_stage_kernel(delta, dq, F, beta, n0, k0, lam0, p_kl, p_n, out):
     n_hat = n0
     pn = p_n
     for i in range(F.shape[0]):
-        a0, a1, p00, p01, p11, n_hat, pn = _two_stage_step(
+        a0, a1, p00, p01, p11, n_hat, pn = two_stage_step(
             a0, a1, p00, p01, p11, n_hat, pn, math.log(delta[i]), dq[i], F[i], beta
         )
         out[i, 0] = a0

@@ -54,30 +54,29 @@ processes arrays in a compiled kernel (the same source runs uncompiled under
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from tendonarm._jit import jit, jit_inline
 from tendonarm.errors import NumericalError, TendonarmError
-from tendonarm.ident.changes import ChangeDetector, _change_test_step, _change_test_step_py
+from tendonarm.ident.recursive.changes import ChangeDetector, change_test_step_py
+from tendonarm.ident.recursive.rls_kernels import (
+    STATUS_CHANGED,
+    STATUS_NOT_PD,
+    STATUS_OK,
+    STOP_AT_CHANGE,
+    is_spd,
+    no_detection,
+    rls2_kernel,
+    rls2_step,
+    rls_kernel,
+)
+from tendonarm.ident.recursive.track import RLSTrack
 
-__all__ = ["WINDUP_SCHEMES", "RLSTrack", "RecursiveLeastSquares", "forgetting_factor"]
+__all__ = ["WINDUP_SCHEMES", "RecursiveLeastSquares", "forgetting_factor"]
 
 #: Names accepted by ``windup=``, in the order of the kernel's mode codes 0..3.
 WINDUP_SCHEMES = ("none", "conditional", "directional", "bounded")
-
-_OK, _NOT_PD, _NOT_FINITE, _CHANGED = 0, 1, 2, 3
-
-
-def _no_detection(n: int):
-    """The kernels' change-detection arguments (det, dstate, P_reset, c_out) switched off."""
-    return np.zeros(5), np.zeros(4), np.zeros((n, n)), np.zeros(0, dtype=np.bool_)
-
-
-#: det[4] of the kernels: 1 stops the run after the row of an alarm (status _CHANGED).
-_STOP_AT_CHANGE = 4
 
 
 def forgetting_factor(Tf: float, T: float) -> float:
@@ -109,412 +108,8 @@ def forgetting_factor(Tf: float, T: float) -> float:
     return math.exp(-T / Tf)
 
 
-# --------------------------------------------------------------------------- kernel
-
-
-@jit
-def _joseph(P, v, g, c, bc, A, M):
-    """P <- A P A^T + bc v v^T with A = I - c v g^T, then symmetrized (in place)."""
-    n = P.shape[0]
-    for i in range(n):
-        for j in range(n):
-            A[i, j] = -c * v[i] * g[j]
-        A[i, i] += 1.0
-    for i in range(n):
-        for j in range(n):
-            s = 0.0
-            for l in range(n):
-                s += A[i, l] * P[l, j]
-            M[i, j] = s
-    for i in range(n):
-        for j in range(n):
-            s = 0.0
-            for l in range(n):
-                s += M[i, l] * A[j, l]
-            s += bc * v[i] * v[j]
-            P[i, j] = s
-    for i in range(n):
-        for j in range(i + 1, n):
-            s = 0.5 * (P[i, j] + P[j, i])
-            P[i, j] = s
-            P[j, i] = s
-
-
-@jit
-def _is_spd(P, L):
-    """Cholesky test of positive definiteness (L is scratch); False on NaN too."""
-    n = P.shape[0]
-    for j in range(n):
-        s = P[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        if not s > 0.0:
-            return False
-        d = math.sqrt(s)
-        L[j, j] = d
-        for i in range(j + 1, n):
-            s = P[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / d
-    return True
-
-
-@jit
-def _rls_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out, pd_out,
-                tr_out, e_out, u_out, det, dstate, P_reset, c_out):  # fmt: skip
-    """RLS over the rows of G (n_samples, n); alpha (n,) and P (n, n) updated in place.
-
-    With ``det[0] > 0`` the change detector :func:`~tendonarm.ident.changes._change_test_step`
-    (settings ``det``, state ``dstate`` updated in place) runs on every a-priori
-    error; on an alarm P becomes ``P_reset`` before the update and ``c_out[k]`` is set.
-
-    Returns (status, row, skipped, max_trace, n_updates): status 0 ok, 1 lost positive
-    definiteness at ``row``, 2 non-finite values at ``row``.
-    """
-    N = G.shape[0]
-    n = G.shape[1]
-    g = np.empty(n)
-    v = np.empty(n)
-    A = np.empty((n, n))
-    M = np.empty((n, n))
-    L = np.zeros((n, n))
-    skipped = 0
-    n_upd = 0
-    tr = 0.0
-    for i in range(n):
-        tr += P[i, i]
-    max_tr = tr
-    for k in range(N):
-        for i in range(n):
-            g[i] = G[k, i]
-        e = y[k]  # (6.4) a-priori prediction error
-        for i in range(n):
-            e -= g[i] * alpha[i]
-        r = 0.0  # r = gamma^T P(t-1) gamma, v = P(t-1) gamma
-        for i in range(n):
-            s = 0.0
-            for j in range(n):
-                s += P[i, j] * g[j]
-            v[i] = s
-            r += g[i] * s
-        if det[0] > 0.0:
-            alarm, dstate[0], dstate[1], dstate[2], dstate[3] = _change_test_step(
-                dstate[0], dstate[1], dstate[2], dstate[3], e, r, det[0], det[1], det[2],
-                det[3],
-            )  # fmt: skip
-            c_out[k] = alarm
-            if alarm:  # a change: start afresh from the reset covariance
-                r = 0.0
-                for i in range(n):
-                    s = 0.0
-                    for j in range(n):
-                        P[i, j] = P_reset[i, j]
-                        s += P_reset[i, j] * g[j]
-                    v[i] = s
-                    r += g[i] * s
-        updated = True
-        if mode == 1 and not r > threshold:  # (6.12) conditional updating
-            updated = False
-        elif mode == 2:  # directional forgetting
-            if r > 0.0:
-                ed = beta - (1.0 - beta) / r
-                c = ed / (beta * (1.0 + r))
-                for i in range(n):
-                    alpha[i] += v[i] * e / (1.0 + r)
-                if c >= 0.0:  # a downdate: Joseph-stabilized
-                    _joseph(P, v, g, c, c * (1.0 - c * r), A, M)
-                else:  # forgetting exceeds the new information: add c |v v^T|
-                    for i in range(n):
-                        for j in range(n):
-                            P[i, j] -= c * v[i] * v[j]
-            else:
-                updated = False
-        else:
-            b = beta
-            if mode == 3 and tr / beta > trace_max:  # bounded: suspend forgetting
-                b = 1.0
-            c = 1.0 / (b + r)  # k(t) = P(t-1) gamma / (beta + r)   (6.2)
-            for i in range(n):
-                alpha[i] += c * v[i] * e  # (6.1)
-            # (6.3) with k(t) (erratum of 5.4), Joseph form: (A P A^T + beta k k^T) / beta
-            _joseph(P, v, g, c, c * b * c, A, M)
-            if b != 1.0:
-                for i in range(n):
-                    for j in range(n):
-                        P[i, j] /= b
-        if updated:
-            n_upd += 1
-        else:
-            skipped += 1
-        tr = 0.0
-        ok = True
-        for i in range(n):
-            tr += P[i, i]
-            if not (math.isfinite(alpha[i]) and math.isfinite(P[i, i])):
-                ok = False
-        if not (ok and math.isfinite(tr)):
-            return _NOT_FINITE, k, skipped, max_tr, n_upd
-        if updated and not _is_spd(P, L):
-            return _NOT_PD, k, skipped, max_tr, n_upd
-        if tr > max_tr:
-            max_tr = tr
-        if record:
-            for i in range(n):
-                a_out[k, i] = alpha[i]
-                pd_out[k, i] = P[i, i]
-            tr_out[k] = tr
-            e_out[k] = e
-            u_out[k] = updated
-        if det[0] > 0.0 and det[4] > 0.0 and c_out[k]:
-            return _CHANGED, k, skipped, max_tr, n_upd
-    return _OK, -1, skipped, max_tr, n_upd
-
-
-@jit_inline
-def _rls2_step(a0, a1, p00, p01, p11, g0, g1, y, beta, mode, threshold, trace_max):
-    """One two-parameter RLS step in scalars (P = [[p00, p01], [p01, p11]]).
-
-    The single source of the n = 2 arithmetic: :func:`_rls2_kernel` inlines
-    it, :meth:`RecursiveLeastSquares.update` runs it as plain Python.
-
-    Returns ``(e, updated, a0, a1, q00, q01, q11)``: the a-priori error, whether
-    the estimate was updated (False: skipped by the anti-wind-up scheme,
-    values unchanged) and the new estimate and covariance, not yet checked.
-    """
-    e = y - (g0 * a0 + g1 * a1)  # (6.4)
-    v0 = p00 * g0 + p01 * g1  # P(t-1) gamma
-    v1 = p01 * g0 + p11 * g1
-    r = g0 * v0 + g1 * v1  # gamma^T P(t-1) gamma
-    updated = True
-    joseph = True
-    c = 0.0
-    bc = 0.0
-    b = 1.0
-    q00 = p00
-    q01 = p01
-    q11 = p11
-    if mode == 1 and not r > threshold:  # (6.12) conditional updating
-        updated = False
-        joseph = False
-    elif mode == 2:  # directional forgetting
-        if r > 0.0:
-            ed = beta - (1.0 - beta) / r
-            c = ed / (beta * (1.0 + r))
-            a0 += v0 * e / (1.0 + r)
-            a1 += v1 * e / (1.0 + r)
-            if c >= 0.0:
-                bc = c * (1.0 - c * r)
-            else:
-                q00 = p00 - c * v0 * v0
-                q01 = p01 - c * v0 * v1
-                q11 = p11 - c * v1 * v1
-                joseph = False
-        else:
-            updated = False
-            joseph = False
-    else:
-        b = beta
-        if mode == 3 and (p00 + p11) / beta > trace_max:  # bounded: suspend forgetting
-            b = 1.0
-        c = 1.0 / (b + r)  # (6.2)
-        a0 += c * v0 * e  # (6.1)
-        a1 += c * v1 * e
-        bc = c * b * c
-    if joseph:
-        # (6.3) with k(t) (erratum of 5.4) in Joseph form: (A P A^T + beta k k^T) / beta
-        A00 = 1.0 - c * v0 * g0
-        A01 = -c * v0 * g1
-        A10 = -c * v1 * g0
-        A11 = 1.0 - c * v1 * g1
-        M00 = A00 * p00 + A01 * p01
-        M01 = A00 * p01 + A01 * p11
-        M10 = A10 * p00 + A11 * p01
-        M11 = A10 * p01 + A11 * p11
-        q00 = M00 * A00 + M01 * A01 + bc * v0 * v0
-        q01 = 0.5 * (
-            (M00 * A10 + M01 * A11 + bc * v0 * v1) + (M10 * A00 + M11 * A01 + bc * v1 * v0)
-        )
-        q11 = M10 * A10 + M11 * A11 + bc * v1 * v1
-        if b != 1.0:
-            q00 /= b
-            q01 /= b
-            q11 /= b
-    return e, updated, a0, a1, q00, q01, q11
-
-
 # the step as plain Python for update(): a compiled call from Python costs more than it
-_rls2_step_py = getattr(_rls2_step, "py_func", _rls2_step)
-
-
-@jit
-def _rls2_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out, pd_out,
-                 tr_out, e_out, u_out, det, dstate, P_reset, c_out):  # fmt: skip
-    """:func:`_rls_kernel` for two parameters, in scalars (:func:`_rls2_step`).
-
-    Positive definiteness by the leading minors;
-    five times faster than the general kernel, whose loops over n and
-    Cholesky test dominate at n = 2.
-    """
-    N = G.shape[0]
-    a0 = alpha[0]
-    a1 = alpha[1]
-    p00 = P[0, 0]
-    p01 = 0.5 * (P[0, 1] + P[1, 0])
-    p11 = P[1, 1]
-    skipped = 0
-    n_upd = 0
-    max_tr = p00 + p11
-    for k in range(N):
-        if det[0] > 0.0:
-            g0 = G[k, 0]
-            g1 = G[k, 1]
-            r = g0 * (p00 * g0 + p01 * g1) + g1 * (p01 * g0 + p11 * g1)
-            alarm, dstate[0], dstate[1], dstate[2], dstate[3] = _change_test_step(
-                dstate[0], dstate[1], dstate[2], dstate[3], y[k] - (g0 * a0 + g1 * a1), r,
-                det[0], det[1], det[2], det[3],
-            )  # fmt: skip
-            c_out[k] = alarm
-            if alarm:  # a change: start afresh from the reset covariance
-                p00 = P_reset[0, 0]
-                p01 = P_reset[0, 1]
-                p11 = P_reset[1, 1]
-        e, updated, a0, a1, q00, q01, q11 = _rls2_step(
-            a0, a1, p00, p01, p11, G[k, 0], G[k, 1], y[k], beta, mode, threshold, trace_max
-        )
-        tr = q00 + q11
-        if not (math.isfinite(a0) and math.isfinite(a1) and math.isfinite(q00)
-                and math.isfinite(q11) and math.isfinite(tr)):  # fmt: skip
-            return _NOT_FINITE, k, skipped, max_tr, n_upd
-        if updated and not (q00 > 0.0 and q00 * q11 - q01 * q01 > 0.0):
-            return _NOT_PD, k, skipped, max_tr, n_upd
-        if updated:
-            n_upd += 1
-        else:
-            skipped += 1
-        p00 = q00
-        p01 = q01
-        p11 = q11
-        alpha[0] = a0
-        alpha[1] = a1
-        P[0, 0] = p00
-        P[0, 1] = p01
-        P[1, 0] = p01
-        P[1, 1] = p11
-        if tr > max_tr:
-            max_tr = tr
-        if record:
-            a_out[k, 0] = a0
-            a_out[k, 1] = a1
-            pd_out[k, 0] = p00
-            pd_out[k, 1] = p11
-            tr_out[k] = tr
-            e_out[k] = e
-            u_out[k] = updated
-        if det[0] > 0.0 and det[4] > 0.0 and c_out[k]:
-            return _CHANGED, k, skipped, max_tr, n_upd
-    return _OK, -1, skipped, max_tr, n_upd
-
-
-# --------------------------------------------------------------------------- results
-
-
-@dataclass(frozen=True, eq=False)
-class RLSTrack:
-    """What :meth:`RecursiveLeastSquares.run` recorded.
-
-    Attributes
-    ----------
-    alpha : ndarray, shape (n_samples, n)
-        Estimate after each sample (empty with ``record=False``).
-    P_diag : ndarray, shape (n_samples, n)
-        Diagonal of P after each sample.
-    P_trace : ndarray, shape (n_samples,)
-        Trace of P after each sample.
-    eps : ndarray, shape (n_samples,)
-        A-priori prediction errors (6.4).
-    updated : ndarray of bool, shape (n_samples,)
-        False where the step was skipped (conditional updating, or no excitation
-        with directional forgetting).
-    skipped : int
-        Number of skipped steps.
-    max_trace : float
-        Largest trace of P over the run (initial P included).
-    alpha_final : ndarray, shape (n,)
-    P_final : ndarray, shape (n, n)
-    n_updates : int
-        Number of steps in which alpha and P were updated.
-    changes : ndarray of int
-        Rows at which the change detector raised an alarm and reset P (empty
-        without a detector).
-    """
-
-    alpha: np.ndarray
-    P_diag: np.ndarray
-    P_trace: np.ndarray
-    eps: np.ndarray
-    updated: np.ndarray
-    skipped: int
-    max_trace: float
-    alpha_final: np.ndarray
-    P_final: np.ndarray
-    n_updates: int
-    changes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-
-    def to_dict(self) -> dict[str, Any]:
-        """Summary (no per-sample arrays) as a JSON-ready dict."""
-        return {
-            "n_samples": int(self.P_trace.shape[0]),
-            "skipped": int(self.skipped),
-            "n_updates": int(self.n_updates),
-            "max_trace": float(self.max_trace),
-            "alpha_final": [float(a) for a in self.alpha_final],
-            "P_final": self.P_final.tolist(),
-            "changes": [int(k) for k in self.changes],
-        }
-
-    def plot(self, ax: Any = None, *, T: float | None = None):
-        """Parameter estimates and the trace of P against time.
-
-        Parameters
-        ----------
-        ax : matplotlib Axes, optional
-            Draw only the estimates on it; default: a new Figure with two panels.
-        T : float, optional
-            Sample time [s] for a time axis; default: sample numbers.
-
-        Returns
-        -------
-        matplotlib.figure.Figure
-        """
-        from matplotlib.figure import Figure
-
-        if ax is None:
-            fig = Figure(figsize=(7, 5), layout="constrained")
-            ax1, ax2 = fig.subplots(2, 1, sharex=True)
-        else:
-            ax1 = ax
-            fig = ax.figure
-            ax2 = None
-        k = np.arange(self.alpha.shape[0])
-        x = k if T is None else k * T
-        xlabel = "sample [-]" if T is None else "time [s]"
-        for i in range(self.alpha.shape[1]):
-            ax1.plot(x, self.alpha[:, i], label=f"alpha[{i}]")
-        ax1.set_ylabel("estimate [units of alpha]")
-        ax1.legend(loc="best")
-        ax1.grid(True, alpha=0.3)
-        ax1.set_xlabel(xlabel)
-        if ax2 is not None:
-            ax2.semilogy(x, self.P_trace, color="k", label="trace P")
-            ax2.set_xlabel(xlabel)
-            ax2.set_ylabel("trace P [units of alpha^2]")
-            ax2.legend(loc="best")
-            ax2.grid(True, alpha=0.3)
-        return fig
-
-
-# --------------------------------------------------------------------------- estimator
+_rls2_step_py = getattr(rls2_step, "py_func", rls2_step)
 
 
 class RecursiveLeastSquares:
@@ -542,7 +137,7 @@ class RecursiveLeastSquares:
         Trace bound of ``windup="bounded"`` (default: trace of P0).
     detector : ChangeDetector, optional
         Detect abrupt changes from the prediction error
-        (:mod:`tendonarm.ident.changes`) and reset P to ``detector.reset * P0`` on
+        (:mod:`tendonarm.ident.recursive.changes`) and reset P to ``detector.reset * P0`` on
         each; needs ``T``. The rows of the alarms are in :attr:`changes`.
     P_reset : array_like, shape (n, n), optional
         The covariance after a change instead (covariance inflation).
@@ -600,7 +195,7 @@ class RecursiveLeastSquares:
             P = np.array(P, dtype=np.float64)
             if not np.allclose(P, P.T, rtol=1e-12, atol=0.0):
                 raise TendonarmError("P0 must be symmetric")
-            if not _is_spd(P, np.zeros((n, n))):
+            if not is_spd(P, np.zeros((n, n))):
                 raise TendonarmError("P0 must be positive definite")
         a = np.zeros(n) if alpha0 is None else np.array(alpha0, dtype=np.float64).ravel()
         if a.shape != (n,) or not np.all(np.isfinite(a)):
@@ -629,10 +224,10 @@ class RecursiveLeastSquares:
                 self._P_reset = detector.reset * P.copy()
             else:
                 self._P_reset = np.array(P_reset, dtype=np.float64)
-                if self._P_reset.shape != (n, n) or not _is_spd(self._P_reset, np.zeros((n, n))):
+                if self._P_reset.shape != (n, n) or not is_spd(self._P_reset, np.zeros((n, n))):
                     raise TendonarmError(f"P_reset must be a ({n}, {n}) positive definite matrix")
         else:
-            self._det, _, self._P_reset, _ = _no_detection(n)
+            self._det, _, self._P_reset, _ = no_detection(n)
         self.detector = detector
         self._det_on = detector is not None
         self._dstate = np.zeros(4)
@@ -719,7 +314,7 @@ class RecursiveLeastSquares:
         g0, g1 = float(gamma[0]), float(gamma[1])
         st = self._dstate
         r = g0 * (p00 * g0 + p01 * g1) + g1 * (p01 * g0 + p11 * g1)
-        alarm, st[0], st[1], st[2], st[3] = _change_test_step_py(
+        alarm, st[0], st[1], st[2], st[3] = change_test_step_py(
             st[0], st[1], st[2], st[3], float(y) - (g0 * a0 + g1 * a1), r, *self._det[:4]
         )
         if alarm:
@@ -772,13 +367,13 @@ class RecursiveLeastSquares:
         c_out = np.zeros(N if self.detector is not None else 0, dtype=np.bool_)
         dstate = self._dstate.copy()
         det = self._det.copy()
-        det[_STOP_AT_CHANGE] = 1.0 if stop_at_change else 0.0
-        kernel = _rls2_kernel if n == 2 else _rls_kernel
+        det[STOP_AT_CHANGE] = 1.0 if stop_at_change else 0.0
+        kernel = rls2_kernel if n == 2 else rls_kernel
         status, row, skipped, max_tr, n_upd = kernel(
             G, y, alpha, P, self.beta, self._mode, self.threshold, self.P_max, record,
             a_out, pd_out, tr_out, e_out, u_out, det, dstate, self._P_reset, c_out,
         )  # fmt: skip
-        if status == _CHANGED:  # stopped after the row of an alarm
+        if status == STATUS_CHANGED:  # stopped after the row of an alarm
             N = row + 1
             a_out, pd_out, tr_out, u_out, c_out = (
                 a_out[:N],
@@ -788,13 +383,13 @@ class RecursiveLeastSquares:
                 c_out[:N],
             )
             e_out = e_out[:N] if record else e_out
-        elif status != _OK:
+        elif status != STATUS_OK:
             when = ""
             t_bad = None
             if times is not None:
                 t_bad = float(times[row])
                 when = f" (t = {t_bad:.6g} s)"
-            what = "lost positive definiteness" if status == _NOT_PD else "became non-finite"
+            what = "lost positive definiteness" if status == STATUS_NOT_PD else "became non-finite"
             raise NumericalError(
                 f"RLS covariance {what} at sample {self._k + row}{when}; the regressors do "
                 "not excite all parameters and P wound up (use windup='conditional', "
@@ -839,7 +434,7 @@ class RecursiveLeastSquares:
         stop_at_change : bool
             Stop after the row at which the change detector raises an alarm (the
             track then has fewer rows than Gamma), e.g. to restart the regressors'
-            filters on the new environment (:func:`~tendonarm.ident.offline.fit_recursive`).
+            filters on the new environment (:func:`~tendonarm.ident.recursive.fit_recursive`).
 
         Returns
         -------

@@ -61,21 +61,21 @@ import numpy as np
 
 from tendonarm._jit import jit
 from tendonarm.errors import TendonarmError
+from tendonarm.ident.segmentation.thresholds import (
+    CONSISTENT_SHARE,
+    FREE_ANGLE_SHARE,
+    FREE_QUANTILES,
+    FREE_SLOPE_RATIO,
+    OFF_SHARE,
+    ON_MIN_SHARE,
+    ON_SIGMAS,
+    ONE_WAY_SHARE,
+)
 
 __all__ = ["CONTACT_MODES", "ContactSegmentation", "segment_contacts"]
 
 #: Values of ``contact=`` (``--contact``).
 CONTACT_MODES = ("auto", "all")
-
-#: shares of the lowest torques tried, in turn, as the candidate free-motion set
-_FREE_QUANTILES = (0.10, 0.05, 0.025)
-_FREE_SLOPE_RATIO = 0.3  # free: torque slope against the angle below this share of contact's
-_FREE_ANGLE_SHARE = 0.10  # free: the set spans at least this share of the angle range
-_ON_SIGMAS = 6.0  # default threshold_on, in noise standard deviations
-_ON_MIN_SHARE = 0.03  # ... at least this share of the 99th percentile of the torque
-_OFF_SHARE = 0.15  # threshold_off = this share of threshold_on
-_CONSISTENT_SHARE = 0.7  # free samples below the median angle in contact, at least
-_ONE_WAY_SHARE = 0.75  # free motion: |mean direction of motion| below this
 
 
 @dataclass(frozen=True, eq=False)
@@ -198,7 +198,7 @@ def _free_motion(q: np.ndarray, tau: np.ndarray) -> tuple[float | None, np.ndarr
     hi = tau >= np.quantile(tau, 0.5)
     s_hi = _slope(q[hi], tau[hi])
     first_why = ""
-    for share in _FREE_QUANTILES:
+    for share in FREE_QUANTILES:
         lo = tau <= np.quantile(tau, share)
         why = _not_free(q, tau, lo, span, s_hi)
         if not why:
@@ -214,13 +214,13 @@ def _not_free(q: np.ndarray, tau: np.ndarray, lo: np.ndarray, span: float, s_hi:
     the angle over the upper half of the torques.
     """
     share = _spread(q[lo]) / span if span > 0 else 0.0
-    if share < _FREE_ANGLE_SHARE:
+    if share < FREE_ANGLE_SHARE:
         return (
             f"the lowest torques occur over {100 * share:.0f} % of the angle range only "
             "(no free motion)"
         )
     ratio = _slope(q[lo], tau[lo]) / s_hi if s_hi != 0 else math.inf
-    if not abs(ratio) < _FREE_SLOPE_RATIO:
+    if not abs(ratio) < FREE_SLOPE_RATIO:
         return f"even the lowest torques follow the angle (slope {ratio:.2f} of the contact's)"
     return ""
 
@@ -259,14 +259,14 @@ def _check_mode_and_threshold(mode: str, threshold: float | None) -> None:
 def _not_separated_by_the_angle(q, in_contact, direction) -> str | None:
     """Why the torque's contacts are not contacts by the angle (or None when they are)."""
     below = float(np.mean(q[~in_contact] < np.median(q[in_contact])))
-    if below < _CONSISTENT_SHARE:
+    if below < CONSISTENT_SHARE:
         return (
             f"only {100 * below:.0f} % of the low-torque samples lie at smaller angles than "
             "the median angle in contact, so the torque does not separate into contact and "
             "free motion by the angle"
         )
     way = abs(float(np.mean(direction[~in_contact])))
-    if way > _ONE_WAY_SHARE:
+    if way > ONE_WAY_SHARE:
         return (
             f"the joint moves one way in {100 * way:.0f} % of the low-torque samples; free "
             "motion goes both ways, a torque that follows the direction of motion is "
@@ -352,8 +352,8 @@ def segment_contacts(
     for it in range(6):
         x = tau - offset
         p99 = float(np.quantile(x, 0.99))
-        on = threshold if threshold is not None else max(_ON_SIGMAS * sigma, _ON_MIN_SHARE * p99)
-        off = _OFF_SHARE * on
+        on = threshold if threshold is not None else max(ON_SIGMAS * sigma, ON_MIN_SHARE * p99)
+        off = OFF_SHARE * on
         _hysteresis(x, on, off, raw)
         found = [(a, b) for a, b in _runs(raw) if b - a >= n_min]
         if not found and it > 0:  # re-estimated from the samples outside contact
@@ -396,7 +396,7 @@ def segment_contacts(
 
 def _unsettled(x: np.ndarray, sigma: float, on: float) -> list[str]:
     """A note when the default threshold would still move by over 5 % in another round."""
-    nxt = max(_ON_SIGMAS * sigma, _ON_MIN_SHARE * float(np.quantile(x, 0.99)))
+    nxt = max(ON_SIGMAS * sigma, ON_MIN_SHARE * float(np.quantile(x, 0.99)))
     if abs(nxt / on - 1.0) <= 0.05:
         return []
     return [

@@ -17,92 +17,31 @@ from typing import Any
 import numpy as np
 
 from tendonarm.errors import TendonarmError
-from tendonarm.ident.result import _sum_of_products
+from tendonarm.ident.numerics import sum_of_products
+from tendonarm.ident.signals.correlation import (
+    acf,
+    as_signal,
+    centered,
+    check_lag,
+    fig_ax,
+    scipy_stats,
+    tolist,
+)
 
 __all__ = [
     "BartlettResult",
-    "CorrelationResult",
     "LjungBoxResult",
-    "ResidualAnalysis",
-    "autocorrelation",
+    "bartlett_of",
     "bartlett_test",
-    "cross_correlation",
     "ljung_box",
+    "ljung_box_of",
     "plot_bartlett_comparison",
-    "residual_analysis",
 ]
 
-#: Shortest signal the tests accept [samples]; below this m < 3 Fourier frequencies.
-MIN_SAMPLES = 8
 
 # Share of the signal's energy that must lie at Fourier frequencies 1..m (not only at
 # 0 and the Nyquist frequency) for the cumulative periodogram to mean anything.
 _MIN_IN_BAND_ENERGY = 1e-12
-
-
-def _as_signal(x: Any, name: str = "x") -> np.ndarray:
-    """Return ``x`` as a finite 1-D float array, or raise TendonarmError.
-
-    Accepts shape (n,) or the time-major single channel (n, 1).
-    """
-    a = np.asarray(x, dtype=float)
-    if a.ndim == 2 and a.shape[1] == 1:
-        a = a[:, 0]
-    if a.ndim != 1:
-        raise TendonarmError(
-            f"{name} must be one signal of shape (n,) or (n, 1), got shape {a.shape}"
-        )
-    if a.size < MIN_SAMPLES:
-        raise TendonarmError(f"{name} needs at least {MIN_SAMPLES} samples, got {a.size}")
-    if not np.all(np.isfinite(a)):
-        raise TendonarmError(f"{name} contains NaN or infinite values")
-    if np.all(a == a[0]):
-        raise TendonarmError(f"no excitation: the signal is constant ({name} = {a[0]:g})")
-    return a
-
-
-def _stats():
-    """``scipy.stats``, imported on first use (0.2 s that ``import tendonarm.ident`` saves)."""
-    from scipy import stats
-
-    return stats
-
-
-def _centered(a: np.ndarray, overwrite: bool = False) -> np.ndarray:
-    """Scale to max |a| = 1, then remove the mean (scale first: no overflow near 1e308).
-
-    ``overwrite``: in a itself (the same numbers, no copy).
-    """
-    s = max(a.max(), -a.min())  # max |a|, without an |a| array
-    if overwrite:
-        a /= s
-        b = a
-    else:
-        b = a / s
-    b -= np.mean(b)
-    return b
-
-
-def _fig_ax(ax: Any):
-    """Return (figure, axes): a new pyplot-free Figure when ``ax`` is None."""
-    if ax is None:
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=(6.4, 4.4), layout="constrained")
-        ax = fig.add_subplot()
-        return fig, ax
-    return ax.figure, ax
-
-
-def _tolist(v: Any) -> Any:
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if isinstance(v, np.generic):
-        return v.item()
-    return v
-
-
-# --------------------------------------------------------------------------- Bartlett
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,9 +94,9 @@ class BartlettResult:
             "alpha": float(self.alpha),
             "n_samples": int(self.n_samples),
             "n_frequencies": int(self.n_frequencies),
-            "frequencies": _tolist(self.frequencies),
-            "cumulative": _tolist(self.cumulative),
-            "expected": _tolist(self.expected),
+            "frequencies": tolist(self.frequencies),
+            "cumulative": tolist(self.cumulative),
+            "expected": tolist(self.expected),
         }
 
     def plot(self, ax: Any = None, *, angular: bool = False, label: str | None = None):
@@ -177,7 +116,7 @@ class BartlettResult:
         -------
         matplotlib.figure.Figure
         """
-        fig, ax = _fig_ax(ax)
+        fig, ax = fig_ax(ax)
         _draw_band(ax, self, angular)
         f = self.frequencies * (2 * np.pi if angular else 1.0)
         verdict = "passed" if self.passed else "failed"
@@ -255,14 +194,14 @@ def bartlett_test(x: Any, alpha: float = 0.05, *, overwrite: bool = False) -> Ba
     """
     if not 0.0 < alpha < 1.0:
         raise TendonarmError(f"alpha must lie in (0, 1), got {alpha}")
-    return _bartlett(_centered(_as_signal(x), overwrite), alpha)
+    return bartlett_of(centered(as_signal(x), overwrite), alpha)
 
 
-def _bartlett(a: np.ndarray, alpha: float) -> BartlettResult:
+def bartlett_of(a: np.ndarray, alpha: float) -> BartlettResult:
     """:func:`bartlett_test` of the centred signal ``a``."""
     N = a.size
     m = (N - 1) // 2
-    energy = _sum_of_products(a, a)
+    energy = sum_of_products(a, a)
     I = np.abs(np.fft.rfft(a)[1 : m + 1])  # (6.14), k = 1..m
     I **= 2  # in place from here on: a long signal is not held several times over
     I /= N
@@ -283,8 +222,8 @@ def _bartlett(a: np.ndarray, alpha: float) -> BartlettResult:
     del dev
     D = min(max(D, 0.0), 1.0)
     sqrt_m = np.sqrt(m)
-    bound = float(_stats().kstwobign.ppf(1.0 - alpha) / sqrt_m)
-    p_value = float(_stats().kstwobign.sf(D * sqrt_m))
+    bound = float(scipy_stats().kstwobign.ppf(1.0 - alpha) / sqrt_m)
+    p_value = float(scipy_stats().kstwobign.sf(D * sqrt_m))
     return BartlettResult(
         statistic=D,
         bound=bound,
@@ -318,7 +257,7 @@ def plot_bartlett_comparison(results: dict[str, BartlettResult], ax: Any = None,
     """
     if not results:
         raise TendonarmError("plot_bartlett_comparison needs at least one BartlettResult")
-    fig, ax = _fig_ax(ax)
+    fig, ax = fig_ax(ax)
     items = list(results.items())
     same = len({(r.n_samples, r.alpha) for _, r in items}) == 1
     if same:
@@ -345,9 +284,6 @@ def plot_bartlett_comparison(results: dict[str, BartlettResult], ax: Any = None,
         title = "Bartlett whiteness test"
     _finish_axes(ax, angular, title)
     return fig
-
-
-# --------------------------------------------------------------------------- Ljung-Box
 
 
 @dataclass(frozen=True, eq=False)
@@ -394,7 +330,7 @@ class LjungBoxResult:
             "dof": int(self.dof),
             "alpha": float(self.alpha),
             "n_samples": int(self.n_samples),
-            "autocorrelation": _tolist(self.autocorrelation),
+            "autocorrelation": tolist(self.autocorrelation),
         }
 
     def plot(self, ax: Any = None):
@@ -404,10 +340,10 @@ class LjungBoxResult:
         -------
         matplotlib.figure.Figure
         """
-        fig, ax = _fig_ax(ax)
+        fig, ax = fig_ax(ax)
         k = np.arange(1, self.lags + 1)
         ax.bar(k, self.autocorrelation, width=0.6, label="r_k")
-        b = _stats().norm.ppf(1 - self.alpha / 2) / np.sqrt(self.n_samples)
+        b = scipy_stats().norm.ppf(1 - self.alpha / 2) / np.sqrt(self.n_samples)
         ax.axhline(
             b, color="0.35", ls="--", lw=1, label=f"±{b:.3f} ({100 * (1 - self.alpha):g} %)"
         )
@@ -419,45 +355,6 @@ class LjungBoxResult:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="small")
         return fig
-
-
-#: Up to this many lags the correlations are sums of lagged products, beyond it FFTs.
-_DIRECT_LAGS = 128
-
-
-def _lagged_products(a: np.ndarray, b: np.ndarray, lags: range) -> np.ndarray:
-    """``c[tau] = sum_t a(t) b(t - tau)`` for the given lags (negative ones too).
-
-    Few lags (the 25 of a residual analysis): one pass over the signals per lag,
-    no array of the signals' length (an FFT needs several of twice it). Many lags:
-    zero-padded FFTs.
-    """
-    N = a.size
-    if len(lags) <= _DIRECT_LAGS:
-        return np.array(
-            [_sum_of_products(a[k:], b[: N - k]) if k >= 0 else
-             _sum_of_products(a[: N + k], b[-k:]) for k in lags]
-        )  # fmt: skip
-    nfft = 1 << int(np.ceil(np.log2(2 * N - 1)))
-    A = np.fft.rfft(a, nfft)
-    A *= np.conj(A if b is a else np.fft.rfft(b, nfft))
-    c = np.fft.irfft(A, nfft)
-    return c[np.asarray(lags) % nfft]  # c[tau] for tau >= 0; negative lags wrap to the end
-
-
-def _acf(a: np.ndarray, max_lag: int) -> np.ndarray:
-    """Biased autocorrelation r_0..r_max_lag of a centred signal (r_0 = 1)."""
-    c = _lagged_products(a, a, range(max_lag + 1))
-    return c / c[0]
-
-
-def _check_lag(max_lag: Any, N: int, name: str = "max_lag") -> int:
-    if isinstance(max_lag, bool) or not isinstance(max_lag, int | np.integer):
-        raise TendonarmError(f"{name} must be an integer, got {max_lag!r}")
-    max_lag = int(max_lag)
-    if not 1 <= max_lag <= N - 1:
-        raise TendonarmError(f"{name} must lie in 1..{N - 1} for {N} samples, got {max_lag}")
-    return max_lag
 
 
 def ljung_box(x: Any, lags: int = 20, alpha: float = 0.05, *, dof: int = 0) -> LjungBoxResult:
@@ -486,19 +383,19 @@ def ljung_box(x: Any, lags: int = 20, alpha: float = 0.05, *, dof: int = 0) -> L
     """
     if not 0.0 < alpha < 1.0:
         raise TendonarmError(f"alpha must lie in (0, 1), got {alpha}")
-    return _ljung_box(_centered(_as_signal(x)), lags, alpha, dof)
+    return ljung_box_of(centered(as_signal(x)), lags, alpha, dof)
 
 
-def _ljung_box(a: np.ndarray, lags: int, alpha: float, dof: int) -> LjungBoxResult:
+def ljung_box_of(a: np.ndarray, lags: int, alpha: float, dof: int) -> LjungBoxResult:
     """:func:`ljung_box` of the centred signal ``a``."""
     N = a.size
-    h = _check_lag(lags, N, "lags")
+    h = check_lag(lags, N, "lags")
     if not 0 <= dof < h:
         raise TendonarmError(f"dof must lie in 0..{h - 1} for {h} lags, got {dof}")
-    r = _acf(a, h)[1:]
+    r = acf(a, h)[1:]
     k = np.arange(1, h + 1)
     Q = float(N * (N + 2) * np.sum(r**2 / (N - k)))
-    p = float(_stats().chi2.sf(Q, h - dof))
+    p = float(scipy_stats().chi2.sf(Q, h - dof))
     return LjungBoxResult(
         statistic=Q,
         p_value=p,
@@ -508,349 +405,4 @@ def _ljung_box(a: np.ndarray, lags: int, alpha: float, dof: int) -> LjungBoxResu
         alpha=float(alpha),
         n_samples=int(N),
         autocorrelation=r,
-    )
-
-
-# --------------------------------------------------------------------------- correlations
-
-
-@dataclass(frozen=True, eq=False)
-class CorrelationResult:
-    """Normalized auto- or cross-correlation with its confidence bound.
-
-    Attributes
-    ----------
-    lags : ndarray of int, shape (L,)
-        Lags [samples]: 0..max_lag (auto) or -max_lag..max_lag (cross).
-    values : ndarray, shape (L,)
-        Normalized correlation [-]; 1 at lag 0 for the autocorrelation.
-    bound : float
-        Half-width of the ``1 - alpha`` confidence band under the null hypothesis [-].
-    passed : bool
-        Every tested lag (lag 0 excluded for the autocorrelation) lies inside the band.
-    kind : str
-        "auto" or "cross".
-    alpha : float
-        Significance level per lag (0.01 -> the 99 % band of MATLAB's ``resid``).
-    n_samples : int
-        Signal length N.
-    n_outside : int
-        Number of tested lags outside the band.
-    """
-
-    lags: np.ndarray
-    values: np.ndarray
-    bound: float
-    passed: bool
-    kind: str = "auto"
-    alpha: float = 0.01
-    n_samples: int = 0
-    n_outside: int = 0
-
-    def _tested(self) -> np.ndarray:
-        return self.lags != 0 if self.kind == "auto" else np.ones(self.lags.shape, dtype=bool)
-
-    def to_dict(self) -> dict[str, Any]:
-        """All fields as JSON-ready Python scalars and lists."""
-        return {
-            "kind": self.kind,
-            "lags": _tolist(self.lags),
-            "values": _tolist(self.values),
-            "bound": float(self.bound),
-            "passed": bool(self.passed),
-            "alpha": float(self.alpha),
-            "n_samples": int(self.n_samples),
-            "n_outside": int(self.n_outside),
-        }
-
-    def plot(self, ax: Any = None, *, title: str | None = None):
-        """Stem plot of the correlation with the shaded confidence band.
-
-        Returns
-        -------
-        matplotlib.figure.Figure
-        """
-        fig, ax = _fig_ax(ax)
-        level = 100 * (1 - self.alpha)
-        lo, hi = self.lags[0] - 0.5, self.lags[-1] + 0.5
-        ax.fill_between(
-            [lo, hi],
-            -self.bound,
-            self.bound,
-            color="tab:blue",
-            alpha=0.15,
-            lw=0,
-            label=f"{level:g} % band ±{self.bound:.3f}",
-        )
-        out = self._tested() & (np.abs(self.values) > self.bound)
-        ax.vlines(self.lags, 0, self.values, color="k", lw=1)
-        ax.plot(self.lags[~out], self.values[~out], "o", color="k", ms=3, label="inside")
-        if np.any(out):
-            ax.plot(self.lags[out], self.values[out], "o", color="tab:red", ms=4, label="outside")
-        ax.axhline(0, color="0.5", lw=0.6)
-        ax.set_xlim(lo, hi)
-        ax.set_xlabel("lag τ [samples]")
-        if self.kind == "auto":
-            ax.set_ylabel("autocorrelation R_e(τ) [-]")
-            default = "Autocorrelation of residuals e"
-        else:
-            ax.set_ylabel("cross-correlation R_eu(τ) [-]")
-            default = "Cross-correlation of e(t) with input u(t - τ)"
-        ax.set_title(title or default)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small", loc="upper right")
-        return fig
-
-
-def _z(alpha: float) -> float:
-    if not 0.0 < alpha < 1.0:
-        raise TendonarmError(f"alpha must lie in (0, 1), got {alpha}")
-    return float(_stats().norm.ppf(1.0 - alpha / 2.0))
-
-
-def autocorrelation(x: Any, max_lag: int = 25, alpha: float = 0.01) -> CorrelationResult:
-    """Normalized sample autocorrelation with the white-noise confidence band.
-
-    ``R(tau) = sum_{t>tau} x'_t x'_{t-tau} / sum_t x'^2_t`` (biased estimator of the
-    centred signal, as MATLAB's ``resid``), tau = 0..max_lag.  Under whiteness each
-    ``R(tau)``, tau >= 1, is approximately N(0, 1/N): the band is
-    ``z_{1-alpha/2} / sqrt(N)``, 2.576/sqrt(N) at the default 99 %.
-
-    Parameters
-    ----------
-    x : array_like, shape (N,) or (N, 1)
-        Signal (residuals), finite, not constant, N >= 8.
-    max_lag : int
-        Largest lag, 1 <= max_lag <= N - 1.
-    alpha : float
-        Per-lag significance level.  ``passed`` asks all max_lag lags to be inside,
-        so the family-wise false-alarm rate is about ``1 - (1 - alpha)^max_lag``
-        (22 % for 25 lags at 99 %); use ``ljung_box`` for one overall test.
-
-    Returns
-    -------
-    CorrelationResult
-    """
-    z = _z(alpha)
-    return _autocorrelation(_centered(_as_signal(x)), max_lag, alpha, z)
-
-
-def _autocorrelation(a: np.ndarray, max_lag: int, alpha: float, z: float) -> CorrelationResult:
-    """:func:`autocorrelation` of the centred signal ``a`` (z: the band's normal quantile)."""
-    N = a.size
-    M = _check_lag(max_lag, N)
-    r = _acf(a, M)
-    bound = z / np.sqrt(N)
-    n_out = int(np.sum(np.abs(r[1:]) > bound))
-    return CorrelationResult(
-        lags=np.arange(M + 1),
-        values=r,
-        bound=float(bound),
-        passed=n_out == 0,
-        kind="auto",
-        alpha=float(alpha),
-        n_samples=int(N),
-        n_outside=n_out,
-    )
-
-
-def cross_correlation(e: Any, u: Any, max_lag: int = 25, alpha: float = 0.01) -> CorrelationResult:
-    """Normalized cross-correlation of residuals with an input, lags -max_lag..max_lag.
-
-    ``R_eu(tau) = sum_t e'(t) u'(t - tau) / sqrt(sum e'^2 sum u'^2)`` of the centred
-    signals: a positive lag pairs the residual with *past* input (MATLAB ``resid``
-    convention), so ``e(t) = u(t - 3)`` peaks at tau = +3.  For e white and
-    independent of u, ``var R_eu(tau) ~ (1/N) sum_k R_e(k) R_u(k)`` (Bartlett's
-    formula, Ljung, *System Identification*, 16.6), summed over
-    |k| <= max_lag; the band is ``z_{1-alpha/2}`` times its square root, which
-    reduces to 2.576/sqrt(N) for a white input.
-
-    Parameters
-    ----------
-    e : array_like, shape (N,) or (N, 1)
-        Residuals.
-    u : array_like, shape (N,) or (N, 1)
-        Input, same length.
-    max_lag : int
-        Largest |lag|, 1 <= max_lag <= N - 1.
-    alpha : float
-        Per-lag significance level (0.01: 99 %).
-
-    Returns
-    -------
-    CorrelationResult
-    """
-    z = _z(alpha)
-    return _cross_correlation(
-        _centered(_as_signal(e, "e")), _centered(_as_signal(u, "u")), max_lag, alpha, z
-    )
-
-
-def _cross_correlation(
-    a: np.ndarray, b: np.ndarray, max_lag: int, alpha: float, z: float
-) -> CorrelationResult:
-    """:func:`cross_correlation` of the centred signals ``a`` and ``b``."""
-    N = a.size
-    if b.size != N:
-        raise TendonarmError(f"e and u must have the same length, got {N} and {b.size}")
-    M = _check_lag(max_lag, N)
-    values = _lagged_products(a, b, range(-M, M + 1)) / np.sqrt(
-        _sum_of_products(a, a) * _sum_of_products(b, b)
-    )
-    ra, rb = _acf(a, M), _acf(b, M)
-    P1 = ra[0] * rb[0] + 2.0 * np.dot(ra[1:], rb[1:])
-    bound = z * np.sqrt(max(P1, 0.0) / N)
-    n_out = int(np.sum(np.abs(values) > bound))
-    return CorrelationResult(
-        lags=np.arange(-M, M + 1),
-        values=values,
-        bound=float(bound),
-        passed=n_out == 0,
-        kind="cross",
-        alpha=float(alpha),
-        n_samples=int(N),
-        n_outside=n_out,
-    )
-
-
-# --------------------------------------------------------------------------- resid bundle
-
-
-@dataclass(frozen=True, eq=False)
-class ResidualAnalysis:
-    """MATLAB-``resid``-like residual analysis: whiteness and independence of the input.
-
-    Attributes
-    ----------
-    autocorrelation : CorrelationResult
-        Autocorrelation of the residuals, lags 0..max_lag.
-    cross_correlation : tuple of CorrelationResult
-        One per input channel, lags -max_lag..max_lag (empty without input).
-    bartlett : BartlettResult
-        Cumulative-periodogram test of the residuals (alpha = 0.05).
-    ljung_box : LjungBoxResult
-        Portmanteau test of the residuals over ``max_lag`` lags (alpha = 0.05).
-    """
-
-    autocorrelation: CorrelationResult
-    cross_correlation: tuple[CorrelationResult, ...]
-    bartlett: BartlettResult
-    ljung_box: LjungBoxResult
-
-    @property
-    def white(self) -> bool:
-        """Residual autocorrelation inside its band at every lag 1..max_lag."""
-        return self.autocorrelation.passed
-
-    @property
-    def independent(self) -> bool:
-        """Residual-input cross-correlation inside its band at every lag (True without u)."""
-        return all(c.passed for c in self.cross_correlation)
-
-    @property
-    def passed(self) -> bool:
-        """Both ``white`` and ``independent``."""
-        return self.white and self.independent
-
-    def to_dict(self) -> dict[str, Any]:
-        """Nested JSON-ready dictionary of all four analyses and the verdicts."""
-        return {
-            "white": bool(self.white),
-            "independent": bool(self.independent),
-            "passed": bool(self.passed),
-            "autocorrelation": self.autocorrelation.to_dict(),
-            "cross_correlation": [c.to_dict() for c in self.cross_correlation],
-            "bartlett": self.bartlett.to_dict(),
-            "ljung_box": self.ljung_box.to_dict(),
-        }
-
-    def plot(self, ax: Any = None, *, fig: Any = None):
-        """Stacked panels like MATLAB's ``resid``: autocorrelation, then cross-correlation(s).
-
-        Parameters
-        ----------
-        ax : sequence of matplotlib Axes, optional
-            One Axes per panel (1 + number of inputs).  A Figure passed here is
-            treated as ``fig``.
-        fig : matplotlib Figure, optional
-            Figure to add the panels to; a new one is made when neither is given.
-
-        Returns
-        -------
-        matplotlib.figure.Figure
-        """
-        from matplotlib.figure import Figure
-
-        if isinstance(ax, Figure):
-            fig, ax = ax, None
-        n_panels = 1 + len(self.cross_correlation)
-        if ax is None:
-            if fig is None:
-                fig = Figure(figsize=(6.4, 2.6 * n_panels + 0.4), layout="constrained")
-            axes = fig.subplots(n_panels, 1, squeeze=False)[:, 0]
-        else:
-            axes = np.atleast_1d(np.asarray(ax, dtype=object)).ravel()
-            if axes.size != n_panels:
-                raise TendonarmError(
-                    f"ResidualAnalysis.plot needs {n_panels} axes, got {axes.size}"
-                )
-            fig = axes[0].figure
-        self.autocorrelation.plot(axes[0])
-        for i, (c, a) in enumerate(zip(self.cross_correlation, axes[1:], strict=True)):
-            name = "u" if len(self.cross_correlation) == 1 else f"u_{i}"
-            c.plot(a, title=f"Cross-correlation of e(t) with input {name}(t - τ)")
-        return fig
-
-
-def residual_analysis(
-    e: Any,
-    u: Any = None,
-    max_lag: int = 25,
-    alpha: float = 0.01,
-    *,
-    bartlett: Any = None,
-    overwrite: bool = False,
-) -> ResidualAnalysis:
-    """Residual analysis of an identified model, as MATLAB's ``resid``.
-
-    Parameters
-    ----------
-    e : array_like, shape (N,) or (N, 1)
-        Residuals (prediction or simulation errors).
-    u : array_like, shape (N,) or (N, n_u), optional
-        Input(s), time-major; omit for a pure whiteness check.
-    max_lag : int
-        Largest lag of the correlations and the Ljung-Box sum.
-    alpha : float
-        Per-lag significance of the correlation bands (0.01: 99 %, MATLAB's default).
-        Bartlett and Ljung-Box use 0.05.
-    bartlett : BartlettResult, optional
-        :func:`bartlett_test` of ``e``, when it has been run already (not run again).
-    overwrite : bool
-        ``e`` and ``u`` (float arrays) may be overwritten: they are centred in place,
-        not copied (each is centred once for all the tests).
-
-    Returns
-    -------
-    ResidualAnalysis
-    """
-    z = _z(alpha)
-    a = _centered(_as_signal(e), overwrite)
-    acf = _autocorrelation(a, max_lag, alpha, z)
-    cross: list[CorrelationResult] = []
-    if u is not None:
-        U = np.asarray(u, dtype=float)
-        if U.ndim == 1:
-            U = U[:, None]
-        if U.ndim != 2:
-            raise TendonarmError(f"u must have shape (N,) or (N, n_u), got {U.shape}")
-        for i in range(U.shape[1]):
-            b = _centered(_as_signal(U[:, i], "u"), overwrite)
-            cross.append(_cross_correlation(a, b, max_lag, alpha, z))
-            del b
-    return ResidualAnalysis(
-        autocorrelation=acf,
-        cross_correlation=tuple(cross),
-        bartlett=_bartlett(a, 0.05) if bartlett is None else bartlett,
-        ljung_box=_ljung_box(a, max_lag, 0.05, 0),
     )

@@ -1,0 +1,205 @@
+"""The identification of a contact: :class:`ContactIdentification`, immutable, with its
+verdict's code, the units of its numbers, ``to_dict`` and ``summary``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tendonarm.ident.contact_models.fitting import ContactModelFit
+from tendonarm.ident.diagnostics.result import IdentificationResult
+from tendonarm.ident.diagnostics.verdict import Verdict
+from tendonarm.ident.numerics import json_number, jsonable
+from tendonarm.ident.segmentation.segments import ContactSegmentation
+
+__all__ = ["ContactIdentification"]
+
+_NAMES = {"kv": "Kelvin-Voigt", "hc": "Hunt-Crossley"}
+
+
+@dataclass(frozen=True, eq=False)
+class ContactIdentification:
+    """The identification of a contact (module docstring).
+
+    Attributes
+    ----------
+    model : str
+        The model reported, "kv" or "hc".
+    method : str
+    segmentation : ContactSegmentation
+    fit : ContactModelFit or None
+        The in-contact fit of ``model`` (None when today's estimator gave the
+        result and its values are within the bounds).
+    base : IdentificationResult or None
+        Today's Kelvin-Voigt estimator on the whole log (continuous contact).
+    alternative : ContactModelFit or None
+        The other model on the same samples (``model="auto"``, or intermittent contact).
+    selection : dict or None
+        ``model="auto"``: held-out RMS errors, BIC of both, and the reason.
+    online : dict or None
+        Hunt-Crossley on-line estimator summary (recursive methods).
+    changes : list of float or None
+        Detected change times [s] (``detect_changes``).
+    verdict : Verdict
+    source : str
+        Where the reported parameters come from: "base", "fit" or "online".
+    t, q, tau, dq : ndarray, shape (N,)
+        The log on its uniform grid [s, rad, Nm, rad/s] (for the figures).
+    notes : list of str
+    """
+
+    model: str
+    method: str
+    segmentation: ContactSegmentation
+    fit: ContactModelFit | None
+    base: IdentificationResult | None
+    alternative: ContactModelFit | None
+    selection: dict | None
+    online: dict | None
+    changes: list | None
+    verdict: Verdict
+    source: str
+    t: np.ndarray = field(repr=False)
+    q: np.ndarray = field(repr=False)
+    tau: np.ndarray = field(repr=False)
+    dq: np.ndarray = field(repr=False)
+    notes: list = field(default_factory=list)
+    online_run: Any = field(default=None, repr=False)  # CausalHuntCrossley (its track)
+
+    # --- values ----------------------------------------------------------------------
+
+    def parameters(self) -> dict[str, float]:
+        """The model's parameters (Ke, De or k, n, lambda)."""
+        if self.source == "online":
+            return {"k": self.online["k"], "n": self.online["n"], "lambda": self.online["lambda"]}
+        if self.source == "fit":
+            return {k: v for k, v in self.fit.params.items() if k != "torque_offset"}
+        return {"Ke": self.base.Ke, "De": self.base.De}
+
+    @property
+    def q_c(self) -> float | None:
+        """Contact angle [rad] (None: not estimated, q measured from the contact)."""
+        if self.source == "base":
+            return self.base.q_c
+        return self.fit.q_c if (self.fit.n_par > 2 or self.model == "hc") else None
+
+    @property
+    def torque_offset(self) -> float:
+        """The force sensor's no-contact torque [Nm]."""
+        if self.fit is not None and "torque_offset" in self.fit.params:
+            return self.segmentation.torque_offset + self.fit.params["torque_offset"]
+        return self.segmentation.torque_offset
+
+    @property
+    def no_contact(self) -> bool:
+        """True when the log shows no contact at all (its verdict says so)."""
+        return self.verdict.text.startswith("poor: no contact found")
+
+    @property
+    def fit_percent(self) -> float:
+        """In-contact NRMSE fit of the torque [%] of the reported parameters."""
+        if self.source == "online" and "fit_percent" in self.online:
+            return self.online["fit_percent"]
+        return self.fit.fit_percent if self.fit is not None else self.base.fit_percent
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary with the keys of ``tendonarm identify --json``."""
+        out: dict[str, Any] = self.base.to_dict() if self.base is not None else {}
+        out["method"] = self.method
+        out["model"] = self.model
+        for key in ("Ke", "De", "Ke_std", "De_std"):
+            out.pop(key, None)
+        for name, value in self.parameters().items():
+            out[name] = json_number(value)
+            std = None
+            if self.source == "fit":
+                std = self.fit.stds.get(name)
+            elif self.source == "base":
+                std = getattr(self.base, f"{name}_std", None)
+            out[f"{name}_std"] = json_number(std)
+        out["q_c"] = json_number(self.q_c)
+        if self.fit is not None:
+            out["q_c_std"] = (
+                json_number(self.fit.stds.get("q_c")) if self.q_c is not None else None
+            )
+            out["q_c_segments"] = [json_number(v) for v in self.fit.q_c_segments]
+            out["correlation"] = {k: json_number(v) for k, v in self.fit.correlation.items()}
+            out["bounds_active"] = list(self.fit.bounds_active)
+        out["torque_offset"] = json_number(self.torque_offset)
+        seg = self.segmentation
+        out["segments"] = [] if self.no_contact else seg.times(self.t)
+        out["contact_fraction"] = 0.0 if self.no_contact else seg.fraction
+        out["contact"] = {
+            "mode": seg.mode, "continuous": seg.continuous,
+            "threshold_on": json_number(seg.threshold_on), "threshold_off": json_number(seg.threshold_off),
+            "noise_std": json_number(seg.noise_std),
+        }  # fmt: skip
+        out["fit_percent"] = json_number(self.fit_percent)
+        out["verdict"] = self.verdict.text
+        if not self.verdict.good:
+            out["verdict_reasons"] = list(self.verdict.reasons)
+        if self.alternative is not None:
+            a = self.alternative
+            out["alternative"] = {"model": a.model, **{k: json_number(v) for k, v in a.params.items()},
+                                  "fit_percent": json_number(a.fit_percent)}  # fmt: skip
+        if self.selection is not None:
+            out["selection"] = jsonable(self.selection)
+        if self.online is not None:
+            out["online"] = jsonable(self.online)
+        if self.changes is not None:
+            out["changes"] = [float(c) for c in self.changes]
+        notes = list(out.get("details", {}).get("notes", [])) if self.base is not None else []
+        out["notes"] = notes + list(self.notes)
+        out.setdefault("details", {})["notes"] = out["notes"]  # where they were before
+        return out
+
+    def summary(self) -> str:
+        """A few human-readable lines."""
+        lines = []
+        if self.source == "base" and self.fit is None:
+            lines = [ln for ln in self.base.summary().splitlines() if not ln.startswith("note")]
+            lines.insert(1, "model       kv (Kelvin-Voigt)")
+        else:
+            lines.append(f"method      {self.method}")
+            lines.append(f"model       {self.model} ({_NAMES[self.model]})")
+            stds = self.fit.stds if self.source == "fit" else {}
+            units = {
+                "Ke": "Nm/rad",
+                "De": "Nm s/rad",
+                "k": "Nm/rad^n",
+                "n": "",
+                "lambda": "Nm s/rad^(n+1)",
+            }
+            for name, v in self.parameters().items():
+                s = stds.get(name)
+                tail = f" +- {s:.3g}" if s is not None and math.isfinite(s) else ""
+                lines.append(f"{name:<11} {v:.6g}{tail} {units[name]}".rstrip())
+            if self.q_c is not None:
+                s = self.fit.stds.get("q_c") if self.fit is not None else None
+                tail = f" +- {s:.3g}" if s is not None and math.isfinite(s) else ""
+                lines.append(f"q_c         {self.q_c:.6g}{tail} rad")
+            lines.append(f"fit         {self.fit_percent:.2f} % (in-contact torque, NRMSE)")
+        seg = self.segmentation
+        if self.no_contact:
+            lines.append("contact     none found")
+        else:
+            lines.append(
+                f"contact     {seg.n_segments} segment(s), {100 * seg.fraction:.1f} % of the time"
+                + ("" if seg.continuous else f", sensor offset {seg.torque_offset:.4g} Nm")
+            )
+        if self.selection is not None:
+            lines.append(f"selection   {self.selection['reason']}")
+        if self.changes is not None:
+            at = ", ".join(f"{c:.3f}" for c in self.changes)
+            lines.append(
+                f"changes     {len(self.changes)} detected" + (f" at {at} s" if at else "")
+            )
+        lines.append(f"verdict     {self.verdict.text}")
+        notes = list(self.base.details.get("notes", [])) if self.base is not None else []
+        for note in notes + list(self.notes):
+            lines.append(f"note        {note}")
+        return "\n".join(lines)

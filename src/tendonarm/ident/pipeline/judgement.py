@@ -1,0 +1,163 @@
+"""The verdict of a contact identification, from its fits (:func:`contact_verdict`), of
+the on-line estimate (:func:`judge_online`) and of a moving object (:func:`moved_object`).
+
+The rules themselves are :func:`tendonarm.ident.diagnostics.verdict.judge`; here they
+are given the numbers of one identification.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tendonarm.errors import TendonarmError
+from tendonarm.ident.contact_models.fitting import N_RANGE
+from tendonarm.ident.contact_models.hunt_crossley import fit_hunt_crossley
+from tendonarm.ident.diagnostics.verdict import (
+    GOOD_FIT,
+    MUCH_BETTER,
+    Verdict,
+    angle_quantum,
+    judge,
+)
+from tendonarm.ident.numerics import sum_of_products
+
+__all__ = ["contact_verdict", "judge_online"]
+
+
+def _penetration_steps(q: np.ndarray) -> tuple[float, float]:
+    """Span of the angle readings in contact (central 90 %) in angle quanta, and the quantum."""
+    quantum = angle_quantum(q)
+    if not math.isfinite(quantum) or quantum <= 0:
+        return math.inf, quantum
+    lo, hi = np.quantile(q, [0.05, 0.95])
+    return float(hi - lo) / quantum, quantum
+
+
+def _missing_contact_angle(seg, data, chosen: str, offset: bool, fit_percent: float) -> str | None:
+    """Why a continuous Kelvin-Voigt fit with ``q_c = 0`` is poor when ``--offset`` mends it."""
+    if not (seg.continuous and chosen == "kv" and not offset) or fit_percent >= GOOD_FIT:
+        return None
+    Ke, q_c, fit = _straight_law_with_offset(data.q, data.dq, data.y)
+    if not (fit >= GOOD_FIT and Ke > 0):
+        return None
+    return (
+        f"the force does not vanish at q = 0 (with the contact angle estimated: Ke = "
+        f"{Ke:.4g}, q_c = {q_c:.4g} rad, fit {fit:.1f} %)"
+    )
+
+
+def _straight_law_with_offset(q, dq, y) -> tuple[float, float, float]:
+    """``y = Ke (q - q_c) + De dq`` (De >= 0) from its 3 x 3 normal equations: Ke, q_c, fit [%].
+
+    Sums only, no (N, 3) design matrix: it runs on a long log's verdict.
+    """
+    m = y.size
+    s_q, s_dq, s_y = float(np.sum(q)), float(np.sum(dq)), float(np.sum(y))
+    A = np.array([
+        [sum_of_products(q, q), sum_of_products(q, dq), s_q],
+        [sum_of_products(q, dq), sum_of_products(dq, dq), s_dq],
+        [s_q, s_dq, float(m)],
+    ])  # fmt: skip
+    g = np.array([sum_of_products(q, y), sum_of_products(dq, y), s_y])
+    theta = np.linalg.solve(A, g)
+    if theta[1] < 0:  # De at its bound: the 2 x 2 problem in (Ke, c)
+        keep = [0, 2]
+        theta = np.zeros(3)
+        theta[keep] = np.linalg.solve(A[np.ix_(keep, keep)], g[keep])
+    yy = sum_of_products(y, y)
+    rss = max(yy - 2.0 * theta @ g + theta @ A @ theta, 0.0)
+    var = yy - s_y**2 / m
+    fit = 100.0 * (1.0 - math.sqrt(rss / var)) if var > 0 else math.nan
+    Ke = float(theta[0])
+    return Ke, (-float(theta[2]) / Ke if Ke != 0 else math.nan), fit
+
+
+def contact_verdict(chosen, seg, data, fit, base, alternative, selection, q_read, offset):
+    """The result's :class:`~tendonarm.ident.diagnostics.verdict.Verdict` (fit, bounds, resolution, rival)."""
+    q_in = q_read[seg.index()]
+    if not seg.continuous:  # over the confirmed part: the onsets' ramps lag the stop's angle
+        q_in = q_in[data.y > seg.threshold_on]
+    steps, quantum = _penetration_steps(q_in)
+    other = None
+    if alternative is not None and selection is None:  # auto already compared, held out
+        other = (alternative.model, alternative.fit_percent, alternative.rms)
+    ref = fit
+    if ref is None:
+        white = base.whiteness  # before the residual is held here (two at once, a long log)
+        e = base.residual
+        rms = float(np.sqrt(np.mean(e**2))) if e.size else math.nan
+        verdict = judge(chosen, base.fit_percent, penetration_steps=steps, quantum=quantum,
+                        other=other, rms=rms, whiteness=white,
+                        compared=selection is not None,
+                        q_c_missing=_missing_contact_angle(
+                            seg, data, chosen, offset, base.fit_percent))  # fmt: skip
+    else:
+        from tendonarm.ident.signals.whiteness import bartlett_test
+
+        e = data.y - ref.yhat
+        try:
+            white = bartlett_test(e) if np.ptp(e) > 0 else None
+        except TendonarmError:
+            white = None
+        binding = list(ref.binding)
+        q_c_missing = _missing_contact_angle(seg, data, chosen, offset, ref.fit_percent)
+        if q_c_missing:  # the bounds bind because q_c = 0 is wrong, not the law
+            binding = []
+        elif (ref.model == "kv" and "Ke" in ref.bounds_active
+              and not any("Ke" in b for b in binding)):  # fmt: skip
+            binding.insert(
+                0, "Ke >= 0: the torque does not rise with the angle (is there contact?)"
+            )
+        no_contact = None
+        if seg.continuous and ref.model == "kv" and "Ke" in ref.bounds_active and not q_c_missing:
+            # no free motion was found, yet the torque does not rise with the angle:
+            # the joint never pressed into anything (the lever's free-motion run)
+            no_contact = (
+                f"the torque does not rise with the angle (it spans {np.ptp(data.y):.3g} Nm "
+                "with no free-motion level to tell contact from)"
+            )
+        verdict = judge(
+            chosen, ref.fit_percent, ill_posed=ref.ill_posed, binding=binding,
+            no_contact=no_contact,
+            penetration_steps=steps, quantum=quantum, other=other, rms=ref.rms, whiteness=white,
+            compared=selection is not None, q_c_missing=q_c_missing,
+        )  # fmt: skip
+    return verdict
+
+
+def judge_online(online: dict, data, fit, seg, verdict: Verdict) -> Verdict:
+    """The on-line estimate's own fit of the contacts, against the off-line fit's.
+
+    Its final (k, n, lambda) are held and only each segment's contact angle is fitted
+    (as for a held-out segment): the fit % the on-line parameters can reach at best.
+    A verdict that judged the off-line fit must not vouch for numbers it did not make.
+    """
+    fixed = {"k": online["k"], "n": online["n"], "lambda": online["lambda"],
+             "torque_offset": fit.params.get("torque_offset", 0.0)}  # fmt: skip
+    reason = None
+    if not all(math.isfinite(v) for v in fixed.values()):
+        reason = "the on-line estimate is not finite"
+    else:
+        held = fit_hunt_crossley(data, fixed=fixed, n_range=(-math.inf, math.inf))
+        online["fit_percent"] = held.fit_percent
+        lo, hi = N_RANGE
+        if not lo <= online["n"] <= hi:
+            reason = f"the on-line n = {online['n']:.4g} is outside the sane range [{lo}, {hi}]"
+        elif held.fit_percent < GOOD_FIT or fit.rms < MUCH_BETTER * held.rms:
+            reason = (
+                f"the on-line estimate fits the contacts {held.fit_percent:.1f} % against the "
+                f"off-line fit's {fit.fit_percent:.1f} % (k = {fit.params['k']:.4g}, n = "
+                f"{fit.params['n']:.4g}, lambda = {fit.params['lambda']:.4g}): it has not "
+                f"converged on this log ({online.get('n_contacts', '?')} contacts found, "
+                f"{seg.n_segments} segmented off-line)"
+            )
+    if reason is None:
+        return verdict
+    advice = "use --method ls for the off-line fit, or give the estimator a longer log"
+    return Verdict(
+        f"poor: {reason}",
+        f"{advice} (Hunt-Crossley on-line: {reason})",
+        [reason, *verdict.reasons],
+    )
