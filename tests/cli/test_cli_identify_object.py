@@ -203,7 +203,9 @@ def test_a_moving_object_gets_a_poor_verdict(runs):
     s = np.asarray(res["object_s"], dtype=float)
     assert np.ptp(s) > 0.01 * np.ptp(np.asarray(res["penetration"])[s > 0])
     d, err = _json(runs["moving"])
-    assert d["verdict"].startswith("poor: the object moved"), d["verdict"]
+    assert d["verdict_code"] == "object_moved", d["verdict"]
+    assert d["verdict_reason_codes"][0] == "object_moved"
+    assert d["verdict"].startswith("poor: the object moved")
     warnings = [line for line in err.splitlines() if line.startswith("warning: ")]
     assert len(warnings) == 1 and "object_mass" in warnings[0]
 

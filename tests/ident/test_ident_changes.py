@@ -1,4 +1,4 @@
-"""Change detection on the RLS prediction error (tendonarm.ident.recursive.changes), wired into the RLS.
+"""Change detection on the RLS prediction error (ident.recursive.changes), wired into the RLS.
 
 Targets of issue 12: with Tf = 1 s a step of the environment (Ke 3.8 -> 9.2) is
 tracked within 5 % in under 1 s (exponential forgetting alone needs

@@ -13,6 +13,7 @@ import pytest
 from tendonarm.errors import TendonarmError
 from tendonarm.ident.contact_models.fitting import ContactData
 from tendonarm.ident.contact_models.kelvin_voigt import fit_kelvin_voigt
+from tendonarm.ident.diagnostics.verdict import VerdictCode
 from tendonarm.ident.offline.context import motion_bandwidth, smooth_derivative
 from tendonarm.ident.pipeline.identify import identify_contact, sensor_filtered
 from tendonarm.ident.recursive.hunt_crossley_online import hunt_crossley_online
@@ -190,7 +191,8 @@ def test_hunt_crossley_without_variation_of_penetration_ends_in_a_verdict():
     """A joint held pressed with 0.5 mrad of motion: k and n cannot be told apart."""
     t, q, tau = synthetic_contact_log(30.0, 0.5, duration=5.0, amplitude=5e-4, depth=0.05, rng=2)
     res = identify_contact(t, q, tau, model="hc", contact="all")
-    assert res.verdict.text.startswith("poor: ill-posed"), res.verdict
+    assert res.verdict.code is VerdictCode.ILL_POSED, res.verdict
+    assert res.verdict.text.startswith("poor: ill-posed")
     assert res.verdict.warning and "penetration" in res.verdict.warning
     assert res.to_dict()["verdict"].startswith("poor")
 

@@ -12,6 +12,7 @@ import types
 import numpy as np
 import pytest
 
+from tendonarm.ident.diagnostics.verdict import VerdictCode
 from tendonarm.ident.offline import context as offline_context
 from tendonarm.ident.pipeline import identify as contact_ident
 from tendonarm.ident.pipeline import judgement
@@ -170,9 +171,11 @@ def test_the_verdict_judges_the_online_estimate_not_the_offline_fit():
     ctx = types.SimpleNamespace(t=res.t, q=res.q, dq_s=res.dq, tau=res.tau)
     data = contact_ident._contact_data(ctx, res.segmentation)
     bad = dict(res.online, k=0.5 * res.online["k"])
-    verdict = judgement.judge_online(bad, data, res.fit, res.segmentation, res.verdict)
+    _, verdict = judgement.judge_online(bad, data, res.fit, res.segmentation, res.verdict)
+    assert verdict.code is VerdictCode.ONLINE_NOT_CONVERGED
     assert verdict.text.startswith("poor: the on-line estimate fits the contacts")
-    assert "--method ls" in verdict.warning
+    assert 'method="ls"' in verdict.warning
     bad = dict(res.online, n=3.4)
-    verdict = judgement.judge_online(bad, data, res.fit, res.segmentation, res.verdict)
+    _, verdict = judgement.judge_online(bad, data, res.fit, res.segmentation, res.verdict)
+    assert verdict.code is VerdictCode.ONLINE_N_OUT_OF_RANGE
     assert "outside the sane range" in verdict.text

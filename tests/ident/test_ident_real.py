@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tendonarm.ident.diagnostics.verdict import VerdictCode
 from tendonarm.ident.pipeline.identify import identify_contact
 from tendonarm.io.logs import read_log
 
@@ -115,14 +116,16 @@ def test_spring_with_the_lever_force_filter():
 def test_a_continuous_spring_without_its_contact_angle_is_told_to_give_offset():
     log = read_log(HAPTIC / "m2_a_spring.csv", "t_s", "theta_s_rad", "F_e_Nm")
     r = identify_contact(log.t, log.q, log.tau, model="kv")  # q_c = 0 assumed
-    assert r.verdict.text.startswith("poor: q_c = 0 does not fit"), r.verdict
-    assert "--offset" in r.verdict.warning and "fit 93.2 %" in r.verdict.text
+    assert r.verdict.code is VerdictCode.Q_C_MISSING, r.verdict
+    assert r.verdict.text.startswith("poor: q_c = 0 does not fit")
+    assert "offset=True" in r.verdict.warning and "fit 93.2 %" in r.verdict.text
 
 
 def test_free_motion_ends_in_no_contact_found():
     for model in ("kv", "auto"):
         r = _haptic("a_free_motion", model=model)
-        assert r.verdict.text.startswith("poor: no contact found: "), (model, r.verdict)
+        assert r.verdict.code is VerdictCode.NO_CONTACT, (model, r.verdict)
+        assert r.verdict.text.startswith("poor: no contact found: ")
         assert r.verdict.warning
         d = r.to_dict()
         assert d["segments"] == [] and d["contact_fraction"] == 0.0

@@ -1,4 +1,4 @@
-"""Tests of tendonarm.ident.signals.whiteness: Bartlett, Ljung-Box, correlations, residual analysis."""
+"""Tests of ident.signals: Bartlett, Ljung-Box, correlations, residual analysis."""
 
 from __future__ import annotations
 

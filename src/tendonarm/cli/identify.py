@@ -9,15 +9,12 @@ leaves none behind.
 
 from __future__ import annotations
 
-import dataclasses
 import json
-import re
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import click
-import numpy as np
 
 from tendonarm.errors import TendonarmError
 
@@ -54,31 +51,19 @@ class _FolderInput:
         return self.kind != "joint"
 
 
-#: Units of the reported parameters, joint (Nm, rad) and Cartesian (N, m) contacts.
-_UNITS = {
-    False: {"Ke": "Nm/rad", "De": "Nm s/rad", "k": "Nm/rad^n", "n": "-",
-            "lambda": "Nm s/rad^(n+1)", "q_c": "rad", "torque_offset": "Nm"},
-    True: {"Ke": "N/m", "De": "N s/m", "k": "N/m^n", "n": "-", "lambda": "N s/m^(n+1)",
-           "q_c": "m", "torque_offset": "N"},
+#: The flag of each parameter of :func:`tendonarm.ident.identify_contact` that messages name.
+_FLAGS = {
+    "model": "--model", "method": "--method", "contact": "--contact",
+    "contact_threshold": "--contact-threshold", "detect_changes": "--detect-changes",
+    "online": "--online", "Tf": "--forgetting-time", "windup": "--windup",
+    "svf_cut": "--svf-cut", "offset": "--offset", "force_filter": "--force-filter",
 }  # fmt: skip
 
-# the summary's joint units, most specific first, as a Cartesian contact states them
-_TASK_SPACE_TEXT = (
-    (re.compile(r"Nm s/rad\^\(n\+1\)"), "N s/m^(n+1)"),
-    (re.compile(r"Nm/rad\^n"), "N/m^n"),
-    (re.compile(r"Nm s/rad"), "N s/m"),
-    (re.compile(r"Nm/rad"), "N/m"),
-    (re.compile(r"\bNm\b"), "N"),
-    (re.compile(r"\brad\b(?!/s)"), "m"),  # rad/s is the SVF's bandwidth, a frequency
-    (re.compile(r"\btorque\b"), "force"),
-)
 
-
-def _in_task_space(text: str) -> str:
-    """The summary of a joint-level identification, in a Cartesian contact's units."""
-    for pattern, unit in _TASK_SPACE_TEXT:
-        text = pattern.sub(unit, text)
-    return text
+def _flag(name: str, value: str | None) -> str:
+    """A parameter of a library message as this command's flag (``--model kv``, ``--offset``)."""
+    flag = _FLAGS[name]
+    return flag if value in (None, "True") else f"{flag} {value}"
 
 
 def _read_simulate_folder(folder: Path):
@@ -140,93 +125,31 @@ def _read_simulate_folder(folder: Path):
     return data.t, sign * data.q, sign * data.tau, (time_col, angle, torque), data, info
 
 
-#: Largest displacement of the object during contact, as a share of the penetration's span,
-#: for which the penetration from the surface's first place still is the contact's own.
-MOVED = 0.01
-
-
-def _moved_object(folder: Path, result):
-    """A poor verdict when the object moved during contact by more than MOVED of the
-    penetration's span (``object_s`` is in every simulate log of an object), else None."""
-    from tendonarm.ident.diagnostics.verdict import Verdict
+def _object_moved(folder: Path, result):
+    """The result, judged poor if the object of a simulate folder moved during contact
+    (:func:`tendonarm.ident.pipeline.judgement.moved_object`; ``object_s`` is in every
+    simulate log of an object)."""
+    from tendonarm.ident.pipeline.judgement import moved_object
     from tendonarm.sim.logged import load
 
     res = load(folder)
-    if "object_s" not in res.channels or result.no_contact:
-        return None
-    t = res.time
-    inside = np.zeros(t.size, bool)
-    for t0, t1 in result.segmentation.times(result.t):
-        inside |= (t >= t0) & (t <= t1)
-    s = res["object_s"][inside]
-    span = float(np.ptp(result.q[result.segmentation.index()]))
-    moved = float(np.ptp(s)) if s.size else 0.0
-    if not moved > MOVED * span:
-        return None
-    reason = (
-        f"the object moved {moved:.3g} m during contact, {100 * moved / span:.0f} % of the "
-        "penetration's span: the penetration is measured from the surface's first place, so "
-        "Ke and De describe the contact in series with the object's motion"
-    )
-    warning = (
-        "identify a movable object only while it stays put (environment.object_mass and "
-        f"object_damping large) ({reason})"
-    )
-    return Verdict(f"poor: {reason}", warning, [reason, *result.verdict.reasons])
+    if "object_s" not in res.channels:
+        return result
+    return moved_object(result, res.time, res["object_s"])
 
 
-def _check_options(
-    model,
-    contact,
-    contact_threshold,
-    detect_changes,
-    online,
-    method,
-    forgetting_time,
-    windup,
-    track,
-    plot_dir,
-    svf_cut,
-) -> None:
-    """Refuse options that contradict each other, before anything is read."""
+def _check_outputs(model, method, track, plot_dir) -> None:
+    """Refuse output options that cannot be written, before anything is read."""
     if track is not None and method not in _RECURSIVE:
         raise TendonarmError(
             f"--track needs a recursive method (--method rls or svf-rls), not {method!r}"
         )
-    if forgetting_time is not None and method not in _RECURSIVE:
-        raise TendonarmError(
-            f"--forgetting-time applies to the recursive methods (rls, svf-rls), not {method!r}"
-        )
-    if windup != "bounded" and method not in _RECURSIVE:
-        raise TendonarmError(
-            f"--windup applies to the recursive methods (rls, svf-rls), not {method!r}"
-        )
-    if forgetting_time is not None and not forgetting_time > 0:
-        raise TendonarmError(f"--forgetting-time must be > 0 s, got {forgetting_time}")
-    if svf_cut is not None and not svf_cut > 0:
-        raise TendonarmError(f"--svf-cut must be > 0 rad/s, got {svf_cut}")
-    if svf_cut is not None and method == "rls":
-        raise TendonarmError("--svf-cut does not apply to --method rls (no SVF)")
     if plot_dir is not None and plot_dir.exists() and not plot_dir.is_dir():
         raise TendonarmError(f"--plot {plot_dir} exists and is not a folder")
     if track is not None and track.exists() and track.is_dir():
         raise TendonarmError(f"--track {track} is a folder; give a CSV file name")
-    if detect_changes and method not in _RECURSIVE:
-        raise TendonarmError(
-            f"--detect-changes needs a recursive method (--method rls or svf-rls), not {method!r}"
-        )
-    if detect_changes and model != "kv":
-        raise TendonarmError("--detect-changes applies to --model kv, not --model " + model)
-    if online is not None and not (model == "hc" and method in _RECURSIVE):
-        raise TendonarmError("--online applies to --model hc with --method rls or svf-rls")
     if track is not None and model == "auto":
         raise TendonarmError("--track needs --model kv or hc (the model of the recursive track)")
-    if contact_threshold is not None and not (contact_threshold > 0 and contact_threshold < 1e300):
-        raise TendonarmError(
-            f"--contact-threshold must be a positive torque [Nm], got {contact_threshold}"
-        )
-    if contact_threshold is not None and contact == "all":
-        raise TendonarmError("--contact-threshold applies to --contact auto, not --contact all")
 
 
 def _read_input(log: Path, time_col, angle_col, torque_col, *, degrees, resample):
@@ -386,34 +309,37 @@ def identify(
     Every result ends with a verdict, "good" or "poor: <reason>"; a poor one
     also prints one "warning: ..." line on stderr (the exit code stays 0).
     """
-    _check_options(
-        model, contact, contact_threshold, detect_changes, online, method, forgetting_time,
-        windup, track, plot_dir, svf_cut,
-    )  # fmt: skip
-    t, q, tau, columns, data, info = _read_input(
-        log, time_col, angle_col, torque_col, degrees=degrees, resample=resample
-    )
-    task_space = info is not None and info.task_space
+    from tendonarm.ident.options import OptionError
+    from tendonarm.ident.pipeline import check_options, identify_contact
 
-    from tendonarm.ident.pipeline.identify import identify_contact
-
-    result = identify_contact(
-        t, q, tau, model=model, method=method, contact=contact,
-        contact_threshold=contact_threshold, offset=offset, Tf=forgetting_time, windup=windup,
-        svf_cut=svf_cut, detect_changes=detect_changes, online=online or "single-stage",
-        force_filter=force_filter, surface_known=task_space,
+    _check_outputs(model, method, track, plot_dir)
+    options = dict(
+        contact=contact, contact_threshold=contact_threshold, detect_changes=detect_changes,
+        online=online, Tf=forgetting_time, windup=windup, svf_cut=svf_cut,
     )  # fmt: skip
-    if info is not None:
-        result.notes[:0] = info.notes
-        moved = _moved_object(log, result) if info.kind == "object" else None
-        if moved is not None:
-            result = dataclasses.replace(result, verdict=moved)
-    if data.resampled:
-        result.notes.insert(
-            0,
-            f"the log's {data.n_raw} irregular samples were interpolated linearly onto a "
-            f"uniform grid of {data.n_samples} samples at {data.T * 1e3:.4g} ms",
+    try:
+        check_options(model, method, **options)
+        t, q, tau, columns, data, info = _read_input(
+            log, time_col, angle_col, torque_col, degrees=degrees, resample=resample
         )
+        task_space = info is not None and info.task_space
+        result = identify_contact(
+            t, q, tau, model=model, method=method, offset=offset, force_filter=force_filter,
+            surface_known=task_space, **options,
+        )  # fmt: skip
+    except OptionError as exc:
+        raise TendonarmError(exc.render(_flag)) from None
+    before = []
+    if data.resampled:
+        before.append(
+            f"the log's {data.n_raw} irregular samples were interpolated linearly onto a "
+            f"uniform grid of {data.n_samples} samples at {data.T * 1e3:.4g} ms"
+        )
+    if info is not None:
+        before += info.notes
+        if info.kind == "object":
+            result = _object_moved(log, result)
+    result = result.with_notes(before)
     base = result.base
     tracked = result.online_run if result.online_run is not None else getattr(base, "track", None)
     if track is not None and tracked is None:
@@ -431,13 +357,12 @@ def identify(
             _write_png(base.plot(), plot_dir / f"{stem}_{method}_fit.png")
             if base.residuals is not None:
                 _write_png(base.residuals.plot(), plot_dir / f"{stem}_{method}_residuals.png")
-        units = info.units if info is not None else ("rad", "Nm")
+        units = (result.units.angle, result.units.torque)
         _write_png(plot_contact(result, title=stem, units=units), plot_dir / f"{stem}_contact.png")
     if as_json:
         out = result.to_dict()
         out["log"] = str(log)
         out["columns"] = list(columns)
-        out["units"] = {k: u for k, u in _UNITS[task_space].items() if k in out}
         click.echo(json.dumps(out, allow_nan=False))
     else:
         click.echo(f"log         {log} ({data.n_samples} samples, T = {data.T * 1e3:.4g} ms)")
@@ -446,11 +371,10 @@ def identify(
                 f"channels    {columns[1]} [{info.units[0]}], {columns[2]} [{info.units[1]}] "
                 f"({info.kind} contact)"
             )
-        summary = result.summary()
-        click.echo(_in_task_space(summary) if task_space else summary)
+        click.echo(result.summary())
         if track is not None:
             click.echo(f"track       {track}")
         if plot_dir is not None:
             click.echo(f"figures     {plot_dir}")
-    if result.verdict.warning:
-        click.echo(f"warning: {result.verdict.warning}", err=True)
+    if not result.verdict.good:
+        click.echo(f"warning: {result.verdict.warning_in(_flag)}", err=True)

@@ -20,7 +20,7 @@ The subpackages, by concept (docs/develop.md, "Layout"):
 """
 
 from tendonarm.ident.contact_models import fit_hunt_crossley, fit_kelvin_voigt
-from tendonarm.ident.diagnostics import IdentificationResult, Verdict
+from tendonarm.ident.diagnostics import IdentificationResult, Verdict, VerdictCode
 from tendonarm.ident.offline import fit_least_squares, fit_output_error, identify
 from tendonarm.ident.pipeline import ContactIdentification, identify_contact
 from tendonarm.ident.recursive import (
@@ -53,6 +53,7 @@ __all__ = [
     "LaggedFibonacciGenerator",
     "RecursiveLeastSquares",
     "Verdict",
+    "VerdictCode",
     "autocorrelation",
     "bartlett_test",
     "cross_correlation",

@@ -56,8 +56,27 @@ def cross_validate(data: ContactData, model: str, *, hinge: bool = True) -> floa
 
 
 def select_model(
-    data: ContactData, kv: ContactModelFit, hc: ContactModelFit, hinge: bool
+    data: ContactData, kv: ContactModelFit, hc: ContactModelFit, hinge: bool, unit: str = "Nm"
 ) -> tuple[str, dict]:
+    """Kelvin-Voigt or Hunt-Crossley: Hunt-Crossley only when it predicts held-out segments
+    better *and* has the lower BIC (it has one parameter more), and is not ill-posed.
+
+    Parameters
+    ----------
+    data : ContactData
+        The samples in contact.
+    kv, hc : ContactModelFit
+        Both models fitted to them.
+    hinge : bool
+        Intermittent contact (the force vanishes outside it).
+    unit : str, optional
+        Unit of the torque, for the reason's text.
+
+    Returns
+    -------
+    (str, dict)
+        The model chosen and ``{"held_out_rms", "bic", "reason"}``.
+    """
     cv = {m: cross_validate(data, m, hinge=hinge) for m in ("kv", "hc")}
     bic = {"kv": kv.bic, "hc": hc.bic}
     hc_wins = cv["hc"] < cv["kv"] and bic["hc"] < bic["kv"] and not hc.ill_posed
@@ -65,17 +84,17 @@ def select_model(
         reason = f"kv: the Hunt-Crossley fit is ill-posed ({hc.ill_posed})"
     elif hc_wins:
         reason = (
-            f"hc: lower held-out RMS error ({cv['hc']:.4g} vs {cv['kv']:.4g} Nm) and lower "
+            f"hc: lower held-out RMS error ({cv['hc']:.4g} vs {cv['kv']:.4g} {unit}) and lower "
             f"BIC ({bic['hc']:.1f} vs {bic['kv']:.1f})"
         )
     elif cv["hc"] < cv["kv"]:
         reason = (
             f"kv: Hunt-Crossley's held-out error is lower ({cv['hc']:.4g} vs {cv['kv']:.4g} "
-            f"Nm) but its BIC is not ({bic['hc']:.1f} vs {bic['kv']:.1f}): the simpler model"
+            f"{unit}) but its BIC is not ({bic['hc']:.1f} vs {bic['kv']:.1f}): the simpler model"
         )
     else:
         reason = (
             f"kv: Hunt-Crossley does not predict held-out segments better ({cv['hc']:.4g} vs "
-            f"{cv['kv']:.4g} Nm)"
+            f"{cv['kv']:.4g} {unit})"
         )
     return ("hc" if hc_wins else "kv"), {"held_out_rms": cv, "bic": bic, "reason": reason}

@@ -2,6 +2,6 @@
 figures."""
 
 from tendonarm.ident.diagnostics.result import IdentificationResult, IdentificationTrack
-from tendonarm.ident.diagnostics.verdict import Verdict, judge
+from tendonarm.ident.diagnostics.verdict import Verdict, VerdictCode, judge
 
-__all__ = ["IdentificationResult", "IdentificationTrack", "Verdict", "judge"]
+__all__ = ["IdentificationResult", "IdentificationTrack", "Verdict", "VerdictCode", "judge"]

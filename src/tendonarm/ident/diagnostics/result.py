@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from tendonarm.ident.diagnostics.units import JOINT, ContactUnits
 from tendonarm.ident.numerics import json_number, jsonable
 from tendonarm.io.atomic import atomic_file
 
@@ -139,7 +140,7 @@ class _OnFirstAccess:
 
 
 def _prediction_of(res: IdentificationResult) -> np.ndarray:
-    """``Ke (angle - q_c) + De rate`` (:meth:`tendonarm.ident.offline.context.LogContext.predict`)."""
+    """``Ke (angle - q_c) + De rate`` (``LogContext.predict``)."""
     if res._angle is None or res._rate is None:
         return np.empty(0)
     if not all(math.isfinite(v) for v in (res.Ke, res.De, 0.0 if res.q_c is None else res.q_c)):
@@ -290,8 +291,14 @@ class IdentificationResult:
         out["details"] = jsonable(self.details)
         return out
 
-    def summary(self) -> str:
+    def summary(self, units: ContactUnits = JOINT) -> str:
         """A few human-readable lines.
+
+        Parameters
+        ----------
+        units : ContactUnits, optional
+            The units to state (default :data:`~tendonarm.ident.diagnostics.units.JOINT`,
+            rad and Nm).
 
         Returns
         -------
@@ -307,13 +314,13 @@ class IdentificationResult:
 
         lines = [
             f"method      {self.method}",
-            f"Ke          {pm(self.Ke, self.Ke_std, 'Nm/rad')}",
-            f"De          {pm(self.De, self.De_std, 'Nm s/rad')}",
+            f"Ke          {pm(self.Ke, self.Ke_std, units.of('Ke'))}",
+            f"De          {pm(self.De, self.De_std, units.of('De'))}",
         ]
         if self.q_c is not None:
-            lines.append(f"q_c         {pm(self.q_c, self.q_c_std, 'rad')}")
+            lines.append(f"q_c         {pm(self.q_c, self.q_c_std, units.angle)}")
         fit = "n/a" if not math.isfinite(self.fit_percent) else f"{self.fit_percent:.2f} %"
-        lines.append(f"fit         {fit} (torque, NRMSE)")
+        lines.append(f"fit         {fit} ({units.torque_word}, NRMSE)")
         lines.append(f"samples     {self.n_samples}")
         if self.whiteness is not None:
             verdict = "white" if self.whiteness.passed else "not white"

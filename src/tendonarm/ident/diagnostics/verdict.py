@@ -26,13 +26,26 @@ TU/e lever) leaves coloured residuals even behind a correct model.
 
 from __future__ import annotations
 
+import enum
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-__all__ = ["GOOD_FIT", "MIN_ENCODER_STEPS", "MUCH_BETTER", "Verdict", "angle_quantum", "judge"]
+from tendonarm.ident.diagnostics.units import JOINT, ContactUnits
+from tendonarm.ident.options import Spelling, python_spelling, render
+
+__all__ = [
+    "GOOD",
+    "GOOD_FIT",
+    "MIN_ENCODER_STEPS",
+    "MUCH_BETTER",
+    "Verdict",
+    "VerdictCode",
+    "angle_quantum",
+    "judge",
+]
 
 #: Lowest fit of a good result [%].
 GOOD_FIT = 80.0
@@ -46,28 +59,111 @@ MUCH_BETTER = 0.67
 _MODEL_NAMES = {"kv": "Kelvin-Voigt", "hc": "Hunt-Crossley"}
 
 
+class VerdictCode(enum.StrEnum):
+    """What a verdict found, as a code (like :class:`scipy.optimize.OptimizeResult`'s
+    ``status``): ``GOOD``, or the reason of a poor one (module docstring).
+
+    The value is the code's name in JSON (``verdict_code``, ``verdict_reason_codes``).
+    """
+
+    GOOD = "good"
+    Q_C_MISSING = "q_c_missing"
+    NO_CONTACT = "no_contact"
+    ILL_POSED = "ill_posed"
+    TOO_STIFF = "too_stiff_for_resolution"
+    BINDING_BOUND = "binding_bound"
+    LOW_FIT = "low_fit"
+    OTHER_MODEL_BETTER = "other_model_better"
+    ONLINE_NOT_FINITE = "online_not_finite"
+    ONLINE_N_OUT_OF_RANGE = "online_n_out_of_range"
+    ONLINE_NOT_CONVERGED = "online_not_converged"
+    OBJECT_MOVED = "object_moved"
+
+
 @dataclass(frozen=True)
 class Verdict:
-    """The judgement of a result.
+    """The judgement of a result: a code, its reason, and what to try.
 
     Attributes
     ----------
+    code : VerdictCode
+        :attr:`VerdictCode.GOOD`, or the code of the first reason.
     text : str
         ``"good"`` or ``"poor: <reason>"``.
-    warning : str or None
-        What to try, for a poor verdict (printed as ``warning: ...``).
-    reasons : list of str
-        Every reason that applies.
+    advice : str or None
+        What to try, for a poor verdict: a message template whose parameter
+        references (``{offset=True}``) the caller spells
+        (:func:`tendonarm.ident.options.render`); :attr:`warning` spells them as Python does.
+    reasons : tuple of str
+        Every reason that applies, first the verdict's.
+    codes : tuple of VerdictCode
+        The code of each reason.
+
+    See Also
+    --------
+    judge : the rules that make one.
     """
 
+    code: VerdictCode
     text: str
-    warning: str | None = None
-    reasons: list = field(default_factory=list)
+    advice: str | None = None
+    reasons: tuple[str, ...] = ()
+    codes: tuple[VerdictCode, ...] = ()
 
     @property
     def good(self) -> bool:
         """True for a good verdict."""
-        return self.text == "good"
+        return self.code is VerdictCode.GOOD
+
+    @property
+    def warning(self) -> str | None:
+        """What to try (a poor verdict), with the parameters named as in Python."""
+        return self.warning_in(python_spelling)
+
+    def warning_in(self, spell: Spelling) -> str | None:
+        """What to try, with the parameters spelled by ``spell`` (None for a good verdict).
+
+        Parameters
+        ----------
+        spell : callable
+            ``spell(name, value) -> str`` (:mod:`tendonarm.ident.options`).
+
+        Returns
+        -------
+        str or None
+        """
+        return None if self.advice is None else render(self.advice, spell)
+
+    @classmethod
+    def poor(cls, found: list, context: str, earlier: Verdict | None = None) -> Verdict:
+        """A poor verdict from ``(code, reason, advice)`` triples, first the verdict's.
+
+        Parameters
+        ----------
+        found : list of (VerdictCode, str, str)
+            The reasons that apply, each with its code and its advice template.
+        context : str
+            Who is judged (``"Kelvin-Voigt"``): the advice ends with ``(context: reason)``.
+        earlier : Verdict, optional
+            A verdict whose reasons follow these (a later check added to an earlier one).
+
+        Returns
+        -------
+        Verdict
+        """
+        code, reason, advice = found[0]
+        before = () if earlier is None else earlier.reasons
+        before_codes = () if earlier is None else earlier.codes
+        return cls(
+            code,
+            f"poor: {reason}",
+            f"{advice} ({context}: {reason})",
+            (*(r for _, r, _ in found), *before),
+            (*(c for c, _, _ in found), *before_codes),
+        )
+
+
+GOOD = Verdict(VerdictCode.GOOD, "good")
 
 
 def angle_quantum(q: Any) -> float:
@@ -99,6 +195,7 @@ def judge(
     whiteness: Any = None,
     compared: bool = False,
     q_c_missing: str | None = None,
+    units: ContactUnits = JOINT,
 ) -> Verdict:
     """Verdict of a fitted contact model (module docstring).
 
@@ -127,42 +224,49 @@ def judge(
         not mended by another model.
     q_c_missing : str, optional
         Why a fit with ``q_c = 0`` fails where one with the contact angle would not.
+    units : ContactUnits, optional
+        The units the reasons state (default joint: rad, Nm).
 
     Returns
     -------
     Verdict
     """
     name = _MODEL_NAMES[model]
-    reasons: list[tuple[str, str]] = []
+    reasons: list[tuple[VerdictCode, str, str]] = []
     if q_c_missing:
         reasons.append((
+            VerdictCode.Q_C_MISSING,
             f"q_c = 0 does not fit: {q_c_missing}",
-            "estimate the contact angle with --offset",
+            "estimate the contact angle with {offset=True}",
         ))  # fmt: skip
     if no_contact:
         reasons.append((
+            VerdictCode.NO_CONTACT,
             f"no contact found: {no_contact}",
             "this log has no contact to identify; check the columns (is compression "
             "positive?) or record one that presses into the environment",
         ))  # fmt: skip
     if ill_posed:
         reasons.append((
+            VerdictCode.ILL_POSED,
             f"ill-posed, {ill_posed}",
             "excite the contact over a wider range of penetration"
-            + (", or fit --model kv" if model == "hc" else ""),
+            + (", or fit {model=kv}" if model == "hc" else ""),
         ))  # fmt: skip
     fit_low = not (math.isfinite(fit_percent) and fit_percent >= GOOD_FIT)
     if fit_low and penetration_steps < MIN_ENCODER_STEPS:
         reasons.append((
+            VerdictCode.TOO_STIFF,
             f"the contact is too stiff for the angle sensor's resolution (the penetration "
-            f"spans {penetration_steps:.0f} steps of {quantum:.3g} rad)",
+            f"spans {penetration_steps:.0f} steps of {quantum:.3g} {units.angle})",
             "a stiffer-than-resolvable contact: measure the penetration with a finer "
             "sensor, or treat the environment as rigid",
         ))  # fmt: skip
     for b in binding:
         reasons.append((
+            VerdictCode.BINDING_BOUND,
             f"a physical bound is binding: {b}",
-            f"the data ask for unphysical {name} parameters; try another --model",
+            f"the data ask for unphysical {name} parameters; try another {{model}}",
         ))  # fmt: skip
     if fit_low:
         fit_text = "n/a" if not math.isfinite(fit_percent) else f"{fit_percent:.1f} %"
@@ -171,25 +275,22 @@ def judge(
             white = f", residuals not white (Bartlett {whiteness.statistic:.2f})"
         advice = (
             "neither Kelvin-Voigt nor Hunt-Crossley describes this environment; check the "
-            "columns and --contact"
+            "columns and {contact}"
             if compared
-            else f"{name} does not describe this environment; try --model auto, check the "
-            "columns and --contact"
+            else f"{name} does not describe this environment; try {{model=auto}}, check the "
+            "columns and {contact}"
         )
-        reasons.append((f"fit {fit_text} < {GOOD_FIT:g} %{white}", advice))
+        reasons.append((VerdictCode.LOW_FIT, f"fit {fit_text} < {GOOD_FIT:g} %{white}", advice))
     if other is not None and math.isfinite(rms) and rms > 0:
         o_model, o_fit, o_rms = other
         if math.isfinite(o_rms) and o_rms < MUCH_BETTER * rms:
             o_name = _MODEL_NAMES[o_model]
             reasons.append((
+                VerdictCode.OTHER_MODEL_BETTER,
                 f"{o_name} explains the data much better (fit {o_fit:.1f} % vs "
                 f"{fit_percent:.1f} %)",
-                f"use --model {o_model}",
+                f"use {{model={o_model}}}",
             ))  # fmt: skip
     if not reasons:
-        return Verdict("good")
-    return Verdict(
-        f"poor: {reasons[0][0]}",
-        f"{reasons[0][1]} ({name}: {reasons[0][0]})",
-        [r for r, _ in reasons],
-    )
+        return GOOD
+    return Verdict.poor(reasons, name)

@@ -4,6 +4,7 @@ verdict's code, the units of its numbers, ``to_dict`` and ``summary``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -12,7 +13,8 @@ import numpy as np
 
 from tendonarm.ident.contact_models.fitting import ContactModelFit
 from tendonarm.ident.diagnostics.result import IdentificationResult
-from tendonarm.ident.diagnostics.verdict import Verdict
+from tendonarm.ident.diagnostics.units import JOINT, ContactUnits
+from tendonarm.ident.diagnostics.verdict import Verdict, VerdictCode
 from tendonarm.ident.numerics import json_number, jsonable
 from tendonarm.ident.segmentation.segments import ContactSegmentation
 
@@ -49,7 +51,21 @@ class ContactIdentification:
         Where the reported parameters come from: "base", "fit" or "online".
     t, q, tau, dq : ndarray, shape (N,)
         The log on its uniform grid [s, rad, Nm, rad/s] (for the figures).
-    notes : list of str
+    notes : tuple of str
+    online_run : CausalHuntCrossley or None
+        The causal on-line estimator's run (its track), for the recursive Hunt-Crossley methods.
+    units : ContactUnits
+        The units of the log and of the parameters
+        (:data:`~tendonarm.ident.diagnostics.units.JOINT`, or
+        :data:`~tendonarm.ident.diagnostics.units.TASK_SPACE` for a penetration into a
+        known surface); ``to_dict()["units"]`` and the summary state them.
+
+    The result is immutable: :meth:`with_notes` and :func:`dataclasses.replace` make a
+    new one.
+
+    See Also
+    --------
+    identify_contact : what makes one.
     """
 
     model: str
@@ -67,8 +83,9 @@ class ContactIdentification:
     q: np.ndarray = field(repr=False)
     tau: np.ndarray = field(repr=False)
     dq: np.ndarray = field(repr=False)
-    notes: list = field(default_factory=list)
+    notes: tuple[str, ...] = ()
     online_run: Any = field(default=None, repr=False)  # CausalHuntCrossley (its track)
+    units: ContactUnits = JOINT
 
     # --- values ----------------------------------------------------------------------
 
@@ -97,7 +114,7 @@ class ContactIdentification:
     @property
     def no_contact(self) -> bool:
         """True when the log shows no contact at all (its verdict says so)."""
-        return self.verdict.text.startswith("poor: no contact found")
+        return self.verdict.code is VerdictCode.NO_CONTACT
 
     @property
     def fit_percent(self) -> float:
@@ -135,16 +152,20 @@ class ContactIdentification:
         out["contact_fraction"] = 0.0 if self.no_contact else seg.fraction
         out["contact"] = {
             "mode": seg.mode, "continuous": seg.continuous,
-            "threshold_on": json_number(seg.threshold_on), "threshold_off": json_number(seg.threshold_off),
+            "threshold_on": json_number(seg.threshold_on),
+            "threshold_off": json_number(seg.threshold_off),
             "noise_std": json_number(seg.noise_std),
         }  # fmt: skip
         out["fit_percent"] = json_number(self.fit_percent)
         out["verdict"] = self.verdict.text
+        out["verdict_code"] = self.verdict.code.value
         if not self.verdict.good:
             out["verdict_reasons"] = list(self.verdict.reasons)
+            out["verdict_reason_codes"] = [c.value for c in self.verdict.codes]
         if self.alternative is not None:
             a = self.alternative
-            out["alternative"] = {"model": a.model, **{k: json_number(v) for k, v in a.params.items()},
+            out["alternative"] = {"model": a.model,
+                                  **{k: json_number(v) for k, v in a.params.items()},
                                   "fit_percent": json_number(a.fit_percent)}  # fmt: skip
         if self.selection is not None:
             out["selection"] = jsonable(self.selection)
@@ -155,41 +176,60 @@ class ContactIdentification:
         notes = list(out.get("details", {}).get("notes", [])) if self.base is not None else []
         out["notes"] = notes + list(self.notes)
         out.setdefault("details", {})["notes"] = out["notes"]  # where they were before
+        out["units"] = {k: u for k, u in self.units.parameters.items() if k in out}
         return out
+
+    def with_notes(self, before) -> ContactIdentification:
+        """A new result with the notes ``before`` put ahead of this one's.
+
+        Parameters
+        ----------
+        before : sequence of str
+            Notes of the caller (how the log was read), first.
+
+        Returns
+        -------
+        ContactIdentification
+        """
+        return dataclasses.replace(self, notes=(*before, *self.notes))
 
     def summary(self) -> str:
         """A few human-readable lines."""
         lines = []
         if self.source == "base" and self.fit is None:
-            lines = [ln for ln in self.base.summary().splitlines() if not ln.startswith("note")]
+            lines = [
+                ln
+                for ln in self.base.summary(self.units).splitlines()
+                if not ln.startswith("note")
+            ]
             lines.insert(1, "model       kv (Kelvin-Voigt)")
         else:
             lines.append(f"method      {self.method}")
             lines.append(f"model       {self.model} ({_NAMES[self.model]})")
             stds = self.fit.stds if self.source == "fit" else {}
-            units = {
-                "Ke": "Nm/rad",
-                "De": "Nm s/rad",
-                "k": "Nm/rad^n",
-                "n": "",
-                "lambda": "Nm s/rad^(n+1)",
-            }
             for name, v in self.parameters().items():
                 s = stds.get(name)
                 tail = f" +- {s:.3g}" if s is not None and math.isfinite(s) else ""
-                lines.append(f"{name:<11} {v:.6g}{tail} {units[name]}".rstrip())
+                lines.append(f"{name:<11} {v:.6g}{tail} {self.units.of(name)}".rstrip())
             if self.q_c is not None:
                 s = self.fit.stds.get("q_c") if self.fit is not None else None
                 tail = f" +- {s:.3g}" if s is not None and math.isfinite(s) else ""
-                lines.append(f"q_c         {self.q_c:.6g}{tail} rad")
-            lines.append(f"fit         {self.fit_percent:.2f} % (in-contact torque, NRMSE)")
+                lines.append(f"q_c         {self.q_c:.6g}{tail} {self.units.angle}")
+            lines.append(
+                f"fit         {self.fit_percent:.2f} % "
+                f"(in-contact {self.units.torque_word}, NRMSE)"
+            )
         seg = self.segmentation
         if self.no_contact:
             lines.append("contact     none found")
         else:
             lines.append(
                 f"contact     {seg.n_segments} segment(s), {100 * seg.fraction:.1f} % of the time"
-                + ("" if seg.continuous else f", sensor offset {seg.torque_offset:.4g} Nm")
+                + (
+                    ""
+                    if seg.continuous
+                    else f", sensor offset {seg.torque_offset:.4g} {self.units.torque}"
+                )
             )
         if self.selection is not None:
             lines.append(f"selection   {self.selection['reason']}")

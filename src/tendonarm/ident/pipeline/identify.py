@@ -36,13 +36,15 @@ from tendonarm.ident.contact_models.fitting import ContactData, ContactModelFit
 from tendonarm.ident.contact_models.hunt_crossley import fit_hunt_crossley
 from tendonarm.ident.contact_models.kelvin_voigt import fit_kelvin_voigt
 from tendonarm.ident.contact_models.validation import select_model
+from tendonarm.ident.diagnostics.units import JOINT, TASK_SPACE
 from tendonarm.ident.offline.context import LogContext, smooth_derivative
+from tendonarm.ident.options import OptionError
 from tendonarm.ident.pipeline.contact_result import ContactIdentification
 from tendonarm.ident.pipeline.judgement import contact_verdict, judge_online
 from tendonarm.ident.recursive.fit import fit_recursive
 from tendonarm.ident.segmentation.segments import ContactSegmentation, segment_contacts
 
-__all__ = ["MODELS", "identify_contact", "sensor_filtered"]
+__all__ = ["MODELS", "check_options", "identify_contact", "sensor_filtered"]
 
 #: Values of ``model=`` (``--model``).
 MODELS = ("kv", "hc", "auto")
@@ -67,20 +69,68 @@ def _fit(model: str, data: ContactData, seg: ContactSegmentation, offset: bool,
     return fit_hunt_crossley(data, kv=kv, fit_offset=seg.continuous)
 
 
-def _check_options(model: str, method: str, detect_changes: bool) -> None:
-    """Refuse an unknown model or method, and change detection where it cannot run."""
+def check_options(
+    model: str = "kv",
+    method: str = "ls",
+    *,
+    contact: str = "auto",
+    contact_threshold: float | None = None,
+    detect_changes: bool = False,
+    online: str | None = None,
+    Tf: float | None = None,
+    windup: str = "bounded",
+    svf_cut: float | None = None,
+) -> None:
+    """Refuse arguments of :func:`identify_contact` that are wrong or contradict each other.
+
+    Runs before anything is read (``tendonarm identify`` calls it first, with its flags).
+
+    Parameters
+    ----------
+    model, method, contact, contact_threshold, detect_changes, online, Tf, windup, svf_cut
+        As for :func:`identify_contact`.
+
+    Raises
+    ------
+    OptionError
+        Naming the parameters (:mod:`tendonarm.ident.options`).
+    """
+    recursive = method in _RECURSIVE
     if model not in MODELS:
-        raise TendonarmError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
+        raise OptionError(f"{{model}} must be one of {', '.join(MODELS)}, got {model!r}")
     if method not in offline.METHODS:
-        raise TendonarmError(f"method must be one of {', '.join(offline.METHODS)}, got {method!r}")
-    if detect_changes and method not in _RECURSIVE:
-        raise TendonarmError(
-            f"--detect-changes needs a recursive method (rls, svf-rls), not {method!r}"
+        raise OptionError(
+            f"{{method}} must be one of {', '.join(offline.METHODS)}, got {method!r}"
+        )
+    if Tf is not None and not recursive:
+        raise OptionError(
+            f"{{Tf}} applies to the recursive methods (rls, svf-rls), not {method!r}"
+        )
+    if windup != "bounded" and not recursive:
+        raise OptionError(
+            f"{{windup}} applies to the recursive methods (rls, svf-rls), not {method!r}"
+        )
+    if Tf is not None and not Tf > 0:
+        raise OptionError(f"{{Tf}} must be > 0 s, got {Tf}")
+    if svf_cut is not None and not svf_cut > 0:
+        raise OptionError(f"{{svf_cut}} must be > 0 rad/s, got {svf_cut}")
+    if svf_cut is not None and method == "rls":
+        raise OptionError("{svf_cut} does not apply to {method=rls} (no SVF)")
+    if detect_changes and not recursive:
+        raise OptionError(
+            "{detect_changes} needs a recursive method ({method=rls} or svf-rls), "
+            f"not {method!r}"
         )
     if detect_changes and model != "kv":
-        raise TendonarmError(
-            "--detect-changes applies to --model kv (the recursive Kelvin-Voigt estimators)"
+        raise OptionError("{detect_changes} applies to {model=kv}, not {model=" + model + "}")
+    if online is not None and not (model == "hc" and recursive):
+        raise OptionError("{online} applies to {model=hc} with {method=rls} or svf-rls")
+    if contact_threshold is not None and not (0 < contact_threshold < 1e300):
+        raise OptionError(
+            f"{{contact_threshold}} must be a positive torque [Nm], got {contact_threshold}"
         )
+    if contact_threshold is not None and contact == "all":
+        raise OptionError("{contact_threshold} applies to {contact=auto}, not {contact=all}")
 
 
 def _online_hunt_crossley(ctx, seg, online: str, Tf, threshold):
@@ -88,9 +138,9 @@ def _online_hunt_crossley(ctx, seg, online: str, Tf, threshold):
     from tendonarm.ident.recursive.hunt_crossley_causal import hunt_crossley_causal
 
     if seg.continuous:
-        raise TendonarmError(
+        raise OptionError(
             "the causal on-line Hunt-Crossley estimator finds each contact where the "
-            "torque leaves its free level; this log has no free motion: use --method ls"
+            "torque leaves its free level; this log has no free motion: use {method=ls}"
         )
     on = hunt_crossley_causal(ctx.t, ctx.q, ctx.tau, method=online, Tf=Tf, threshold=threshold)
     return on.to_dict(), on
@@ -149,7 +199,7 @@ def identify_contact(
     windup: str = "bounded",
     svf_cut: float | None = None,
     detect_changes: bool = False,
-    online: str = "single-stage",
+    online: str | None = None,
     resample: bool = False,
     force_filter: float | None = None,
     surface_known: bool = False,
@@ -173,8 +223,9 @@ def identify_contact(
         SVF bandwidth [rad/s] of today's estimators.
     detect_changes : bool
         Change detection of the recursive Kelvin-Voigt methods.
-    online : {"single-stage", "two-stage"}
-        On-line Hunt-Crossley estimator (model hc with a recursive method).
+    online : {"single-stage", "two-stage"}, optional
+        On-line Hunt-Crossley estimator of model hc with a recursive method
+        (default single-stage); refused with any other model or method.
     resample : bool
         Accept an irregular log by interpolating it onto a uniform grid.
     force_filter : float, optional
@@ -188,7 +239,12 @@ def identify_contact(
     -------
     ContactIdentification
     """
-    _check_options(model, method, detect_changes)
+    check_options(
+        model, method, contact=contact, contact_threshold=contact_threshold,
+        detect_changes=detect_changes, online=online, Tf=Tf, windup=windup, svf_cut=svf_cut,
+    )  # fmt: skip
+    online = online or "single-stage"
+    units = TASK_SPACE if surface_known else JOINT
     ctx, q_read, seg, data, notes = _contact_samples(
         t, q, tau, resample, contact, contact_threshold, force_filter, surface_known
     )
@@ -198,7 +254,7 @@ def identify_contact(
     if model == "auto":
         kv = fit_kelvin_voigt(data, offset=fit_qc, hinge=not seg.continuous)
         hc = fit_hunt_crossley(data, kv=kv if fit_qc else None, fit_offset=seg.continuous)
-        chosen, selection = select_model(data, kv, hc, hinge=not seg.continuous)
+        chosen, selection = select_model(data, kv, hc, not seg.continuous, units.torque)
         fit, alternative = (hc, kv) if chosen == "hc" else (kv, hc)
         if chosen == "kv" and seg.continuous:
             fit = None  # today's estimator reports it
@@ -243,9 +299,11 @@ def identify_contact(
         )
     if fit is not None:
         notes.extend(fit.notes)
-    verdict = contact_verdict(chosen, seg, data, fit, base, alternative, selection, q_read, offset)
+    verdict = contact_verdict(
+        chosen, seg, data, fit, base, alternative, selection, q_read, offset, units
+    )
     if online_out is not None:
-        verdict = judge_online(online_out, data, fit, seg, verdict)
+        online_out, verdict = judge_online(online_out, data, fit, seg, verdict)
         source = "online"
     elif fit is None or (base is not None and not seg.continuous):
         source = "base"  # today's estimator, or the recursive one over the contacts
@@ -253,7 +311,8 @@ def identify_contact(
         source = "fit"
     return ContactIdentification(
         chosen, method, seg, fit, base, alternative, selection, online_out, changes, verdict,
-        source, ctx.t, ctx.q, ctx.tau, ctx.dq_s, notes, online_run,
+        source, ctx.t, ctx.q, ctx.tau, ctx.dq_s, tuple(notes), online_run,
+        units,
     )  # fmt: skip
 
 
@@ -282,8 +341,8 @@ def sensor_filtered(x: Any, T: float, cutoff: float) -> np.ndarray:
     from scipy import signal
 
     if not (math.isfinite(cutoff) and 0 < cutoff < 0.5 / T):
-        raise TendonarmError(
-            f"--force-filter must be a cut-off in Hz between 0 and the Nyquist frequency "
+        raise OptionError(
+            f"{{force_filter}} must be a cut-off in Hz between 0 and the Nyquist frequency "
             f"{0.5 / T:g} Hz, got {cutoff}"
         )
     x = np.asarray(x, dtype=float)

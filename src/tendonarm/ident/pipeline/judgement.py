@@ -7,6 +7,7 @@ are given the numbers of one identification.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -14,16 +15,18 @@ import numpy as np
 from tendonarm.errors import TendonarmError
 from tendonarm.ident.contact_models.fitting import N_RANGE
 from tendonarm.ident.contact_models.hunt_crossley import fit_hunt_crossley
+from tendonarm.ident.diagnostics.units import JOINT, ContactUnits
 from tendonarm.ident.diagnostics.verdict import (
     GOOD_FIT,
     MUCH_BETTER,
     Verdict,
+    VerdictCode,
     angle_quantum,
     judge,
 )
 from tendonarm.ident.numerics import sum_of_products
 
-__all__ = ["contact_verdict", "judge_online"]
+__all__ = ["MOVED", "contact_verdict", "judge_online", "moved_object"]
 
 
 def _penetration_steps(q: np.ndarray) -> tuple[float, float]:
@@ -35,7 +38,9 @@ def _penetration_steps(q: np.ndarray) -> tuple[float, float]:
     return float(hi - lo) / quantum, quantum
 
 
-def _missing_contact_angle(seg, data, chosen: str, offset: bool, fit_percent: float) -> str | None:
+def _missing_contact_angle(
+    seg, data, chosen: str, offset: bool, fit_percent: float, units: ContactUnits = JOINT
+) -> str | None:
     """Why a continuous Kelvin-Voigt fit with ``q_c = 0`` is poor when ``--offset`` mends it."""
     if not (seg.continuous and chosen == "kv" and not offset) or fit_percent >= GOOD_FIT:
         return None
@@ -44,7 +49,7 @@ def _missing_contact_angle(seg, data, chosen: str, offset: bool, fit_percent: fl
         return None
     return (
         f"the force does not vanish at q = 0 (with the contact angle estimated: Ke = "
-        f"{Ke:.4g}, q_c = {q_c:.4g} rad, fit {fit:.1f} %)"
+        f"{Ke:.4g}, q_c = {q_c:.4g} {units.angle}, fit {fit:.1f} %)"
     )
 
 
@@ -74,8 +79,11 @@ def _straight_law_with_offset(q, dq, y) -> tuple[float, float, float]:
     return Ke, (-float(theta[2]) / Ke if Ke != 0 else math.nan), fit
 
 
-def contact_verdict(chosen, seg, data, fit, base, alternative, selection, q_read, offset):
-    """The result's :class:`~tendonarm.ident.diagnostics.verdict.Verdict` (fit, bounds, resolution, rival)."""
+def contact_verdict(
+    chosen, seg, data, fit, base, alternative, selection, q_read, offset, units=JOINT
+):
+    """The result's :class:`~tendonarm.ident.diagnostics.verdict.Verdict` (fit, bounds,
+    resolution, rival)."""
     q_in = q_read[seg.index()]
     if not seg.continuous:  # over the confirmed part: the onsets' ramps lag the stop's angle
         q_in = q_in[data.y > seg.threshold_on]
@@ -90,9 +98,9 @@ def contact_verdict(chosen, seg, data, fit, base, alternative, selection, q_read
         rms = float(np.sqrt(np.mean(e**2))) if e.size else math.nan
         verdict = judge(chosen, base.fit_percent, penetration_steps=steps, quantum=quantum,
                         other=other, rms=rms, whiteness=white,
-                        compared=selection is not None,
+                        compared=selection is not None, units=units,
                         q_c_missing=_missing_contact_angle(
-                            seg, data, chosen, offset, base.fit_percent))  # fmt: skip
+                            seg, data, chosen, offset, base.fit_percent, units))  # fmt: skip
     else:
         from tendonarm.ident.signals.whiteness import bartlett_test
 
@@ -102,7 +110,7 @@ def contact_verdict(chosen, seg, data, fit, base, alternative, selection, q_read
         except TendonarmError:
             white = None
         binding = list(ref.binding)
-        q_c_missing = _missing_contact_angle(seg, data, chosen, offset, ref.fit_percent)
+        q_c_missing = _missing_contact_angle(seg, data, chosen, offset, ref.fit_percent, units)
         if q_c_missing:  # the bounds bind because q_c = 0 is wrong, not the law
             binding = []
         elif (ref.model == "kv" and "Ke" in ref.bounds_active
@@ -115,7 +123,8 @@ def contact_verdict(chosen, seg, data, fit, base, alternative, selection, q_read
             # no free motion was found, yet the torque does not rise with the angle:
             # the joint never pressed into anything (the lever's free-motion run)
             no_contact = (
-                f"the torque does not rise with the angle (it spans {np.ptp(data.y):.3g} Nm "
+                "the torque does not rise with the angle (it spans "
+                f"{np.ptp(data.y):.3g} {units.torque} "
                 "with no free-motion level to tell contact from)"
             )
         verdict = judge(
@@ -123,41 +132,96 @@ def contact_verdict(chosen, seg, data, fit, base, alternative, selection, q_read
             no_contact=no_contact,
             penetration_steps=steps, quantum=quantum, other=other, rms=ref.rms, whiteness=white,
             compared=selection is not None, q_c_missing=q_c_missing,
+            units=units,
         )  # fmt: skip
     return verdict
 
 
-def judge_online(online: dict, data, fit, seg, verdict: Verdict) -> Verdict:
+def judge_online(online: dict, data, fit, seg, verdict: Verdict) -> tuple[dict, Verdict]:
     """The on-line estimate's own fit of the contacts, against the off-line fit's.
 
     Its final (k, n, lambda) are held and only each segment's contact angle is fitted
     (as for a held-out segment): the fit % the on-line parameters can reach at best.
     A verdict that judged the off-line fit must not vouch for numbers it did not make.
+    Returns the on-line summary with that ``fit_percent`` (a new dict; ``online`` is
+    not changed) and the verdict.
     """
     fixed = {"k": online["k"], "n": online["n"], "lambda": online["lambda"],
              "torque_offset": fit.params.get("torque_offset", 0.0)}  # fmt: skip
-    reason = None
+    found = None
     if not all(math.isfinite(v) for v in fixed.values()):
-        reason = "the on-line estimate is not finite"
+        found = (VerdictCode.ONLINE_NOT_FINITE, "the on-line estimate is not finite")
     else:
         held = fit_hunt_crossley(data, fixed=fixed, n_range=(-math.inf, math.inf))
-        online["fit_percent"] = held.fit_percent
+        online = {**online, "fit_percent": held.fit_percent}
         lo, hi = N_RANGE
         if not lo <= online["n"] <= hi:
-            reason = f"the on-line n = {online['n']:.4g} is outside the sane range [{lo}, {hi}]"
+            found = (
+                VerdictCode.ONLINE_N_OUT_OF_RANGE,
+                f"the on-line n = {online['n']:.4g} is outside the sane range [{lo}, {hi}]",
+            )
         elif held.fit_percent < GOOD_FIT or fit.rms < MUCH_BETTER * held.rms:
-            reason = (
+            found = (
+                VerdictCode.ONLINE_NOT_CONVERGED,
                 f"the on-line estimate fits the contacts {held.fit_percent:.1f} % against the "
                 f"off-line fit's {fit.fit_percent:.1f} % (k = {fit.params['k']:.4g}, n = "
                 f"{fit.params['n']:.4g}, lambda = {fit.params['lambda']:.4g}): it has not "
                 f"converged on this log ({online.get('n_contacts', '?')} contacts found, "
-                f"{seg.n_segments} segmented off-line)"
+                f"{seg.n_segments} segmented off-line)",
             )
-    if reason is None:
-        return verdict
-    advice = "use --method ls for the off-line fit, or give the estimator a longer log"
-    return Verdict(
-        f"poor: {reason}",
-        f"{advice} (Hunt-Crossley on-line: {reason})",
-        [reason, *verdict.reasons],
+    if found is None:
+        return online, verdict
+    advice = "use {method=ls} for the off-line fit, or give the estimator a longer log"
+    return online, Verdict.poor([(*found, advice)], "Hunt-Crossley on-line", verdict)
+
+
+#: Largest displacement of the object during contact, as a share of the penetration's span,
+#: for which the penetration from the surface's first place still is the contact's own.
+MOVED = 0.01
+
+
+def moved_object(result, t: np.ndarray, s: np.ndarray):
+    """The identification of a movable object's contact, judged poor if the object moved.
+
+    A penetration is measured from the surface's first place, so when the object
+    moves during contact by more than :data:`MOVED` of the penetration's span, Ke and
+    De describe the contact in series with the object's motion.
+
+    Parameters
+    ----------
+    result : ContactIdentification
+        The identification of the object's penetration and normal force.
+    t : ndarray, shape (N,)
+        Time of the object's position [s].
+    s : ndarray, shape (N,)
+        The object's position along the normal [m] (the ``object_s`` channel).
+
+    Returns
+    -------
+    ContactIdentification
+        ``result`` itself, or a new one whose verdict says that the object moved.
+    """
+    if result.no_contact:
+        return result
+    inside = np.zeros(t.size, bool)
+    for t0, t1 in result.segmentation.times(result.t):
+        inside |= (t >= t0) & (t <= t1)
+    s = s[inside]
+    span = float(np.ptp(result.q[result.segmentation.index()]))
+    moved = float(np.ptp(s)) if s.size else 0.0
+    if not moved > MOVED * span:
+        return result
+    reason = (
+        f"the object moved {moved:.3g} m during contact, {100 * moved / span:.0f} % of the "
+        "penetration's span: the penetration is measured from the surface's first place, so "
+        "Ke and De describe the contact in series with the object's motion"
     )
+    verdict = Verdict(
+        VerdictCode.OBJECT_MOVED,
+        f"poor: {reason}",
+        "identify a movable object only while it stays put (environment.object_mass and "
+        f"object_damping large) ({reason})",
+        (reason, *result.verdict.reasons),
+        (VerdictCode.OBJECT_MOVED, *result.verdict.codes),
+    )
+    return dataclasses.replace(result, verdict=verdict)

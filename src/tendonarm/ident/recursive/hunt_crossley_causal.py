@@ -72,6 +72,7 @@ from typing import Any
 import numpy as np
 
 from tendonarm.errors import NumericalError, TendonarmError
+from tendonarm.ident.options import OptionError
 from tendonarm.ident.recursive.causal_kernel import causal_kernel
 from tendonarm.ident.recursive.hunt_crossley_online import ONLINE_METHODS
 from tendonarm.ident.recursive.rls import forgetting_factor
@@ -257,9 +258,9 @@ def hunt_crossley_causal(
             f"the causal {method} Hunt-Crossley estimator diverged at t = {t[row]:.6g} s"
         )
     if used < 20:
-        raise TendonarmError(
+        raise OptionError(
             f"the causal Hunt-Crossley estimator found {m} contact(s) and could use only "
-            f"{used} samples; it needs at least 20 (give --contact-threshold, or check that "
+            f"{used} samples; it needs at least 20 (give {{contact_threshold}}, or check that "
             "the contact is entered towards +angle)"
         )
     cont = contacts[:m].copy()

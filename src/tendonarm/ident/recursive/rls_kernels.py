@@ -94,7 +94,8 @@ def rls_kernel(G, y, alpha, P, beta, mode, threshold, trace_max, record, a_out, 
                 tr_out, e_out, u_out, det, dstate, P_reset, c_out):  # fmt: skip
     """RLS over the rows of G (n_samples, n); alpha (n,) and P (n, n) updated in place.
 
-    With ``det[0] > 0`` the change detector :func:`~tendonarm.ident.recursive.changes.change_test_step`
+    With ``det[0] > 0`` the change detector
+    :func:`~tendonarm.ident.recursive.changes.change_test_step`
     (settings ``det``, state ``dstate`` updated in place) runs on every a-priori
     error; on an alarm P becomes ``P_reset`` before the update and ``c_out[k]`` is set.
 

@@ -60,7 +60,7 @@ from typing import Any
 import numpy as np
 
 from tendonarm._jit import jit
-from tendonarm.errors import TendonarmError
+from tendonarm.ident.options import OptionError
 from tendonarm.ident.segmentation.thresholds import (
     CONSISTENT_SHARE,
     FREE_ANGLE_SHARE,
@@ -225,35 +225,33 @@ def _not_free(q: np.ndarray, tau: np.ndarray, lo: np.ndarray, span: float, s_hi:
     return ""
 
 
-def _no_contact(threshold, on, peak, min_duration) -> TendonarmError:
+def _no_contact(threshold, on, peak, min_duration) -> OptionError:
     if threshold is None:
-        return TendonarmError(
+        return OptionError(
             f"no contact found: the torque never rises {on:.4g} Nm (six noise standard "
             "deviations) above its free level for "
-            f"{min_duration * 1e3:g} ms; nothing to identify (give --contact-threshold, or "
-            "--contact all if the log is in contact throughout)"
+            f"{min_duration * 1e3:g} ms; nothing to identify (give {{contact_threshold}}, or "
+            "{contact=all} if the log is in contact throughout)"
         )
     if peak <= on:
-        return TendonarmError(
-            f"--contact-threshold {on:g} Nm is above the largest offset-corrected torque "
-            f"{peak:.4g} Nm: no contact found; give a smaller threshold or --contact all"
+        return OptionError(
+            f"{{contact_threshold}} {on:g} Nm is above the largest offset-corrected torque "
+            f"{peak:.4g} Nm: no contact found; give a smaller threshold or {{contact=all}}"
         )
-    return TendonarmError(
-        f"--contact-threshold {on:g} Nm: no contact lasts {min_duration * 1e3:g} ms above it; "
-        "give a smaller threshold or --contact all"
+    return OptionError(
+        f"{{contact_threshold}} {on:g} Nm: no contact lasts {min_duration * 1e3:g} ms above it; "
+        "give a smaller threshold or {contact=all}"
     )
 
 
 def _check_mode_and_threshold(mode: str, threshold: float | None) -> None:
-    """Refuse an unknown ``--contact`` mode or an impossible ``--contact-threshold``."""
+    """Refuse an unknown ``contact`` mode or an impossible ``contact_threshold``."""
     if mode not in CONTACT_MODES:
-        raise TendonarmError(f"contact must be one of {', '.join(CONTACT_MODES)}, got {mode!r}")
+        raise OptionError(f"{{contact}} must be one of {', '.join(CONTACT_MODES)}, got {mode!r}")
     if threshold is not None and not (math.isfinite(threshold) and threshold > 0):
-        raise TendonarmError(
-            f"--contact-threshold must be a positive torque [Nm], got {threshold}"
-        )
+        raise OptionError(f"{{contact_threshold}} must be a positive torque [Nm], got {threshold}")
     if threshold is not None and mode == "all":
-        raise TendonarmError("--contact-threshold applies to --contact auto, not --contact all")
+        raise OptionError("{contact_threshold} applies to {contact=auto}, not {contact=all}")
 
 
 def _not_separated_by_the_angle(q, in_contact, direction) -> str | None:
@@ -333,9 +331,9 @@ def segment_contacts(
     _, lo, why = _free_motion(q, tau)
     if lo is None:
         if threshold is not None:
-            raise TendonarmError(
-                f"--contact-threshold {threshold:g} Nm: the log has no free motion to "
-                f"measure it from ({why}); leave it out or use --contact all"
+            raise OptionError(
+                f"{{contact_threshold}} {threshold:g} Nm: the log has no free motion to "
+                f"measure it from ({why}); leave it out or use {{contact=all}}"
             )
         return whole([f"continuous contact: {why}"])
     T = float((t[-1] - t[0]) / max(n - 1, 1))
