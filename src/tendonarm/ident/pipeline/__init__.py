@@ -1,6 +1,11 @@
 """From a log to a verdict: :func:`identify_contact` and its :class:`ContactIdentification`."""
 
 from tendonarm.ident.pipeline.contact_result import ContactIdentification
-from tendonarm.ident.pipeline.identify import MODELS, identify_contact, sensor_filtered
+from tendonarm.ident.pipeline.identify import (
+    MODELS,
+    check_options,
+    identify_contact,
+    sensor_filtered,
+)
 
-__all__ = ["MODELS", "ContactIdentification", "identify_contact", "sensor_filtered"]
+__all__ = ["MODELS", "ContactIdentification", "check_options", "identify_contact", "sensor_filtered"]
