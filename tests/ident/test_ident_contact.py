@@ -15,6 +15,7 @@ from tendonarm.ident.contact_models.fitting import ContactData
 from tendonarm.ident.contact_models.kelvin_voigt import fit_kelvin_voigt
 from tendonarm.ident.diagnostics.verdict import VerdictCode
 from tendonarm.ident.offline.context import motion_bandwidth, smooth_derivative
+from tendonarm.ident.options import OptionError
 from tendonarm.ident.pipeline.identify import identify_contact, sensor_filtered
 from tendonarm.ident.recursive.hunt_crossley_online import hunt_crossley_online
 from tendonarm.ident.segmentation.segments import segment_contacts
@@ -221,8 +222,11 @@ def test_contact_options_are_checked():
         segment_contacts(t, q, tau, mode="sometimes")
     whole = segment_contacts(t, q, tau, mode="all")
     assert whole.n_segments == 1 and whole.fraction == 1.0 and whole.torque_offset == 0.0
-    with pytest.raises(TendonarmError, match="detect-changes"):
+    with pytest.raises(OptionError, match="detect_changes needs a recursive method") as err:
         identify_contact(t, q, tau, method="ls", detect_changes=True)
+    assert err.value.render(lambda name, value: f"<{name}|{value}>") == (
+        "<detect_changes|None> needs a recursive method (<method|rls> or svf-rls), not 'ls'"
+    )
 
 
 def test_compiled_kernels_equal_their_python_source():

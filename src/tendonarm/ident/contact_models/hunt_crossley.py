@@ -110,6 +110,17 @@ def fit_hunt_crossley(
     -------
     ContactModelFit
         ``params`` also holds ``torque_offset`` when it was fitted.
+
+    See Also
+    --------
+    fit_kelvin_voigt : the linear model on the same samples.
+    cross_validate : the comparison on held-out segments.
+    hunt_crossley_online : the recursive estimators.
+
+    References
+    ----------
+    .. [1] Hunt & Crossley, ASME J. Appl. Mech. 42(2), 440-445, 1975.
+    .. [2] Haddadi & Hashtrudi-Zaad, IEEE Trans. Robotics 28(3), 555-566, 2012.
     """
     S = data.n_seg
     P = _NQ + S

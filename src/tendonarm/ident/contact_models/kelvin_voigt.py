@@ -189,6 +189,15 @@ def fit_kelvin_voigt(
     Returns
     -------
     ContactModelFit
+
+    See Also
+    --------
+    fit_hunt_crossley : the non-linear contact model.
+    fit_least_squares : the thesis's estimator on a log in continuous contact.
+
+    References
+    ----------
+    .. [1] The thesis (docs/design.md), 5.1 (the Kelvin-Voigt environment).
     """
     if not (hinge and offset):
         return _fit_kv_linear(data, fixed, offset)

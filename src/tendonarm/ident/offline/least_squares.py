@@ -152,6 +152,18 @@ def fit_least_squares(
         ``sigma^2 S^-1 (H^T G)^T (H^T G) S^-1`` (``S = G^T G``), which accounts for
         the SVF ``H`` colouring the white sensor noise in ``tau_f``; ``sigma^2``
         is the variance of the torque residual.
+
+    See Also
+    --------
+    fit_output_error, fit_recursive : the thesis's other estimators.
+    state_variable_filter : the SVF of the regression.
+
+    References
+    ----------
+    .. [1] The thesis (docs/design.md), 5.3.
+    .. [2] Young, Automatica 17(1), 23-39, 1981 (the SVF).
+    .. [3] Garnier, Mensler & Richard, Int. J. Control 76(13), 1337-1357, 2003.
+    .. [4] Ljung, System Identification, 2nd ed., 1999, chapter 7.
     """
     ctx = log_context(t, q, tau, resample)
     reg, alpha = svf_least_squares(ctx, offset, svf_cut, derivative)

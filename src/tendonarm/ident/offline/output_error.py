@@ -143,6 +143,16 @@ def fit_output_error(
         residuals at the optimum (``sigma^2`` their variance). In the angle domain
         the simulation error is strongly correlated (it integrates the torque
         noise), so these are optimistic.
+
+    See Also
+    --------
+    fit_least_squares : its start.
+    fit_recursive : the recursive estimator.
+
+    References
+    ----------
+    .. [1] The thesis (docs/design.md), 5.3 (MATLAB's ident on the inverse model).
+    .. [2] Ljung, System Identification, 2nd ed., 1999, 4.2, 7.3.
     """
     if domain not in ("auto", "angle", "torque"):
         raise TendonarmError(f"domain must be 'auto', 'angle' or 'torque', got {domain!r}")

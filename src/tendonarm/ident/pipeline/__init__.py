@@ -8,4 +8,10 @@ from tendonarm.ident.pipeline.identify import (
     sensor_filtered,
 )
 
-__all__ = ["MODELS", "ContactIdentification", "check_options", "identify_contact", "sensor_filtered"]
+__all__ = [
+    "MODELS",
+    "ContactIdentification",
+    "check_options",
+    "identify_contact",
+    "sensor_filtered",
+]

@@ -90,7 +90,13 @@ class ContactIdentification:
     # --- values ----------------------------------------------------------------------
 
     def parameters(self) -> dict[str, float]:
-        """The model's parameters (Ke, De or k, n, lambda)."""
+        """The model's parameters (Ke, De or k, n, lambda).
+
+        Returns
+        -------
+        dict of str to float
+            In the units of :attr:`units` (``units.parameters``).
+        """
         if self.source == "online":
             return {"k": self.online["k"], "n": self.online["n"], "lambda": self.online["lambda"]}
         if self.source == "fit":
@@ -124,7 +130,14 @@ class ContactIdentification:
         return self.fit.fit_percent if self.fit is not None else self.base.fit_percent
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary with the keys of ``tendonarm identify --json``."""
+        """JSON-ready summary with the keys of ``tendonarm identify --json``.
+
+        Returns
+        -------
+        dict
+            Parameters, segments, fit, ``verdict`` with ``verdict_code`` (and for a poor
+            one ``verdict_reasons`` with ``verdict_reason_codes``), notes and ``units``.
+        """
         out: dict[str, Any] = self.base.to_dict() if self.base is not None else {}
         out["method"] = self.method
         out["model"] = self.model
@@ -194,7 +207,12 @@ class ContactIdentification:
         return dataclasses.replace(self, notes=(*before, *self.notes))
 
     def summary(self) -> str:
-        """A few human-readable lines."""
+        """A few human-readable lines, in the result's units.
+
+        Returns
+        -------
+        str
+        """
         lines = []
         if self.source == "base" and self.fit is None:
             lines = [

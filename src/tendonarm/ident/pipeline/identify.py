@@ -133,8 +133,9 @@ def check_options(
         raise OptionError("{contact_threshold} applies to {contact=auto}, not {contact=all}")
 
 
-def _online_hunt_crossley(ctx, seg, online: str, Tf, threshold):
-    """The causal on-line Hunt-Crossley estimator over the raw log (nothing from the fit)."""
+def _online_hunt_crossley(ctx, seg, online: str, Tf, threshold, fit, notes: list):
+    """The causal on-line Hunt-Crossley estimator over the raw log (nothing from the fit;
+    ``fit``, the off-line one, is noted beside it)."""
     from tendonarm.ident.recursive.hunt_crossley_causal import hunt_crossley_causal
 
     if seg.continuous:
@@ -143,7 +144,38 @@ def _online_hunt_crossley(ctx, seg, online: str, Tf, threshold):
             "torque leaves its free level; this log has no free motion: use {method=ls}"
         )
     on = hunt_crossley_causal(ctx.t, ctx.q, ctx.tau, method=online, Tf=Tf, threshold=threshold)
+    notes.append(
+        f"{online} causal on-line Hunt-Crossley estimator (its own contacts, contact "
+        "angles and offset, from the past samples only); "
+        f"the off-line fit gives k = {fit.params['k']:.4g}, n = {fit.params['n']:.4g}, "
+        f"lambda = {fit.params['lambda']:.4g}"
+    )
     return on.to_dict(), on
+
+
+def _kelvin_voigt_intermittent(ctx, seg, data, method: str, recursive, fit_qc, notes: list):
+    """Kelvin-Voigt in intermittent contact: the bounded fit, and with a recursive method
+    today's estimator over the contact samples (``recursive`` = ``(Tf, windup,
+    detect_changes)``). Returns ``(fit, base or None, changes or None)``."""
+    Tf, windup, detect_changes = recursive
+    fit = fit_kelvin_voigt(data, offset=fit_qc)
+    base = changes = None
+    if method in _RECURSIVE:
+        notes.append(
+            f"intermittent contact: {method} runs over the contact samples with a shared "
+            "contact angle; the bounded least-squares fit is reported beside it"
+        )
+        base = _recursive_in_contact(ctx, seg, method, Tf, windup, detect_changes, fit_qc)
+        if detect_changes:  # back from the contact samples' own time axis
+            idx = seg.index()
+            k = np.rint((np.asarray(base.details.get("changes", [])) - ctx.t[0]) / ctx.T)
+            changes = [float(ctx.t[idx[int(i)]]) for i in k.astype(int)]
+    elif method == "oe":
+        notes.append(
+            "intermittent contact: the output-error fit in the torque domain equals the "
+            "least-squares fit inside the segments"
+        )
+    return fit, base, changes
 
 
 def _kelvin_voigt_continuous(ctx, data, method: str, options: dict, notes: list):
@@ -229,20 +261,27 @@ def identify_contact(
     resample : bool
         Accept an irregular log by interpolating it onto a uniform grid.
     force_filter : float, optional
-        Cut-off [Hz] of the first-order low-pass filter inside the force sensor's
-        signal path (40 Hz on the TU/e haptic lever). The angle goes through the
-        same filter before anything is fitted, so that the model's torque and the
-        measured one carry the same lag (:func:`sensor_filtered`); None: the
-        torque is taken as unfiltered.
+        Cut-off [Hz] of the force sensor's own first-order low-pass (40 Hz on the TU/e
+        lever): the angle goes through it before the fit, so that model and measurement
+        carry the same lag (:func:`sensor_filtered`); None: the torque is unfiltered.
 
     Returns
     -------
     ContactIdentification
+
+    See Also
+    --------
+    segment_contacts, fit_kelvin_voigt, fit_hunt_crossley, hunt_crossley_causal : the steps.
+    ContactIdentification : the result, with its verdict's code and its units.
+
+    References
+    ----------
+    .. [1] The thesis (docs/design.md), 5.3-5.6; Hunt & Crossley, ASME J. Appl. Mech.
+       42(2), 440-445, 1975; Haddadi & Hashtrudi-Zaad, IEEE Trans. Robotics 28(3), 2012.
     """
-    check_options(
-        model, method, contact=contact, contact_threshold=contact_threshold,
-        detect_changes=detect_changes, online=online, Tf=Tf, windup=windup, svf_cut=svf_cut,
-    )  # fmt: skip
+    check_options(model, method, contact=contact, contact_threshold=contact_threshold,
+                  detect_changes=detect_changes, online=online, Tf=Tf, windup=windup,
+                  svf_cut=svf_cut)  # fmt: skip
     online = online or "single-stage"
     units = TASK_SPACE if surface_known else JOINT
     ctx, q_read, seg, data, notes = _contact_samples(
@@ -266,22 +305,9 @@ def identify_contact(
             options.update(Tf=Tf, windup=windup, detect_changes=detect_changes)
         base, fit, changes = _kelvin_voigt_continuous(ctx, data, method, options, notes)
     elif chosen == "kv" and fit is None:
-        fit = fit_kelvin_voigt(data, offset=fit_qc)
-        if method in _RECURSIVE:
-            notes.append(
-                f"intermittent contact: {method} runs over the contact samples with a shared "
-                "contact angle; the bounded least-squares fit is reported beside it"
-            )
-            base = _recursive_in_contact(ctx, seg, method, Tf, windup, detect_changes, fit_qc)
-            if detect_changes:  # back from the contact samples' own time axis
-                idx = seg.index()
-                k = np.rint((np.asarray(base.details.get("changes", [])) - ctx.t[0]) / ctx.T)
-                changes = [float(ctx.t[idx[int(i)]]) for i in k.astype(int)]
-        elif method == "oe":
-            notes.append(
-                "intermittent contact: the output-error fit in the torque domain equals the "
-                "least-squares fit inside the segments"
-            )
+        fit, base, changes = _kelvin_voigt_intermittent(
+            ctx, seg, data, method, (Tf, windup, detect_changes), fit_qc, notes
+        )
     elif chosen == "hc" and fit is None:
         kv = fit_kelvin_voigt(data, hinge=not seg.continuous)
         fit = fit_hunt_crossley(data, kv=kv, fit_offset=seg.continuous)
@@ -290,12 +316,8 @@ def identify_contact(
         alternative = fit_hunt_crossley(data, kv=fit if fit_qc else None, fit_offset=False)
     online_run = None
     if chosen == "hc" and method in _RECURSIVE:
-        online_out, online_run = _online_hunt_crossley(ctx, seg, online, Tf, contact_threshold)
-        notes.append(
-            f"{online} causal on-line Hunt-Crossley estimator (its own contacts, contact "
-            "angles and offset, from the past samples only); "
-            f"the off-line fit gives k = {fit.params['k']:.4g}, n = {fit.params['n']:.4g}, "
-            f"lambda = {fit.params['lambda']:.4g}"
+        online_out, online_run = _online_hunt_crossley(
+            ctx, seg, online, Tf, contact_threshold, fit, notes
         )
     if fit is not None:
         notes.extend(fit.notes)
@@ -375,7 +397,7 @@ def _known_surface_rate(ctx, seg) -> str:
     fit does: four times the motion's 99 % bandwidth (the default) smears an
     impact faster than the motion (E6's approach at 0.75 Hz: 55 % fit), a wide
     one lets the encoders' noise in. The zero-phase low-pass of
-    :func:`~tendonarm.ident.smooth_derivative` is tried from that
+    :func:`~tendonarm.ident.offline.context.smooth_derivative` is tried from that
     default up to a quarter of the Nyquist frequency in steps of sqrt(2); the
     best in-contact fit is kept in ``ctx``. Returns the note saying so.
     """

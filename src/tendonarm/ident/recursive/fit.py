@@ -100,6 +100,18 @@ def fit_recursive(
         With ``track`` (time, Ke, De, diag P per row); standard deviations from
         the exponentially weighted LS sandwich covariance that the final RLS
         estimate equals (skipped rows weigh zero).
+
+    See Also
+    --------
+    RecursiveLeastSquares : the estimator it runs.
+    ChangeDetector : the change detection of ``detect_changes``.
+    fit_least_squares : the batch estimate on the same regression.
+
+    References
+    ----------
+    .. [1] The thesis (docs/design.md), 5.4-5.6 (RLS, forgetting, anti-wind-up (6.12)).
+    .. [2] Ljung, System Identification, 2nd ed., 1999, 11.2.
+    .. [3] Young, Automatica 17(1), 23-39, 1981 (the SVF).
     """
     if method not in ("svf-rls", "rls"):
         raise TendonarmError(f"recursive method must be 'svf-rls' or 'rls', got {method!r}")

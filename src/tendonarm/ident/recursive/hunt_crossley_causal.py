@@ -173,32 +173,25 @@ def hunt_crossley_causal(
 
     Parameters
     ----------
-    t : array_like, shape (N,)
-        Time [s], uniformly sampled.
-    q : array_like, shape (N,)
-        Joint angle [rad]; the environment is entered towards +q.
-    tau : array_like, shape (N,)
-        Measured torque [Nm], compression positive, with the sensor's offset.
+    t, q, tau : array_like, shape (N,)
+        Time [s] (uniform), joint angle [rad] (the environment entered towards +q),
+        measured torque [Nm] (compression positive, with the sensor's offset).
     method : {"single-stage", "two-stage"}
     Tf : float, optional
         Forgetting time constant [s]; None: no forgetting.
     threshold : float, optional
         ``threshold_on`` [Nm]; default six noise standard deviations (learned).
     torque_offset, noise_std : float, optional
-        Priors for the sensor's no-contact offset [Nm] and noise [Nm]; default
-        learned from the free motion.
+        Priors of the sensor's no-contact offset and noise [Nm]; default learned.
     learn : float
-        Learning time of the offset and noise at the start [s]; no contact is
-        declared during it.
+        Learning time of the offset and noise at the start [s] (no contact then).
     svf_hz : float
         Cut-off of the causal filter that gives the angle rate [Hz].
     floor_share : float
-        Contact samples whose torque is below ``floor_share * threshold_on``
-        are not used [-] (0: every contact sample; the force-domain model needs
-        no floor, and the small forces carry the contact angle).
+        Contact samples below ``floor_share * threshold_on`` are not used [-] (0: all;
+        the force-domain model needs no floor, the small forces carry the contact angle).
     refine : int
-        Iterations of each contact's end refinement (module docstring, step 5;
-        0: none, the sequential estimate alone).
+        Iterations of each contact's end refinement (module docstring, step 5; 0: none).
 
     Returns
     -------
@@ -207,10 +200,15 @@ def hunt_crossley_causal(
     Raises
     ------
     TendonarmError
-        For an unknown method, an impossible setting or a log in which fewer
-        than 20 samples could be used.
+        For an unknown method, an impossible setting or fewer than 20 usable samples.
     NumericalError
         When the estimate leaves the finite numbers.
+
+    References
+    ----------
+    .. [1] Haddadi & Hashtrudi-Zaad, IEEE Trans. Robotics 28(3), 2012; Diolaiti, Melchiorri
+       & Stramigioli, IEEE Trans. Robotics 21(5), 2005; Hunt & Crossley, ASME J. Appl.
+       Mech. 42(2), 1975.
     """
     if method not in ONLINE_METHODS:
         raise TendonarmError(

@@ -154,6 +154,17 @@ def hunt_crossley_online(
     Returns
     -------
     OnlineHuntCrossley
+
+    See Also
+    --------
+    hunt_crossley_causal : the causal estimator over a raw log (its own contacts).
+    fit_hunt_crossley : the off-line fit.
+
+    References
+    ----------
+    .. [1] Haddadi & Hashtrudi-Zaad, IEEE Trans. Robotics 28(3), 555-566, 2012.
+    .. [2] Diolaiti, Melchiorri & Stramigioli, IEEE Trans. Robotics 21(5), 925-935, 2005.
+    .. [3] Hunt & Crossley, ASME J. Appl. Mech. 42(2), 440-445, 1975.
     """
     if method not in ONLINE_METHODS:
         raise TendonarmError(

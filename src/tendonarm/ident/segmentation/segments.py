@@ -287,12 +287,9 @@ def segment_contacts(
 
     Parameters
     ----------
-    t : array_like, shape (N,)
-        Time [s], increasing.
-    q : array_like, shape (N,)
-        Joint angle [rad]; the environment is entered towards +q.
-    tau : array_like, shape (N,)
-        Measured external torque [Nm], compression positive.
+    t, q, tau : array_like, shape (N,)
+        Time [s] (increasing), joint angle [rad] (the environment entered towards +q),
+        measured external torque [Nm] (compression positive).
     mode : {"auto", "all"}
         "all": the whole log is one contact, no offset is estimated (today's
         behaviour, for a continuously loaded environment).
@@ -313,6 +310,11 @@ def segment_contacts(
     TendonarmError
         For an unknown mode, a threshold that is not a positive number, or one
         that no sample exceeds (no contact at all).
+
+    See Also
+    --------
+    identify_contact : the identification that fits the segments.
+    hunt_crossley_causal : finds its contacts causally, with the same thresholds.
     """
     _check_mode_and_threshold(mode, threshold)
     t = np.asarray(t, dtype=float)

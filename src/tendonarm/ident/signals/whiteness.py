@@ -191,6 +191,16 @@ def bartlett_test(x: Any, alpha: float = 0.05, *, overwrite: bool = False) -> Ba
         For a constant signal ("no excitation: the signal is constant"), non-finite
         values, fewer than 8 samples, or a signal with no energy between 0 and the
         Nyquist frequency (e.g. a pure +-1 alternation).
+
+    See Also
+    --------
+    ljung_box : the portmanteau test.
+    residual_analysis : every residual test at once.
+
+    References
+    ----------
+    .. [1] The thesis (docs/design.md), 6.2.4 (Figure 6.8).
+    .. [2] Box, Jenkins & Reinsel, Time Series Analysis, 4th ed., 2008, 8.2.4.
     """
     if not 0.0 < alpha < 1.0:
         raise TendonarmError(f"alpha must lie in (0, 1), got {alpha}")
