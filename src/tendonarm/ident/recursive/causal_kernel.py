@@ -1,8 +1,10 @@
 """The compiled kernel of the causal on-line Hunt-Crossley estimator.
 
-The estimator's state is one vector ``s`` whose entries are named by the ``S_*``
-constants below (docs/develop.md, "Scratch arrays"), so that each helper reads and
-writes the state it needs by name instead of taking and returning long tuples.
+The free-motion tracker (the sensor's offset and noise, the learning window, the last
+rise) keeps its state in one vector ``w`` whose entries are named by the ``W_*``
+constants below, its settings in ``f`` (``F_*``; docs/develop.md, "Scratch arrays"), so
+that :func:`_outside` updates them in place instead of taking 21 arguments and returning
+eight.
 :func:`causal_kernel` runs a whole log; :mod:`.hunt_crossley_causal` is its Python front.
 """
 
@@ -16,7 +18,23 @@ from tendonarm._jit import jit, jit_inline
 from tendonarm.ident.recursive.hunt_crossley_online import two_stage_step
 from tendonarm.ident.segmentation.thresholds import OFF_SHARE, ON_SIGMAS
 
-__all__ = ["causal_kernel"]
+__all__ = [
+    "F_A_SLOW", "F_HAVE_PRIOR", "F_LEARN", "F_LEARN_S2", "F_PERSIST", "N_FREE_SETTINGS",
+    "N_FREE_STATE", "W_BELOW", "W_D2", "W_HOLD", "W_I0", "W_N_FREE", "W_O", "W_Q_FREE", "W_Q_UP",
+    "W_S2", "causal_kernel",
+]  # fmt: skip
+
+# The free-motion tracker's state ``w``: the sensor's offset o and noise variance s2, the
+# first differences' level d2, the learning window (hold samples left, its start i0), the
+# samples held far below the offset, the free samples since the first contact, the angle
+# of the last rise out of the no-contact band and the angle below which the joint is free.
+W_O, W_S2, W_D2, W_HOLD, W_I0, W_BELOW, W_N_FREE, W_Q_UP, W_Q_FREE = range(9)
+N_FREE_STATE = 9
+# Its settings ``f``: the learning window [samples], the samples below the offset that
+# restart the learning, the slow follower's gain, whether the offset is given (a prior)
+# and whether the noise is learned (1.0 / 0.0).
+F_LEARN, F_PERSIST, F_A_SLOW, F_HAVE_PRIOR, F_LEARN_S2 = range(5)
+N_FREE_SETTINGS = 5
 
 
 @jit_inline
@@ -261,47 +279,48 @@ def _two_stage_replay(sq, sF, sdq, sid, ns, qcs, o, beta):
 
 
 @jit_inline
-def _outside(q, tau, i, x, x_prev, o, s2, d2, hold, i0, below, n_free, q_up, q_free,
-             n_contacts, learn, persist, a_slow, off, have_prior, learn_s2):  # fmt: skip
+def _outside(q, tau, i, x, x_prev, off, n_contacts, w, f):
     """One sample outside contact: offset and noise learned or followed, the last rise.
 
-    Module docstring, step 1 and the crossing of step 3. Returns the new
-    ``(o, s2, d2, hold, i0, below, n_free, q_up)``.
+    Module docstring, step 1 and the crossing of step 3. Updates the tracker's state
+    ``w`` (the ``W_*`` rows) in place; ``f`` holds its settings (``F_*``).
     """
     if i > 0:  # white-noise level of the first differences (a contact does not move it)
-        d2 += (0.5 * (tau[i] - tau[i - 1]) ** 2 - d2) / min(i, learn)
-    if hold > 0.0:  # learning the offset and noise from a window of samples
-        hold -= 1.0
-        q_up = math.nan  # a contact begins with a rise seen after the learning
-        if hold <= 0.0:  # the window is complete: the torque at its lowest fifth of
+        w[W_D2] += (0.5 * (tau[i] - tau[i - 1]) ** 2 - w[W_D2]) / min(i, f[F_LEARN])
+    if w[W_HOLD] > 0.0:  # learning the offset and noise from a window of samples
+        w[W_HOLD] -= 1.0
+        w[W_Q_UP] = math.nan  # a contact begins with a rise seen after the learning
+        if w[W_HOLD] <= 0.0:  # the window is complete: the torque at its lowest fifth of
             # angles (the environment is entered towards +q, so these are the likeliest
             # free), median and MAD (robust to a contact among them)
+            i0 = int(w[W_I0])
             order = np.argsort(q[i0 : i + 1], kind="mergesort")  # ties: stable
-            w = tau[i0 + order[: max(10, order.size // 5)]]
-            if not have_prior:
-                o = np.median(w)
-            if learn_s2:
-                s2 = max((1.4826 * np.median(np.abs(w - o))) ** 2, 1e-24)
-        return o, s2, d2, hold, i0, below, n_free, q_up
-    far = max(ON_SIGMAS * math.sqrt(d2), 3.0 * math.sqrt(s2))
-    below = below + 1.0 if x < -far else 0.0
-    if below > persist and not have_prior:  # the offset was learned in contact
-        return o, s2, d2, learn, i, 0.0, n_free, q_up
+            ws = tau[i0 + order[: max(10, order.size // 5)]]
+            if f[F_HAVE_PRIOR] == 0.0:
+                w[W_O] = np.median(ws)
+            if f[F_LEARN_S2] != 0.0:
+                w[W_S2] = max((1.4826 * np.median(np.abs(ws - w[W_O]))) ** 2, 1e-24)
+        return
+    far = max(ON_SIGMAS * math.sqrt(w[W_D2]), 3.0 * math.sqrt(w[W_S2]))
+    w[W_BELOW] = w[W_BELOW] + 1.0 if x < -far else 0.0
+    if w[W_BELOW] > f[F_PERSIST] and f[F_HAVE_PRIOR] == 0.0:  # the offset was learned in contact
+        w[W_HOLD], w[W_I0], w[W_BELOW] = f[F_LEARN], i, 0.0
+        return
+    s2 = w[W_S2]
     if (n_contacts == 0 and abs(x) < 3.0 * math.sqrt(s2)) or (
-        n_contacts > 0 and q[i] < q_free and abs(x) < 5.0 * math.sqrt(s2)
+        n_contacts > 0 and q[i] < w[W_Q_FREE] and abs(x) < 5.0 * math.sqrt(s2)
     ):  # free motion: follow the offset and the noise (after the first contact, the
         # free samples beside the contacts replace the learning window's estimate,
         # which may hold a contact)
-        n_free += 1.0
-        a = max(a_slow, 1.0 / n_free) if n_contacts > 0 else a_slow
-        if not have_prior:
-            o += a * x
-        if learn_s2:
-            s2 += a * (min(x * x, 9.0 * s2) - s2)
+        w[W_N_FREE] += 1.0
+        a = max(f[F_A_SLOW], 1.0 / w[W_N_FREE]) if n_contacts > 0 else f[F_A_SLOW]
+        if f[F_HAVE_PRIOR] == 0.0:
+            w[W_O] += a * x
+        if f[F_LEARN_S2] != 0.0:
+            w[W_S2] += a * (min(x * x, 9.0 * s2) - s2)
     if x_prev <= off < x:  # the last rise out of the no-contact band: its angle
-        s = (off - x_prev) / (x - x_prev)
-        q_up = q[i - 1] + s * (q[i] - q[i - 1]) if i > 0 else q[i]
-    return o, s2, d2, hold, i0, below, n_free, q_up
+        r = (off - x_prev) / (x - x_prev)
+        w[W_Q_UP] = q[i - 1] + r * (q[i] - q[i - 1]) if i > 0 else q[i]
 
 
 @jit_inline
@@ -411,18 +430,21 @@ def causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2_
     """
     N = q.shape[0]
     zq0, zq1 = q[0], 0.0  # the angle's filter: value and rate
-    # offset and noise; i0 the learning window's start, below the samples held far below
-    # the offset, d2 the first differences' level, q_free the angle below which the
-    # joint is free, n_free the free samples since the first contact
+    # the free-motion tracker: its state w (W_*) and settings f (F_*), module constants
     have_prior = math.isfinite(off_prior)
     learn_s2 = not math.isfinite(s2_prior)
-    o = off_prior if have_prior else tau[0]
-    s2 = 0.0 if learn_s2 else s2_prior
-    i0, below, d2, q_free, n_free = 0, 0.0, 0.0, -math.inf, 0.0
-    a_slow = 0.2 / max(learn, 1.0)  # per sample: 5 learning times
-    hold = -1.0 if have_prior and not learn_s2 else learn  # -1: nothing to learn
+    f = np.empty(N_FREE_SETTINGS)
+    f[F_LEARN], f[F_PERSIST], f[F_A_SLOW] = learn, persist, 0.2 / max(learn, 1.0)  # a_slow:
+    f[F_HAVE_PRIOR] = 1.0 if have_prior else 0.0  # 5 learning times
+    f[F_LEARN_S2] = 1.0 if learn_s2 else 0.0
+    w = np.empty(N_FREE_STATE)
+    w[W_O] = off_prior if have_prior else tau[0]
+    w[W_S2] = 0.0 if learn_s2 else s2_prior
+    w[W_I0], w[W_BELOW], w[W_D2], w[W_Q_FREE], w[W_N_FREE] = 0.0, 0.0, 0.0, -math.inf, 0.0
+    w[W_HOLD] = -1.0 if have_prior and not learn_s2 else learn  # -1: nothing to learn
+    w[W_Q_UP] = math.nan
     # contacts: pen the current one's largest penetration
-    inside, ended, x_prev, q_up, pen = False, False, 0.0, math.nan, 0.0
+    inside, ended, x_prev, pen = False, False, 0.0, 0.0
     n_contacts = n_used = ns = nb = 0  # ns used samples stored, nb of the current contact
     # single stage, extended: theta = [ln k, n, lambda/k, q_c of the current contact]
     th, P, g, started = np.zeros(4), np.zeros((4, 4)), np.zeros(4), False
@@ -440,25 +462,24 @@ def causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2_
             Ad[0, 0] * zq0 + Ad[0, 1] * zq1 + Bd[0] * q[i],
             (Ad[1, 0] * zq0 + Ad[1, 1] * zq1 + Bd[1] * q[i]),
         )
-        x = tau[i] - o
-        on = on_fixed if math.isfinite(on_fixed) else ON_SIGMAS * math.sqrt(s2)
+        x = tau[i] - w[W_O]
+        on = on_fixed if math.isfinite(on_fixed) else ON_SIGMAS * math.sqrt(w[W_S2])
         off = OFF_SHARE * on
         state = 0.0
         if not inside:
-            o, s2, d2, hold, i0, below, n_free, q_up = _outside(
-                q, tau, i, x, x_prev, o, s2, d2, hold, i0, below, n_free, q_up, q_free,
-                n_contacts, learn, persist, a_slow, off, have_prior, learn_s2,
-            )  # fmt: skip
-            if x > on and math.isfinite(q_up):  # a contact begins
+            _outside(q, tau, i, x, x_prev, off, n_contacts, w, f)
+            if x > on and math.isfinite(w[W_Q_UP]):  # a contact begins
                 inside = True
                 _new_contact(
-                    i, q_up, n_contacts, contacts, qps, qcs, th, P, prior_std[3] ** 2 / s2
-                )
-                q_up = math.nan
+                    i, w[W_Q_UP], n_contacts, contacts, qps, qcs, th, P,
+                    prior_std[3] ** 2 / w[W_S2],
+                )  # fmt: skip
+                w[W_Q_UP] = math.nan
                 n_contacts += 1
         elif x < off:
             inside = False
             ended = True
+        o, s2 = w[W_O], w[W_S2]  # the offset and noise as now known
         if inside and i > lag + 1.0:
             state = 1.0
             # angle and torque lag as the filtered rate does (interpolated, causal)
@@ -510,7 +531,7 @@ def causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2_
         if ended:
             nb = 0
             # surely outside the environment: below the last three contacts' angles
-            q_free = np.min(qcs[max(0, n_contacts - 3) : n_contacts]) - 0.1 * pen
+            w[W_Q_FREE] = np.min(qcs[max(0, n_contacts - 3) : n_contacts]) - 0.1 * pen
             pen = 0.0
             ended = False
         x_prev = x
