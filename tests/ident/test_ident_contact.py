@@ -277,5 +277,6 @@ def test_a_force_sensor_filter_is_modelled_not_fitted_as_damping():
     y = sensor_filtered(np.sin(w * t), T, 40.0)
     lag = -np.angle(np.sum(y * np.exp(-1j * w * t)) / np.sum(np.sin(w * t) * np.exp(-1j * w * t)))
     assert abs(lag / w - 1 / (2 * np.pi * 40.0)) < 2e-5
-    with pytest.raises(TendonarmError, match="force-filter"):
+    with pytest.raises(OptionError, match="force_filter must be a cut-off in Hz") as err:
         identify_contact(t, q, tau, force_filter=1500.0)
+    assert err.value.render(lambda name, value: "--force-filter").startswith("--force-filter must")

@@ -106,7 +106,9 @@ def test_identify_does_not_hand_it_the_fit(monkeypatch):
 
 
 def test_compiled_kernel_equals_its_python_source():
-    from tendonarm.ident.recursive import hunt_crossley_causal as hc
+    import importlib
+
+    hc = importlib.import_module("tendonarm.ident.recursive.hunt_crossley_causal")
 
     _, q, tau = _log(4)
     m = 8000

@@ -44,7 +44,7 @@ def test_fit_runs_no_residual_test_until_one_is_read(log, monkeypatch):
         whiteness, "bartlett_test", lambda *a, **k: calls.append("b") or real_bartlett(*a, **k)
     )
     monkeypatch.setattr(
-        whiteness, "residual_analysis", lambda *a, **k: calls.append("r") or real_analysis(*a, **k)
+        residuals, "residual_analysis", lambda *a, **k: calls.append("r") or real_analysis(*a, **k)
     )
     r = fit_least_squares(t, q, tau)
     assert calls == []

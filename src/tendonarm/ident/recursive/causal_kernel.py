@@ -434,9 +434,8 @@ def causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2_
     have_prior = math.isfinite(off_prior)
     learn_s2 = not math.isfinite(s2_prior)
     f = np.empty(N_FREE_SETTINGS)
-    f[F_LEARN], f[F_PERSIST], f[F_A_SLOW] = learn, persist, 0.2 / max(learn, 1.0)  # a_slow:
-    f[F_HAVE_PRIOR] = 1.0 if have_prior else 0.0  # 5 learning times
-    f[F_LEARN_S2] = 1.0 if learn_s2 else 0.0
+    f[F_LEARN], f[F_PERSIST], f[F_A_SLOW] = learn, persist, 0.2 / max(learn, 1.0)  # 5 learn times
+    f[F_HAVE_PRIOR], f[F_LEARN_S2] = (1.0 if have_prior else 0.0), (1.0 if learn_s2 else 0.0)
     w = np.empty(N_FREE_STATE)
     w[W_O] = off_prior if have_prior else tau[0]
     w[W_S2] = 0.0 if learn_s2 else s2_prior
