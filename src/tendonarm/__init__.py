@@ -49,6 +49,10 @@ _LAZY = {
     "synthetic_contact_log": "tendonarm.ident",
     "load_log": "tendonarm.io.logs:read_log",
     "load_result": "tendonarm.sim.logged:load",
+    "identify_contact": "tendonarm.ident",
+    "ContactIdentification": "tendonarm.ident",
+    "fit_hunt_crossley": "tendonarm.ident",
+    "segment_contacts": "tendonarm.ident",
     "sweep": "tendonarm.sweeps",
 }
 # old name -> new name: still served, with a DeprecationWarning

@@ -11,11 +11,14 @@ import numpy as np
 import pytest
 
 from tendonarm.errors import TendonarmError
-from tendonarm.ident.contact import segment_contacts
-from tendonarm.ident.contact_ident import identify_contact, sensor_filtered
-from tendonarm.ident.contact_models import ContactData, fit_kelvin_voigt
-from tendonarm.ident.hunt_crossley_online import hunt_crossley_online
-from tendonarm.ident.offline import _smooth_derivative, motion_bandwidth
+from tendonarm.ident.contact_models.fitting import ContactData
+from tendonarm.ident.contact_models.kelvin_voigt import fit_kelvin_voigt
+from tendonarm.ident.diagnostics.verdict import VerdictCode
+from tendonarm.ident.offline.context import motion_bandwidth, smooth_derivative
+from tendonarm.ident.options import OptionError
+from tendonarm.ident.pipeline.identify import identify_contact, sensor_filtered
+from tendonarm.ident.recursive.hunt_crossley_online import hunt_crossley_online
+from tendonarm.ident.segmentation.segments import segment_contacts
 from tendonarm.ident.synthetic import synthetic_contact_log, synthetic_hunt_crossley_log
 
 K, N, LAM, QC, OFFSET, NOISE = 60.0, 1.5, 8.0, 0.1, 0.05, 0.002
@@ -68,7 +71,7 @@ def test_a_preloaded_spring_left_for_a_moment_is_segmented(seed):
     The lowest tenth of the torques is mostly the loaded spring (it follows the angle),
     so free motion is found in a narrower set; Ke and De come back from the contacts.
     """
-    from tendonarm.ident.contact import _free_motion
+    from tendonarm.ident.segmentation.segments import _free_motion
 
     rng = np.random.default_rng(seed)
     Ke, De, T = 3.7, 0.02, 5e-4
@@ -158,7 +161,7 @@ def test_hunt_crossley_offline_recovers_the_truth(contact, seed):
 @pytest.mark.parametrize("contact", ["intermittent", "held"])
 def test_hunt_crossley_online_within_5_percent_after_20_s(method, contact):
     t, q, tau = _log(contact, 1)
-    dq, _ = _smooth_derivative(q, t[1] - t[0], motion_bandwidth(q, t[1] - t[0]))
+    dq, _ = smooth_derivative(q, t[1] - t[0], motion_bandwidth(q, t[1] - t[0]))
     on = hunt_crossley_online(t, q, dq, tau - OFFSET, QC, method=method, force_floor=10 * NOISE)
     print(method, contact, on.k, on.n, on.lam)
     assert t[-1] > 19.9
@@ -189,7 +192,8 @@ def test_hunt_crossley_without_variation_of_penetration_ends_in_a_verdict():
     """A joint held pressed with 0.5 mrad of motion: k and n cannot be told apart."""
     t, q, tau = synthetic_contact_log(30.0, 0.5, duration=5.0, amplitude=5e-4, depth=0.05, rng=2)
     res = identify_contact(t, q, tau, model="hc", contact="all")
-    assert res.verdict.text.startswith("poor: ill-posed"), res.verdict
+    assert res.verdict.code is VerdictCode.ILL_POSED, res.verdict
+    assert res.verdict.text.startswith("poor: ill-posed")
     assert res.verdict.warning and "penetration" in res.verdict.warning
     assert res.to_dict()["verdict"].startswith("poor")
 
@@ -218,14 +222,17 @@ def test_contact_options_are_checked():
         segment_contacts(t, q, tau, mode="sometimes")
     whole = segment_contacts(t, q, tau, mode="all")
     assert whole.n_segments == 1 and whole.fraction == 1.0 and whole.torque_offset == 0.0
-    with pytest.raises(TendonarmError, match="detect-changes"):
+    with pytest.raises(OptionError, match="detect_changes needs a recursive method") as err:
         identify_contact(t, q, tau, method="ls", detect_changes=True)
+    assert err.value.render(lambda name, value: f"<{name}|{value}>") == (
+        "<detect_changes|None> needs a recursive method (<method|rls> or svf-rls), not 'ls'"
+    )
 
 
 def test_compiled_kernels_equal_their_python_source():
     """The hysteresis and the two-stage kernel compiled and as plain Python (NUMBA_DISABLE_JIT)."""
-    from tendonarm.ident.contact import _hysteresis
-    from tendonarm.ident.hunt_crossley_online import _two_stage_kernel
+    from tendonarm.ident.recursive.hunt_crossley_online import _two_stage_kernel
+    from tendonarm.ident.segmentation.segments import _hysteresis
 
     x = np.sin(np.linspace(0, 20, 3000)) + 0.1 * np.random.default_rng(1).standard_normal(3000)
     a = np.empty(x.size, np.bool_)
@@ -270,5 +277,6 @@ def test_a_force_sensor_filter_is_modelled_not_fitted_as_damping():
     y = sensor_filtered(np.sin(w * t), T, 40.0)
     lag = -np.angle(np.sum(y * np.exp(-1j * w * t)) / np.sum(np.sin(w * t) * np.exp(-1j * w * t)))
     assert abs(lag / w - 1 / (2 * np.pi * 40.0)) < 2e-5
-    with pytest.raises(TendonarmError, match="force-filter"):
+    with pytest.raises(OptionError, match="force_filter must be a cut-off in Hz") as err:
         identify_contact(t, q, tau, force_filter=1500.0)
+    assert err.value.render(lambda name, value: "--force-filter").startswith("--force-filter must")

@@ -60,22 +60,22 @@ from typing import Any
 import numpy as np
 
 from tendonarm._jit import jit
-from tendonarm.errors import TendonarmError
+from tendonarm.ident.options import OptionError
+from tendonarm.ident.segmentation.thresholds import (
+    CONSISTENT_SHARE,
+    FREE_ANGLE_SHARE,
+    FREE_QUANTILES,
+    FREE_SLOPE_RATIO,
+    OFF_SHARE,
+    ON_MIN_SHARE,
+    ON_SIGMAS,
+    ONE_WAY_SHARE,
+)
 
 __all__ = ["CONTACT_MODES", "ContactSegmentation", "segment_contacts"]
 
 #: Values of ``contact=`` (``--contact``).
 CONTACT_MODES = ("auto", "all")
-
-#: shares of the lowest torques tried, in turn, as the candidate free-motion set
-_FREE_QUANTILES = (0.10, 0.05, 0.025)
-_FREE_SLOPE_RATIO = 0.3  # free: torque slope against the angle below this share of contact's
-_FREE_ANGLE_SHARE = 0.10  # free: the set spans at least this share of the angle range
-_ON_SIGMAS = 6.0  # default threshold_on, in noise standard deviations
-_ON_MIN_SHARE = 0.03  # ... at least this share of the 99th percentile of the torque
-_OFF_SHARE = 0.15  # threshold_off = this share of threshold_on
-_CONSISTENT_SHARE = 0.7  # free samples below the median angle in contact, at least
-_ONE_WAY_SHARE = 0.75  # free motion: |mean direction of motion| below this
 
 
 @dataclass(frozen=True, eq=False)
@@ -198,7 +198,7 @@ def _free_motion(q: np.ndarray, tau: np.ndarray) -> tuple[float | None, np.ndarr
     hi = tau >= np.quantile(tau, 0.5)
     s_hi = _slope(q[hi], tau[hi])
     first_why = ""
-    for share in _FREE_QUANTILES:
+    for share in FREE_QUANTILES:
         lo = tau <= np.quantile(tau, share)
         why = _not_free(q, tau, lo, span, s_hi)
         if not why:
@@ -214,59 +214,57 @@ def _not_free(q: np.ndarray, tau: np.ndarray, lo: np.ndarray, span: float, s_hi:
     the angle over the upper half of the torques.
     """
     share = _spread(q[lo]) / span if span > 0 else 0.0
-    if share < _FREE_ANGLE_SHARE:
+    if share < FREE_ANGLE_SHARE:
         return (
             f"the lowest torques occur over {100 * share:.0f} % of the angle range only "
             "(no free motion)"
         )
     ratio = _slope(q[lo], tau[lo]) / s_hi if s_hi != 0 else math.inf
-    if not abs(ratio) < _FREE_SLOPE_RATIO:
+    if not abs(ratio) < FREE_SLOPE_RATIO:
         return f"even the lowest torques follow the angle (slope {ratio:.2f} of the contact's)"
     return ""
 
 
-def _no_contact(threshold, on, peak, min_duration) -> TendonarmError:
+def _no_contact(threshold, on, peak, min_duration) -> OptionError:
     if threshold is None:
-        return TendonarmError(
+        return OptionError(
             f"no contact found: the torque never rises {on:.4g} Nm (six noise standard "
             "deviations) above its free level for "
-            f"{min_duration * 1e3:g} ms; nothing to identify (give --contact-threshold, or "
-            "--contact all if the log is in contact throughout)"
+            f"{min_duration * 1e3:g} ms; nothing to identify (give {{contact_threshold}}, or "
+            "{contact=all} if the log is in contact throughout)"
         )
     if peak <= on:
-        return TendonarmError(
-            f"--contact-threshold {on:g} Nm is above the largest offset-corrected torque "
-            f"{peak:.4g} Nm: no contact found; give a smaller threshold or --contact all"
+        return OptionError(
+            f"{{contact_threshold}} {on:g} Nm is above the largest offset-corrected torque "
+            f"{peak:.4g} Nm: no contact found; give a smaller threshold or {{contact=all}}"
         )
-    return TendonarmError(
-        f"--contact-threshold {on:g} Nm: no contact lasts {min_duration * 1e3:g} ms above it; "
-        "give a smaller threshold or --contact all"
+    return OptionError(
+        f"{{contact_threshold}} {on:g} Nm: no contact lasts {min_duration * 1e3:g} ms above it; "
+        "give a smaller threshold or {contact=all}"
     )
 
 
 def _check_mode_and_threshold(mode: str, threshold: float | None) -> None:
-    """Refuse an unknown ``--contact`` mode or an impossible ``--contact-threshold``."""
+    """Refuse an unknown ``contact`` mode or an impossible ``contact_threshold``."""
     if mode not in CONTACT_MODES:
-        raise TendonarmError(f"contact must be one of {', '.join(CONTACT_MODES)}, got {mode!r}")
+        raise OptionError(f"{{contact}} must be one of {', '.join(CONTACT_MODES)}, got {mode!r}")
     if threshold is not None and not (math.isfinite(threshold) and threshold > 0):
-        raise TendonarmError(
-            f"--contact-threshold must be a positive torque [Nm], got {threshold}"
-        )
+        raise OptionError(f"{{contact_threshold}} must be a positive torque [Nm], got {threshold}")
     if threshold is not None and mode == "all":
-        raise TendonarmError("--contact-threshold applies to --contact auto, not --contact all")
+        raise OptionError("{contact_threshold} applies to {contact=auto}, not {contact=all}")
 
 
 def _not_separated_by_the_angle(q, in_contact, direction) -> str | None:
     """Why the torque's contacts are not contacts by the angle (or None when they are)."""
     below = float(np.mean(q[~in_contact] < np.median(q[in_contact])))
-    if below < _CONSISTENT_SHARE:
+    if below < CONSISTENT_SHARE:
         return (
             f"only {100 * below:.0f} % of the low-torque samples lie at smaller angles than "
             "the median angle in contact, so the torque does not separate into contact and "
             "free motion by the angle"
         )
     way = abs(float(np.mean(direction[~in_contact])))
-    if way > _ONE_WAY_SHARE:
+    if way > ONE_WAY_SHARE:
         return (
             f"the joint moves one way in {100 * way:.0f} % of the low-torque samples; free "
             "motion goes both ways, a torque that follows the direction of motion is "
@@ -289,12 +287,9 @@ def segment_contacts(
 
     Parameters
     ----------
-    t : array_like, shape (N,)
-        Time [s], increasing.
-    q : array_like, shape (N,)
-        Joint angle [rad]; the environment is entered towards +q.
-    tau : array_like, shape (N,)
-        Measured external torque [Nm], compression positive.
+    t, q, tau : array_like, shape (N,)
+        Time [s] (increasing), joint angle [rad] (the environment entered towards +q),
+        measured external torque [Nm] (compression positive).
     mode : {"auto", "all"}
         "all": the whole log is one contact, no offset is estimated (today's
         behaviour, for a continuously loaded environment).
@@ -315,6 +310,11 @@ def segment_contacts(
     TendonarmError
         For an unknown mode, a threshold that is not a positive number, or one
         that no sample exceeds (no contact at all).
+
+    See Also
+    --------
+    identify_contact : the identification that fits the segments.
+    hunt_crossley_causal : finds its contacts causally, with the same thresholds.
     """
     _check_mode_and_threshold(mode, threshold)
     t = np.asarray(t, dtype=float)
@@ -333,9 +333,9 @@ def segment_contacts(
     _, lo, why = _free_motion(q, tau)
     if lo is None:
         if threshold is not None:
-            raise TendonarmError(
-                f"--contact-threshold {threshold:g} Nm: the log has no free motion to "
-                f"measure it from ({why}); leave it out or use --contact all"
+            raise OptionError(
+                f"{{contact_threshold}} {threshold:g} Nm: the log has no free motion to "
+                f"measure it from ({why}); leave it out or use {{contact=all}}"
             )
         return whole([f"continuous contact: {why}"])
     T = float((t[-1] - t[0]) / max(n - 1, 1))
@@ -352,8 +352,8 @@ def segment_contacts(
     for it in range(6):
         x = tau - offset
         p99 = float(np.quantile(x, 0.99))
-        on = threshold if threshold is not None else max(_ON_SIGMAS * sigma, _ON_MIN_SHARE * p99)
-        off = _OFF_SHARE * on
+        on = threshold if threshold is not None else max(ON_SIGMAS * sigma, ON_MIN_SHARE * p99)
+        off = OFF_SHARE * on
         _hysteresis(x, on, off, raw)
         found = [(a, b) for a, b in _runs(raw) if b - a >= n_min]
         if not found and it > 0:  # re-estimated from the samples outside contact
@@ -396,7 +396,7 @@ def segment_contacts(
 
 def _unsettled(x: np.ndarray, sigma: float, on: float) -> list[str]:
     """A note when the default threshold would still move by over 5 % in another round."""
-    nxt = max(_ON_SIGMAS * sigma, _ON_MIN_SHARE * float(np.quantile(x, 0.99)))
+    nxt = max(ON_SIGMAS * sigma, ON_MIN_SHARE * float(np.quantile(x, 0.99)))
     if abs(nxt / on - 1.0) <= 0.05:
         return []
     return [

@@ -1,150 +1,40 @@
-"""Causal on-line Hunt-Crossley identification: each contact found, and its angle, from the past.
+"""The compiled kernel of the causal on-line Hunt-Crossley estimator.
 
-:func:`~tendonarm.ident.hunt_crossley_online.hunt_crossley_online` is given the
-contact samples, their contact angles and the sensor offset. An estimator that
-runs beside a robot knows none of them in advance: :func:`hunt_crossley_causal`
-takes the raw log ``(t, q, tau)`` and, sample by sample, using only the samples
-seen so far,
-
-1. **learns the force sensor's no-contact offset and noise.** After the first
-   ``learn`` seconds it takes the torque at the lowest fifth of the angles seen
-   (the environment is entered towards +q, so these are the likeliest free
-   motion): its median is the offset, its MAD the noise (a spread, not first
-   differences: the noise behind the TU/e lever's 40 Hz filter is coloured).
-   After the first contact the free samples (angles below the last contacts'
-   angles) replace that estimate and then follow it with a time constant of
-   ``5 learn``. A torque held below the offset for 20 ms by more than the
-   larger of the noise and six times the level of its first differences (which
-   a contact's slowly varying torque does not inflate) cannot come from an
-   environment that only pushes: the window was inside a contact, and the
-   learning restarts there. Priors ``torque_offset``, ``noise_std`` replace it;
-2. **detects each contact** by the hysteresis of the segmentation
-   (:mod:`tendonarm.ident.contact`) on the offset-corrected torque ``x``:
-   contact begins when ``x`` rises above ``threshold_on`` (default six noise
-   standard deviations) and ends when it falls below ``threshold_off = 0.15
-   threshold_on``;
-3. **takes a first contact angle** where ``x`` last rose above
-   ``threshold_off`` before the contact began (interpolated between the two
-   samples around the crossing). It is 1-2 mrad too deep on the seeded logs of
-   the tests (the torque is above the noise there, not zero), and the
-   single-stage estimate is very sensitive to it (0.2 mrad moves k by 10 % on
-   the log-linear form), so it is only the prior, standard deviation 3 mrad, of
-   an angle that the estimator identifies per contact;
-4. **estimates, sample by sample in contact** (the "single stage"), ``theta =
-   [ln k, n, lambda/k, q_c]`` by an extended RLS on ``F = k delta^n (1 +
-   (lambda/k) dq)``, ``delta = q - q_c``, with the contact's own angle ``q_c``
-   as the fourth state: at each new contact the previous angle is
-   marginalized out (its row and column of P dropped) and the new one enters
-   with its prior. The force domain, not Haddadi and Hashtrudi-Zaad's
-   log-linear form: with the angle estimated, the log form's weighting and its
-   first-order damping term biased k by 5-10 % on the test logs;
-5. **refines at each contact's end**: Levenberg-Marquardt over all contact
-   samples so far, the shared (k, n, lambda) and every contact's angle (each
-   angle couples only to the shared parameters, so it is eliminated and a 3 x 3
-   system remains; its angles' priors as in 4), from two starts (the previous
-   solution, and log-linear least squares at the crossing angles), the lower
-   cost kept. This is what lets the early contacts' angles, estimated while k
-   and n were still poor, be revised; without it the sequential estimate
-   stayed 5-40 % off. The live estimate continues from the refinement (its
-   covariance the refinement's). The cost grows with the contact samples kept
-   (all of them, with forgetting ``beta^age`` when ``Tf`` is given).
-
-The two-stage estimator (Diolaiti et al., :mod:`~tendonarm.ident.hunt_crossley_online`)
-runs beside it on the single stage's live contact angle, and at each contact's end
-passes again over the stored samples with the refined angles.
-
-The velocity comes from a causal filter: the angle passes through a
-second-order state-variable filter ``w^2 / (s^2 + 2 zeta w s + w^2)`` (``zeta
-= 1/sqrt(2)``, cut-off ``w = 2 pi svf_hz``), which gives its rate, delayed by
-``2 zeta / w`` well inside the cut-off; the angle and torque the model sees are
-delayed as much (interpolated between samples), so the three stay aligned.
-Contact detection and the crossing angle use the undelayed samples.
-Everything runs in one compiled loop (:func:`_causal_kernel`; the same source
-runs as plain Python under ``NUMBA_DISABLE_JIT=1``).
+The free-motion tracker (the sensor's offset and noise, the learning window, the last
+rise) keeps its state in one vector ``w`` whose entries are named by the ``W_*``
+constants below, its settings in ``f`` (``F_*``; docs/develop.md, "Scratch arrays"), so
+that :func:`_outside` updates them in place instead of taking 21 arguments and returning
+eight.
+:func:`causal_kernel` runs a whole log; :mod:`.hunt_crossley_causal` is its Python front.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
 from tendonarm._jit import jit, jit_inline
-from tendonarm.errors import NumericalError, TendonarmError
-from tendonarm.ident.contact import _OFF_SHARE, _ON_SIGMAS  # the segmentation's thresholds
-from tendonarm.ident.hunt_crossley_online import ONLINE_METHODS, _two_stage_step
-from tendonarm.ident.recursive import forgetting_factor
+from tendonarm.ident.recursive.hunt_crossley_online import two_stage_step
+from tendonarm.ident.segmentation.thresholds import OFF_SHARE, ON_SIGMAS
 
-__all__ = ["CausalHuntCrossley", "hunt_crossley_causal"]
+__all__ = [
+    "F_A_SLOW", "F_HAVE_PRIOR", "F_LEARN", "F_LEARN_S2", "F_PERSIST", "N_FREE_SETTINGS",
+    "N_FREE_STATE", "W_BELOW", "W_D2", "W_HOLD", "W_I0", "W_N_FREE", "W_O", "W_Q_FREE", "W_Q_UP",
+    "W_S2", "causal_kernel",
+]  # fmt: skip
 
-_PRIOR_STD = (3.0, 1.0, 1.0, 3e-3)  # ln k, n, lambda/k [s/rad], contact angle [rad]
-_TRACK_COLUMNS = ("k", "n", "lambda", "q_c", "torque_offset", "state")
-
-
-@dataclass(frozen=True, eq=False)
-class CausalHuntCrossley:
-    """Result of :func:`hunt_crossley_causal` (module docstring).
-
-    Attributes
-    ----------
-    method : str
-        "single-stage" or "two-stage".
-    k, n, lam : float
-        Final estimates [Nm/rad^n], [-], [Nm s/rad^(n+1)].
-    time : ndarray, shape (N,)
-        Time of every sample of the log [s].
-    track : ndarray, shape (N, 6)
-        After each sample: k, n, lambda, the current contact angle q_c [rad], the
-        offset estimate [Nm] and the state (0 outside contact, 1 in contact, 2 in
-        contact and used by the estimator).
-    contacts : ndarray, shape (M, 2)
-        Time [s] at which each detected contact began, and its contact angle [rad].
-    n_used : int
-        Samples used by the estimator.
-    given : dict
-        What the estimator was given besides the log (priors, thresholds, filter).
-    """
-
-    method: str
-    k: float
-    n: float
-    lam: float
-    time: np.ndarray = field(repr=False)
-    track: np.ndarray = field(repr=False)
-    contacts: np.ndarray = field(repr=False)
-    n_used: int = 0
-    given: dict = field(default_factory=dict)
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary (the track itself: :meth:`to_csv`)."""
-        last = self.track[-1]
-        return {
-            "method": self.method, "causal": True, "k": self.k, "n": self.n, "lambda": self.lam,
-            "n_used": int(self.n_used), "n_contacts": int(self.contacts.shape[0]),
-            "torque_offset": float(last[4]),
-            "contact_angles": {"first": _f(self.contacts[:1, 1]),
-                               "last": _f(self.contacts[-1:, 1]),
-                               "min": _f(self.contacts[:, 1], np.min),
-                               "max": _f(self.contacts[:, 1], np.max)},
-            "given": dict(self.given),
-        }  # fmt: skip
-
-    def to_csv(self, path) -> None:
-        """Write ``time, k, n, lambda, q_c, torque_offset, state`` per sample (atomically)."""
-        from tendonarm.io.atomic import write_text_atomic
-
-        rows = np.column_stack([self.time, self.track])
-        head = ",".join(("time", *_TRACK_COLUMNS))
-        lines = [head] + [",".join(f"{v:.9g}" for v in r) for r in rows]
-        write_text_atomic(path, "\n".join(lines) + "\n")
-
-
-def _f(x, reduce=None):
-    if x.size == 0:
-        return None
-    return float(reduce(x)) if reduce is not None else float(x[0])
+# The free-motion tracker's state ``w``: the sensor's offset o and noise variance s2, the
+# first differences' level d2, the learning window (hold samples left, its start i0), the
+# samples held far below the offset, the free samples since the first contact, the angle
+# of the last rise out of the no-contact band and the angle below which the joint is free.
+W_O, W_S2, W_D2, W_HOLD, W_I0, W_BELOW, W_N_FREE, W_Q_UP, W_Q_FREE = range(9)
+N_FREE_STATE = 9
+# Its settings ``f``: the learning window [samples], the samples below the offset that
+# restart the learning, the slow follower's gain, whether the offset is given (a prior)
+# and whether the noise is learned (1.0 / 0.0).
+F_LEARN, F_PERSIST, F_A_SLOW, F_HAVE_PRIOR, F_LEARN_S2 = range(5)
+N_FREE_SETTINGS = 5
 
 
 @jit_inline
@@ -382,54 +272,55 @@ def _two_stage_replay(sq, sF, sdq, sid, ns, qcs, o, beta):
             p00 = 1e6 / math.exp(3.0 * ln_d)
             p11 = p00
             pn = 1e6 / (ln_d * ln_d)
-        a0, a1, p00, p01, p11, n2, pn = _two_stage_step(
+        a0, a1, p00, p01, p11, n2, pn = two_stage_step(
             a0, a1, p00, p01, p11, n2, pn, ln_d, sdq[i], F, beta
         )
     return a0, a1, p00, p01, p11, n2, pn
 
 
 @jit_inline
-def _outside(q, tau, i, x, x_prev, o, s2, d2, hold, i0, below, n_free, q_up, q_free,
-             n_contacts, learn, persist, a_slow, off, have_prior, learn_s2):  # fmt: skip
+def _outside(q, tau, i, x, x_prev, off, n_contacts, w, f):
     """One sample outside contact: offset and noise learned or followed, the last rise.
 
-    Module docstring, step 1 and the crossing of step 3. Returns the new
-    ``(o, s2, d2, hold, i0, below, n_free, q_up)``.
+    Module docstring, step 1 and the crossing of step 3. Updates the tracker's state
+    ``w`` (the ``W_*`` rows) in place; ``f`` holds its settings (``F_*``).
     """
     if i > 0:  # white-noise level of the first differences (a contact does not move it)
-        d2 += (0.5 * (tau[i] - tau[i - 1]) ** 2 - d2) / min(i, learn)
-    if hold > 0.0:  # learning the offset and noise from a window of samples
-        hold -= 1.0
-        q_up = math.nan  # a contact begins with a rise seen after the learning
-        if hold <= 0.0:  # the window is complete: the torque at its lowest fifth of
+        w[W_D2] += (0.5 * (tau[i] - tau[i - 1]) ** 2 - w[W_D2]) / min(i, f[F_LEARN])
+    if w[W_HOLD] > 0.0:  # learning the offset and noise from a window of samples
+        w[W_HOLD] -= 1.0
+        w[W_Q_UP] = math.nan  # a contact begins with a rise seen after the learning
+        if w[W_HOLD] <= 0.0:  # the window is complete: the torque at its lowest fifth of
             # angles (the environment is entered towards +q, so these are the likeliest
             # free), median and MAD (robust to a contact among them)
+            i0 = int(w[W_I0])
             order = np.argsort(q[i0 : i + 1], kind="mergesort")  # ties: stable
-            w = tau[i0 + order[: max(10, order.size // 5)]]
-            if not have_prior:
-                o = np.median(w)
-            if learn_s2:
-                s2 = max((1.4826 * np.median(np.abs(w - o))) ** 2, 1e-24)
-        return o, s2, d2, hold, i0, below, n_free, q_up
-    far = max(_ON_SIGMAS * math.sqrt(d2), 3.0 * math.sqrt(s2))
-    below = below + 1.0 if x < -far else 0.0
-    if below > persist and not have_prior:  # the offset was learned in contact
-        return o, s2, d2, learn, i, 0.0, n_free, q_up
+            ws = tau[i0 + order[: max(10, order.size // 5)]]
+            if f[F_HAVE_PRIOR] == 0.0:
+                w[W_O] = np.median(ws)
+            if f[F_LEARN_S2] != 0.0:
+                w[W_S2] = max((1.4826 * np.median(np.abs(ws - w[W_O]))) ** 2, 1e-24)
+        return
+    far = max(ON_SIGMAS * math.sqrt(w[W_D2]), 3.0 * math.sqrt(w[W_S2]))
+    w[W_BELOW] = w[W_BELOW] + 1.0 if x < -far else 0.0
+    if w[W_BELOW] > f[F_PERSIST] and f[F_HAVE_PRIOR] == 0.0:  # the offset was learned in contact
+        w[W_HOLD], w[W_I0], w[W_BELOW] = f[F_LEARN], i, 0.0
+        return
+    s2 = w[W_S2]
     if (n_contacts == 0 and abs(x) < 3.0 * math.sqrt(s2)) or (
-        n_contacts > 0 and q[i] < q_free and abs(x) < 5.0 * math.sqrt(s2)
+        n_contacts > 0 and q[i] < w[W_Q_FREE] and abs(x) < 5.0 * math.sqrt(s2)
     ):  # free motion: follow the offset and the noise (after the first contact, the
         # free samples beside the contacts replace the learning window's estimate,
         # which may hold a contact)
-        n_free += 1.0
-        a = max(a_slow, 1.0 / n_free) if n_contacts > 0 else a_slow
-        if not have_prior:
-            o += a * x
-        if learn_s2:
-            s2 += a * (min(x * x, 9.0 * s2) - s2)
+        w[W_N_FREE] += 1.0
+        a = max(f[F_A_SLOW], 1.0 / w[W_N_FREE]) if n_contacts > 0 else f[F_A_SLOW]
+        if f[F_HAVE_PRIOR] == 0.0:
+            w[W_O] += a * x
+        if f[F_LEARN_S2] != 0.0:
+            w[W_S2] += a * (min(x * x, 9.0 * s2) - s2)
     if x_prev <= off < x:  # the last rise out of the no-contact band: its angle
-        s = (off - x_prev) / (x - x_prev)
-        q_up = q[i - 1] + s * (q[i] - q[i - 1]) if i > 0 else q[i]
-    return o, s2, d2, hold, i0, below, n_free, q_up
+        r = (off - x_prev) / (x - x_prev)
+        w[W_Q_UP] = q[i - 1] + r * (q[i] - q[i - 1]) if i > 0 else q[i]
 
 
 @jit_inline
@@ -525,7 +416,7 @@ def _write(out, i, k, n, lam, q_c, o, state):
 
 
 @jit
-def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2_prior, learn,
+def causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2_prior, learn,
                    persist, refine, floor, prior_std, out, contacts):  # fmt: skip
     """The causal estimator over the whole log (module docstring).
 
@@ -539,18 +430,20 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
     """
     N = q.shape[0]
     zq0, zq1 = q[0], 0.0  # the angle's filter: value and rate
-    # offset and noise; i0 the learning window's start, below the samples held far below
-    # the offset, d2 the first differences' level, q_free the angle below which the
-    # joint is free, n_free the free samples since the first contact
+    # the free-motion tracker: its state w (W_*) and settings f (F_*), module constants
     have_prior = math.isfinite(off_prior)
     learn_s2 = not math.isfinite(s2_prior)
-    o = off_prior if have_prior else tau[0]
-    s2 = 0.0 if learn_s2 else s2_prior
-    i0, below, d2, q_free, n_free = 0, 0.0, 0.0, -math.inf, 0.0
-    a_slow = 0.2 / max(learn, 1.0)  # per sample: 5 learning times
-    hold = -1.0 if have_prior and not learn_s2 else learn  # -1: nothing to learn
+    f = np.empty(N_FREE_SETTINGS)
+    f[F_LEARN], f[F_PERSIST], f[F_A_SLOW] = learn, persist, 0.2 / max(learn, 1.0)  # 5 learn times
+    f[F_HAVE_PRIOR], f[F_LEARN_S2] = (1.0 if have_prior else 0.0), (1.0 if learn_s2 else 0.0)
+    w = np.empty(N_FREE_STATE)
+    w[W_O] = off_prior if have_prior else tau[0]
+    w[W_S2] = 0.0 if learn_s2 else s2_prior
+    w[W_I0], w[W_BELOW], w[W_D2], w[W_Q_FREE], w[W_N_FREE] = 0.0, 0.0, 0.0, -math.inf, 0.0
+    w[W_HOLD] = -1.0 if have_prior and not learn_s2 else learn  # -1: nothing to learn
+    w[W_Q_UP] = math.nan
     # contacts: pen the current one's largest penetration
-    inside, ended, x_prev, q_up, pen = False, False, 0.0, math.nan, 0.0
+    inside, ended, x_prev, pen = False, False, 0.0, 0.0
     n_contacts = n_used = ns = nb = 0  # ns used samples stored, nb of the current contact
     # single stage, extended: theta = [ln k, n, lambda/k, q_c of the current contact]
     th, P, g, started = np.zeros(4), np.zeros((4, 4)), np.zeros(4), False
@@ -568,25 +461,24 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
             Ad[0, 0] * zq0 + Ad[0, 1] * zq1 + Bd[0] * q[i],
             (Ad[1, 0] * zq0 + Ad[1, 1] * zq1 + Bd[1] * q[i]),
         )
-        x = tau[i] - o
-        on = on_fixed if math.isfinite(on_fixed) else _ON_SIGMAS * math.sqrt(s2)
-        off = _OFF_SHARE * on
+        x = tau[i] - w[W_O]
+        on = on_fixed if math.isfinite(on_fixed) else ON_SIGMAS * math.sqrt(w[W_S2])
+        off = OFF_SHARE * on
         state = 0.0
         if not inside:
-            o, s2, d2, hold, i0, below, n_free, q_up = _outside(
-                q, tau, i, x, x_prev, o, s2, d2, hold, i0, below, n_free, q_up, q_free,
-                n_contacts, learn, persist, a_slow, off, have_prior, learn_s2,
-            )  # fmt: skip
-            if x > on and math.isfinite(q_up):  # a contact begins
+            _outside(q, tau, i, x, x_prev, off, n_contacts, w, f)
+            if x > on and math.isfinite(w[W_Q_UP]):  # a contact begins
                 inside = True
                 _new_contact(
-                    i, q_up, n_contacts, contacts, qps, qcs, th, P, prior_std[3] ** 2 / s2
-                )
-                q_up = math.nan
+                    i, w[W_Q_UP], n_contacts, contacts, qps, qcs, th, P,
+                    prior_std[3] ** 2 / w[W_S2],
+                )  # fmt: skip
+                w[W_Q_UP] = math.nan
                 n_contacts += 1
         elif x < off:
             inside = False
             ended = True
+        o, s2 = w[W_O], w[W_S2]  # the offset and noise as now known
         if inside and i > lag + 1.0:
             state = 1.0
             # angle and torque lag as the filtered rate does (interpolated, causal)
@@ -614,7 +506,7 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
                                   s2)  # fmt: skip
                 if two_stage and F > 0.0:
                     ln_d = math.log(max(q_l - th[3], 1e-12))
-                    a0, a1, p00, p01, p11, n2, pn = _two_stage_step(
+                    a0, a1, p00, p01, p11, n2, pn = two_stage_step(
                         a0, a1, p00, p01, p11, n2, pn, ln_d, zq1, F, beta
                     )
                 k_est, n_est, l_est = _reported(th, two_stage, a0, n2, a1)
@@ -638,144 +530,9 @@ def _causal_kernel(q, tau, Ad, Bd, lag, two_stage, beta, on_fixed, off_prior, s2
         if ended:
             nb = 0
             # surely outside the environment: below the last three contacts' angles
-            q_free = np.min(qcs[max(0, n_contacts - 3) : n_contacts]) - 0.1 * pen
+            w[W_Q_FREE] = np.min(qcs[max(0, n_contacts - 3) : n_contacts]) - 0.1 * pen
             pen = 0.0
             ended = False
         x_prev = x
         _write(out, i, k_est, n_est, l_est, th[3] if n_contacts > 0 else math.nan, o, state)
     return 0, -1, n_contacts, n_used
-
-
-def _svf_discrete(w: float, T: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold discretization of ``w^2 / (s^2 + sqrt(2) w s + w^2)``, states (y, dy)."""
-    from scipy.linalg import expm
-
-    A = np.array([[0.0, 1.0], [-w * w, -math.sqrt(2.0) * w]])
-    B = np.array([0.0, w * w])
-    M = np.zeros((3, 3))
-    M[:2, :2] = A * T
-    M[:2, 2] = B * T
-    E = expm(M)
-    return np.ascontiguousarray(E[:2, :2]), np.ascontiguousarray(E[:2, 2])
-
-
-def hunt_crossley_causal(
-    t: Any,
-    q: Any,
-    tau: Any,
-    *,
-    method: str = "single-stage",
-    Tf: float | None = None,
-    threshold: float | None = None,
-    torque_offset: float | None = None,
-    noise_std: float | None = None,
-    learn: float = 0.5,
-    svf_hz: float = 20.0,
-    floor_share: float = 0.0,
-    refine: int = 30,
-) -> CausalHuntCrossley:
-    """Run the causal on-line Hunt-Crossley estimator over a whole log (module docstring).
-
-    Parameters
-    ----------
-    t : array_like, shape (N,)
-        Time [s], uniformly sampled.
-    q : array_like, shape (N,)
-        Joint angle [rad]; the environment is entered towards +q.
-    tau : array_like, shape (N,)
-        Measured torque [Nm], compression positive, with the sensor's offset.
-    method : {"single-stage", "two-stage"}
-    Tf : float, optional
-        Forgetting time constant [s]; None: no forgetting.
-    threshold : float, optional
-        ``threshold_on`` [Nm]; default six noise standard deviations (learned).
-    torque_offset, noise_std : float, optional
-        Priors for the sensor's no-contact offset [Nm] and noise [Nm]; default
-        learned from the free motion.
-    learn : float
-        Learning time of the offset and noise at the start [s]; no contact is
-        declared during it.
-    svf_hz : float
-        Cut-off of the causal filter that gives the angle rate [Hz].
-    floor_share : float
-        Contact samples whose torque is below ``floor_share * threshold_on``
-        are not used [-] (0: every contact sample; the force-domain model needs
-        no floor, and the small forces carry the contact angle).
-    refine : int
-        Iterations of each contact's end refinement (module docstring, step 5;
-        0: none, the sequential estimate alone).
-
-    Returns
-    -------
-    CausalHuntCrossley
-
-    Raises
-    ------
-    TendonarmError
-        For an unknown method, an impossible setting or a log in which fewer
-        than 20 samples could be used.
-    NumericalError
-        When the estimate leaves the finite numbers.
-    """
-    if method not in ONLINE_METHODS:
-        raise TendonarmError(
-            f"on-line method must be one of {', '.join(ONLINE_METHODS)}, got {method!r}"
-        )
-    t = np.asarray(t, float)
-    q = np.ascontiguousarray(q, float)
-    tau = np.ascontiguousarray(tau, float)
-    if not (t.ndim == q.ndim == tau.ndim == 1 and t.size == q.size == tau.size >= 2):
-        raise TendonarmError("t, q and tau must be 1-D arrays of the same length (>= 2)")
-    T = float((t[-1] - t[0]) / (t.size - 1))
-    for name, v in (("threshold", threshold), ("noise_std", noise_std)):
-        if v is not None and not (math.isfinite(v) and v > 0):
-            raise TendonarmError(f"{name} must be a positive torque [Nm], got {v}")
-    if torque_offset is not None and not math.isfinite(torque_offset):
-        raise TendonarmError(f"torque_offset must be a finite torque [Nm], got {torque_offset}")
-    if not (math.isfinite(svf_hz) and 0 < svf_hz < 0.5 / T):
-        raise TendonarmError(
-            f"svf_hz must be between 0 and the Nyquist frequency {0.5 / T:g} Hz, got {svf_hz}"
-        )
-    if not (learn >= 0 and floor_share >= 0 and refine >= 0):
-        raise TendonarmError("learn, floor_share and refine must be >= 0")
-    if torque_offset is None and learn < 10 * T:
-        raise TendonarmError(
-            f"learn = {learn:g} s is too short to learn the sensor offset; give at least "
-            f"{10 * T:g} s or a torque_offset"
-        )
-    beta = 1.0 if Tf is None else forgetting_factor(Tf, T)
-    Ad, Bd = _svf_discrete(2.0 * math.pi * svf_hz, T)
-    nan = math.nan
-    on_fixed = nan if threshold is None else float(threshold)
-    out = np.empty((t.size, 6))
-    contacts = np.empty((t.size, 2))
-    s2 = nan if noise_std is None else float(noise_std) ** 2
-    floor = float(floor_share)  # a share of threshold_on (0: every contact sample)
-    lag = math.sqrt(2.0) / (2.0 * math.pi * svf_hz) / T  # the filter's delay [samples]
-    status, row, m, used = _causal_kernel(
-        q, tau, Ad, Bd, lag, method == "two-stage", beta, on_fixed,
-        nan if torque_offset is None else float(torque_offset), s2,
-        float(math.ceil(learn / T)), float(math.ceil(0.02 / T)), int(refine), floor,
-        np.array(_PRIOR_STD), out, contacts,
-    )  # fmt: skip
-    if status != 0:
-        raise NumericalError(
-            f"the causal {method} Hunt-Crossley estimator diverged at t = {t[row]:.6g} s"
-        )
-    if used < 20:
-        raise TendonarmError(
-            f"the causal Hunt-Crossley estimator found {m} contact(s) and could use only "
-            f"{used} samples; it needs at least 20 (give --contact-threshold, or check that "
-            "the contact is entered towards +angle)"
-        )
-    cont = contacts[:m].copy()
-    cont[:, 0] = t[cont[:, 0].astype(np.int64)]
-    given = {
-        "log": "time, angle and torque only (nothing from an off-line fit)",
-        "torque_offset": "learned on-line" if torque_offset is None else float(torque_offset),
-        "noise_std": "learned on-line" if noise_std is None else float(noise_std),
-        "threshold_on": "6 noise standard deviations" if threshold is None else float(threshold),
-        "learn_s": float(learn), "svf_hz": float(svf_hz), "Tf": Tf,
-    }  # fmt: skip
-    k, n, lam = (float(v) for v in out[-1, :3])
-    return CausalHuntCrossley(method, k, n, lam, t, out, cont, int(used), given)

@@ -1,0 +1,418 @@
+"""Identification of a real contact: segmentation, a model, and a verdict (``tendonarm identify``).
+
+:func:`identify_contact` chains the steps:
+
+1. :func:`~tendonarm.ident.segmentation.segment_contacts` (``contact="auto"``) finds the
+   contact segments and the force sensor's offset, or takes the whole log
+   (``contact="all"``, or a log found to be in contact throughout);
+2. the model, ``"kv"`` (Kelvin-Voigt), ``"hc"`` (Hunt-Crossley) or ``"auto"``:
+   both fitted, compared on held-out segments
+   (:func:`~tendonarm.ident.contact_models.cross_validate`) and by BIC; Hunt-Crossley
+   is chosen only when it wins both (it has one parameter more), and the reason
+   is recorded;
+3. the method: off-line (``ls``, ``oe``; for Hunt-Crossley both are its
+   non-linear least squares, the force being algebraic in the motion) or
+   recursive (``rls``, ``svf-rls``; for Hunt-Crossley the on-line estimators of
+   :mod:`tendonarm.ident.recursive.hunt_crossley_online`);
+4. a :class:`~tendonarm.ident.diagnostics.verdict.Verdict`.
+
+A Kelvin-Voigt log in continuous contact goes through today's estimators
+(:func:`tendonarm.ident.offline.identify`), unchanged and as fast as before, and
+is then checked against the physical bounds (Ke, De >= 0; a violated bound
+is replaced by the bounded least-squares fit, with a note). Intermittent contact
+is fitted inside the segments only (:mod:`tendonarm.ident.contact_models`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from tendonarm.errors import TendonarmError
+from tendonarm.ident import offline
+from tendonarm.ident.contact_models.fitting import ContactData, ContactModelFit
+from tendonarm.ident.contact_models.hunt_crossley import fit_hunt_crossley
+from tendonarm.ident.contact_models.kelvin_voigt import fit_kelvin_voigt
+from tendonarm.ident.contact_models.validation import select_model
+from tendonarm.ident.diagnostics.units import JOINT, TASK_SPACE
+from tendonarm.ident.offline.context import LogContext, smooth_derivative
+from tendonarm.ident.options import OptionError
+from tendonarm.ident.pipeline.contact_result import ContactIdentification
+from tendonarm.ident.pipeline.judgement import contact_verdict, judge_online
+from tendonarm.ident.recursive.fit import fit_recursive
+from tendonarm.ident.segmentation.segments import ContactSegmentation, segment_contacts
+
+__all__ = ["MODELS", "check_options", "identify_contact", "sensor_filtered"]
+
+#: Values of ``model=`` (``--model``).
+MODELS = ("kv", "hc", "auto")
+
+_RECURSIVE = ("rls", "svf-rls")
+
+
+def _contact_data(ctx, seg: ContactSegmentation) -> ContactData:
+    if seg.n_segments == 1:  # one segment (continuous contact): views, not copies of the log
+        idx = slice(*seg.segments[0])
+        sid = np.broadcast_to(np.int64(0), (idx.stop - idx.start,))
+    else:
+        idx, sid = seg.index(), seg.segment_ids()
+    y = ctx.tau[idx] - seg.torque_offset if seg.torque_offset != 0 else ctx.tau[idx]
+    return ContactData(ctx.t[idx], ctx.q[idx], ctx.dq_s[idx], y, sid, seg.n_segments)
+
+
+def _fit(model: str, data: ContactData, seg: ContactSegmentation, offset: bool,
+         kv: ContactModelFit | None = None) -> ContactModelFit:  # fmt: skip
+    if model == "kv":
+        return fit_kelvin_voigt(data, offset=offset, hinge=not seg.continuous)
+    return fit_hunt_crossley(data, kv=kv, fit_offset=seg.continuous)
+
+
+def check_options(
+    model: str = "kv",
+    method: str = "ls",
+    *,
+    contact: str = "auto",
+    contact_threshold: float | None = None,
+    detect_changes: bool = False,
+    online: str | None = None,
+    Tf: float | None = None,
+    windup: str = "bounded",
+    svf_cut: float | None = None,
+) -> None:
+    """Refuse arguments of :func:`identify_contact` that are wrong or contradict each other.
+
+    Runs before anything is read (``tendonarm identify`` calls it first, with its flags).
+
+    Parameters
+    ----------
+    model, method, contact, contact_threshold, detect_changes, online, Tf, windup, svf_cut
+        As for :func:`identify_contact`.
+
+    Raises
+    ------
+    OptionError
+        Naming the parameters (:mod:`tendonarm.ident.options`).
+    """
+    recursive = method in _RECURSIVE
+    if model not in MODELS:
+        raise OptionError(f"{{model}} must be one of {', '.join(MODELS)}, got {model!r}")
+    if method not in offline.METHODS:
+        raise OptionError(
+            f"{{method}} must be one of {', '.join(offline.METHODS)}, got {method!r}"
+        )
+    if Tf is not None and not recursive:
+        raise OptionError(
+            f"{{Tf}} applies to the recursive methods (rls, svf-rls), not {method!r}"
+        )
+    if windup != "bounded" and not recursive:
+        raise OptionError(
+            f"{{windup}} applies to the recursive methods (rls, svf-rls), not {method!r}"
+        )
+    if Tf is not None and not Tf > 0:
+        raise OptionError(f"{{Tf}} must be > 0 s, got {Tf}")
+    if svf_cut is not None and not svf_cut > 0:
+        raise OptionError(f"{{svf_cut}} must be > 0 rad/s, got {svf_cut}")
+    if svf_cut is not None and method == "rls":
+        raise OptionError("{svf_cut} does not apply to {method=rls} (no SVF)")
+    if detect_changes and not recursive:
+        raise OptionError(
+            "{detect_changes} needs a recursive method ({method=rls} or svf-rls), "
+            f"not {method!r}"
+        )
+    if detect_changes and model != "kv":
+        raise OptionError("{detect_changes} applies to {model=kv}, not {model=" + model + "}")
+    if online is not None and not (model == "hc" and recursive):
+        raise OptionError("{online} applies to {model=hc} with {method=rls} or svf-rls")
+    if contact_threshold is not None and not (0 < contact_threshold < 1e300):
+        raise OptionError(
+            f"{{contact_threshold}} must be a positive torque [Nm], got {contact_threshold}"
+        )
+    if contact_threshold is not None and contact == "all":
+        raise OptionError("{contact_threshold} applies to {contact=auto}, not {contact=all}")
+
+
+def _online_hunt_crossley(ctx, seg, online: str, Tf, threshold, fit, notes: list):
+    """The causal on-line Hunt-Crossley estimator over the raw log (nothing from the fit;
+    ``fit``, the off-line one, is noted beside it)."""
+    from tendonarm.ident.recursive.hunt_crossley_causal import hunt_crossley_causal
+
+    if seg.continuous:
+        raise OptionError(
+            "the causal on-line Hunt-Crossley estimator finds each contact where the "
+            "torque leaves its free level; this log has no free motion: use {method=ls}"
+        )
+    on = hunt_crossley_causal(ctx.t, ctx.q, ctx.tau, method=online, Tf=Tf, threshold=threshold)
+    notes.append(
+        f"{online} causal on-line Hunt-Crossley estimator (its own contacts, contact "
+        "angles and offset, from the past samples only); "
+        f"the off-line fit gives k = {fit.params['k']:.4g}, n = {fit.params['n']:.4g}, "
+        f"lambda = {fit.params['lambda']:.4g}"
+    )
+    return on.to_dict(), on
+
+
+def _kelvin_voigt_intermittent(ctx, seg, data, method: str, recursive, fit_qc, notes: list):
+    """Kelvin-Voigt in intermittent contact: the bounded fit, and with a recursive method
+    today's estimator over the contact samples (``recursive`` = ``(Tf, windup,
+    detect_changes)``). Returns ``(fit, base or None, changes or None)``."""
+    Tf, windup, detect_changes = recursive
+    fit = fit_kelvin_voigt(data, offset=fit_qc)
+    base = changes = None
+    if method in _RECURSIVE:
+        notes.append(
+            f"intermittent contact: {method} runs over the contact samples with a shared "
+            "contact angle; the bounded least-squares fit is reported beside it"
+        )
+        base = _recursive_in_contact(ctx, seg, method, Tf, windup, detect_changes, fit_qc)
+        if detect_changes:  # back from the contact samples' own time axis
+            idx = seg.index()
+            k = np.rint((np.asarray(base.details.get("changes", [])) - ctx.t[0]) / ctx.T)
+            changes = [float(ctx.t[idx[int(i)]]) for i in k.astype(int)]
+    elif method == "oe":
+        notes.append(
+            "intermittent contact: the output-error fit in the torque domain equals the "
+            "least-squares fit inside the segments"
+        )
+    return fit, base, changes
+
+
+def _kelvin_voigt_continuous(ctx, data, method: str, options: dict, notes: list):
+    """Today's estimator on a log in continuous contact; the bounded fit if it leaves the
+    physical range. Returns ``(base, fit or None, changes or None)``."""
+    base = offline.identify(ctx.t, ctx.q, ctx.tau, method, **options)
+    changes = list(base.details.get("changes", [])) if options.get("detect_changes") else None
+    fit = None
+    if not (base.Ke >= 0 and base.De >= 0):
+        fit = fit_kelvin_voigt(data, offset=options["offset"], hinge=False)
+        notes.append(
+            f"the {method} estimate Ke = {base.Ke:.4g}, De = {base.De:.4g} leaves the "
+            "physical range (Ke, De >= 0): the bounded least-squares fit is reported"
+        )
+    return base, fit, changes
+
+
+def _contact_samples(t, q, tau, resample, contact, contact_threshold, force_filter,
+                     surface_known=False):  # fmt: skip
+    """The log's context, its raw angle readings, contact segments, contact samples and notes."""
+    ctx = LogContext(t, q, tau, resample)
+    q_read = ctx.q  # the readings, quantized by the encoder (for the resolution check)
+    notes = list(ctx.notes)
+    # the contacts are found on the readings; only the fit sees the filtered angle
+    seg = segment_contacts(ctx.t, ctx.q, ctx.tau, mode=contact, threshold=contact_threshold,
+                           surface_known=surface_known)  # fmt: skip
+    notes += list(seg.notes)
+    if force_filter is not None:
+        ctx = LogContext(ctx.t, sensor_filtered(ctx.q, ctx.T, force_filter), ctx.tau, False)
+        notes.append(
+            f"the angle passed through the force sensor's {force_filter:g} Hz first-order "
+            "low-pass before the fit (the torque and the model carry the same lag)"
+        )
+    if surface_known and not seg.continuous:
+        notes.append(_known_surface_rate(ctx, seg))
+    data = _contact_data(ctx, seg)
+    if data.y.size < 20:
+        raise TendonarmError(f"only {data.y.size} samples in contact; nothing to identify")
+    return ctx, q_read, seg, data, notes
+
+
+def identify_contact(
+    t: Any,
+    q: Any,
+    tau: Any,
+    *,
+    model: str = "kv",
+    method: str = "ls",
+    contact: str = "auto",
+    contact_threshold: float | None = None,
+    offset: bool = False,
+    Tf: float | None = None,
+    windup: str = "bounded",
+    svf_cut: float | None = None,
+    detect_changes: bool = False,
+    online: str | None = None,
+    resample: bool = False,
+    force_filter: float | None = None,
+    surface_known: bool = False,
+) -> ContactIdentification:
+    """Identify a contact model from a log (module docstring).
+
+    Parameters
+    ----------
+    t, q, tau : array_like, shape (N,)
+        Time [s], joint angle [rad] (contact towards +q), torque [Nm].
+    model : {"kv", "hc", "auto"}
+    method : {"ls", "oe", "rls", "svf-rls"}
+    contact : {"auto", "all"}
+    contact_threshold : float, optional
+        Hysteresis threshold on the offset-corrected torque [Nm].
+    offset, surface_known : bool
+        Estimate q_c in continuous Kelvin-Voigt contact (intermittent contact and Hunt-Crossley
+        always do); q is a penetration [m] into a known surface: :func:`_known_surface_rate`.
+    Tf, windup : see :func:`~tendonarm.ident.fit_recursive`.
+    svf_cut : float, optional
+        SVF bandwidth [rad/s] of today's estimators.
+    detect_changes : bool
+        Change detection of the recursive Kelvin-Voigt methods.
+    online : {"single-stage", "two-stage"}, optional
+        On-line Hunt-Crossley estimator of model hc with a recursive method
+        (default single-stage); refused with any other model or method.
+    resample : bool
+        Accept an irregular log by interpolating it onto a uniform grid.
+    force_filter : float, optional
+        Cut-off [Hz] of the force sensor's own first-order low-pass (40 Hz on the TU/e
+        lever): the angle goes through it before the fit, so that model and measurement
+        carry the same lag (:func:`sensor_filtered`); None: the torque is unfiltered.
+
+    Returns
+    -------
+    ContactIdentification
+
+    See Also
+    --------
+    segment_contacts, fit_kelvin_voigt, fit_hunt_crossley, hunt_crossley_causal : the steps.
+    ContactIdentification : the result, with its verdict's code and its units.
+
+    References
+    ----------
+    .. [1] The thesis (docs/design.md), 5.3-5.6; Hunt & Crossley, ASME J. Appl. Mech.
+       42(2), 440-445, 1975; Haddadi & Hashtrudi-Zaad, IEEE Trans. Robotics 28(3), 2012.
+    """
+    check_options(model, method, contact=contact, contact_threshold=contact_threshold,
+                  detect_changes=detect_changes, online=online, Tf=Tf, windup=windup,
+                  svf_cut=svf_cut)  # fmt: skip
+    online = online or "single-stage"
+    units = TASK_SPACE if surface_known else JOINT
+    ctx, q_read, seg, data, notes = _contact_samples(
+        t, q, tau, resample, contact, contact_threshold, force_filter, surface_known
+    )
+    fit_qc = offset or not surface_known  # contact positions of intermittent Kelvin-Voigt
+    base = fit = alternative = selection = online_out = changes = None
+    chosen = model
+    if model == "auto":
+        kv = fit_kelvin_voigt(data, offset=fit_qc, hinge=not seg.continuous)
+        hc = fit_hunt_crossley(data, kv=kv if fit_qc else None, fit_offset=seg.continuous)
+        chosen, selection = select_model(data, kv, hc, not seg.continuous, units.torque)
+        fit, alternative = (hc, kv) if chosen == "hc" else (kv, hc)
+        if chosen == "kv" and seg.continuous:
+            fit = None  # today's estimator reports it
+    if chosen == "kv" and seg.continuous and fit is None:
+        options: dict[str, Any] = {"offset": offset}
+        if method != "rls":
+            options["svf_cut"] = svf_cut
+        if method in _RECURSIVE:
+            options.update(Tf=Tf, windup=windup, detect_changes=detect_changes)
+        base, fit, changes = _kelvin_voigt_continuous(ctx, data, method, options, notes)
+    elif chosen == "kv" and fit is None:
+        fit, base, changes = _kelvin_voigt_intermittent(
+            ctx, seg, data, method, (Tf, windup, detect_changes), fit_qc, notes
+        )
+    elif chosen == "hc" and fit is None:
+        kv = fit_kelvin_voigt(data, hinge=not seg.continuous)
+        fit = fit_hunt_crossley(data, kv=kv, fit_offset=seg.continuous)
+        alternative = kv if not seg.continuous else None
+    if chosen == "kv" and alternative is None and not seg.continuous:
+        alternative = fit_hunt_crossley(data, kv=fit if fit_qc else None, fit_offset=False)
+    online_run = None
+    if chosen == "hc" and method in _RECURSIVE:
+        online_out, online_run = _online_hunt_crossley(
+            ctx, seg, online, Tf, contact_threshold, fit, notes
+        )
+    if fit is not None:
+        notes.extend(fit.notes)
+    verdict = contact_verdict(
+        chosen, seg, data, fit, base, alternative, selection, q_read, offset, units
+    )
+    if online_out is not None:
+        online_out, verdict = judge_online(online_out, data, fit, seg, verdict)
+        source = "online"
+    elif fit is None or (base is not None and not seg.continuous):
+        source = "base"  # today's estimator, or the recursive one over the contacts
+    else:
+        source = "fit"
+    return ContactIdentification(
+        chosen, method, seg, fit, base, alternative, selection, online_out, changes, verdict,
+        source, ctx.t, ctx.q, ctx.tau, ctx.dq_s, tuple(notes), online_run,
+        units,
+    )  # fmt: skip
+
+
+def sensor_filtered(x: Any, T: float, cutoff: float) -> np.ndarray:
+    """A signal through the force sensor's first-order low-pass filter.
+
+    ``1 / (1 + s / (2 pi cutoff))``, discretized by the bilinear transform with the
+    cut-off prewarped (:func:`scipy.signal.butter`, order 1), started in steady
+    state at the first sample. Well below the cut-off it delays the signal by
+    ``1 / (2 pi cutoff)`` (4 ms at 40 Hz), the lag the README of the TU/e lever
+    names.
+
+    Parameters
+    ----------
+    x : array_like, shape (N,)
+        Uniformly sampled signal.
+    T : float
+        Sample time [s].
+    cutoff : float
+        Cut-off frequency [Hz], below the Nyquist frequency ``1 / (2 T)``.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+    """
+    from scipy import signal
+
+    if not (math.isfinite(cutoff) and 0 < cutoff < 0.5 / T):
+        raise OptionError(
+            f"{{force_filter}} must be a cut-off in Hz between 0 and the Nyquist frequency "
+            f"{0.5 / T:g} Hz, got {cutoff}"
+        )
+    x = np.asarray(x, dtype=float)
+    b, a = signal.butter(1, cutoff, fs=1.0 / T)
+    return signal.lfilter(b, a, x, zi=signal.lfilter_zi(b, a) * x[0])[0]
+
+
+def _recursive_in_contact(ctx, seg, method, Tf, windup, detect_changes, offset=True):
+    """Today's recursive estimator over the contact samples only (offset-corrected)."""
+    idx = seg.index()
+    t = ctx.T * np.arange(idx.size) + ctx.t[0]  # contact samples back to back
+    return fit_recursive(
+        t, ctx.q[idx], ctx.tau[idx] - seg.torque_offset, method, Tf=Tf, offset=offset,
+        windup=windup, detect_changes=detect_changes,
+    )  # fmt: skip
+
+
+def _known_surface_rate(ctx, seg) -> str:
+    """Smooth ``ctx``'s rate at the bandwidth whose Kelvin-Voigt fit explains the force best.
+
+    For ``identify_contact(surface_known=True)``: ``q`` is the penetration [m]
+    into a surface whose place is known (the ``penetration`` channel of a
+    Cartesian object) and ``tau`` the normal force [N]. Kelvin-Voigt then fits
+    no contact position unless ``offset`` (nor does the recursive fit over the
+    contacts), the segmentation skips its friction checks (an approach, then a
+    press, moves one way), and in intermittent contact the rate is smoothed here.
+
+    A penetration measured from a known surface has no contact position to fit,
+    and the least-squares Ke, De hardly depend on the rate's smoothing, but its
+    fit does: four times the motion's 99 % bandwidth (the default) smears an
+    impact faster than the motion (E6's approach at 0.75 Hz: 55 % fit), a wide
+    one lets the encoders' noise in. The zero-phase low-pass of
+    :func:`~tendonarm.ident.offline.context.smooth_derivative` is tried from that
+    default up to a quarter of the Nyquist frequency in steps of sqrt(2); the
+    best in-contact fit is kept in ``ctx``. Returns the note saying so.
+    """
+    f = f0 = ctx.f99
+    best = (-math.inf, f0, ctx.dq_s, ctx.trim)
+    while 4.0 * f < 0.25 / ctx.T:
+        ctx.dq_s, ctx.trim = smooth_derivative(ctx.q, ctx.T, f)
+        score = fit_kelvin_voigt(_contact_data(ctx, seg), offset=False).fit_percent
+        if score > best[0]:
+            best = (score, f, ctx.dq_s, ctx.trim)
+        f *= math.sqrt(2.0)
+    _, f, ctx.dq_s, ctx.trim = best
+    ctx.sl = slice(ctx.trim, ctx.q.size - ctx.trim)
+    return (
+        f"penetration from a known surface: its rate smoothed at {4.0 * f:.3g} Hz, the "
+        f"bandwidth that explains the force best "
+        f"(default {4.0 * f0:.3g} Hz)"
+    )
