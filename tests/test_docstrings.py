@@ -30,6 +30,7 @@ PACKAGES = (
     "tendonarm.experiments",
     "tendonarm.ident",
     "tendonarm.report",
+    "tendonarm.rig",
     "tendonarm.sim",
 )
 

@@ -21,6 +21,7 @@
 from __future__ import annotations
 
 import dataclasses
+import enum
 import importlib
 import inspect
 import re
@@ -37,6 +38,7 @@ PAGES = {
     "tendonarm.experiments": "experiments.rst",
     "tendonarm.report": "report.rst",
     "tendonarm.sweeps": "sweeps.rst",
+    "tendonarm.rig": "rig.rst",
     "tendonarm.bench": "bench.rst",
 }
 
@@ -163,7 +165,8 @@ def validation_exclusions() -> set[str]:
                 continue
             if not inspect.isclass(obj):
                 continue
-            if issubclass(obj, BaseException):
+            # exceptions; enums and protocols, whose signature is the metaclass's machinery
+            if issubclass(obj, (BaseException, enum.Enum)) or getattr(obj, "_is_protocol", False):
                 out.add(rf"^{re.escape(package)}\.{name}$")
                 continue
             for attr, member in vars(obj).items():

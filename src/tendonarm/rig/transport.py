@@ -61,7 +61,20 @@ class RigState:
 
     @classmethod
     def zeros(cls, N: int, M: int) -> RigState:
-        """An empty state of ``N`` joints and ``M`` tendons."""
+        """An empty state of ``N`` joints and ``M`` tendons.
+
+        Parameters
+        ----------
+        N : int
+            Joints.
+        M : int
+            Tendons (and motors).
+
+        Returns
+        -------
+        RigState
+            Every reading zero.
+        """
         return cls(np.zeros(N), np.zeros(M), np.zeros(N), np.zeros(M))
 
 
@@ -96,6 +109,8 @@ class LinkStats:
         From the states' sequence numbers.
     corrupt : int
         Rejected: wrong size, magic, CRC, version or type.
+    corrupt_kinds : dict of str to int
+        The rejected packets by the check that failed (e.g. ``"crc"``).
     """
 
     sent: int = 0
@@ -114,15 +129,54 @@ class Transport(Protocol):
     stats: LinkStats
 
     def open(self, arm: pr.ArmInfo, state: RigState, timeout_s: float) -> pr.ArmInfo:
-        """Handshake: state ``arm``, return the rig's, fill ``state`` with the first state;
-        raise HandshakeError if refused."""
+        """Handshake: state the controller's arm, take the rig's and its first state.
+
+        Parameters
+        ----------
+        arm : ArmInfo
+            The controller's protocol version, arm, period, channels and limits.
+        state : RigState
+            Receives the rig's first state.
+        timeout_s : float
+            How long to wait for the rig's answer [s].
+
+        Returns
+        -------
+        ArmInfo
+            The rig's.
+
+        Raises
+        ------
+        HandshakeError
+            The rig refused (the message names both sides' values) or did not answer.
+        """
 
     def exchange(self, command: Command, state: RigState, deadline_ns: int) -> bool:
-        """Send ``command``; fill ``state`` with the next state if it comes by ``deadline_ns``
-        (``time.monotonic_ns``); return whether it did."""
+        """Send one command; take the next state if it comes in time.
+
+        Parameters
+        ----------
+        command : Command
+            This period's command.
+        state : RigState
+            Receives the next state.
+        deadline_ns : int
+            Until when to wait, on the ``time.monotonic_ns`` clock [ns].
+
+        Returns
+        -------
+        bool
+            Whether a valid state came by ``deadline_ns``.
+        """
 
     def close(self, command: Command) -> None:
-        """Send ``command`` (the stop flag set) and release the connection."""
+        """Send the last command (its stop flag set) and release the connection.
+
+        Parameters
+        ----------
+        command : Command
+            The safe-stop command.
+        """
 
 
 def parse_address(text: str) -> tuple[str, int]:
