@@ -30,7 +30,7 @@ import numpy as np
 
 from tendonarm._jit import is_compiled
 from tendonarm.control.spec import ControllerSpec, controller_spec
-from tendonarm.control.stack import controller_init, controller_step_kernel, new_scratch
+from tendonarm.control.stack import controller_buffers, controller_init, controller_step_kernel
 from tendonarm.errors import ParameterError
 from tendonarm.model.params import SystemParams, as_array
 
@@ -59,6 +59,11 @@ class Measurement:
     F_n : float
         Normal contact force of a task-space contact from the force sensor [N]
         (the force task and the task-space on-line estimate read it).
+
+    See Also
+    --------
+    tendonarm.Controller : Reads it every period.
+    tendonarm.Plant : Gives it.
     """
 
     t: float
@@ -119,6 +124,25 @@ class Controller:
         Steps taken since the start or the last :meth:`reset`.
     n_infeasible : int
         Tension commands that had to be clipped.
+
+    See Also
+    --------
+    tendonarm.Plant : The simulated arm, stepped the same way.
+    tendonarm.Measurement : What one period reads.
+    tendonarm.simulate : The compiled closed loop.
+    tendonarm.design_controller : Its gains and matrices.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 4.4 (the layered controller) and 6.2 (the on-line
+       estimation).
+    .. [2] K. Ohnishi, M. Shibata and T. Murakami, "Motion control for advanced mechatronics,"
+       *IEEE/ASME Transactions on Mechatronics*, vol. 1, no. 1, pp. 56-67, 1996 (the disturbance
+       observer).
+    .. [3] T. Murakami, F. Yu and K. Ohnishi, "Torque sensorless control in
+       multidegree-of-freedom manipulator," *IEEE Transactions on Industrial Electronics*, vol. 40,
+       no. 2, pp. 259-265, 1993 (the reaction force observer).
     """
 
     def __init__(
@@ -135,9 +159,10 @@ class Controller:
         self.spec: ControllerSpec = controller_spec(params)
         N, M = params.n_joints, params.n_tendons
         self._C = self.spec.arrays
-        self._z = self.spec.bank.new_state()
-        self._cs = np.zeros(self.spec.memory_size)
-        self._cw = new_scratch(N, M)
+        self._buffers = controller_buffers(
+            self._C, self.spec.bank.new_state(), np.zeros(self.spec.memory_size)
+        )
+        self._z, self._cs = self._buffers.z, self._buffers.cs
         self._log = np.zeros(len(self.spec.channels))
         self._tau = np.zeros(M)
         self._l0 = np.zeros(M)
@@ -152,9 +177,9 @@ class Controller:
         self._q0 = as_array(params.arm.q0 if q0 is None else q0).copy()
         self._rows = list(self._exc)  # one view per step's excitation, made once
         self.reset()
-        # the kernel's arguments; step() sets the time (1), F_n (5) and the excitation row (7)
-        self._argv = [self._C, 0.0, self._q, self._th, self._te, 0.0, self._f, self._rows[0],
-                      self._z, self._cs, self._tau, self._log, self._cw]  # fmt: skip
+        # the kernel's arguments; step() sets the time (2), F_n (6) and the excitation row (8)
+        self._argv = [self._C, self._buffers, 0.0, self._q, self._th, self._te, 0.0, self._f,
+                      self._rows[0], self._tau, self._log]  # fmt: skip
         self._entry = compiled_entry(controller_step_kernel, *self._argv)
 
     @property
@@ -215,10 +240,10 @@ class Controller:
         if not math.isfinite(t):
             raise ParameterError(f"measurement time must be finite, got {m.t!r}")
         argv = self._argv
-        argv[1] = t
-        argv[5] = float(m.F_n)
+        argv[2] = t
+        argv[6] = float(m.F_n)
         k = self.k
-        argv[7] = self._rows[k] if k < len(self._rows) else self._rows[-1]
+        argv[8] = self._rows[k] if k < len(self._rows) else self._rows[-1]
         self.n_infeasible += self._entry(*argv)
         self.k = k + 1
         return self._tau.copy()

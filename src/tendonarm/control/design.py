@@ -33,7 +33,13 @@ from tendonarm.model.arm import mass_matrix
 from tendonarm.model.params import SystemParams, as_array
 from tendonarm.model.routing import extended_jacobian_T, stiffness_map
 
-__all__ = ["ControllerDesign", "design_controller", "triple_pole_gains"]
+__all__ = [
+    "ControllerDesign",
+    "design_controller",
+    "format_vector",
+    "pd_with_filter_s",
+    "triple_pole_gains",
+]
 
 
 def triple_pole_gains(inertia, damping, pole, *, exact: bool = True):
@@ -110,6 +116,10 @@ class ControllerDesign:
         Joint PD with filter (``cp.qKp``, ``cp.qKd``, ``cp.qcut``).
     exact_motor_kd : bool
         Whether ``motor_Kd`` is the exact triple-pole placement.
+
+    See Also
+    --------
+    tendonarm.design_controller : Makes it.
     """
 
     name: str
@@ -195,7 +205,7 @@ class ControllerDesign:
             f"controller design of {self.name!r}: N = {N} joints, M = {M} tendons, "
             f"T = {self.T:g} s",
             "",
-            f"nominal inertia Mn [kg m^2] at q = {_fmt_vec(self.nominal_q)} rad",
+            f"nominal inertia Mn [kg m^2] at q = {format_vector(self.nominal_q)} rad",
             *_fmt_mat(self.Mn),
             "",
             f"stiffness map H [m^2] ({S} x {M}, rows k_ab in upper-triangle order)",
@@ -208,19 +218,19 @@ class ControllerDesign:
             *_fmt_mat(self.pinvJaT),
             "",
             f"tension limits       f_min = {self.fmin:.6g} N, f_max = {self.fmax:.6g} N",
-            f"H d      [Nm/rad]    {_fmt_vec(self.Hd)}",
-            f"medisj   [Nm/rad]    {_fmt_vec(self.medisj)}  (all tensions at f_max/2)",
-            f"s_j^d    [Nm/rad]    {_fmt_vec(self.stiffness_ref)}",
+            f"H d      [Nm/rad]    {format_vector(self.Hd)}",
+            f"medisj   [Nm/rad]    {format_vector(self.medisj)}  (all tensions at f_max/2)",
+            f"s_j^d    [Nm/rad]    {format_vector(self.stiffness_ref)}",
             "",
             "motor PD with filter"
             + (" (exact triple pole)" if self.exact_motor_kd else " (thesis's Kd, no - D)"),
-            f"  Kp   [Nm/rad]      {_fmt_vec(self.motor_Kp)}",
-            f"  Kd   [Nm s/rad]    {_fmt_vec(self.motor_Kd)}",
-            f"  cut  [rad/s]       {_fmt_vec(self.motor_cut)}",
+            f"  Kp   [Nm/rad]      {format_vector(self.motor_Kp)}",
+            f"  Kd   [Nm s/rad]    {format_vector(self.motor_Kd)}",
+            f"  cut  [rad/s]       {format_vector(self.motor_cut)}",
             "joint PD with filter (exact triple pole)",
-            f"  Kp   [Nm/rad]      {_fmt_vec(self.joint_Kp)}",
-            f"  Kd   [Nm s/rad]    {_fmt_vec(self.joint_Kd)}",
-            f"  cut  [rad/s]       {_fmt_vec(self.joint_cut)}",
+            f"  Kp   [Nm/rad]      {format_vector(self.joint_Kp)}",
+            f"  Kd   [Nm s/rad]    {format_vector(self.joint_Kd)}",
+            f"  cut  [rad/s]       {format_vector(self.joint_cut)}",
         ]
         return "\n".join(out)
 
@@ -228,7 +238,8 @@ class ControllerDesign:
         return self.to_table()
 
 
-def _fmt_vec(x) -> str:
+def format_vector(x) -> str:
+    """``[a, b, ...]`` with 6 significant digits (no ``-0``), as ``tendonarm design`` prints."""
     return "[" + ", ".join(f"{v + 0.0:.6g}" for v in np.atleast_1d(x)) + "]"  # no "-0"
 
 
@@ -257,6 +268,25 @@ def design_controller(params: SystemParams, *, exact_motor_kd: bool = False) -> 
     ParameterError
         A PD filter pole ``3 p - b/J`` is not positive (the triple pole is
         too slow for the plant's own damping).
+
+    See Also
+    --------
+    tendonarm.ControllerDesign : What it returns.
+    tendonarm.analysis.joint_loop : The joint loop as a linear model.
+    tendonarm.simulate : Runs the design.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 4.4 (the layered controller: motor, tension, stiffness
+       and joint loops) and appendix B (the set-up code whose numbers this reproduces).
+    .. [2] K. Ohnishi, M. Shibata and T. Murakami, "Motion control for advanced mechatronics,"
+       *IEEE/ASME Transactions on Mechatronics*, vol. 1, no. 1, pp. 56-67, 1996.
+    .. [3] T. Murakami, F. Yu and K. Ohnishi, "Torque sensorless control in
+       multidegree-of-freedom manipulator," *IEEE Transactions on Industrial Electronics*, vol. 40,
+       no. 2, pp. 259-265, 1993.
+    .. [4] G. F. Franklin, J. D. Powell and M. L. Workman, *Digital Control of Dynamic Systems*,
+       3rd ed. Addison-Wesley, 1998 (Tustin discretisation of the filters).
     """
     cp = params.controller
     T = cp.T
@@ -311,7 +341,8 @@ def design_controller(params: SystemParams, *, exact_motor_kd: bool = False) -> 
     )
 
 
-def _pd_s(Kp: float, Kd: float, wc: float) -> tuple[np.ndarray, np.ndarray]:
+def pd_with_filter_s(Kp: float, Kd: float, wc: float) -> tuple[np.ndarray, np.ndarray]:
+    """The PD with filter ``(Kp + Kd s) wc/(s + wc)`` in continuous time, (num, den) in s."""
     return np.array([Kd * wc, Kp * wc]), np.array([1.0, wc])
 
 

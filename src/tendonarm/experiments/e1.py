@@ -31,8 +31,10 @@ from tendonarm.experiments._common import (
     seed_int,
     spread,
 )
-from tendonarm.ident.offline import fit_least_squares, fit_output_error, fit_recursive
-from tendonarm.ident.result import IdentificationResult
+from tendonarm.ident.diagnostics.result import IdentificationResult
+from tendonarm.ident.offline.least_squares import fit_least_squares
+from tendonarm.ident.offline.output_error import fit_output_error
+from tendonarm.ident.recursive.fit import fit_recursive
 from tendonarm.model.params import SystemParams
 from tendonarm.presets import make
 from tendonarm.sim import simulate
@@ -108,7 +110,7 @@ class E1Result(ExperimentResult):
 
     id = "E1"
     title = "Off-line identification of the environment"
-    seed_ref = "sections 5.3-5.4, Figure 5.4, Table 5.2"
+    thesis_ref = "sections 5.3-5.4, Figure 5.4, Table 5.2"
 
     def errors(self) -> dict[str, tuple[float, float]]:
         """Relative errors of each method's estimate against the truth.
@@ -344,6 +346,18 @@ def run_e1(quick: bool = False, rng: Any = None, progress: Progress | None = Non
     Returns
     -------
     E1Result
+
+    See Also
+    --------
+    tendonarm.fit_output_error : The thesis's method.
+    tendonarm.fit_least_squares : Least squares on filtered signals.
+    tendonarm.fit_recursive : Recursive least squares.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 5.3-5.4, Figure 5.4, Table 5.2.
+    .. [2] L. Ljung, *System Identification: Theory for the User*, 2nd ed. Prentice Hall, 1999.
     """
     p = e1_params(duration=6.0 if quick else 10.0)
     seed = seed_int(rng)

@@ -93,7 +93,7 @@ class E2Result(ExperimentResult):
         RMS spring stiffness error [N/m], joint stiffness error [Nm/rad] and joint
         angle error [rad] of each case.
     peak_z : dict of str to float
-        Largest |z - z^d| of any spring [N/m].
+        Largest ``|z - z^d|`` of any spring [N/m].
     max_penetration : dict of str to float
         Deepest penetration of joint 1 into the environment [rad].
     infeasible : dict of str to int
@@ -123,7 +123,7 @@ class E2Result(ExperimentResult):
 
     id = "E2"
     title = "The 2x6 arm with the old and the identified environment parameters"
-    seed_ref = "section 5.5, Table 5.3, Figures 5.6-5.7"
+    thesis_ref = "section 5.5, Table 5.3, Figures 5.6-5.7"
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -289,6 +289,16 @@ def run_e2(quick: bool = False, rng: Any = None, progress: Progress | None = Non
     Returns
     -------
     E2Result
+
+    See Also
+    --------
+    tendonarm.simulate : The runs.
+    tendonarm.experiments.run_e1 : Where the identified parameters come from.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 5.5, Table 5.3, Figures 5.6-5.7.
     """
     gen = np.random.default_rng(rng)
     duration = 8.0 if quick else 16.0

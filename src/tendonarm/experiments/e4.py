@@ -23,8 +23,8 @@ from tendonarm.experiments._common import (
     new_figure,
     report_progress,
 )
-from tendonarm.ident.excitation import white_noise
-from tendonarm.ident.whiteness import BartlettResult, bartlett_test
+from tendonarm.ident.signals.excitation import white_noise
+from tendonarm.ident.signals.whiteness import BartlettResult, bartlett_test
 
 __all__ = ["GENERATORS", "E4Result", "run_e4"]
 
@@ -60,7 +60,7 @@ class E4Result(ExperimentResult):
 
     id = "E4"
     title = "Whiteness of the excitation: C rand() against the Lagged Fibonacci generator"
-    seed_ref = "sections 6.2.3-6.2.4, Figure 6.8"
+    thesis_ref = "sections 6.2.3-6.2.4, Figure 6.8"
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"n_samples": self.n_samples}
@@ -163,6 +163,21 @@ def run_e4(quick: bool = False, rng: Any = None, progress: Progress | None = Non
     Returns
     -------
     E4Result
+
+    See Also
+    --------
+    tendonarm.bartlett_test : The whiteness test.
+    tendonarm.ident.LaggedFibonacciGenerator : The excitation.
+    tendonarm.ident.CRandLCG : C's ``rand()``.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 6.2.3-6.2.4, Figure 6.8.
+    .. [2] D. E. Knuth, *The Art of Computer Programming, Vol. 2: Seminumerical Algorithms*, 3rd
+       ed. Addison-Wesley, 1997, section 3.2.2.
+    .. [3] M. S. Bartlett, *An Introduction to Stochastic Processes*. Cambridge University
+       Press, 1955.
     """
     n = 9500
     std = 0.05

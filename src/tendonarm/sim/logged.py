@@ -1,4 +1,4 @@
-"""``tendonarm.load(DIR)``: a log folder opened lazily, as the object ``simulate`` returns.
+"""``tendonarm.load_result(DIR)``: a log folder opened lazily, as the object ``simulate`` returns.
 
 :class:`LoggedResult` is a :class:`~tendonarm.sim.result.SimulationResult`
 whose samples stay on disk: ``res["q"]`` reads only those columns,
@@ -173,6 +173,11 @@ def load(directory: str | Path) -> LoggedResult:
     ------
     LogFormatError
         The folder holds no log, or its files are unreadable.
+
+    See Also
+    --------
+    tendonarm.SimulationResult : The result of a run in memory.
+    tendonarm.read_log : A measured CSV log.
     """
     return LoggedResult(directory)
 
