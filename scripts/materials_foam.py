@@ -30,12 +30,12 @@ from pathlib import Path
 
 import numpy as np
 
-from tendonarm.ident.contact_ident import identify_contact
+from tendonarm.ident import identify_contact
 from tendonarm.ident.contact_models import fit_hunt_crossley, fit_kelvin_voigt
 from tendonarm.ident.materials import fit_material
 from tendonarm.ident.materials.data import contact_data_of
 from tendonarm.ident.materials.joint import fit_runs
-from tendonarm.ident.result import nrmse_fit
+from tendonarm.ident.numerics import nrmse_fit
 from tendonarm.io.logs import read_log
 
 RUNS = "abcdef"

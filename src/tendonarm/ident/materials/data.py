@@ -1,6 +1,6 @@
 """The in-contact samples that the hysteretic fits take, from a log or from ``identify_contact``.
 
-- :func:`contact_data`: segment a log (:func:`~tendonarm.ident.contact.segment_contacts`)
+- :func:`contact_data`: segment a log (:func:`~tendonarm.ident.segmentation.segment_contacts`)
   and smooth its rate;
 - :func:`contact_data_of`: the samples that :func:`~tendonarm.ident.identify_contact`
   fitted (its segmentation, its angle after ``force_filter``, its smoothed rate), so
@@ -24,7 +24,7 @@ def contact_data(
     """The in-contact samples of a log, for :func:`~tendonarm.ident.materials.fit.fit_material`.
 
     The contacts and the sensor offset come from
-    :func:`~tendonarm.ident.contact.segment_contacts`; the rate is the derivative
+    :func:`~tendonarm.ident.segmentation.segment_contacts`; the rate is the derivative
     of the angle after a zero-phase 2nd-order Butterworth low-pass at
     ``rate_cutoff``.
 
@@ -44,7 +44,7 @@ def contact_data(
     """
     from scipy.signal import butter, filtfilt
 
-    from tendonarm.ident.contact import segment_contacts
+    from tendonarm.ident.segmentation import segment_contacts
 
     t, q, tau = (np.asarray(x, float) for x in (t, q, tau))
     T = float(np.median(np.diff(t)))
@@ -57,7 +57,7 @@ def contact_data(
 
 
 def contact_data_of(result: Any) -> ContactData:
-    """The contact samples of a :class:`~tendonarm.ident.contact_ident.ContactIdentification`.
+    """The contact samples of a :class:`~tendonarm.ident.ContactIdentification`.
 
     Parameters
     ----------

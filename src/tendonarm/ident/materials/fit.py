@@ -30,12 +30,12 @@ from typing import Any
 import numpy as np
 
 from tendonarm.errors import TendonarmError
-from tendonarm.ident.contact_models import (
+from tendonarm.ident.contact_models import ContactData, fit_kelvin_voigt
+from tendonarm.ident.contact_models.fitting import (
     ILL_POSED_CORRELATION,
     ILL_POSED_RELATIVE_STD,
-    ContactData,
-    fit_kelvin_voigt,
 )
+from tendonarm.ident.contact_models.solver import levenberg_marquardt
 from tendonarm.ident.materials.intervals import (
     normal_intervals,
     sandwich_covariance,
@@ -46,7 +46,7 @@ from tendonarm.ident.materials.models import (
     segment_slices,
     stiffness_at,
 )
-from tendonarm.ident.result import nrmse_fit
+from tendonarm.ident.numerics import nrmse_fit
 
 __all__ = ["MaterialFit", "fit_material", "prediction_jacobian"]
 
@@ -204,61 +204,26 @@ def prediction_jacobian(spec, theta, data: ContactData, segments, T, base=None) 
     return J
 
 
-@dataclass
-class _Solution:
-    x: np.ndarray
-    cost: float
-    success: bool
-    message: str
-
-
 def _solve(spec, data, theta0, lower, upper, segments, T, max_iter=200):
-    """Bounded Levenberg-Marquardt on the normal equations.
+    """Bounded Levenberg-Marquardt of :mod:`~tendonarm.ident.contact_models.solver`.
 
     Not :func:`scipy.optimize.least_squares`: its trust-region step takes an SVD of the
     (M, P + S) Jacobian, which wakes the threaded BLAS; measured on a loaded 2-core
-    machine, 0.32 s per SVD, 97 % of a 31 s fit. Here ``J^T J`` is an einsum and the
-    solve (P + S) square (the reason of ``contact_models``' own bounded LM).
+    machine, 0.32 s per SVD, 97 % of a 31 s fit. The shared solver evaluates the
+    Jacobian at the point of its last accepted residual, so that prediction is kept
+    and the forward differences start from it.
     """
-    x = np.clip(theta0, lower, upper)
-    yhat = _predict(spec, x, data, segments, T)
-    r = yhat - data.y
-    cost = 0.5 * float(np.einsum("i,i->", r, r))
-    mu = 1e-3
-    for _ in range(max_iter):
-        J = prediction_jacobian(spec, x, data, segments, T, base=yhat)
-        A = np.einsum("ij,ik->jk", J, J)
-        g = np.einsum("ij,i->j", J, r)
-        dA = np.diag(A).copy()
-        dA[dA <= 0] = 1.0
-        free = ~(((x <= lower) & (g > 0)) | ((x >= upper) & (g < 0)))
-        improved = False
-        while mu < 1e12:
-            step = np.zeros_like(x)
-            try:
-                step[free] = np.linalg.solve(
-                    A[np.ix_(free, free)] + mu * np.diag(dA[free]), -g[free]
-                )
-            except np.linalg.LinAlgError:
-                mu *= 10.0
-                continue
-            x_new = np.clip(x + step, lower, upper)
-            y_new = _predict(spec, x_new, data, segments, T)
-            r_new = y_new - data.y
-            cost_new = 0.5 * float(np.einsum("i,i->", r_new, r_new))
-            if math.isfinite(cost_new) and cost_new < cost:
-                done = cost - cost_new <= 1e-10 * cost or np.all(
-                    np.abs(x_new - x) <= 1e-9 * (np.abs(x) + 1e-9)
-                )
-                x, yhat, r, cost, improved = x_new, y_new, r_new, cost_new, True
-                mu = max(mu / 3.0, 1e-12)
-                break
-            mu *= 4.0
-        if not improved:
-            return _Solution(x, cost, True, "no further decrease")
-        if done:
-            return _Solution(x, cost, True, "converged")
-    return _Solution(x, cost, False, f"{max_iter} iterations without converging")
+    last = {}
+
+    def residual(x):
+        last["x"], last["yhat"] = x.copy(), _predict(spec, x, data, segments, T)
+        return last["yhat"] - data.y
+
+    def jacobian(x):
+        base = last["yhat"] if np.array_equal(x, last.get("x")) else None
+        return prediction_jacobian(spec, x, data, segments, T, base=base)
+
+    return levenberg_marquardt(residual, jacobian, theta0, lower, upper, max_iter, 1e-10)
 
 
 def _start_angles(data: ContactData) -> np.ndarray:

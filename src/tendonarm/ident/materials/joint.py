@@ -248,7 +248,7 @@ def identify_runs(
     -------
     JointFit
     """
-    from tendonarm.ident.contact_ident import identify_contact
+    from tendonarm.ident import identify_contact
     from tendonarm.ident.materials.data import contact_data_of
 
     datas = []
