@@ -14,8 +14,13 @@ it updated. :func:`judge_inloop` turns that into what ``identify`` gives:
 - ``converged``: over the last forgetting time ``Tf`` of updates the estimate
   moved by less than :data:`CONVERGED_SHARE` of itself and less than two of its
   standard deviations;
-- a verdict: good, or poor with the reason (not converged; a fit of the filtered
-  torque below 80 %; a parameter whose relative sd exceeds 0.3).
+- a verdict (:class:`~tendonarm.ident.diagnostics.Verdict`): good, or poor with
+  its reasons and their codes: not converged
+  (:attr:`~tendonarm.ident.diagnostics.VerdictCode.ONLINE_NOT_CONVERGED`), a fit of the
+  filtered torque below 80 % (``LOW_FIT``), a parameter whose relative sd exceeds 0.3
+  (``ILL_POSED``), no update at all (``NO_CONTACT``). In the dict as in
+  ``identify``'s JSON: ``verdict`` (text), ``verdict_code``, and for a poor one
+  ``verdict_reasons`` with ``verdict_reason_codes``.
 """
 
 from __future__ import annotations
@@ -24,6 +29,9 @@ import math
 from typing import Any
 
 import numpy as np
+
+from tendonarm.ident.diagnostics import Verdict, VerdictCode
+from tendonarm.ident.diagnostics.verdict import GOOD
 
 __all__ = ["CONVERGED_SHARE", "judge_inloop"]
 
@@ -71,9 +79,11 @@ def judge_inloop(
     upd = np.asarray(updating) > 0
     upd[: round(6.0 / (svf_cut * T))] = False  # the filters' start transient (the estimator's)
     if not np.any(upd):
+        found = [(VerdictCode.NO_CONTACT, "the on-line estimator never updated (no contact seen)",
+                  "check q_c and that the run presses into the environment")]  # fmt: skip
         return {"Ke": None, "Ke_std": None, "De": None, "De_std": None, "converged": False,
-                "verdict": "poor: the on-line estimator never updated (no contact seen)",
-                "fit_percent": None, "drift": None, "updates": 0}  # fmt: skip
+                **_verdict_fields(found), "fit_percent": None, "drift": None,
+                "updates": 0}  # fmt: skip
     Ke, De = float(Ke_hat[-1]), float(De_hat[-1])
     xf, vf = _svf(np.asarray(q, float) - q_c, svf_cut, T)
     yf, _ = _svf(np.asarray(tau, float), svf_cut, T)
@@ -86,19 +96,31 @@ def judge_inloop(
     window = idx[idx >= idx[-1] - round(Tf / T)]
     drift = float(Ke_hat[window[-1]] - Ke_hat[window[0]])
     converged = abs(drift) <= CONVERGED_SHARE * abs(Ke) and abs(drift) <= 2.0 * Ke_std
-    reasons = []
+    found = []
     if not converged:
-        reasons.append(
+        found.append((VerdictCode.ONLINE_NOT_CONVERGED,
             f"not converged: Ke moved by {drift:+.3g} Nm/rad over the last {Tf:g} s of updates "
-            f"({abs(drift) / max(Ke_std, 1e-300):.3g} of its sd from P)"
-        )
+            f"({abs(drift) / max(Ke_std, 1e-300):.3g} of its sd from P)",
+            "run longer in contact: the estimate still moves"))  # fmt: skip
     if not fit >= 80.0:
-        reasons.append(f"fit of the filtered torque {fit:.1f} % < 80 %")
+        found.append((VerdictCode.LOW_FIT, f"fit of the filtered torque {fit:.1f} % < 80 %",
+                      "check q_c and the state-variable filter's bandwidth"))  # fmt: skip
     for name, v, s in (("Ke", Ke, Ke_std), ("De", De, De_std)):
         if not (v != 0 and s <= 0.3 * abs(v)):
-            reasons.append(f"{name} is not determined ({v:.4g} +- {s:.3g})")
+            reason = f"{name} is not determined ({v:.4g} +- {s:.3g})"
+            advice = "excite the contact over a wider range of penetration and rate"
+            found.append((VerdictCode.ILL_POSED, reason, advice))
     return {
         "Ke": Ke, "Ke_std": Ke_std, "De": De, "De_std": De_std, "converged": bool(converged),
-        "verdict": "good" if not reasons else "poor: " + "; ".join(reasons),
-        "fit_percent": fit, "drift": drift, "updates": int(idx.size),
+        **_verdict_fields(found), "fit_percent": fit, "drift": drift, "updates": int(idx.size),
     }  # fmt: skip
+
+
+def _verdict_fields(found: list) -> dict[str, Any]:
+    """``verdict``, ``verdict_code`` and for a poor one its reasons and their codes."""
+    verdict = GOOD if not found else Verdict.poor(found, "in-loop RLS")
+    out = {"verdict": verdict.text, "verdict_code": verdict.code.value}
+    if not verdict.good:
+        out["verdict_reasons"] = list(verdict.reasons)
+        out["verdict_reason_codes"] = [c.value for c in verdict.codes]
+    return out
