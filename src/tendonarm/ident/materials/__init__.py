@@ -7,7 +7,11 @@
 - :mod:`.intervals`: the sandwich covariance for coloured residuals;
 - :mod:`.joint`: :func:`fit_runs`, several trials of one material fitted together,
   leave-one-run-out spread and a consistency test;
+- :mod:`.data`: the contact samples of a log or of a ``ContactIdentification``;
+- :mod:`.inloop`: :func:`~.inloop.judge_inloop`, the controller's on-line estimate judged;
 - :mod:`.synthetic`: seeded logs of each law with the TU/e lever's noise.
+
+Not yet behind ``tendonarm identify`` (docs/develop.md, "The identification's layout").
 """
 
 from tendonarm.ident.materials.fit import MaterialFit, fit_material
