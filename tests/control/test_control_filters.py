@@ -160,7 +160,7 @@ def test_seed_tustin_coefficients(seed_setup):
     }
     for key, (b, a) in got.items():
         # Octave's own round-off on qref's 4e-11 numerator is ~4e-11 relative
-        np.testing.assert_allclose(b, ref[f"{key}json_number"], rtol=1e-9, err_msg=key)
+        np.testing.assert_allclose(b, ref[f"{key}_num"], rtol=1e-9, err_msg=key)
         np.testing.assert_allclose(a, ref[f"{key}_den"], rtol=1e-12, err_msg=key)
 
 
