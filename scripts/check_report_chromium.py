@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Open a tendonarm report in headless Chromium: screenshot it and check that every image loaded.
+"""Open a tendonarm report in headless Chromium: screenshot it, check its images and animations.
 
 Usage::
 
@@ -13,9 +13,13 @@ Two Chromium runs:
    non-zero natural size into a ``<pre id="img-check">`` element; the dumped DOM
    is parsed for it. A data-URI image that failed to decode, or a missing file,
    has ``naturalWidth == 0``.
-2. ``--screenshot`` of the original page (look at it).
+2. ``--dump-dom`` on a copy with a script that presses every animation's play
+   button and, a second of virtual time later, records its frame and end point:
+   an animation whose frame did not advance fails.
+3. ``--screenshot`` of the original page (look at it).
 
-Exit code 0 when every image loaded (and there is at least one), 1 otherwise,
+Exit code 0 when every image loaded (and there is at least one) and every
+animation advances, 1 otherwise,
 2 when Chromium is not found. Needs Debian's ``chromium`` package (or any
 Chrome/Chromium on PATH).
 """
@@ -52,6 +56,36 @@ window.addEventListener("load", function () {
 """
 
 
+#: clicks every animation's play button once the page has loaded, then after a second of
+#: (virtual) time writes, per animation, the slider and the end point before and after
+_ANIM_PROBE = """
+<script>
+window.addEventListener("load", function () {
+  var figs = document.querySelectorAll("figure.anim"), before = [];
+  function state(f) {
+    var links = f.querySelectorAll(".link"), last = links[links.length - 1];
+    return {id: f.id, frame: +f.querySelector("input").value,
+            x: +last.getAttribute("x2"), y: +last.getAttribute("y2"),
+            label: f.querySelector(".anim-time").textContent,
+            button: f.querySelector("button").textContent};
+  }
+  for (var i = 0; i < figs.length; i++) {
+    before.push(state(figs[i]));
+    figs[i].querySelector("button").click();
+  }
+  setTimeout(function () {
+    var out = [];
+    for (var i = 0; i < figs.length; i++) out.push({before: before[i], after: state(figs[i])});
+    var pre = document.createElement("pre");
+    pre.id = "anim-check";
+    pre.textContent = JSON.stringify(out);
+    document.body.appendChild(pre);
+  }, 1000);
+});
+</script>
+"""
+
+
 def find_chromium(explicit: str | None = None) -> str | None:
     """Path of a Chromium-like browser, or None."""
     if explicit:
@@ -78,8 +112,23 @@ def _base_args(browser: str) -> list[str]:
 
 def check_images(page: Path, browser: str, timeout: float = 120.0) -> list[dict]:
     """Load ``page`` with the probe injected; return one dict per <img>: alt, ok, w, h."""
+    return _probe(page, browser, _PROBE, "img-check", timeout)
+
+
+def check_animations(page: Path, browser: str, timeout: float = 120.0) -> list[dict]:
+    """Press play on every animation of ``page``; one dict per animation: before, after.
+
+    Each of ``before`` and ``after`` (one second of virtual time apart) holds the
+    slider's frame, the end point's (x, y) in the SVG, the time label and the
+    button's text.
+    """
+    return _probe(page, browser, _ANIM_PROBE, "anim-check", timeout)
+
+
+def _probe(page: Path, browser: str, script: str, pre_id: str, timeout: float) -> list[dict]:
+    """Load ``page`` with ``script`` injected; parse the JSON it writes into <pre id=pre_id>."""
     text = page.read_text(encoding="utf-8")
-    probed = text.replace("</body>", _PROBE + "</body>", 1)
+    probed = text.replace("</body>", script + "</body>", 1)
     # the copy sits beside the page so that relative image paths resolve the same way
     with tempfile.NamedTemporaryFile(
         "w", suffix=".html", dir=page.parent, delete=False, encoding="utf-8"
@@ -99,7 +148,7 @@ def check_images(page: Path, browser: str, timeout: float = 120.0) -> list[dict]
             )
     finally:
         probe_path.unlink(missing_ok=True)
-    m = re.search(r'<pre id="img-check">(.*?)</pre>', proc.stdout, re.S)
+    m = re.search(rf'<pre id="{pre_id}">(.*?)</pre>', proc.stdout, re.S)
     if not m:
         raise RuntimeError("the probe did not run; chromium said: " + proc.stderr[-2000:])
     raw = m.group(1).replace("&quot;", '"').replace("&amp;", "&").replace("&lt;", "<")
@@ -148,10 +197,19 @@ def main(argv: list[str] | None = None) -> int:
     bad = [im for im in images if not im["ok"]]
     for im in images:
         print(f"{'ok ' if im['ok'] else 'BAD'} {im['w']:5d} x {im['h']:5d}  {im['alt']}")
+    anims = check_animations(args.page, browser)
+    still = [a for a in anims if a["after"]["frame"] <= a["before"]["frame"]]
+    for a in anims:
+        b, c = a["before"], a["after"]
+        ok = "ok " if a not in still else "BAD"
+        print(f"{ok} animation {b['id']}: frame {b['frame']} -> {c['frame']}, {c['label']}")
     shot = args.screenshot or args.page.with_name("report_screenshot.png")
     screenshot(args.page, browser, shot, args.width, args.height)
-    print(f"{len(images) - len(bad)}/{len(images)} images loaded; screenshot {shot}")
-    return 0 if images and not bad else 1
+    print(
+        f"{len(images) - len(bad)}/{len(images)} images loaded, "
+        f"{len(anims) - len(still)}/{len(anims)} animations advance; screenshot {shot}"
+    )
+    return 0 if images and not bad and not still else 1
 
 
 if __name__ == "__main__":

@@ -1,5 +1,8 @@
 """The linearized one-joint position loop, q^d -> q, with python-control (thesis 5.6, Fig. 5.8).
 
+(And the static force of the force task from the position loop's stiffness,
+:func:`predicted_press_force`, the independent check of E6's steady forces.)
+
 One joint of inertia ``M`` and viscous friction ``b`` in contact with a
 Kelvin-Voigt environment ``(Ke, De)`` is driven by the joint controller of
 4.4.3 (Figure 4.8)::
@@ -45,10 +48,13 @@ from tendonarm.model.params import SystemParams
 
 __all__ = [
     "JointLoop",
+    "PressPrediction",
     "closed_loop",
     "dc_gain_db",
     "joint_loop",
+    "normal_stiffness",
     "predicted_dc_gain_db",
+    "predicted_press_force",
 ]
 
 
@@ -268,3 +274,106 @@ def predicted_dc_gain_db(loop: JointLoop, *, env_feedback: bool) -> float:
     """
     ke_hat = loop.Ke_hat if env_feedback else 0.0
     return 20.0 * math.log10(loop.Kp / (loop.Kp + loop.Ke - ke_hat))
+
+
+@dataclass(frozen=True)
+class PressPrediction:
+    """The static force of the force task, predicted from the position loop's stiffness.
+
+    Attributes
+    ----------
+    force : float
+        Steady contact force [N].
+    stiffness : float
+        The position loop's stiffness along the surface normal at ``q`` [N/m].
+    depth : float
+        Steady penetration of the end point [m].
+    q : ndarray, shape (N,)
+        The contact pose [rad].
+    """
+
+    force: float
+    stiffness: float
+    depth: float
+    q: np.ndarray
+
+
+def normal_stiffness(params: SystemParams, q) -> float:
+    """Static stiffness [N/m] of the joint position loop along the surface normal at ``q``.
+
+    At rest the joint PD with filter is ``Kp`` per joint (its D part and
+    filter vanish at s = 0) and the feed-forward's gravity is taken at
+    ``q^d``, so the arm's joint stiffness is ``K = diag(Kp) + dg/dq``; a
+    force along the normal ``n`` moves the end point by ``n^T J K^-1 J^T n``
+    per newton along it.
+
+    Parameters
+    ----------
+    params : SystemParams
+        Its controller design and its surface (``environment.wall_normal``).
+    q : array_like, shape (N,)
+        Joint angles [rad].
+
+    Returns
+    -------
+    float
+        ``1 / (n^T J K^-1 J^T n)`` [N/m].
+    """
+    from tendonarm.model.arm import end_point_jacobian, gravity_torque
+
+    q = np.asarray(q, dtype=float)
+    (Kp, _, _), _, _ = controller_spec(params).joint_pd()
+    K = np.diag(np.asarray(Kp, dtype=float))
+    h = 1e-6
+    for j in range(q.size):  # dg/dq by central differences
+        e = np.zeros(q.size)
+        e[j] = h
+        dg = gravity_torque(params.arm, q + e) - gravity_torque(params.arm, q - e)
+        K[:, j] += dg / (2 * h)
+    a = end_point_jacobian(params.arm, q).T @ np.asarray(params.environment.wall_normal, float)
+    return float(1.0 / (a @ np.linalg.solve(K, a)))
+
+
+def predicted_press_force(params: SystemParams, *, iterations: int = 30) -> PressPrediction:
+    """Steady force of the force task with a fixed ``Ke_hat`` and no integral, from statics.
+
+    The reference presses ``d_ref = F_ref / Ke_hat`` beyond the surface at the
+    press point and the model's force ``Ke_hat d_ref = F_ref`` is fed forward;
+    the arm settles where the object's ``Ke d`` balances it and the position
+    loop's stiffness ``Kn`` along the normal (:func:`normal_stiffness`) holds the
+    difference, ``Ke d = F_ref + Kn (d_ref - d)``:
+
+        F = Ke (d_ref + F_ref / Kn) / (1 + Ke / Kn).
+
+    ``Kn`` is evaluated at the contact pose, the press point ``d`` deep (inverse
+    kinematics), iterated with ``d = F / Ke``. Nothing of a simulation enters.
+
+    Parameters
+    ----------
+    params : SystemParams
+        A force task (``force.reference > 0``) against a wall or object of
+        stiffness ``environment.Ke`` [N/m], ``controller.Ke_hat`` [N/m].
+    iterations : int
+        Fixed-point iterations of the pose.
+
+    Returns
+    -------
+    PressPrediction
+    """
+    from tendonarm.control.force import two_link_ik
+
+    if not params.force.enabled:
+        raise ParameterError("predicted_press_force needs a force task (force.reference > 0)")
+    spec = controller_spec(params)
+    C = spec.arrays
+    Ke, Ke_hat, F_ref = params.environment.Ke, params.controller.Ke_hat, params.force.reference
+    n = np.asarray(params.environment.wall_normal, dtype=float)
+    L = np.asarray(params.arm.length, dtype=float)
+    d_ref = F_ref / Ke_hat
+    F, Kn, q = F_ref, 0.0, np.zeros(2)
+    for _ in range(iterations):
+        px, py = np.asarray(C.press) - (F / Ke) * n
+        q = np.array(two_link_ik(px, py, L[0], L[1], C.elbow, C.qmargin))
+        Kn = normal_stiffness(params, q)
+        F = Ke * (d_ref + F_ref / Kn) / (1.0 + Ke / Kn)
+    return PressPrediction(force=float(F), stiffness=Kn, depth=float(F / Ke), q=q)

@@ -60,9 +60,11 @@ __all__ = [
     "contact_state",
     "controller_model",
     "default_press_point",
+    "guarded_reference",
     "joint_disturbance_observer",
     "normal_force_from_torque",
     "penetration",
+    "plant_model",
     "press_target",
     "reach_limit",
     "two_link_ik",
@@ -135,35 +137,82 @@ def press_target(wall, point_x, point_y, depth):
     return point_x - depth * wall[2], point_y - depth * wall[3]
 
 
+@jit_hot_inline
+def guarded_reference(wall, px, py, d_prev, contact, step, standoff, lag):
+    """The guarded approach: the end-point reference ``(px, py)`` [m] held back along ``n``.
+
+    ``d_prev`` [m] is the penetration of the last period's reference into the
+    surface ``wall`` (4,). Out of contact, the penetration grows by at most
+    ``step`` [m] per period once it is deeper than ``-standoff`` [m] (the
+    approach speed near and beyond the surface); in contact (``contact`` 1)
+    it moves towards that of ``(px, py)`` by the share ``lag`` of the
+    distance per period (a first-order lag). A reference that withdraws is
+    never held back. Returns the reference ``(x, y)`` [m].
+    """
+    d = -((px - wall[0]) * wall[2] + (py - wall[1]) * wall[3])
+    if contact == 1:
+        allowed = d_prev + lag * (d - d_prev)
+    else:
+        allowed = max(d_prev + step, -standoff)
+    if d > allowed:
+        back = d - allowed
+        return px + back * wall[2], py + back * wall[3]
+    return px, py
+
+
 def reach_limit(length: np.ndarray, qmargin: float) -> float:
     """Largest distance [m] from the base that a two-link arm reaches with ``|q2| >= qmargin``."""
     L1, L2 = float(length[0]), float(length[1])
     return math.sqrt(L1 * L1 + L2 * L2 + 2.0 * L1 * L2 * math.cos(qmargin))
 
 
+#: How much deeper than ``reference / Ke_hat`` the press point leaves reachable: the on-line
+#: estimate may fall to 1 / PRESS_DEPTH_MARGIN of its start value (E6's falls by 9 %)
+PRESS_DEPTH_MARGIN = 1.5
+
+
 def default_press_point(
-    wall: np.ndarray, start: np.ndarray, length: np.ndarray, qmargin: float, fraction: float = 0.8
+    wall: np.ndarray, length: np.ndarray, qmargin: float, depth: float
 ) -> np.ndarray:
     """The surface point the force task presses at, shape (2,) [m].
 
-    The point of the surface nearest to the arm's start position, moved
-    along the surface towards the foot of the base's perpendicular until it
-    lies within ``fraction`` of the reach (the thesis's ``mp.xye0`` =
-    (0.2, -0.4) m is 0.447 m from the base of a 0.4455 m arm). Raises
-    ``ValueError`` if the surface is beyond that reach altogether.
+    The surface point ``wall[:2]`` (the thesis's contact point ``mp.xye0`` =
+    (0.2, -0.4) m), moved along the surface towards the foot of the base's
+    perpendicular just as far as the reference, ``PRESS_DEPTH_MARGIN *
+    depth`` [m] beyond it along ``-n``, needs to be within the reach with
+    ``|q2| >= qmargin``. The thesis's point itself is 0.447 m from the base
+    of a 0.4455 m arm (its x = 0.2 surface is reachable down to y = -0.398
+    m), so its reference ``depth`` beyond the surface would hold the elbow
+    at its margin: the point is moved by no more than the press depth and
+    its margin ask (E6: to y = -0.370 m for 2 N on Ke_hat = 62.75 N/m).
+    Raises ``ValueError`` if that depth beyond the surface is out of reach
+    altogether.
+
+    Parameters
+    ----------
+    wall : ndarray, shape (4,)
+        A point of the surface [m] and its outward unit normal.
+    length : ndarray, shape (2,)
+        Link lengths [m].
+    qmargin : float
+        Elbow margin [rad].
+    depth : float
+        The reference's depth beyond the surface [m] (``reference / Ke_hat``).
     """
     w = np.asarray(wall[:2], dtype=float)
     n = np.asarray(wall[2:4], dtype=float)
     tangent = np.array([-n[1], n[0]])
     foot = np.dot(w, n) * n  # the surface point nearest to the base
-    r = fraction * reach_limit(length, qmargin)
-    dist = float(np.linalg.norm(foot))
+    deep = foot - PRESS_DEPTH_MARGIN * depth * n  # the deepest reference, on the normal
+    r = reach_limit(length, qmargin)
+    dist = float(np.linalg.norm(deep))
     if dist >= r:
         raise ValueError(
-            f"the contact surface is {dist:.3f} m from the arm's base, beyond {r:.3f} m "
-            f"({fraction:.0%} of the reach): move it closer"
+            f"the press target {PRESS_DEPTH_MARGIN * depth:.3f} m beyond the contact surface is "
+            f"{dist:.3f} m from the arm's base, beyond its reach {r:.3f} m: move the surface "
+            "closer"
         )
-    along = float(np.dot(np.asarray(start, dtype=float) - foot, tangent))
+    along = float(np.dot(w - foot, tangent))
     half = math.sqrt(r * r - dist * dist)
     along = min(max(along, -half), half)
     return foot + along * tangent
@@ -201,15 +250,39 @@ def joint_disturbance_observer(
         )
 
 
-def controller_model(p):
-    """``p`` with its controller's model off by ``controller.model_error`` (``sp.wm``).
+def _perturbed(p, error: float, stream: int):
+    """``p`` with its masses, link inertias, frictions, motor inertias, viscosities scaled.
 
-    The thesis perturbs the plant (``mp.ma = cp.ma (1 - 0.05 randn sp.wm)``, and
-    likewise the link inertias, joint frictions, motor inertias and
-    viscosities, one draw per group); here the plant keeps the preset's
-    values and the controller's copy is perturbed, which is the same
-    mismatch. The draws are seeded by ``p.seed``. Returns ``p`` itself when
-    ``model_error`` is 0.
+    Each group by ``1 - error * randn``, one draw per group from the generator
+    seeded ``[p.seed, stream]`` (the thesis's ``(1 - 0.05 randn sp.wm)``).
+    """
+    r = np.random.default_rng([p.seed, stream]).standard_normal(5)
+    arm, motor = p.arm, p.motor
+
+    def scaled(values, k):
+        return tuple(float(v) * (1.0 - error * r[k]) for v in values)
+
+    return p.with_changes(
+        **{
+            "arm.mass": scaled(arm.mass, 0),
+            "arm.inertia": scaled(arm.inertia, 1),
+            "arm.friction": scaled(arm.friction, 2),
+            "motor.inertia": scaled(motor.inertia, 3),
+            "motor.damping": scaled(motor.damping, 4),
+        }
+    )
+
+
+def controller_model(p):
+    """``p`` with its controller's model off by ``controller.model_error``.
+
+    The link masses and inertias, joint frictions, motor inertias and
+    viscosities of what the controller is designed on, one seeded draw per
+    group (``p.seed``), while the plant keeps the preset's values. This is
+    not the thesis's ``sp.wm``, which perturbs the plant (``mp.ma = cp.ma
+    (1 - 0.05 randn sp.wm)``) under a nominal controller: that is
+    :func:`plant_model` (``SystemParams.plant_error``). Returns ``p`` itself
+    when ``model_error`` is 0.
 
     Parameters
     ----------
@@ -221,20 +294,26 @@ def controller_model(p):
         What the controller believes the arm and motors to be.
     """
     e = p.controller.model_error
-    if e == 0.0:
-        return p
-    r = np.random.default_rng([p.seed, 3]).standard_normal(5)
-    arm, motor = p.arm, p.motor
+    return p if e == 0.0 else _perturbed(p, e, 3)
 
-    def scaled(values, k):
-        return tuple(float(v) * (1.0 - e * r[k]) for v in values)
 
-    return p.with_changes(
-        **{
-            "arm.mass": scaled(arm.mass, 0),
-            "arm.inertia": scaled(arm.inertia, 1),
-            "arm.friction": scaled(arm.friction, 2),
-            "motor.inertia": scaled(motor.inertia, 3),
-            "motor.damping": scaled(motor.damping, 4),
-        }
-    )
+def plant_model(p):
+    """``p`` as the plant is: off the nominal values by ``plant_error`` (the thesis's ``sp.wm``).
+
+    ``mp.ma``, ``mp.Ja``, ``mp.la``, ``mp.D``, ``mp.J`` of Appendix B: the
+    link masses, link inertias, joint frictions, motor viscosities and motor
+    inertias, each group scaled by ``1 - plant_error * randn`` (one seeded
+    draw per group, a generator of its own, ``[p.seed, 4]``); the controller
+    is designed on ``p`` itself. Returns ``p`` itself when ``plant_error`` is 0.
+
+    Parameters
+    ----------
+    p : SystemParams
+
+    Returns
+    -------
+    SystemParams
+        What the simulated plant is.
+    """
+    e = p.plant_error
+    return p if e == 0.0 else _perturbed(p, e, 4)

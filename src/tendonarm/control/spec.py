@@ -534,6 +534,8 @@ _PARAMETERS = (
     "est_detect est_det est_P_reset",
     # the interaction layer (tendonarm.control.force)
     "task_space force_on force_obs F_ref F_start F_thr F_rel F_Ki qmargin elbow press start_xy",
+    # its guarded approach (speed 0: the thesis's direct approach)
+    "approach_speed approach_standoff",
     # the filter bank: coefficients and each filter's own order
     "fb fa forder",
 )
@@ -850,9 +852,12 @@ def _parameters(p: SystemParams, d: ControllerDesign) -> dict[str, Any]:
     length = as_array(p.arm.length)
     start_xy = np.ascontiguousarray(end_point_kernel(q0, length))
     press = np.zeros(2)
-    if force.enabled:
+    if force.enabled and force.press_point is not None:
+        press = as_array(force.press_point)
+    elif force.enabled:
         try:
-            press = default_press_point(wall, start_xy, length, force.qmargin)
+            depth = force.reference / cp.Ke_hat if cp.Ke_hat > 0.0 else 0.0
+            press = default_press_point(wall, length, force.qmargin, depth)
         except ValueError as exc:
             raise ParameterError(f"force.reference: {exc}") from None
     interaction = dict(
@@ -868,6 +873,8 @@ def _parameters(p: SystemParams, d: ControllerDesign) -> dict[str, Any]:
         elbow=1.0 if N < 2 or q0[1] >= 0.0 else -1.0,
         press=press,
         start_xy=start_xy,
+        approach_speed=float(force.approach_speed) if force.approach == "guarded" else 0.0,
+        approach_standoff=float(force.approach_standoff),
     )
     return interaction | dict(
         N=N, M=p.n_tendons, S=N * (N + 1) // 2, T=cp.T,

@@ -75,6 +75,7 @@ from tendonarm.control.filters import (
 )
 from tendonarm.control.force import (
     contact_state,
+    guarded_reference,
     joint_disturbance_observer,
     normal_force_from_torque,
     penetration,
@@ -615,6 +616,13 @@ def controller_step(C, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, z, cs, ta
             tx, ty = press_target(C.wall, C.press[0], C.press[1], depth)
         px = filter_chain_n(b, a, z, C.forder, C.i_qref, 4, tx)
         py = filter_chain_n(b, a, z, C.forder, C.i_qref + 4, 4, ty)
+        if C.approach_speed > 0.0 and active:
+            # the guarded approach: the penetration of the last reference, held back
+            d_prev = task_penetration(C, cs[C.m_q_ref_prev : C.m_q_ref_prev + N])
+            lag = T * Ke_hat / (De_hat + T * Ke_hat) if Ke_hat > 0.0 else 1.0
+            px, py = guarded_reference(
+                C.wall, px, py, d_prev, contact, C.approach_speed * T, C.approach_standoff, lag
+            )
         qd[0], qd[1] = two_link_ik(px, py, C.length[0], C.length[1], C.elbow, C.qmargin)
     else:
         for j in range(N):

@@ -47,6 +47,7 @@ __all__ = [
     "Progress",
     "T1Result",
     "Table",
+    "experiment_table",
     "run_e1",
     "run_e2",
     "run_e3",
@@ -92,6 +93,19 @@ EXPERIMENTS: dict[str, ExperimentSpec] = {
         ExperimentSpec("E6", E6Result.title, E6Result.seed_ref, run_e6),
     )
 }
+
+
+def experiment_table() -> str:
+    """The Markdown table of :data:`EXPERIMENTS` that docs/design.md holds (id, thesis, title).
+
+    Returns
+    -------
+    str
+        Header, separator and one row per experiment, newline-terminated.
+    """
+    rows = ["| id | thesis | what it shows |", "| --- | --- | --- |"]
+    rows += [f"| {s.id} | {s.seed_ref} | {s.title} |" for s in EXPERIMENTS.values()]
+    return "\n".join(rows) + "\n"
 
 
 def select(only: str | None) -> list[ExperimentSpec]:

@@ -11,6 +11,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 __all__ = [
+    "ArmMotion",
     "ExperimentResult",
     "Progress",
     "Table",
@@ -157,6 +158,53 @@ def format_cell(v: Any) -> str:
     return str(v)
 
 
+@dataclass(frozen=True, eq=False)
+class ArmMotion:
+    """A planar arm's motion for the report's animation (time-major, one row per frame).
+
+    Attributes
+    ----------
+    title : str
+        What the animation shows.
+    t : ndarray, shape (n_frames,)
+        Time [s].
+    q : ndarray, shape (n_frames, N)
+        Joint angles [rad].
+    length : tuple of float
+        Link lengths [m].
+    Jj : tuple of tuple of float, shape (M, N)
+        Tendon Jacobian [m]: which joints each tendon spans, on which side.
+    tension : ndarray, shape (n_frames, M)
+        Tendon tensions [N].
+    f_max : float
+        The tension drawn at full colour and width [N].
+    force : ndarray, shape (n_frames,)
+        Contact force [N] along ``-normal`` (arrow at the end point; zeros: none).
+    surface : tuple of float or None
+        A task-space surface: a point of it and its outward normal (x, y, nx, ny) [m].
+    surface_shift : ndarray, shape (n_frames,) or None
+        The movable object's displacement along ``-normal`` [m].
+    contact_angle : tuple of float or None
+        A joint-level contact: (joint index, contact angle [rad]).
+    force_name, force_unit : str
+        How the player labels ``force``.
+    """
+
+    title: str
+    t: np.ndarray
+    q: np.ndarray
+    length: tuple[float, ...]
+    Jj: tuple[tuple[float, ...], ...]
+    tension: np.ndarray
+    f_max: float
+    force: np.ndarray
+    surface: tuple[float, ...] | None = None
+    surface_shift: np.ndarray | None = None
+    contact_angle: tuple[float, float] | None = None
+    force_name: str = "F"
+    force_unit: str = "N"
+
+
 class ExperimentResult:
     """Protocol of every experiment's frozen result dataclass.
 
@@ -216,6 +264,16 @@ class ExperimentResult:
         -------
         dict of str to bool
             Description -> passed.
+        """
+        return {}
+
+    def animations(self) -> dict[str, ArmMotion]:
+        """The arm's motion, animated in the report (:mod:`tendonarm.report.animation`).
+
+        Returns
+        -------
+        dict of str to ArmMotion
+            Name -> motion; none by default.
         """
         return {}
 

@@ -32,6 +32,7 @@ import numpy as np
 
 from tendonarm.analysis.metrics import rms_error
 from tendonarm.experiments._common import (
+    ArmMotion,
     ExperimentResult,
     Progress,
     Table,
@@ -106,6 +107,14 @@ class E2Result(ExperimentResult):
         Case -> joint angles and their reference [rad].
     commanded_penetration : float
         How far the reference of joint 1 reaches into the environment [rad].
+    f : dict of str to ndarray, shape (n_steps, 6)
+        Case -> tendon tensions [N] (for the animation).
+    tau_env : dict of str to ndarray, shape (n_steps,)
+        Case -> the environment's torque on joint 1 [Nm].
+    q_c : float
+        The contact angle of joint 1 [rad].
+    f_max : float
+        The tension limit [N].
     """
 
     rms_z: dict[str, float]
@@ -120,10 +129,35 @@ class E2Result(ExperimentResult):
     q: dict[str, np.ndarray] = field(repr=False)
     q_ref: dict[str, np.ndarray] = field(repr=False)
     commanded_penetration: float = AMPLITUDE - CONTACT
+    f: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    tau_env: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    q_c: float = 0.0
+    f_max: float = 1.0
 
     id = "E2"
     title = "The 2x6 arm with the old and the identified environment parameters"
     seed_ref = "section 5.5, Table 5.3, Figures 5.6-5.7"
+
+    def animations(self) -> dict[str, ArmMotion]:
+        if "new" not in self.f:
+            return {}
+        base = make("arm2x6")
+        k = np.arange(0, self.t.size, max(1, round(0.04 / float(self.t[1] - self.t[0]))))
+        return {
+            "anim_e2": ArmMotion(
+                title="E2: the 2x6 arm, identified compensation, joint 1 against the environment",
+                t=self.t[k],
+                q=self.q["new"][k],
+                length=tuple(base.arm.length),
+                Jj=base.Jj,
+                tension=self.f["new"][k],
+                f_max=self.f_max,
+                force=self.tau_env["new"][k],
+                contact_angle=(0.0, self.q_c),
+                force_name="tau_env,1",
+                force_unit="Nm",
+            )
+        }
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -293,7 +327,7 @@ def run_e2(quick: bool = False, rng: Any = None, progress: Progress | None = Non
     gen = np.random.default_rng(rng)
     duration = 8.0 if quick else 16.0
     rms_z, rms_s, rms_q, peak_z, pen, infeasible = {}, {}, {}, {}, {}, {}
-    zs, zrefs, qs, qrefs = {}, {}, {}, {}
+    zs, zrefs, qs, qrefs, fs, taus = {}, {}, {}, {}, {}, {}
     t = None
     for k, case in enumerate(CASES):
         p = e2_params(case, duration=duration)
@@ -308,6 +342,7 @@ def run_e2(quick: bool = False, rng: Any = None, progress: Progress | None = Non
         pen[case] = float(np.max(q[:, 0] - p.environment.q_c))
         infeasible[case] = int(res.meta["n_infeasible"])
         zs[case], zrefs[case], qs[case], qrefs[case] = z, z_ref, q, q_ref
+        fs[case], taus[case] = res["f"], res["tau_ext"][:, 0]
         report_progress(progress, (k + 1) / len(CASES))
     return E2Result(
         rms_z=rms_z,
@@ -321,4 +356,8 @@ def run_e2(quick: bool = False, rng: Any = None, progress: Progress | None = Non
         z_ref=zrefs,
         q=qs,
         q_ref=qrefs,
+        f=fs,
+        tau_env=taus,
+        q_c=float(p.environment.q_c),
+        f_max=float(p.f_max),
     )

@@ -13,17 +13,33 @@ chapters 5-6: ``Ke = Ke_joint / L^2``): the truth 3.4490/L^2 = 57.23 N/m,
 ``sp.Fref`` = 0.3 N is below its own ``sp.Fthr`` = 1 N, which would never
 detect the contact, so the reference is 2 N.
 
-Four controllers share the scenario:
+Six controllers share the scenario:
 
 - old: ``Ke_hat`` = 1000 N/m, ``De_hat`` = 10 N s/m (Table 5.3's "old" values);
 - conventional: the off-line estimate, kept;
 - proposed: the on-line RLS in task space from the off-line estimate;
-- proposed_integral: the same with the force integral (``FKi`` = 5 1/s).
+- proposed_integral: the same with the force integral (``FKi`` = 5 1/s);
+- old_integral, conventional_integral: old and conventional with the integral,
+  which is there to remove what a wrong ``Ke_hat`` leaves.
 
-Each runs with the disturbance observer (``sp.Cswi`` = 1) and without (0).
-The proposed controller also runs with the force from the workspace
-reaction-force observer instead of the sensor (``sp.fsensor``) and with a
-5 % model mismatch (``sp.wm``, ``controller.model_error = 0.05``).
+Each runs with the disturbance observer (``sp.Cswi`` = 1) and without (0),
+noise-free, and with the DOB under the thesis's ``sp.noise = 1``
+(:data:`~tendonarm.model.sensors.THESIS_NOISE`: joint- and motor-encoder
+noise and the force sensor's, seeded). The proposed controller also runs
+with the force from the workspace reaction-force observer instead of the
+sensor (``sp.fsensor``), with the guarded approach
+(``force.approach = "guarded"``, the impact limited) beside the thesis's direct
+one, on a plant off its nominal values by ``sp.wm`` (``plant_error`` = 0.05,
+five seeds, the controller nominal) and, for comparison, with the
+controller's model off instead (``controller.model_error`` = 0.05).
+
+Every controller presses at one point: the thesis's surface x = 0.2 m as
+near to its ``mp.xye0`` = (0.2, -0.4) m as the reach and the press depth of
+the off-line estimate allow (:func:`~tendonarm.control.force.default_press_point`:
+(0.2, -0.370) m; the surface is reachable only down to y = -0.398 m, and the
+reference 1.5 x 2 N / 62.75 N/m beyond it has to be as well).
+The steady forces of old and conventional are checked against the statics of
+the position loop (:func:`~tendonarm.analysis.linear.predicted_press_force`).
 """
 
 from __future__ import annotations
@@ -33,19 +49,20 @@ from typing import Any
 
 import numpy as np
 
+from tendonarm.control.force import default_press_point
 from tendonarm.experiments._common import (
     ExperimentResult,
     Progress,
     Table,
-    new_figure,
     report_progress,
     seed_int,
 )
 from tendonarm.model.params import SystemParams
+from tendonarm.model.sensors import THESIS_NOISE
 from tendonarm.presets import make
 from tendonarm.sim import simulate
 
-__all__ = ["CONTROLLERS", "E6Result", "e6_params", "run_e6"]
+__all__ = ["CONTROLLERS", "E6Result", "E6Run", "e6_params", "run_e6", "summarise_run"]
 
 LEVER = 0.2455  # [m] the force sensor's lever of chapters 5-6 (the thesis's cp.La(1))
 KE_TRUE, DE_TRUE = 3.4490 / LEVER**2, 3.6120 / LEVER**2  # E5's truth in task space
@@ -56,20 +73,42 @@ F_THR = 1.0  # [N] sp.Fthr
 FKI = 5.0  # [1/s]
 T_START, T_END = 0.5, 8.0
 WINDOW = 3.0  # [s] the steady force error: mean over the last 3 s of pressing
+SETTLE_BAND = 0.05  # the settling time: F_n within 5 % of its own steady value from then on
 P0 = 1e4  # [(N/m)^2] the RLS's prior covariance: Ke is in N/m here, tens of them
 MODEL_ERROR = 0.05  # sp.wm's 5 %
+PLANT_SEEDS = (0, 1, 2, 3, 4)  # the plant's draws of sp.wm = 1
 CONTROLLERS = {
     "old": ("fixed", KE_OLD, DE_OLD, 0.0),
     "conventional": ("fixed", KE_OFF, DE_OFF, 0.0),
     "proposed": ("online", KE_OFF, DE_OFF, 0.0),
     "proposed_integral": ("online", KE_OFF, DE_OFF, FKI),
+    "old_integral": ("fixed", KE_OLD, DE_OLD, FKI),
+    "conventional_integral": ("fixed", KE_OFF, DE_OFF, FKI),
 }
 LABELS = {
     "old": "old (Ke_hat = 1000 N/m)",
     "conventional": "conventional (off-line values)",
     "proposed": "proposed (on-line RLS)",
     "proposed_integral": "proposed + force integral",
+    "old_integral": "old + force integral",
+    "conventional_integral": "conventional + force integral",
+    "proposed_limited": "proposed, guarded approach",
 }
+#: the approach that limits the impact (ForceParams.approach); the thesis's is "direct"
+LIMITED = {"force.approach": "guarded"}
+
+
+def e6_press_point() -> tuple[float, float]:
+    """The press point of every E6 run [m]: as near to (0.2, -0.4) as reach and depth allow.
+
+    :func:`~tendonarm.control.force.default_press_point` for the off-line
+    estimate's depth ``F_REF / KE_OFF`` (the deepest of the six controllers'
+    references), so that every controller presses at the same place.
+    """
+    p = make("arm2x6", **{"environment.kind": "object"})
+    wall = np.array([*p.environment.wall_point, *p.environment.wall_normal])
+    x, y = default_press_point(wall, np.asarray(p.arm.length), p.force.qmargin, F_REF / KE_OFF)
+    return float(x), float(y)
 
 
 def e6_params(controller: str, *, dob: bool = True, **changes: Any) -> SystemParams:
@@ -87,6 +126,7 @@ def e6_params(controller: str, *, dob: bool = True, **changes: Any) -> SystemPar
         "force.threshold": F_THR,
         "force.start": T_START,
         "force.integral_gain": Ki,
+        "force.press_point": e6_press_point(),
         "controller.env_compensation": mode,
         "controller.Ke_hat": Ke_hat,
         "controller.De_hat": De_hat,
@@ -101,11 +141,13 @@ def e6_params(controller: str, *, dob: bool = True, **changes: Any) -> SystemPar
 
 @dataclass(frozen=True)
 class E6Run:
-    """What E6 keeps of one run (time-major arrays, shape (n_steps,))."""
+    """What E6 keeps of one run (time-major arrays, (n_steps,) unless stated)."""
 
     force_error_percent: float
+    steady_force: float
     tension_rms_error: float
     peak_force: float
+    settling_time: float | None
     observer_rms_percent: float
     contact_time: float | None
     Ke_hat_final: float
@@ -119,6 +161,21 @@ class E6Run:
     F_ref: np.ndarray = field(repr=False)
     Ke_hat: np.ndarray = field(repr=False)
     xy: np.ndarray = field(repr=False)
+    q: np.ndarray = field(repr=False)  # (n_steps, 2) [rad]
+    f: np.ndarray = field(repr=False)  # (n_steps, M) [N]
+
+
+def settling_time(t: np.ndarray, F: np.ndarray, steady: float, after: float | None):
+    """Time [s] from ``after`` until ``F`` stays within SETTLE_BAND of ``steady`` (None: never)."""
+    if after is None:
+        return None
+    outside = np.nonzero(np.abs(F - steady) > SETTLE_BAND * abs(steady))[0]
+    if outside.size == 0:
+        return 0.0
+    k = outside[-1] + 1
+    if k >= t.size or t[k] > T_END - 0.5:
+        return None
+    return float(max(t[k] - after, 0.0))
 
 
 def summarise_run(res) -> E6Run:
@@ -129,7 +186,8 @@ def summarise_run(res) -> E6Run:
     F_hat = res["F_n_hat"].ravel()
     contact = res["contact"].ravel() > 0.5
     w = t >= T_END - WINDOW
-    err = 100.0 * abs(float(F[w].mean()) - F_REF) / F_REF
+    steady = float(F[w].mean())
+    err = 100.0 * abs(steady - F_REF) / F_REF
     obs = (
         100.0 * float(np.sqrt(np.mean((F_hat[contact] - F[contact]) ** 2))) / F_REF
         if contact.any()
@@ -143,12 +201,15 @@ def summarise_run(res) -> E6Run:
     xy = np.column_stack(
         (L1 * np.cos(q1) + L2 * np.cos(q1 + q2), L1 * np.sin(q1) + L2 * np.sin(q1 + q2))
     )
+    t_contact = float(t[contact][0]) if contact.any() else None
     return E6Run(
         force_error_percent=err,
+        steady_force=steady,
         tension_rms_error=float(np.sqrt(np.mean((f[press] - f_ref[press]) ** 2))),
         peak_force=float(F.max()),
+        settling_time=settling_time(t, F, steady, t_contact),
         observer_rms_percent=obs,
-        contact_time=float(t[contact][0]) if contact.any() else None,
+        contact_time=t_contact,
         Ke_hat_final=float(res["Ke_hat"][-1]),
         De_hat_final=float(res["De_hat"][-1]),
         n_infeasible=int(res.meta["n_infeasible"]),
@@ -160,6 +221,8 @@ def summarise_run(res) -> E6Run:
         F_ref=res["F_ref"].ravel(),
         Ke_hat=res["Ke_hat"].ravel(),
         xy=xy,
+        q=np.column_stack((q1, q2)),
+        f=np.asarray(f),
     )
 
 
@@ -173,10 +236,18 @@ class E6Result(ExperimentResult):
         ``controller`` with the DOB (``sp.Cswi`` = 1).
     runs_no_dob : dict of str to E6Run
         The same without it (``sp.Cswi`` = 0).
+    noisy : dict of str to E6Run
+        The same with the DOB under the thesis's sensor noise (``sp.noise`` = 1).
     observer : E6Run
         proposed, the force loop and the RLS on the observer's F_n_hat.
-    mismatch : E6Run
-        proposed with 5 % model error.
+    limited : E6Run
+        proposed with the guarded approach (``force.approach = "guarded"``).
+    plant_mismatch : tuple of E6Run
+        proposed on a plant off by ``sp.wm`` = 1 (one run per seed of PLANT_SEEDS).
+    controller_error : E6Run
+        proposed with its controller's model off by 5 % instead.
+    predicted_force : dict of str to float
+        The statics' steady force of old and conventional [N].
     t : ndarray
         Time [s].
     f_limits : tuple of float
@@ -185,31 +256,52 @@ class E6Result(ExperimentResult):
         The motor torque limit [Nm].
     surface_x : float
         Where the object's surface is along x [m] (for the end-point figure).
+    press_point : tuple of float
+        The surface point every run presses at [m].
     """
 
     runs: dict[str, E6Run]
     runs_no_dob: dict[str, E6Run]
+    noisy: dict[str, E6Run]
     observer: E6Run
-    mismatch: E6Run
+    limited: E6Run
+    plant_mismatch: tuple[E6Run, ...]
+    controller_error: E6Run
+    predicted_force: dict[str, float]
     t: np.ndarray = field(repr=False)
     f_limits: tuple[float, float] = (0.0, 0.0)
     tau_limit: float = 0.0
     surface_x: float = 0.2
+    press_point: tuple[float, float] = (0.2, -0.4)
 
     id = "E6"
     title = "Interaction control: pressing an object with a commanded force"
-    seed_ref = "Appendix B (sp.Fref, sp.Fthr, cp.FKi, mp.object), chapter 3.5"
+    seed_ref = "Appendix B (sp.Fref, sp.Fthr, cp.FKi, sp.noise, sp.wm, mp.object), chapter 3.5"
 
     def _error(self, key: str) -> float:
         return self.runs[key].force_error_percent
 
+    def linear_prediction_error(self) -> dict[str, float]:
+        """Percent by which the statics' steady force misses the simulated one, per controller."""
+        return {
+            k: 100.0 * abs(v / self.runs[k].steady_force - 1.0)
+            for k, v in self.predicted_force.items()
+        }
+
+    def _impact(self) -> dict[str, float]:
+        peaks = {k: v.peak_force for k, v in self.runs.items()}
+        return peaks | {"proposed_limited": self.limited.peak_force}
+
     def to_dict(self) -> dict[str, Any]:
-        pr = self.runs["proposed"]
+        pr, nz = self.runs["proposed"], self.noisy["proposed"]
+        ce = self.controller_error
+        settle = {k: v.settling_time for k, v in self.runs.items()}
         return {
             "force_error_percent": {k: self._error(k) for k in CONTROLLERS},
             "force_error_percent_without_dob": {
                 k: v.force_error_percent for k, v in self.runs_no_dob.items()
             },
+            "force_error_percent_limited_approach": self.limited.force_error_percent,
             "observer_rms_error_percent": pr.observer_rms_percent,
             "force_error_percent_observer_feedback": self.observer.force_error_percent,
             "Ke_hat_final": pr.Ke_hat_final,
@@ -217,24 +309,45 @@ class E6Result(ExperimentResult):
             "Ke_true": KE_TRUE,
             "De_true": DE_TRUE,
             "Ke_relative_error_final": abs(pr.Ke_hat_final / KE_TRUE - 1.0),
+            "impact_peak_N": self._impact(),
+            "settling_time_s": settle | {"proposed_limited": self.limited.settling_time},
+            "settling_band": SETTLE_BAND,
             "peak_force_at_impact_N": {k: v.peak_force for k, v in self.runs.items()},
             "contact_detected_at_s": {k: v.contact_time for k, v in self.runs.items()},
-            "model_mismatch": {
+            "noisy": {
+                "noise": dict(THESIS_NOISE),
+                "force_error_percent": {k: v.force_error_percent for k, v in self.noisy.items()},
+                "observer_rms_error_percent": nz.observer_rms_percent,
+                "Ke_hat_final": nz.Ke_hat_final,
+                "Ke_true": KE_TRUE,
+                "Ke_relative_error_final": abs(nz.Ke_hat_final / KE_TRUE - 1.0),
+                "impact_peak_N": {k: v.peak_force for k, v in self.noisy.items()},
+            },
+            "plant_mismatch": {
+                "plant_error": MODEL_ERROR,
+                "seeds": list(PLANT_SEEDS),
+                "force_error_percent": [r.force_error_percent for r in self.plant_mismatch],
+                "tension_rms_error_N": [r.tension_rms_error for r in self.plant_mismatch],
+            },
+            "controller_model_error": {
                 "model_error": MODEL_ERROR,
                 "force_error_percent": {
                     "matched": pr.force_error_percent,
-                    "mismatched": self.mismatch.force_error_percent,
+                    "mismatched": ce.force_error_percent,
                 },
                 "tension_rms_error_N": {
                     "matched": pr.tension_rms_error,
-                    "mismatched": self.mismatch.tension_rms_error,
+                    "mismatched": ce.tension_rms_error,
                 },
                 "observer_rms_error_percent": {
                     "matched": pr.observer_rms_percent,
-                    "mismatched": self.mismatch.observer_rms_percent,
+                    "mismatched": ce.observer_rms_percent,
                 },
             },
+            "linear_prediction_N": dict(self.predicted_force),
+            "linear_prediction_error_percent": self.linear_prediction_error(),
             "n_infeasible": {k: v.n_infeasible for k, v in self.runs.items()},
+            "press_point_m": list(self.press_point),
             "F_ref_N": F_REF,
             "F_thr_N": F_THR,
             "FKi_per_s": FKI,
@@ -242,136 +355,88 @@ class E6Result(ExperimentResult):
         }
 
     def tables(self) -> dict[str, Table]:
-        rows = []
-        for k in CONTROLLERS:
-            r, r0 = self.runs[k], self.runs_no_dob[k]
-            rows.append(
-                (
-                    LABELS[k],
-                    r.Ke_hat_final,
-                    r.force_error_percent,
-                    r0.force_error_percent,
-                    r.peak_force,
-                    r.observer_rms_percent,
-                    r.n_infeasible,
-                )
-            )
-        force = Table(
-            "e6_force",
-            f"E6: steady force error over {T_END - WINDOW:g}-{T_END:g} s, F_ref = {F_REF} N",
-            (
-                "controller",
-                "Ke_hat at 8 s [N/m]",
-                "error, DOB on [%]",
-                "error, DOB off [%]",
-                "peak F_n [N]",
-                "observer RMS [%]",
-                "clipped tensions",
-            ),
-            tuple(rows),
-            f"The object's Ke = {KE_TRUE:.2f} N/m, De = {DE_TRUE:.2f} N s/m. The seed gives "
-            "these runs as figures only (figxy, figs, figF), no numbers.",
-        )
-        cases = (("matched", self.runs["proposed"]), ("mismatched", self.mismatch))
-        mis = Table(
-            "e6_mismatch",
-            f"E6: the proposed controller with its model off by {MODEL_ERROR:.0%} (sp.wm)",
-            ("model", "force error [%]", "tension RMS error [N]", "observer RMS [%]"),
-            tuple(
-                (name, r.force_error_percent, r.tension_rms_error, r.observer_rms_percent)
-                for name, r in cases
-            ),
-            "Tension error: RMS of f - f^d over every tendon from 0.5 s.",
-        )
-        return {"e6_force": force, "e6_mismatch": mis}
+        from tendonarm.experiments.e6_figures import e6_tables
+
+        return e6_tables(self)
 
     def figures(self):
-        t = self.t
-        out = {}
-        fig, axes = new_figure(1, 2, figsize=(10.0, 4.4))
-        for ax, runs, name in (
-            (axes[0], self.runs, "DOB on"),
-            (axes[1], self.runs_no_dob, "DOB off"),
-        ):
-            for k, r in runs.items():
-                ax.plot(r.xy[:, 0], r.xy[:, 1], lw=1.2, label=LABELS[k])
-            ax.axvline(self.surface_x, color="k", lw=1.5, label="object surface")
-            ax.set_xlabel("end point x [m]")
-            ax.set_ylabel("end point y [m]")
-            ax.set_aspect("equal", adjustable="datalim")
-            ax.grid(True, alpha=0.3)
-            ax.set_title(f"E6 (figxy): end-point path, {name}", fontsize="medium")
-        axes[0].legend(loc="lower right", fontsize="small")
-        out["fig_e6_xy"] = fig
+        from tendonarm.experiments.e6_figures import e6_figures
 
-        fig, ax = new_figure(figsize=(9.0, 3.8))
-        for k in ("proposed", "proposed_integral"):
-            ax.plot(t, self.runs[k].Ke_hat, lw=1.2, label=f"K̂_e, {LABELS[k]}")
-        ax.axhline(KE_TRUE, color="k", ls="--", lw=1.0, label=f"object K_e = {KE_TRUE:.2f}")
-        ax.axhline(KE_OFF, color="C3", ls=":", lw=1.2, label=f"off-line {KE_OFF:.2f}")
-        ax.fill_between(t, 0.95 * KE_TRUE, 1.05 * KE_TRUE, color="k", alpha=0.08, lw=0)
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("object stiffness [N/m]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize="small")
-        ax.set_title("E6 (figs): on-line stiffness estimate (band ±5 %)", fontsize="medium")
-        out["fig_e6_stiffness"] = fig
+        return e6_figures(self)
 
-        fig, axes = new_figure(2, 1, figsize=(9.0, 6.0), sharex=True, sharey=True)
-        for ax, runs, name in (
-            (axes[0], self.runs, "DOB on"),
-            (axes[1], self.runs_no_dob, "DOB off"),
-        ):
-            ax.plot(t, runs["proposed"].F_ref, "k--", lw=1.0, label="F_ref (pre-filtered)")
-            for k, r in runs.items():
-                ax.plot(t, r.F_n, lw=1.0, label=LABELS[k])
-            ax.plot(
-                t, runs["proposed"].F_n_hat, lw=0.8, color="C7", alpha=0.8,
-                label="observer F̂_n (proposed)",
-            )  # fmt: skip
-            ax.set_ylabel("contact force F_n [N]")
-            ax.grid(True, alpha=0.3)
-            ax.set_title(f"E6 (figF): contact force, {name}", fontsize="medium")
-            ax.set_ylim(-0.3, 1.6 * F_REF)
-        axes[0].legend(loc="lower right", fontsize="small", ncols=2)
-        axes[1].set_xlabel("time [s]")
-        out["fig_e6_force"] = fig
-        return out
+    def animations(self):
+        from tendonarm.experiments.e6_figures import e6_animation
+
+        return {"anim_e6": e6_animation(self)}
 
     def summary(self) -> str:
         e = {k: self._error(k) for k in CONTROLLERS}
-        pr = self.runs["proposed"]
+        n = {k: v.force_error_percent for k, v in self.noisy.items()}
+        pr, nz = self.runs["proposed"], self.noisy["proposed"]
+        lin = self.linear_prediction_error()
+        plant = [r.force_error_percent for r in self.plant_mismatch]
         return " ".join(
             [
-                f"Pressing an object of Ke = {KE_TRUE:.2f} N/m with F_ref = {F_REF} N, the",
+                f"Pressing an object of Ke = {KE_TRUE:.2f} N/m with F_ref = {F_REF} N at",
+                f"({self.press_point[0]:.3f}, {self.press_point[1]:.3f}) m, noise-free, the",
                 f"steady force error is {e['old']:.1f} % with the old Ke_hat = 1000 N/m,",
                 f"{e['conventional']:.2f} % with the off-line estimate, {e['proposed']:.2f} %",
                 f"with the on-line RLS (Ke_hat = {pr.Ke_hat_final:.2f} N/m at 8 s) and",
-                f"{e['proposed_integral']:.2f} % with the force integral added. The contact is",
-                f"detected at {pr.contact_time} s with a peak of {pr.peak_force:.2f} N at the",
-                "impact; the reaction-force observer follows F_n within",
-                f"{pr.observer_rms_percent:.1f} % RMS of F_ref while in contact. With a",
-                f"{MODEL_ERROR:.0%} model mismatch the proposed error is",
-                f"{self.mismatch.force_error_percent:.2f} % and the tension RMS error",
-                f"{self.mismatch.tension_rms_error:.3f} N",
-                f"(matched: {pr.tension_rms_error:.3f} N).",
+                f"{e['proposed_integral']:.2f} % with the force integral added. What the",
+                "integral is for shows on the wrong estimates: it takes old from",
+                f"{e['old']:.1f} % to {e['old_integral']:.2f} % and conventional from",
+                f"{e['conventional']:.2f} % to {e['conventional_integral']:.2f} %. The statics",
+                "of the position loop predict the steady forces of old and conventional",
+                f"within {lin['old']:.2f} % and {lin['conventional']:.2f} %.",
+                "Under the thesis's sensor noise (sp.noise = 1) proposed misses by",
+                f"{n['proposed']:.2f} % (Ke_hat = {nz.Ke_hat_final:.2f} N/m) and",
+                f"proposed + integral by {n['proposed_integral']:.2f} %; the observer follows",
+                f"F_n within {nz.observer_rms_percent:.1f} % RMS of F_ref",
+                f"({pr.observer_rms_percent:.1f} % noise-free). The direct approach hits the",
+                f"object with {pr.peak_force:.2f} N ({pr.peak_force / F_REF:.1f} F_ref); the",
+                f"guarded approach with {self.limited.peak_force:.2f} N",
+                f"({self.limited.peak_force / F_REF:.2f} F_ref), its steady error",
+                f"{self.limited.force_error_percent:.2f} %. On a plant off by sp.wm = 1 (5 %,",
+                f"{len(plant)} seeds) the proposed error is {min(plant):.2f}-{max(plant):.2f} %;",
+                "with the controller's model off instead,",
+                f"{self.controller_error.force_error_percent:.2f} %.",
             ]
         )
 
     def checks(self) -> dict[str, bool]:
         e = {k: self._error(k) for k in CONTROLLERS}
-        pr = self.runs["proposed"]
+        n = {k: v.force_error_percent for k, v in self.noisy.items()}
+        pr, nz = self.runs["proposed"], self.noisy["proposed"]
         lo, hi = self.f_limits
-        all_runs = [*self.runs.values(), *self.runs_no_dob.values(), self.observer, self.mismatch]
+        all_runs = [
+            *self.runs.values(), *self.runs_no_dob.values(), *self.noisy.values(),
+            self.observer, self.limited, *self.plant_mismatch, self.controller_error,
+        ]  # fmt: skip
         return {
-            "proposed within 5 % of F_ref": e["proposed"] < 5.0,
-            "proposed_integral within 2 % of F_ref": e["proposed_integral"] < 2.0,
+            "proposed within 5 % of F_ref": e["proposed"] <= 5.0,
+            "proposed_integral within 2 % of F_ref": e["proposed_integral"] <= 2.0,
             "old worse than conventional worse than proposed": e["old"]
             > e["conventional"]
             > e["proposed"],
+            "old + integral and conventional + integral within 2 %": max(
+                e["old_integral"], e["conventional_integral"]
+            )
+            <= 2.0,
             "observer within 10 % RMS of F_ref in contact": pr.observer_rms_percent < 10.0,
             "on-line Ke within 5 % of the object's at 8 s": abs(pr.Ke_hat_final / KE_TRUE - 1)
             < 0.05,
+            "noisy: proposed within 5 %, proposed + integral within 2 %": n["proposed"] <= 5.0
+            and n["proposed_integral"] <= 2.0,
+            "noisy: observer within 15 % RMS of F_ref": nz.observer_rms_percent <= 15.0,
+            "noisy: on-line Ke within 5 %": abs(nz.Ke_hat_final / KE_TRUE - 1) < 0.05,
+            "guarded approach: impact peak within 1.5 F_ref": self.limited.peak_force
+            <= 1.5 * F_REF,
+            "plant off by sp.wm = 1: proposed within 5 % for every seed": all(
+                r.force_error_percent <= 5.0 for r in self.plant_mismatch
+            ),
+            "statics predict old's and conventional's steady force within 5 %": all(
+                v <= 5.0 for v in self.linear_prediction_error().values()
+            ),
             "tensions within [f_min, f_max] and |tau_m| within the limit": all(
                 r.min_tension >= lo - 1e-9
                 and r.max_tension <= hi * 1.02
@@ -381,15 +446,21 @@ class E6Result(ExperimentResult):
         }
 
 
+def _predicted_forces() -> dict[str, float]:
+    from tendonarm.analysis.linear import predicted_press_force
+
+    return {k: predicted_press_force(e6_params(k)).force for k in ("old", "conventional")}
+
+
 def run_e6(quick: bool = False, rng: Any = None, progress: Progress | None = None) -> E6Result:
-    """Run the four controllers with and without the DOB, the observer and the mismatch (8 s each).
+    """Run E6's controllers (DOB on, off, noisy) and its variants (8 s each).
 
     Parameters
     ----------
     quick : bool
         Accepted for the common interface; E6 is short and always runs in full.
     rng : int or numpy.random.Generator, optional
-        Seed of the sensor noise and of the model mismatch's draws.
+        Seed of the sensor noise and of the controller's model error.
     progress : callable, optional
         Called with the completed fraction.
 
@@ -398,17 +469,17 @@ def run_e6(quick: bool = False, rng: Any = None, progress: Progress | None = Non
     E6Result
     """
     seed = seed_int(rng)
-    n_total = 2 * len(CONTROLLERS) + 2
+    n_total = 3 * len(CONTROLLERS) + 3 + len(PLANT_SEEDS)
     done = 0
 
-    def run(key: str, **kw) -> tuple[E6Run, Any]:
+    def run(key: str, run_seed: int = seed, **kw) -> tuple[E6Run, Any]:
         nonlocal done
-        res = simulate(e6_params(key, **kw).replace(seed=seed), rng=seed)
+        res = simulate(e6_params(key, **kw).replace(seed=run_seed), rng=run_seed)
         done += 1
         report_progress(progress, done / n_total)
         return summarise_run(res), res
 
-    runs, runs_no_dob = {}, {}
+    runs, runs_no_dob, noisy = {}, {}, {}
     t = None
     params = None
     for key in CONTROLLERS:
@@ -416,15 +487,24 @@ def run_e6(quick: bool = False, rng: Any = None, progress: Progress | None = Non
         t, params = res.time, res.params
     for key in CONTROLLERS:
         runs_no_dob[key], _ = run(key, dob=False)
+    for key in CONTROLLERS:
+        noisy[key], _ = run(key, **THESIS_NOISE)
     observer, _ = run("proposed", **{"controller.force_estimate": "observer"})
-    mismatch, _ = run("proposed", **{"controller.model_error": MODEL_ERROR})
+    limited, _ = run("proposed", **LIMITED)
+    plant = tuple(run("proposed", s, plant_error=MODEL_ERROR)[0] for s in PLANT_SEEDS)
+    controller_error, _ = run("proposed", **{"controller.model_error": MODEL_ERROR})
     return E6Result(
         runs=runs,
         runs_no_dob=runs_no_dob,
+        noisy=noisy,
         observer=observer,
-        mismatch=mismatch,
+        limited=limited,
+        plant_mismatch=plant,
+        controller_error=controller_error,
+        predicted_force=_predicted_forces(),
         t=t,
         f_limits=(params.f_min, params.f_max),
         tau_limit=float(params.motor.torque_limit),
         surface_x=float(params.environment.wall_point[0]),
+        press_point=e6_press_point(),
     )

@@ -442,7 +442,19 @@ class SensorParams:
         sensor of a task-space contact reads ``F_n`` plus the same noise in N.
     joint_encoder_noise : float
         Standard deviation of white noise on the joint encoders before their
-        quantisation [rad] (the thesis's ``sp.noise``), seeded by ``seed``.
+        quantisation [rad] (the thesis's ``sp.noise``, seeded by ``sp.qnoise``),
+        seeded by ``seed``.
+    motor_encoder_noise : float
+        Standard deviation of white noise on the motor encoders before their
+        quantisation [rad] (the thesis's ``sp.noise``, seeded by ``sp.mnoise``),
+        seeded by ``seed`` from a generator of its own.
+
+    Notes
+    -----
+    The thesis switches its noise on with ``sp.noise = 1`` and gives each
+    sensor its own seed, but its listing does not state the magnitudes (they
+    sit in the Simulink blocks). :data:`THESIS_NOISE` is the set this package
+    uses for ``sp.noise = 1``, each value derived from the sensor it stands for.
     """
 
     joint_encoder_step: float = 2.0 * math.pi / 40000.0
@@ -450,6 +462,7 @@ class SensorParams:
     force_noise_std: float = 0.0
     force_lever: float = 0.2455
     joint_encoder_noise: float = 0.0
+    motor_encoder_noise: float = 0.0
 
     def __post_init__(self) -> None:
         _scalar(self, "joint_encoder_step", min_value=0.0)
@@ -457,6 +470,7 @@ class SensorParams:
         _scalar(self, "force_noise_std", min_value=0.0)
         _scalar(self, "force_lever", min_value=0.0, strict=True)
         _scalar(self, "joint_encoder_noise", min_value=0.0)
+        _scalar(self, "motor_encoder_noise", min_value=0.0)
 
 
 @dataclass(frozen=True)
@@ -717,6 +731,15 @@ class ReferenceParams:
 class ForceParams:
     """The force task of a run: approach, detect the contact, press with ``reference``.
 
+    From ``start`` the end-point reference leaves the start position for the
+    press point, placed ``F_ref_f / Ke_hat`` beyond the surface (``F_ref_f``
+    the force reference through its pre-filter ``frefcut``), and the model's
+    force along that reference is fed forward: pressing begins at ``start``
+    whether or not a contact is detected. The contact detection (``threshold``,
+    ``release``) decides only when the force integral runs and, with
+    ``approach = "guarded"``, when the approach's creep ends
+    (:mod:`tendonarm.control.force`).
+
     Parameters
     ----------
     reference : float
@@ -724,18 +747,40 @@ class ForceParams:
     start : float
         Time from which the arm approaches and presses [s].
     threshold : float
-        Contact detection [N] (``sp.Fthr``): pressing begins when the force
-        estimate exceeds it; it must be below ``reference``.
+        Contact detection [N] (``sp.Fthr``): the contact counts as made once the
+        filtered force estimate exceeds it, and the force integral runs only
+        while it does; it must be below ``reference``, which otherwise would
+        never be detected.
     release : float or None
         The force below which the contact counts as lost [N] (hysteresis);
-        default ``threshold / 2``.
+        default ``threshold / 2``. Losing it resets the integral to 0.
     integral_gain : float
-        Gain of the integral on the force error [1/s] (``cp.FKi``): the
-        position reference moves by ``integral_gain / Ke_hat`` metres per
-        second and newton of error (parallel force/position control).
+        Gain of the integral on the force error [1/s] (``cp.FKi``): while in
+        contact, ``F_I = integral_gain * integral of (F_ref_f - F)`` [N] (limited
+        to +-``reference``) is added to the force fed forward along the
+        surface normal (parallel force/position control); the position
+        reference itself does not move.
     qmargin : float
         Margin of the elbow from its singular, stretched configuration [rad]
         (``sp.qmargin``): a target that needs ``|q_2| < qmargin`` is held at it.
+    approach : {"direct", "guarded"}
+        ``"direct"`` (the thesis's): the reference goes through its
+        pre-filter straight to its depth beyond the surface and meets the
+        surface at the pre-filter's speed. ``"guarded"``: within
+        ``approach_standoff`` of the surface, and beyond it until the contact is
+        detected, the reference's penetration grows by at most
+        ``approach_speed``; once in contact it follows its target through a
+        first-order lag of time constant ``De_hat / Ke_hat``, so that the
+        model's force ``Ke_hat d + De_hat dd`` of the reference rises no faster
+        than the force reference asks.
+    approach_speed : float
+        The guarded approach's speed into the surface [m/s].
+    approach_standoff : float
+        Distance from the surface [m] from which the guarded approach slows down.
+    press_point : tuple of float, shape (2,), or None
+        The surface point to press at [m]; default
+        :func:`~tendonarm.control.force.default_press_point` (as near to the
+        surface's ``wall_point`` as the reach and the press depth allow).
     """
 
     reference: float = 0.0
@@ -744,6 +789,10 @@ class ForceParams:
     release: float | None = None
     integral_gain: float = 0.0
     qmargin: float = 0.08
+    approach: str = "direct"
+    approach_speed: float = 0.02
+    approach_standoff: float = 0.01
+    press_point: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         _scalar(self, "reference", min_value=0.0)
@@ -753,6 +802,11 @@ class ForceParams:
             _scalar(self, "release", min_value=0.0)
         _scalar(self, "integral_gain", min_value=0.0)
         _scalar(self, "qmargin", min_value=0.0)
+        _choice(self, "approach", ("direct", "guarded"))
+        _scalar(self, "approach_speed", min_value=0.0, strict=True)
+        _scalar(self, "approach_standoff", min_value=0.0)
+        if self.press_point is not None:
+            _vec(self, "press_point", 2)
         if self.qmargin >= 1.0:
             raise ParameterError(f"ForceParams.qmargin = {self.qmargin} rad must be below 1 rad")
         if self.release_level >= self.threshold:
@@ -810,6 +864,14 @@ class SystemParams:
         below about 2.8.
     seed : int
         Seed of the sensor noise.
+    plant_error : float
+        The thesis's ``sp.wm`` on the plant (``mp.ma = cp.ma (1 - 0.05 randn
+        sp.wm)``, and the same for Ja, la, D, J): the plant's link masses,
+        link inertias, joint frictions, motor inertias and motor viscosities
+        are each scaled by ``1 - plant_error * randn``, one normal draw per
+        group seeded by ``seed``, while the controller keeps the nominal
+        values; 0.05 is ``sp.wm = 1``, 0 the exact plant. (``controller.model_error``
+        perturbs the controller's copy instead.)
     """
 
     name: str
@@ -826,6 +888,7 @@ class SystemParams:
     duration: float = 5.0
     substeps: int = 1
     seed: int = 0
+    plant_error: float = 0.0
 
     def __post_init__(self) -> None:
         N, M = self.arm.n_joints, self.motor.n_motors
@@ -888,6 +951,12 @@ class SystemParams:
             raise ParameterError(f"SystemParams.substeps must be an integer >= 1, got {sub!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ParameterError(f"SystemParams.seed must be an integer >= 0, got {self.seed!r}")
+        _scalar(self, "plant_error", min_value=0.0)
+        if self.plant_error >= 0.5:
+            raise ParameterError(
+                f"SystemParams.plant_error = {self.plant_error} must be below 0.5 "
+                "(0.05 is the thesis's sp.wm = 1)"
+            )
 
     # -- derived quantities ---------------------------------------------------------------
     @property

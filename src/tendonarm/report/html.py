@@ -4,7 +4,9 @@
 
     DIR/report.html     tables (ours beside the thesis's), a few sentences per
                         experiment, acceptance checks, every figure embedded
-                        as a base64 PNG (the page needs nothing beside it)
+                        as a base64 PNG, the arm's animations as inline SVG
+                        (:mod:`tendonarm.report.animation`; the page needs
+                        nothing beside it)
     DIR/figures/*.png   the same figures as files
     DIR/results.json    the numbers, keyed by experiment id
 
@@ -31,6 +33,7 @@ import numpy as np
 from tendonarm._version import __version__
 from tendonarm.experiments._common import ExperimentResult, Table, format_cell
 from tendonarm.io.atomic import atomic_file, write_text_atomic
+from tendonarm.report.animation import animation_html
 
 __all__ = ["default_meta", "figure_png", "render_html", "results_json", "write_report"]
 
@@ -203,6 +206,8 @@ def render_html(
                 f'<figure><img src="data:image/png;base64,{b64}" alt="{html.escape(name)}">'
                 f"<figcaption>figures/{html.escape(name)}.png</figcaption></figure>"
             )
+        for name, motion in r.animations().items():
+            parts.append(animation_html(name, motion))
         parts.append("</section>")
     parts.append(f'<p class="meta">{html.escape(_environment_line(meta))}</p>')
     parts.append("</body></html>")

@@ -64,7 +64,8 @@ def sample_plant(P, x, t, joint_step, motor_step, noise_row, vec, Mq, Jw, W):
     sensor ``tau_ext_m = tau_ext + noise_row`` [Nm] and its normal force
     ``F_n_m`` [N] of a task-space contact; ``W[WS_ENERGY, 0]``
     the mechanical energy, ``W[WS_FN, 0]`` the true normal force. The encoders
-    read ``x + noise_row[N + 1:]`` (see ``sensor_noise``). Returns the
+    read ``x + noise_row[N + 1:]``, the joint encoders the next N entries and
+    the motor encoders the last M (see ``sensor_noise``). Returns the
     environment ``(Ke, De)`` in force at ``t``.
     """
     N = P.N
@@ -81,8 +82,11 @@ def sample_plant(P, x, t, joint_step, motor_step, noise_row, vec, Mq, Jw, W):
         q_m[j] = quantize_scalar(x[j] + noise_row[N + 1 + j], joint_step)
         tau_ext_m[j] = tau_ext[j] + noise_row[j]
     vec[F_N_M][0] = W[WS_FN, 0] + noise_row[N]
+    # the motor encoders' noise: the row's last M entries (rows of 2N + 1 have none)
+    has_motor_noise = noise_row.shape[0] >= 2 * N + 1 + M
     for i in range(M):
-        th_m[i] = quantize_scalar(x[2 * N + i], motor_step)
+        e = noise_row[2 * N + 1 + i] if has_motor_noise else 0.0
+        th_m[i] = quantize_scalar(x[2 * N + i] + e, motor_step)
     return Ke, De
 
 
@@ -249,10 +253,11 @@ def run_loop(
     open_loop : int
         1: apply ``tau_ol[k]`` instead of the controller.
     tau_ol : ndarray, shape (n_steps, M) or (1, M)
-    noise : ndarray, shape (n_steps, 2N + 1)
+    noise : ndarray, shape (n_steps, 2N + 1 + M)
         Sensor noise: the force sensor's converted to torque [Nm] (N
         columns), the same in newtons on the normal force ``F_n`` [N] (1),
-        the joint encoders' [rad] (N); see ``sensor_noise``.
+        the joint encoders' [rad] (N), the motor encoders' [rad] (M; rows of
+        2N + 1 read the motor encoders without noise); see ``sensor_noise``.
     excite : ndarray, shape (n_steps, N)
         Excitation added to the joint torque command [Nm].
     z, cs : ndarray

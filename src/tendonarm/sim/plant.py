@@ -23,6 +23,7 @@ import numpy as np
 
 from tendonarm import _layout
 from tendonarm._jit import jit, jit_hot, jit_hot_inline
+from tendonarm.control.force import plant_model
 from tendonarm.model.arm import link_angles, mass_matrix_sc, potential_energy_sc, rnea_sc
 from tendonarm.model.environment import (
     ENV_KIND_CODES,
@@ -103,7 +104,8 @@ PlantArrays = _layout.arrays_type(
 
 
 def plant_arrays(p: SystemParams) -> PlantArrays:
-    """Pack a ``SystemParams`` plant for the kernels."""
+    """Pack a ``SystemParams`` plant for the kernels (off the nominal by ``p.plant_error``)."""
+    p = plant_model(p)
     hyst = p.hysteresis
     width = as_array(hyst.width) if hyst.enabled else np.zeros(p.n_tendons)
     env = p.environment

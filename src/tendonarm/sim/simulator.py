@@ -278,7 +278,7 @@ class RunSetup:
 
     ``C``, ``P``: the controller's and plant's arrays; ``x`` (2N + 3M + 1,),
     ``z``, ``cs``: the plant state, the controller's filter states and memory
-    (updated by the run); ``noise`` (n_steps, 2N + 1) (see ``sensor_noise``),
+    (updated by the run); ``noise`` (n_steps, 2N + 1 + M) (see ``sensor_noise``),
     or a :class:`~tendonarm.model.sensors.SensorNoiseStream` that draws it chunk
     by chunk; ``excitation`` (n_steps, N) [Nm], or None for none;
     ``open_loop`` (0/1) and ``tau_ol`` (1 or n_steps, M) [Nm]; ``p_ch``,
@@ -308,7 +308,7 @@ class RunSetup:
 
         Returns
         -------
-        noise : ndarray, shape (k1 - k0, 2N + 1)
+        noise : ndarray, shape (k1 - k0, 2N + 1 + M)
         excitation : ndarray, shape (k1 - k0, N) [Nm]
         """
         if isinstance(self.noise, SensorNoiseStream):
@@ -363,9 +363,9 @@ def prepare_run(
             )
     gen = np.random.default_rng(p.seed if rng is None else rng)
     if stream:
-        noise = SensorNoiseStream(p.sensors, N, rng=gen, seed=p.seed)
+        noise = SensorNoiseStream(p.sensors, N, rng=gen, seed=p.seed, M=M)
     else:
-        noise = sensor_noise(p.sensors, n_steps, N, rng=gen, seed=p.seed)
+        noise = sensor_noise(p.sensors, n_steps, N, rng=gen, seed=p.seed, M=M)
     if excitation is not None:
         exc = np.asarray(excitation, dtype=np.float64)
         if exc.shape not in ((n_steps, N), (n_steps,)):

@@ -101,11 +101,11 @@ class Plant:
         self._env = np.zeros(2)
         self._u = np.zeros(M)
         self._row = np.zeros(len(plant_channels(params)))
-        self._noise = np.zeros(2 * N + 1)  # the loop's noise row (see sensor_noise)
+        self._noise = np.zeros(2 * N + 1 + M)  # the loop's noise row (see sensor_noise)
         # simulate's noise rows (sensor_noise), drawn a block at a time
         gen = np.random.default_rng(params.seed if rng is None else rng)
-        self._noise_stream = SensorNoiseStream(params.sensors, N, rng=gen, seed=params.seed)
-        self._noise_block = np.zeros((_NOISE_BLOCK, 2 * N + 1))
+        self._noise_stream = SensorNoiseStream(params.sensors, N, rng=gen, seed=params.seed, M=M)
+        self._noise_block = np.zeros((_NOISE_BLOCK, 2 * N + 1 + M))
         self._T = params.controller.T
         self._sampled = -1  # the period whose sample V holds
         self.k = 0
