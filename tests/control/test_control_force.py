@@ -11,11 +11,14 @@ from scipy import signal
 import tendonarm
 from tendonarm.control.filters import FilterBank, filtered_derivative, lowpass
 from tendonarm.control.force import (
+    PRESS_DEPTH_MARGIN,
     contact_state,
     controller_model,
     default_press_point,
+    guarded_reference,
     joint_disturbance_observer,
     normal_force_from_torque,
+    plant_model,
     reach_limit,
     two_link_ik,
 )
@@ -74,15 +77,40 @@ def test_contact_detection_has_hysteresis():
     assert seen == [0, 0, 1, 1, 1, 0, 0, 1]
 
 
-def test_press_point_is_on_the_surface_and_within_reach():
+def test_press_point_is_the_surface_point_nearest_the_thesiss_within_reach_of_its_depth():
     wall = np.array([0.2, -0.4, -1.0, 0.0])
-    start = end_point(ARM, np.array(ARM.q0))
-    p = default_press_point(wall, start, L, 0.08)
-    assert p[0] == pytest.approx(0.2)
-    assert np.hypot(*p) == pytest.approx(0.8 * reach_limit(L, 0.08))
-    assert p[1] < 0.0  # on the start's side
-    with pytest.raises(ValueError, match="beyond"):
-        default_press_point(np.array([0.5, 0.0, -1.0, 0.0]), start, L, 0.08)
+    r = reach_limit(L, 0.08)
+    # the thesis's (0.2, -0.4) is out of reach: the x = 0.2 surface ends at y = -0.398
+    assert np.hypot(0.2, -0.4) > r and math.sqrt(r * r - 0.04) == pytest.approx(0.3977, abs=1e-4)
+    for depth in (0.0, 0.002, 2.0 / 62.75):
+        p = default_press_point(wall, L, 0.08, depth)
+        assert p[0] == pytest.approx(0.2) and p[1] < 0.0
+        deep = 0.2 + PRESS_DEPTH_MARGIN * depth  # the deepest reference, along -n = +x
+        assert np.hypot(deep, p[1]) == pytest.approx(r)  # as near to y = -0.4 as that allows
+    assert default_press_point(wall, L, 0.08, 2.0 / 62.75)[1] == pytest.approx(-0.3698, abs=1e-4)
+    # a reachable surface point is kept as it is
+    inside = default_press_point(np.array([0.2, -0.2, -1.0, 0.0]), L, 0.08, 0.03)
+    np.testing.assert_allclose(inside, (0.2, -0.2))
+    with pytest.raises(ValueError, match="beyond its reach"):
+        default_press_point(np.array([0.5, 0.0, -1.0, 0.0]), L, 0.08, 0.0)
+
+
+def test_guarded_reference_limits_the_speed_into_the_surface_then_lags_in_contact():
+    wall = np.array([0.2, -0.4, -1.0, 0.0])  # penetration d = x - 0.2
+    # far outside: untouched
+    assert guarded_reference(wall, 0.10, -0.3, -0.2, 0, 2e-5, 0.01, 0.1) == (0.10, -0.3)
+    # within the standoff, out of contact: d may grow by one step only; y is not held back
+    x, y = guarded_reference(wall, 0.25, -0.3, -0.005, 0, 2e-5, 0.01, 0.1)
+    assert x - 0.2 == pytest.approx(-0.005 + 2e-5) and y == -0.3
+    # entering the standoff zone from far away: held at its edge
+    x, _ = guarded_reference(wall, 0.25, -0.3, -0.05, 0, 2e-5, 0.01, 0.1)
+    assert x - 0.2 == pytest.approx(-0.01)
+    # in contact: a first-order lag, a share of the distance per period
+    x, _ = guarded_reference(wall, 0.23, -0.3, 0.01, 1, 2e-5, 0.01, 0.1)
+    assert x - 0.2 == pytest.approx(0.01 + 0.1 * 0.02)
+    # a withdrawing reference is never held back
+    assert guarded_reference(wall, 0.19, -0.3, 0.01, 1, 2e-5, 0.01, 0.1) == (0.19, -0.3)
+    assert guarded_reference(wall, 0.19, -0.3, 0.01, 0, 2e-5, 0.01, 0.1) == (0.19, -0.3)
 
 
 def _observer(q, f_hat, Jj, arm, cut=200.0, T=1e-3):
@@ -160,6 +188,34 @@ def test_controller_model_error_is_seeded_and_scales_every_group():
         assert np.allclose(ratio, ratio[0])  # one draw per group, as the seed's randn
         assert ratio[0] != 1.0 and abs(ratio[0] - 1.0) < 0.05 * 5
     assert a.arm.length == p.arm.length  # geometry is not perturbed (mp.La = cp.La)
+
+
+def test_plant_error_perturbs_the_plant_with_its_own_draws_and_leaves_the_controller_nominal():
+    from tendonarm.control.spec import controller_spec
+    from tendonarm.sim.plant import plant_arrays
+
+    p = tendonarm.make("arm2x6")
+    assert plant_model(p) is p
+    q = p.replace(plant_error=0.05)
+    a, b = plant_model(q), plant_model(q)
+    assert a == b and a != plant_model(q.replace(seed=7))
+    other = controller_model(p.with_changes(**{"controller.model_error": 0.05}))
+    assert a.arm.mass != other.arm.mass  # a generator of its own, not the controller's draws
+    P = plant_arrays(q)
+    np.testing.assert_array_equal(P.mass, np.asarray(a.arm.mass))
+    np.testing.assert_array_equal(P.Jm, np.asarray(a.motor.inertia))
+    for group, name in (("arm", "mass"), ("arm", "inertia"), ("arm", "friction"),
+                        ("motor", "inertia"), ("motor", "damping")):  # fmt: skip
+        ratio = np.asarray(getattr(getattr(a, group), name)) / np.asarray(
+            getattr(getattr(p, group), name)
+        )
+        assert np.allclose(ratio, ratio[0]) and ratio[0] != 1.0
+    # the controller is designed on the nominal values
+    C, C0 = controller_spec(q).arrays, controller_spec(p).arrays
+    np.testing.assert_array_equal(C.mass, C0.mass)
+    np.testing.assert_array_equal(C.friction, C0.friction)
+    with pytest.raises(tendonarm.ParameterError, match="plant_error"):
+        p.replace(plant_error=0.6)
 
 
 def test_force_reference_prefilter_is_the_seeds_4th_order_100_rads():

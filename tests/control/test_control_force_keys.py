@@ -99,6 +99,12 @@ OTHER = {
     "environment.object_mass": (1.0, {"environment.object_damping": 50.0}),
     "environment.object_damping": (50.0, {}),
     "sensors.joint_encoder_noise": (1e-4, {}),
+    "sensors.motor_encoder_noise": (1e-4, {}),
+    "plant_error": (0.05, {}),
+    "force.approach": ("guarded", {}),
+    "force.approach_speed": (0.01, {"force.approach": "guarded"}),
+    "force.approach_standoff": (0.02, {"force.approach": "guarded"}),
+    "force.press_point": ((0.2, -0.3), {}),
 }
 
 
@@ -160,6 +166,8 @@ def test_interaction_key_changes_the_log(key):
         ({"controller.Ke_hat": 0.0}, "Ke_hat"),
         ({"force.start": 3.0}, "force.start"),
         ({"environment.wall_point": (0.5, 0.0)}, "reach"),
+        ({"force.approach_speed": 0.01}, "approach_speed"),
+        ({"force.approach_standoff": 0.05}, "approach_standoff"),
     ],
 )
 def test_impossible_force_scenarios_are_refused_with_the_key(changes, match):

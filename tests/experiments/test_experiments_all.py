@@ -10,13 +10,16 @@ from __future__ import annotations
 import itertools
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from tendonarm.errors import TendonarmError
-from tendonarm.experiments import EXPERIMENTS, Table, select
+from tendonarm.experiments import EXPERIMENTS, Table, experiment_table, select
 from tendonarm.experiments._common import format_cell
+
+ROOT = Path(__file__).resolve().parents[2]
 
 REQUIRED = {
     "T1": {"beta"},
@@ -42,7 +45,12 @@ REQUIRED = {
         "Ke_hat_final",
         "Ke_true",
         "peak_force_at_impact_N",
-        "model_mismatch",
+        "impact_peak_N",
+        "settling_time_s",
+        "noisy",
+        "plant_mismatch",
+        "controller_model_error",
+        "linear_prediction_error_percent",
     },
 }
 
@@ -65,6 +73,39 @@ def test_registry_order_and_selection():
     assert [s.id for s in select(None)] == list(EXPERIMENTS)
     with pytest.raises(TendonarmError, match="unknown experiment E9"):
         select("E1,E9")
+
+
+def test_design_md_experiment_table_is_the_registry():
+    text = (ROOT / "docs" / "design.md").read_text(encoding="utf-8")
+    begin = text.index("<!-- experiment table:")
+    block = text[text.index("\n", begin) + 1 : text.index("<!-- end of the experiment table -->")]
+    assert block == experiment_table(), (
+        "docs/design.md's experiment table differs from tendonarm.experiments.EXPERIMENTS: "
+        "paste experiment_table() between its markers"
+    )
+    ids = [line.split("|")[1].strip() for line in block.splitlines()[2:]]
+    assert ids == list(EXPERIMENTS)
+
+
+def test_e6_results_json_has_the_issues_keys(results):
+    d = results["E6"].to_dict()
+    controllers = {
+        "old", "conventional", "proposed", "proposed_integral", "old_integral",
+        "conventional_integral",
+    }  # fmt: skip
+    assert set(d["force_error_percent"]) == controllers
+    assert set(d["impact_peak_N"]) == controllers | {"proposed_limited"}
+    assert set(d["settling_time_s"]) == controllers | {"proposed_limited"}
+    noisy = d["noisy"]
+    assert set(noisy["force_error_percent"]) == controllers
+    assert {"observer_rms_error_percent", "Ke_hat_final", "Ke_true"} <= set(noisy)
+    assert noisy["noise"]["sensors.motor_encoder_noise"] > 0.0
+    assert len(d["plant_mismatch"]["force_error_percent"]) == 5
+    assert set(d["linear_prediction_error_percent"]) == {"old", "conventional"}
+    # the noisy runs are noisy: their observer error differs from the noise-free one
+    assert noisy["observer_rms_error_percent"] != d["observer_rms_error_percent"]
+    # the guarded approach is the lower impact, the thesis's direct one stays as it was
+    assert d["impact_peak_N"]["proposed_limited"] < 0.5 * d["impact_peak_N"]["proposed"]
 
 
 def test_progress_is_monotonic_and_completes(results):

@@ -282,7 +282,13 @@ class E6Result(ExperimentResult):
         return self.runs[key].force_error_percent
 
     def linear_prediction_error(self) -> dict[str, float]:
-        """Percent by which the statics' steady force misses the simulated one, per controller."""
+        """Percent by which the statics' steady force misses the simulated one, per controller.
+
+        Returns
+        -------
+        dict of str to float
+            ``old``, ``conventional`` -> ``100 |F_predicted / F_simulated - 1|`` [%].
+        """
         return {
             k: 100.0 * abs(v / self.runs[k].steady_force - 1.0)
             for k, v in self.predicted_force.items()

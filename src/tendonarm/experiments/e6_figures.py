@@ -132,10 +132,10 @@ def _stiffness_figure(r: E6Result):
 def _force_figure(r: E6Result):
     """figF: the whole force (the impact in view) and, inset, the steady band around F_ref."""
     t = r.t
-    fig, axes = new_figure(3, 1, figsize=(9.0, 9.6), sharex=True)
+    fig, axes = new_figure(3, 1, figsize=(9.0, 10.0), sharex=True)
     panels = ((r.runs, "DOB on"), (r.runs_no_dob, "DOB off"), (r.noisy, "DOB on, noisy"))
-    top = 1.08 * max(x.F_n.max() for runs, _ in panels for x in runs.values())
     for ax, (runs, name) in zip(axes, panels, strict=True):
+        top = 1.08 * max(x.F_n.max() for x in runs.values())
         inset = ax.inset_axes([0.55, 0.42, 0.43, 0.42])
         for a in (ax, inset):
             a.plot(t, runs["proposed"].F_ref, "k--", lw=1.0, label="F_ref (pre-filtered)")

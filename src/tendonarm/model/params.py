@@ -1137,6 +1137,13 @@ def _check_interaction(p: SystemParams) -> None:
             'controller.env_compensation = "online" starts from controller.Ke_hat: give a '
             "start value > 0 [N/m]"
         )
+    if f.approach == "direct":
+        for name, default in (("approach_speed", 0.02), ("approach_standoff", 0.01)):
+            if getattr(f, name) != default:
+                raise ParameterError(
+                    f'force.{name} has no effect with force.approach = "direct"; set '
+                    'force.approach = "guarded" or remove the key'
+                )
     if f.start >= p.duration:
         raise ParameterError(
             f"force.start = {f.start} s is not before the end of the run ({p.duration} s)"
