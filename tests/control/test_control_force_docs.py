@@ -35,7 +35,9 @@ def test_pressing_begins_at_start_without_waiting_for_the_detection(runs):
     between = (t > start + 0.05) & (t < first)
     assert np.all(res["d_ref"].ravel()[between] > 0.0)  # the reference is already pressing
     q_ref = res["q_ref"]
-    assert np.all(q_ref[t <= start] == q_ref[0])
+    np.testing.assert_allclose(
+        q_ref[t <= start], np.broadcast_to(q_ref[0], q_ref[t <= start].shape), atol=1e-9
+    )
     assert np.abs(q_ref[between][-1] - q_ref[0]).max() > 0.1  # and has moved towards the object
 
 

@@ -7,6 +7,7 @@ import numpy as np
 from tendonarm.experiments._common import ArmMotion, Table, new_figure
 from tendonarm.experiments.e6 import (
     CONTROLLERS,
+    DE_TRUE,
     F_REF,
     KE_OFF,
     KE_TRUE,
@@ -61,8 +62,7 @@ def e6_tables(r: E6Result) -> dict[str, Table]:
             "observer RMS, noisy [%]", "clipped tensions",
         ),
         tuple(rows),
-        f"The object's Ke = {KE_TRUE:.2f} N/m, De = {r.runs['proposed'].De_hat_final:.2f} N s/m "
-        "estimated at 8 s. Noisy: the thesis's sp.noise = 1 (joint- and motor-encoder noise, "
+        f"The object's Ke = {KE_TRUE:.2f} N/m, De = {DE_TRUE:.2f} N s/m. Noisy: the thesis's sp.noise = 1 (joint- and motor-encoder noise, "
         "force-sensor noise). Settling: from the contact until F_n stays within 5 % of its own "
         "steady value. The seed gives these runs as figures only (figxy, figs, figF), no numbers.",
     )  # fmt: skip
