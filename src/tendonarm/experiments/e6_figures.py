@@ -62,9 +62,10 @@ def e6_tables(r: E6Result) -> dict[str, Table]:
             "observer RMS, noisy [%]", "clipped tensions",
         ),
         tuple(rows),
-        f"The object's Ke = {KE_TRUE:.2f} N/m, De = {DE_TRUE:.2f} N s/m. Noisy: the thesis's sp.noise = 1 (joint- and motor-encoder noise, "
-        "force-sensor noise). Settling: from the contact until F_n stays within 5 % of its own "
-        "steady value. The seed gives these runs as figures only (figxy, figs, figF), no numbers.",
+        f"The object's Ke = {KE_TRUE:.2f} N/m, De = {DE_TRUE:.2f} N s/m. Noisy: the thesis's "
+        "sp.noise = 1 (joint- and motor-encoder noise, force-sensor noise). Settling: from "
+        "the contact until F_n stays within 5 % of its own steady value. The seed gives "
+        "these runs as figures only (figxy, figs, figF), no numbers.",
     )  # fmt: skip
     pred = r.predicted_force
     lin_err = r.linear_prediction_error()

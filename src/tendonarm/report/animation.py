@@ -167,6 +167,17 @@ def _scene(motion: ArmMotion, reach: float) -> str:
     return ""
 
 
+def _what_contact(motion: ArmMotion) -> str:
+    if motion.surface is not None:
+        return "the object behind its surface, the contact force as the green arrow"
+    if motion.contact_angle is not None:
+        return (
+            f"the contact angle of joint {int(motion.contact_angle[0]) + 1} dashed, "
+            f"{html.escape(motion.force_name)} in the label"
+        )
+    return "no contact"
+
+
 def animation_html(name: str, motion: ArmMotion, fps: float = 25.0) -> str:
     """The animation of ``motion`` as a self-contained HTML fragment (``<figure>``).
 
@@ -219,10 +230,10 @@ def animation_html(name: str, motion: ArmMotion, fps: float = 25.0) -> str:
     out = (
         f'<figure class="anim" id="{dom}">{svg}'
         f'<div><button type="button">play</button> '
-        f'<input type="range" min="0" max="{len(motion.t) - 1}" value="0" style="width:330px"> '
+        f'<input type="range" min="0" max="{len(motion.t) - 1}" value="0" style="width:300px"> '
         '<span class="anim-time"></span></div>'
         f"<figcaption>{html.escape(motion.title)}: tendon tension as colour and width "
-        f"(blue 0 N to red {motion.f_max:.1f} N), contact force as the green arrow.</figcaption>"
+        f"(blue 0 N to red {motion.f_max:.1f} N), {_what_contact(motion)}.</figcaption>"
         f'<script type="application/json" class="motion">{data}</script>'
         f"<script>{_PLAYER.replace('__ID__', dom)}</script></figure>"
     )
