@@ -6,7 +6,7 @@ Usage::
     python scripts/check_report_chromium.py tendonarm-report/report.html \
         [--screenshot shot.png] [--width 1280] [--height 6000] [--chromium PATH]
 
-Two Chromium runs:
+Three Chromium runs:
 
 1. ``--dump-dom`` on a copy of the page with a small script injected that, once
    the page has loaded, writes for every ``<img>`` whether it is complete with a
@@ -44,7 +44,8 @@ window.addEventListener("load", function () {
   var imgs = document.getElementsByTagName("img");
   for (var i = 0; i < imgs.length; i++) {
     var im = imgs[i];
-    out.push({alt: im.alt, ok: im.complete && im.naturalWidth > 0,
+    out.push({alt: im.alt, src: im.getAttribute("src") || "",
+              ok: im.complete && im.naturalWidth > 0,
               w: im.naturalWidth, h: im.naturalHeight});
   }
   var pre = document.createElement("pre");
@@ -111,7 +112,7 @@ def _base_args(browser: str) -> list[str]:
 
 
 def check_images(page: Path, browser: str, timeout: float = 120.0) -> list[dict]:
-    """Load ``page`` with the probe injected; return one dict per <img>: alt, ok, w, h."""
+    """Load ``page`` with the probe injected; return one dict per <img>: alt, src, ok, w, h."""
     return _probe(page, browser, _PROBE, "img-check", timeout)
 
 
@@ -136,23 +137,34 @@ def _probe(page: Path, browser: str, script: str, pre_id: str, timeout: float) -
         fh.write(probed)
         probe_path = Path(fh.name)
     try:
-        with tempfile.TemporaryDirectory() as profile:
-            cmd = [
-                *_base_args(browser),
-                f"--user-data-dir={profile}",
-                "--dump-dom",
-                probe_path.resolve().as_uri(),
-            ]
-            proc = subprocess.run(
-                cmd, capture_output=True, text=True, timeout=timeout, check=False
-            )
+        dom, stderr = dump_dom(probe_path, browser, timeout)
     finally:
         probe_path.unlink(missing_ok=True)
-    m = re.search(rf'<pre id="{pre_id}">(.*?)</pre>', proc.stdout, re.S)
+    # a page's own scripts may add attributes (pydata-sphinx-theme adds tabindex)
+    m = re.search(rf'<pre id="{pre_id}"[^>]*>(.*?)</pre>', dom, re.S)
     if not m:
-        raise RuntimeError("the probe did not run; chromium said: " + proc.stderr[-2000:])
+        raise RuntimeError("the probe did not run; chromium said: " + stderr[-2000:])
     raw = m.group(1).replace("&quot;", '"').replace("&amp;", "&").replace("&lt;", "<")
     return json.loads(raw.replace("&gt;", ">"))
+
+
+def dump_dom(page: Path, browser: str, timeout: float = 120.0) -> tuple[str, str]:
+    """The DOM of ``page`` once Chromium has loaded it and run its scripts.
+
+    Returns
+    -------
+    (str, str)
+        The serialized DOM (Chromium's ``--dump-dom``) and Chromium's stderr.
+    """
+    with tempfile.TemporaryDirectory() as profile:
+        cmd = [
+            *_base_args(browser),
+            f"--user-data-dir={profile}",
+            "--dump-dom",
+            page.resolve().as_uri(),
+        ]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
+    return proc.stdout, proc.stderr
 
 
 def screenshot(

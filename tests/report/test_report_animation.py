@@ -71,7 +71,7 @@ def test_fragment_above_the_size_limit_is_refused():
 class _Animated(ExperimentResult):
     id = "A1"
     title = "animated"
-    seed_ref = "nowhere"
+    thesis_ref = "nowhere"
 
     def to_dict(self):
         return {}

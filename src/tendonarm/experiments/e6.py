@@ -9,7 +9,7 @@ plane x = 0.2 m through ``mp.xye0``. Its Ke and De are E5's joint-level
 values seen at the end of link 1 (the force sensor's lever 0.2455 m of
 chapters 5-6: ``Ke = Ke_joint / L^2``): the truth 3.4490/L^2 = 57.23 N/m,
 3.6120/L^2 = 59.93 N s/m, the off-line estimate 3.7819/L^2 = 62.75 N/m,
-3.8482/L^2 = 63.85 N s/m (9.7 % and 6.5 % off, as in E5). The seed's
+3.8482/L^2 = 63.85 N s/m (9.7 % and 6.5 % off, as in E5). The thesis's
 ``sp.Fref`` = 0.3 N is below its own ``sp.Fthr`` = 1 N, which would never
 detect the contact, so the reference is 2 N.
 
@@ -276,7 +276,7 @@ class E6Result(ExperimentResult):
 
     id = "E6"
     title = "Interaction control: pressing an object with a commanded force"
-    seed_ref = "Appendix B (sp.Fref, sp.Fthr, cp.FKi, sp.noise, sp.wm, mp.object), chapter 3.5"
+    thesis_ref = "Appendix B (sp.Fref, sp.Fthr, cp.FKi, sp.noise, sp.wm, mp.object), chapter 3.5"
 
     def _error(self, key: str) -> float:
         return self.runs[key].force_error_percent
@@ -473,6 +473,22 @@ def run_e6(quick: bool = False, rng: Any = None, progress: Progress | None = Non
     Returns
     -------
     E6Result
+
+    See Also
+    --------
+    tendonarm.simulate : The runs.
+    tendonarm.Controller : The controller, stepped from Python.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: 3.5 (force control) and appendix B (the 2x6 arm pressing
+       an object).
+    .. [2] K. Ohnishi, M. Shibata and T. Murakami, "Motion control for advanced mechatronics,"
+       *IEEE/ASME Transactions on Mechatronics*, vol. 1, no. 1, pp. 56-67, 1996 (the disturbance
+       observer).
+    .. [3] N. Hogan, "Impedance control: an approach to manipulation: Part I - Theory," *ASME
+       Journal of Dynamic Systems, Measurement, and Control*, vol. 107, no. 1, pp. 1-7, 1985.
     """
     seed = seed_int(rng)
     n_total = 3 * len(CONTROLLERS) + 3 + len(PLANT_SEEDS)

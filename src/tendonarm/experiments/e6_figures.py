@@ -64,7 +64,7 @@ def e6_tables(r: E6Result) -> dict[str, Table]:
         tuple(rows),
         f"The object's Ke = {KE_TRUE:.2f} N/m, De = {DE_TRUE:.2f} N s/m. Noisy: the thesis's "
         "sp.noise = 1 (joint- and motor-encoder noise, force-sensor noise). Settling: from "
-        "the contact until F_n stays within 5 % of its own steady value. The seed gives "
+        "the contact until F_n stays within 5 % of its own steady value. The thesis gives "
         "these runs as figures only (figxy, figs, figF), no numbers.",
     )  # fmt: skip
     pred = r.predicted_force

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field, fields, is_dataclass, replace
+from dataclasses import MISSING, dataclass, field, fields, is_dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -36,6 +36,7 @@ __all__ = [
     "SystemParams",
     "apply_changes",
     "as_array",
+    "field_default",
 ]
 
 
@@ -544,10 +545,6 @@ class ControllerParams:
         the workspace reaction-force observer's 3rd-order low-pass, the force
         sensor's 2nd-order low-pass, the 2nd-order low-pass of the force the
         force loop uses, and the 4th-order pre-filter of the force reference.
-    Grcut, DOBcut : float
-        The thesis's ``cp.Gr`` and ``cp.DOB_fil`` have no place in this
-        controller (see :mod:`tendonarm.control.stack`); any value other
-        than the thesis's is refused rather than ignored.
     force_estimate : {"sensor", "observer"}
         What the force loop and a task-space on-line estimate use as the
         contact force: the force sensor or the workspace reaction-force
@@ -564,9 +561,7 @@ class ControllerParams:
     f_min: float | None = None
     f_max: float | None = None
     nominal_q: tuple[float, ...] | None = None
-    DOBcut: float = 500.0
     mTC: float = 400.0
-    Grcut: float = 300.0
     fCcut: float = 150.0
     RFOBcut: float = 100.0
     qTC: float = 10.0
@@ -600,9 +595,7 @@ class ControllerParams:
             raise ParameterError("ControllerParams.spring must be a SpringParams")
         _scalar(self, "T", min_value=0.0, strict=True)
         for name in (
-            "DOBcut",
             "mTC",
-            "Grcut",
             "fCcut",
             "RFOBcut",
             "qTC",
@@ -654,13 +647,6 @@ class ControllerParams:
                 f"ControllerParams.model_error = {self.model_error} must be below 0.5 "
                 "(a relative error; the thesis's sp.wm uses 0.05)"
             )
-        for name, seed_value in (("Grcut", 300.0), ("DOBcut", 500.0)):
-            if getattr(self, name) != seed_value:
-                raise ParameterError(
-                    f"ControllerParams.{name} has no effect in this controller (the thesis's "
-                    f"filter has no place in its structure, see tendonarm.control.stack); "
-                    "remove the key"
-                )
 
 
 @dataclass(frozen=True)
@@ -860,7 +846,7 @@ class SystemParams:
         sensors) differ by at most 1.2e-4 rad in q, 0.009 N in f and 0.02 Nm in
         the contact torque; the work balance closes to 2e-5 of the work flux
         (5e-6 with 2). The plant alone converges at 4th order. Raise it for
-        stiff environments: RK4 needs the fastest mode's |lambda| T/substeps
+        stiff environments: RK4 needs the fastest mode's ``|lambda| T / substeps``
         below about 2.8.
     seed : int
         Seed of the sensor noise.
@@ -872,6 +858,18 @@ class SystemParams:
         group seeded by ``seed``, while the controller keeps the nominal
         values; 0.05 is ``sp.wm = 1``, 0 the exact plant. (``controller.model_error``
         perturbs the controller's copy instead.)
+
+    See Also
+    --------
+    tendonarm.make : A preset with changes.
+    tendonarm.load_system : A scenario from a TOML file.
+    tendonarm.simulate : Run it.
+
+    References
+    ----------
+    .. [1] "Interaction control in a tendon arm mechanism: identification of the environment's
+       parameters", Master's thesis; here: chapter 4 (the tendon arm's model and controller) and
+       appendix B (its parameters).
     """
 
     name: str
@@ -1050,6 +1048,31 @@ class SystemParams:
         return _to_dict(self)
 
 
+def field_default(cls: type, name: str) -> Any:
+    """The default of field ``name`` of the parameter dataclass ``cls`` (as declared there).
+
+    Parameters
+    ----------
+    cls : type
+        A parameter dataclass (``ControllerParams`` ...).
+    name : str
+        One of its fields, with a default.
+
+    Returns
+    -------
+    object
+        The field's default value.
+    """
+    for f in fields(cls):
+        if f.name == name:
+            if f.default is not MISSING:
+                return f.default
+            if f.default_factory is not MISSING:
+                return f.default_factory()
+            break
+    raise KeyError(f"{cls.__name__}.{name} has no default")
+
+
 def _check_interaction(p: SystemParams) -> None:
     """Refuse a force task or an on-line estimate the scenario cannot carry out."""
     env = p.environment
@@ -1065,19 +1088,19 @@ def _check_interaction(p: SystemParams) -> None:
             'controller.force_estimate = "observer" estimates a task-space contact force; '
             f'the environment kind is "{env.kind}": use a "wall" or "object"'
         )
-    # a filter that would act on nothing is refused, not ignored
+    # a filter that would act on nothing is refused, not ignored: changed from its default
     idle = []
     if not task_space:
-        idle += [("WRFOBcut", 200.0, "the workspace observer needs a wall or object")]
+        idle += [("WRFOBcut", "the workspace observer needs a wall or object")]
     if not task_space or cp.force_estimate == "observer":
-        idle += [("Sfilcut", 500.0, "it filters the task-space force sensor the loop reads")]
+        idle += [("Sfilcut", "it filters the task-space force sensor the loop reads")]
     if not p.force.enabled:
         idle += [
-            ("frefcut", 100.0, "it pre-filters force.reference"),
-            ("ftaucut", 50.0, "it filters the force the force task reads"),
+            ("frefcut", "it pre-filters force.reference"),
+            ("ftaucut", "it filters the force the force task reads"),
         ]
-    for name, seed_value, why in idle:
-        if getattr(cp, name) != seed_value:
+    for name, why in idle:
+        if getattr(cp, name) != field_default(ControllerParams, name):
             raise ParameterError(
                 f"controller.{name} has no effect in this scenario ({why}); remove the key"
             )

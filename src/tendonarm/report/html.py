@@ -69,6 +69,10 @@ def figure_png(fig, dpi: int = 100) -> bytes:
     -------
     bytes
         The PNG file's content.
+
+    See Also
+    --------
+    tendonarm.report.render_html : Embeds them.
     """
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
@@ -109,12 +113,16 @@ def results_json(results: Sequence[ExperimentResult], meta: Mapping[str, Any]) -
     -------
     str
         Indented JSON; NaN and inf written as null.
+
+    See Also
+    --------
+    tendonarm.report.write_report : Writes it beside the page.
     """
     data: dict[str, Any] = {}
     for r in results:
         d = dict(r.to_dict())
         d["checks"] = r.checks()
-        d["thesis_ref"] = r.seed_ref
+        d["thesis_ref"] = r.thesis_ref
         data[r.id] = d
     data["meta"] = dict(meta)
     return json.dumps(_jsonable(data), indent=2, ensure_ascii=False) + "\n"
@@ -153,6 +161,10 @@ def render_html(
     -------
     str
         The HTML page.
+
+    See Also
+    --------
+    tendonarm.report.write_report : Writes it with the figures and the JSON.
     """
     parts = [
         "<!DOCTYPE html>",
@@ -188,7 +200,7 @@ def render_html(
         parts.append(f"<h2>{html.escape(r.id)}: {html.escape(r.title)}</h2>")
         wall = walls.get(r.id)
         extra = f" · ran in {wall:.1f} s" if wall is not None else ""
-        parts.append(f'<p class="thesis-ref">Thesis: {html.escape(r.seed_ref)}{extra}</p>')
+        parts.append(f'<p class="thesis-ref">Thesis: {html.escape(r.thesis_ref)}{extra}</p>')
         parts.append(f"<p>{html.escape(r.summary())}</p>")
         checks = r.checks()
         if checks:
@@ -236,6 +248,10 @@ def default_meta(*, quick: bool, rng: Any, wall_time_s: Mapping[str, float]) -> 
     dict
         Version, UTC date, quick, rng, wall times and the versions of Python and the
         numerical libraries.
+
+    See Also
+    --------
+    tendonarm.report.write_report : Takes it.
     """
     import matplotlib
     import numba
@@ -264,7 +280,7 @@ def write_report(
     *,
     dpi: int = 100,
 ) -> Path:
-    """Render every figure and write report.html, figures/*.png, results.json into ``directory``.
+    """Write report.html, ``figures/*.png`` and results.json into ``directory``.
 
     Parameters
     ----------
@@ -280,6 +296,12 @@ def write_report(
     -------
     Path
         ``directory / "report.html"``.
+
+    See Also
+    --------
+    tendonarm.report.render_html : The page alone.
+    tendonarm.report.results_json : The JSON alone.
+    tendonarm.experiments.select : The experiments to run.
     """
     directory = Path(directory)
     fig_dir = directory / "figures"

@@ -29,7 +29,7 @@ from tendonarm.io.columnar import FORMATS, PRECISIONS, LogWriter
 from tendonarm.model.params import SystemParams
 from tendonarm.sim.envelope import Envelope
 
-__all__ = ["LogSink", "select_channels", "simulate_to"]
+__all__ = ["LogSink", "select_channels", "simulate_to", "write_run_folder"]
 
 #: control periods per chunk of a streamed run (a Parquet row group of up to this many rows)
 CHUNK_PERIODS = 8192
@@ -106,6 +106,9 @@ class LogSink:
         Parquet storage of the channels.
     envelope : bool
         Keep a min/max envelope of every channel for the figures.
+    extra_channels : sequence of (str, str), optional
+        ``(name, unit)`` of columns the caller appends to the controller's log
+        (a rig run's timing channels); ``clog`` then carries them last.
     """
 
     def __init__(
@@ -117,8 +120,10 @@ class LogSink:
         channels: list[str] | None = None,
         precision: str = "single",
         envelope: bool = True,
+        extra_channels=(),
     ):
         self.params = params
+        self.extra_channels = list(extra_channels)
         self.folder = Path(folder)
         self.fmt = fmt
         self.log_every = log_every
@@ -136,12 +141,12 @@ class LogSink:
         self.run_notes = RunNotes(params)  # the notes of the whole run, not of the kept rows
 
     def _open(self, p_ch, c_ch) -> None:
-        from tendonarm.sim.simulator import _with_derived
+        from tendonarm.sim.simulator import with_derived_channels
 
         self._groups = _channel_groups(p_ch, c_ch)
         probe_p = np.zeros((1, len(p_ch)))
         probe_c = np.zeros((1, len(c_ch)))
-        _, ch = _with_derived(self.params, probe_p, probe_c, p_ch, c_ch)
+        _, ch = with_derived_channels(self.params, probe_p, probe_c, p_ch, c_ch)
         self.names = tuple(c for c, _ in ch)
         self.units = tuple(u for _, u in ch)
         self.keep = select_channels(self.names, self.groups)
@@ -158,16 +163,17 @@ class LogSink:
 
     def __call__(self, k0: int, plog: np.ndarray, clog: np.ndarray) -> None:
         from tendonarm.control.stack import controller_channels
-        from tendonarm.sim.simulator import _with_derived, plant_channels
+        from tendonarm.sim.simulator import plant_channels, with_derived_channels
 
         p = self.params
         if self.writer is None:
-            self._ch = (plant_channels(p), controller_channels(p.n_joints, p.n_tendons))
+            c_ch = controller_channels(p.n_joints, p.n_tendons) + self.extra_channels
+            self._ch = (plant_channels(p), c_ch)
             self._open(*self._ch)
         self._add_to_notes(k0, plog, clog)
         first = (-k0) % self.log_every
         rows = slice(first, None, self.log_every)
-        data, _ = _with_derived(p, plog[rows], clog[rows], *self._ch)
+        data, _ = with_derived_channels(p, plog[rows], clog[rows], *self._ch)
         t = (k0 + first + self.log_every * np.arange(data.shape[0])) * p.controller.T
         self.writer.write(t, data if len(self.keep) == data.shape[1] else data[:, self.keep])
         if self.envelope is not None:
@@ -260,10 +266,70 @@ def simulate_to(
     Returns
     -------
     SimulationResult
-        The written log, opened lazily (:func:`tendonarm.load`).
+        The written log, opened lazily (:func:`tendonarm.load_result`).
+    """
+    from tendonarm.sim.simulator import simulate
+
+    return write_run_folder(
+        params,
+        directory,
+        lambda sink: simulate(
+            params,
+            progress=progress,
+            rng=rng,
+            sink=sink,
+            chunk_seconds=CHUNK_PERIODS * params.controller.T,
+        ),
+        fmt=fmt,
+        log_every=log_every,
+        channels=channels,
+        precision=precision,
+        figures=figures,
+    )
+
+
+def write_run_folder(
+    params: SystemParams,
+    directory: str | Path,
+    run,
+    *,
+    fmt: str = "parquet",
+    log_every: int = 1,
+    channels: list[str] | None = None,
+    precision: str | None = None,
+    figures: bool = True,
+    extra_channels=(),
+):
+    """Write the folder of a run that streams its log into a :class:`LogSink`.
+
+    ``tendonarm simulate`` and ``tendonarm rig run`` write their folders
+    through it: ``log.parquet`` (or ``log.csv``), ``log.json``,
+    ``figures/*.png``, swapped in only once complete.
+
+    Parameters
+    ----------
+    params : SystemParams
+        The run (its duration is the log's).
+    directory : str or Path
+        The output folder.
+    run : callable
+        ``run(sink)`` feeds the sink its chunks and returns ``sink.finish(meta)``.
+    fmt, log_every, channels, precision, figures
+        As in :func:`simulate_to`.
+    extra_channels : sequence of (str, str)
+        Columns appended to the controller's log (see :class:`LogSink`).
+
+    Returns
+    -------
+    LoggedResult
+        The written log, opened lazily.
+
+    Raises
+    ------
+    ParameterError
+        A bad format, precision or ``log_every``; nothing is written.
     """
     from tendonarm.sim.logged import load
-    from tendonarm.sim.simulator import simulate
 
     if fmt not in FORMATS:
         raise ParameterError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
@@ -280,15 +346,9 @@ def simulate_to(
         )
     directory = Path(directory)
     with atomic_dir(directory) as tmp:
-        sink = LogSink(params, tmp, fmt, log_every, channels, precision, envelope=figures)
+        sink = LogSink(params, tmp, fmt, log_every, channels, precision, figures, extra_channels)
         try:
-            env = simulate(
-                params,
-                progress=progress,
-                rng=rng,
-                sink=sink,
-                chunk_seconds=CHUNK_PERIODS * params.controller.T,
-            )
+            env = run(sink)
         finally:
             sink.close()
         sidecar = _sidecar(params, sink)
