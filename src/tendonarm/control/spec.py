@@ -574,13 +574,22 @@ def _start_xy(c):
 
 
 def _press(c):
-    if not c.p.force.enabled:
+    force = c.p.force
+    if not force.enabled:
         return np.zeros(2)
+    if force.press_point is not None:
+        return as_array(force.press_point)
+    # the reference's penetration at the compensated stiffness
+    depth = force.reference / c.cp.Ke_hat if c.cp.Ke_hat > 0.0 else 0.0
     try:
-        return default_press_point(_wall(c), _start_xy(c), as_array(c.p.arm.length),
-                                   c.p.force.qmargin)  # fmt: skip
+        return default_press_point(_wall(c), as_array(c.p.arm.length), force.qmargin, depth)
     except ValueError as exc:
         raise ParameterError(f"force.reference: {exc}") from None
+
+
+def _approach_speed(c):
+    force = c.p.force
+    return float(force.approach_speed) if force.approach == "guarded" else 0.0
 
 
 def _spring(name):
@@ -702,9 +711,15 @@ TERMS: tuple[Term, ...] = (
          conv=float),
     Term("elbow", "arm.q0", "-", "", "elbow branch of the inverse kinematics (+1, -1)",
          lambda c: 1.0 if c.p.n_joints < 2 or c.p.arm.q0[1] >= 0.0 else -1.0),
-    Term("press", "environment, force.qmargin", "m", "", "the press point on the surface",
-         _press),
+    Term("press", "force.press_point, environment, force.qmargin, force.reference, "
+         "controller.Ke_hat", "m", "", "the press point on the surface "
+         "(default_press_point unless force.press_point)", _press),
     Term("start_xy", "arm.q0", "m", "", "the end point at rest", _start_xy),
+    # its guarded approach (speed 0: the thesis's direct approach)
+    Term("approach_speed", "force.approach_speed, force.approach", "m/s", "",
+         "guarded approach speed into the surface (0: direct approach)", _approach_speed),
+    Term("approach_standoff", "force.approach_standoff", "m", "",
+         "distance from the surface where the guarded approach slows down", conv=float),
 )  # fmt: skip
 
 #: The filter bank's fields of ControllerArrays (coefficients and each filter's own order).

@@ -76,6 +76,7 @@ from tendonarm.control.filters import (
 )
 from tendonarm.control.force import (
     contact_state,
+    guarded_reference,
     joint_disturbance_observer,
     normal_force_from_torque,
     penetration,
@@ -602,14 +603,15 @@ def contact_force(C, Z, q_m, F_n_m):
 
 
 @jit_hot_inline
-def force_task(C, Z, t, F_used, Ke_hat):
+def force_task(C, Z, t, F_used, Ke_hat, De_hat):
     """The force task (:mod:`tendonarm.control.force`): approach, detect the contact, press.
 
     Writes the joint reference ``q^d`` (N,) [rad] into its scratch row (the
-    filtered end-point target through the inverse kinematics) and updates the
-    contact flag and the force integral in ``Z.cs``. Returns ``(f_r, depth,
-    contact)``: the filtered force reference [N], the reference's penetration
-    ``f_r / Ke_hat`` [m] and the contact state (0 or 1).
+    filtered end-point target through the inverse kinematics, held back by the
+    guarded approach when ``approach_speed`` > 0) and updates the contact flag
+    and the force integral in ``Z.cs``. Returns ``(f_r, depth, contact)``: the
+    filtered force reference [N], the reference's penetration ``f_r / Ke_hat``
+    [m] and the contact state (0 or 1).
     """
     z = Z.z
     cs = Z.cs
@@ -632,6 +634,13 @@ def force_task(C, Z, t, F_used, Ke_hat):
         tx, ty = press_target(C.wall, C.press[0], C.press[1], depth)
     px = filter_chain_n(C.fb, C.fa, z, C.forder, C.i_qref, 4, tx)
     py = filter_chain_n(C.fb, C.fa, z, C.forder, C.i_qref + 4, 4, ty)
+    if C.approach_speed > 0.0 and active:
+        # the guarded approach: the penetration of the last reference, held back
+        d_prev = task_penetration(C, cs[C.m_q_ref_prev : C.m_q_ref_prev + C.N])
+        lag = C.T * Ke_hat / (De_hat + C.T * Ke_hat) if Ke_hat > 0.0 else 1.0
+        px, py = guarded_reference(
+            C.wall, px, py, d_prev, contact, C.approach_speed * C.T, C.approach_standoff, lag
+        )
     qd[0], qd[1] = two_link_ik(px, py, C.length[0], C.length[1], C.elbow, C.qmargin)
     return f_r, depth, contact
 
@@ -862,7 +871,7 @@ def controller_step(C, Z, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, tau_m,
     depth = 0.0
     contact = 0
     if C.force_on == 1:
-        f_r, depth, contact = force_task(C, Z, t, F_used, Ke_hat)
+        f_r, depth, contact = force_task(C, Z, t, F_used, Ke_hat, De_hat)
     else:
         joint_reference(C, Z, t)
     # 1. joint control (4.4.3), 2. stiffness reference (4.3.5)
