@@ -76,7 +76,7 @@ PlantBuffers = _layout.bundle_type(
 #: (name, shape, what), rows from the chunk's first period.
 CHUNK_FIELDS = (
     ("tau_ol", "(rows, M) or (1, M)", "open-loop motor torques [Nm]"),
-    ("noise", "(rows, 2N + 1)", "sensor noise, see model.sensors.sensor_noise"),
+    ("noise", "(rows, 2N + 1 + M)", "sensor noise, see model.sensors.sensor_noise"),
     ("excite", "(rows, N)", "excitation added to the joint torque command [Nm]"),
     ("plog", "(rows, n_plant)", "receives the plant's log rows (PLANT_CHANNELS)"),
     ("clog", "(rows, n_controller)", "receives the controller's log rows"),
@@ -129,8 +129,11 @@ def loop_chunk(tau_ol, noise, excite, plog, clog, status, open_loop: int) -> Loo
     ----------
     tau_ol : ndarray, shape (rows, M) or (1, M)
         Open-loop motor torques [Nm].
-    noise : ndarray, shape (rows, 2N + 1)
-        Sensor noise rows (see ``sensor_noise``).
+    noise : ndarray, shape (rows, 2N + 1 + M)
+        Sensor noise rows (see ``sensor_noise``): the force sensor's torque [Nm] (N
+        columns), its normal force [N] (1), the joint encoders' [rad] (N), the
+        motor encoders' [rad] (M; rows of 2N + 1 read the motor encoders without
+        noise).
     excite : ndarray, shape (rows, N)
         Excitation of the joint torque command [Nm].
     plog, clog : ndarray, shape (rows, n_plant), (rows, n_controller)
@@ -173,7 +176,8 @@ def sample_plant(P, B, t, noise_row, vec):
     sensor ``tau_ext_m = tau_ext + noise_row`` [Nm] and its normal force
     ``F_n_m`` [N] of a task-space contact; ``W[WS_ENERGY, 0]``
     the mechanical energy, ``W[WS_FN, 0]`` the true normal force. The encoders
-    read ``x + noise_row[N + 1:]`` (see ``sensor_noise``). Returns the
+    read ``x + noise_row[N + 1:]``, the joint encoders the next N entries and
+    the motor encoders the last M (see ``sensor_noise``). Returns the
     environment ``(Ke, De)`` in force at ``t``.
     """
     N = P.N
@@ -192,8 +196,11 @@ def sample_plant(P, B, t, noise_row, vec):
         q_m[j] = quantize_scalar(x[j] + noise_row[N + 1 + j], B.joint_step)
         tau_ext_m[j] = tau_ext[j] + noise_row[j]
     vec[F_N_M][0] = W[WS_FN, 0] + noise_row[N]
+    # the motor encoders' noise: the row's last M entries (rows of 2N + 1 have none)
+    has_motor_noise = noise_row.shape[0] >= 2 * N + 1 + M
     for i in range(M):
-        th_m[i] = quantize_scalar(x[2 * N + i], B.motor_step)
+        e = noise_row[2 * N + 1 + i] if has_motor_noise else 0.0
+        th_m[i] = quantize_scalar(x[2 * N + i] + e, B.motor_step)
     return Ke, De
 
 
