@@ -56,3 +56,32 @@ def test_a_poor_verdict_has_codes_and_advice_in_either_spelling():
     assert good.good and good.code is VerdictCode.GOOD and good.warning is None
     with pytest.raises(AttributeError):
         good.code = VerdictCode.LOW_FIT  # frozen
+
+
+def test_a_log_too_short_for_the_svf_names_svf_cut_as_each_caller_spells_it(tmp_path):
+    """60 samples at 1 kHz never let the state-variable filter settle: a log error that names
+    ``svf_cut`` to Python callers and ``--svf-cut`` on the command line."""
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    from tendonarm.errors import LogFormatError
+    from tendonarm.ident import fit_least_squares
+    from tendonarm.ident.options import LogOptionError
+
+    t = np.arange(60) * 1e-3
+    q = 0.1 * np.sin(2 * np.pi * 3 * t)
+    with pytest.raises(LogOptionError) as info:
+        fit_least_squares(t, q, 3.0 * q, svf_cut=5.0)
+    assert isinstance(info.value, LogFormatError)
+    assert str(info.value).endswith("a larger svf_cut")
+    log = tmp_path / "short.csv"
+    log.write_text("t,q,tau\n" + "".join(f"{a},{b},{3 * b}\n" for a, b in zip(t, q, strict=True)))
+    proc = subprocess.run(
+        [sys.executable, "-m", "tendonarm", "identify", str(log), "--contact", "all",
+         "--time", "t", "--angle", "q", "--torque", "tau", "--svf-cut", "5"],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip().splitlines()[-1].endswith("a larger --svf-cut"), proc.stderr

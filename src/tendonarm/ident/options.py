@@ -13,9 +13,9 @@ from __future__ import annotations
 import re
 from collections.abc import Callable
 
-from tendonarm.errors import TendonarmError
+from tendonarm.errors import LogFormatError, TendonarmError
 
-__all__ = ["OptionError", "Spelling", "python_spelling", "render"]
+__all__ = ["LogOptionError", "OptionError", "Spelling", "python_spelling", "render"]
 
 #: ``spell(name, value)``: how a message names parameter ``name`` (given ``value``, or None).
 Spelling = Callable[[str, "str | None"], str]
@@ -89,3 +89,17 @@ class OptionError(TendonarmError):
         str
         """
         return render(self.template, spell)
+
+
+class LogOptionError(OptionError, LogFormatError):
+    """A log that cannot be used with the arguments given, naming the argument that would help.
+
+    A :class:`~tendonarm.errors.LogFormatError` (the log is the problem) whose message
+    names parameters as :class:`OptionError` does, so the command line can spell them
+    as its flags.
+
+    Parameters
+    ----------
+    template : str
+        The message, with ``{name}`` / ``{name=value}`` references (:func:`render`).
+    """

@@ -12,10 +12,10 @@ from typing import Any
 
 import numpy as np
 
-from tendonarm.errors import LogFormatError
 from tendonarm.ident.diagnostics.result import IdentificationResult
 from tendonarm.ident.numerics import sum_of_products
 from tendonarm.ident.offline.context import LogContext, log_context, make_result, svf_cut_for
+from tendonarm.ident.options import LogOptionError
 from tendonarm.ident.signals import regressors as rg
 from tendonarm.ident.signals.svf import svf_adjoint_kernel
 
@@ -99,9 +99,9 @@ def svf_least_squares(ctx: LogContext, offset: bool, svf_cut, derivative: str):
     reg = rg.svf_regression(ctx.q, ctx.tau, ctx.T, wf, offset, derivative=derivative)
     G, y = reg.valid()
     if G.shape[0] < G.shape[1] + 2:
-        raise LogFormatError(
+        raise LogOptionError(
             f"too few samples after the SVF settles ({G.shape[0]}); use a longer log or a "
-            "larger --svf-cut"
+            "larger {svf_cut}"
         )
     scale = np.sqrt(np.diag(gram(G)))
     scale[scale == 0] = 1.0
