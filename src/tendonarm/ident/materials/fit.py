@@ -14,9 +14,9 @@ evaluations for ``P`` material parameters.
 
 What is reported is what the data determine (:attr:`MaterialFit.undetermined`):
 a parameter at a physical bound, one whose relative standard deviation
-(sandwich) exceeds :data:`~tendonarm.ident.contact_models.ILL_POSED_RELATIVE_STD`,
+(sandwich) exceeds :data:`~tendonarm.ident.contact_models.fitting.ILL_POSED_RELATIVE_STD`,
 and the pairs whose correlation exceeds
-:data:`~tendonarm.ident.contact_models.ILL_POSED_CORRELATION`. The combination
+:data:`~tendonarm.ident.contact_models.fitting.ILL_POSED_CORRELATION`. The combination
 that stays determined when k and n trade off is the secant stiffness at a stated
 penetration (:meth:`MaterialFit.stiffness`).
 """

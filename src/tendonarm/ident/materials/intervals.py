@@ -16,8 +16,8 @@ their correlation time in samples.
   samples, which sets the block length.
 - :func:`normal_intervals`: ``value ± z sd`` with z for a stated confidence.
 
-The segment bootstrap (whole contacts resampled with replacement, refitted) is
-:func:`tendonarm.ident.materials.fit.bootstrap_intervals`.
+A segment bootstrap (whole contacts resampled with replacement, refitted) is not
+implemented yet (issue #21).
 """
 
 from __future__ import annotations
