@@ -126,3 +126,8 @@ def simulate(
         )
         for note in res.meta.get("notes", ()):
             click.echo(f"note: {note}")
+        estimate = res.online_estimate if "online_estimate" in res.meta else None
+        if estimate is not None:
+            from tendonarm.sim.simulator import ENV_UNITS
+
+            click.echo(estimate.summary(ENV_UNITS[params.environment.kind]))

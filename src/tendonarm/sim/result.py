@@ -37,7 +37,9 @@ class SimulationResult:
         The parameters of the run.
     meta : dict
         ``n_infeasible`` (clipped tension commands), ``compiled``,
-        ``wall_time_s``, ``versions``.
+        ``wall_time_s``, ``versions``, ``online_estimate`` (the on-line
+        estimate judged, as a dict; None without on-line estimation: see
+        :attr:`online_estimate`).
 
     See Also
     --------
@@ -122,6 +124,18 @@ class SimulationResult:
             if g not in out:
                 out.append(g)
         return out
+
+    @property
+    def online_estimate(self):
+        """The on-line estimate at the end of the run with its sd and verdict, or None.
+
+        An :class:`~tendonarm.control.online_estimate.OnlineEstimate` from
+        ``meta["online_estimate"]`` (judged from the log where the meta lacks it);
+        None for a run without on-line estimation.
+        """
+        from tendonarm.control.online_estimate import online_estimate
+
+        return online_estimate(self)
 
     @property
     def n_steps(self) -> int:

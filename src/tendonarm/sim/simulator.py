@@ -265,9 +265,11 @@ def simulate(
         result = sink.finish(meta)  # with the notes of the whole run
     else:
         from tendonarm.control.force_report import run_notes
+        from tendonarm.control.online_estimate import OnlineJudge
 
         result = build_result(p, plog, clog, run.p_ch, run.c_ch, meta)
         result.meta["notes"] = run_notes(result) if not open_loop else []
+        result.meta["online_estimate"] = None if open_loop else OnlineJudge(p).add(result).result()
     for note in result.meta["notes"]:
         if not note[0].isdigit():  # the estimator's and the force task's, not the count
             warnings.warn(note, RuntimeWarning, stacklevel=2)

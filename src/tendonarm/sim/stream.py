@@ -137,8 +137,10 @@ class LogSink:
         self.keep: list[int] = []
         self._ch = None
         from tendonarm.control.force_report import RunNotes
+        from tendonarm.control.online_estimate import OnlineJudge
 
         self.run_notes = RunNotes(params)  # the notes of the whole run, not of the kept rows
+        self.online = OnlineJudge(params)  # the on-line estimate judged over the whole run
 
     def _open(self, p_ch, c_ch) -> None:
         from tendonarm.sim.simulator import with_derived_channels
@@ -182,7 +184,9 @@ class LogSink:
     def _add_to_notes(self, k0: int, plog: np.ndarray, clog: np.ndarray) -> None:
         # the loop's own buffers, read in place (a copy of every chunk cost ~5 % of the loop)
         t = (k0 + np.arange(plog.shape[0])) * self.params.controller.T
-        self.run_notes.add(_ChunkView(t, plog, clog, self._groups))
+        view = _ChunkView(t, plog, clog, self._groups)
+        self.run_notes.add(view)
+        self.online.add(view)
 
     def close(self) -> None:
         """Close the log file (also after an interrupt)."""
@@ -203,6 +207,7 @@ class LogSink:
             "logged_rows": self.writer.rows,
             "format": self.fmt,
             "notes": [] if meta.get("open_loop") else self.run_notes.notes(),
+            "online_estimate": None if meta.get("open_loop") else self.online.result(),
         }
         if self.fmt == "parquet":
             self.meta["precision"] = self.precision

@@ -77,6 +77,7 @@ class VerdictCode(enum.StrEnum):
     ONLINE_NOT_FINITE = "online_not_finite"
     ONLINE_N_OUT_OF_RANGE = "online_n_out_of_range"
     ONLINE_NOT_CONVERGED = "online_not_converged"
+    ONLINE_NOISY_REGRESSOR = "online_noisy_regressor"
     OBJECT_MOVED = "object_moved"
 
 
