@@ -14,7 +14,13 @@ into OUT:
   segments and fraction, verdict;
 - ``<family>.png``: per run, the torque against the penetration with both
   models' curves over it, and the torque in time with the contact segments
-  shaded.
+  shaded. On the foam (``haptic-foam``) the two hysteretic laws of
+  :mod:`tendonarm.ident.materials` are fitted to the same contact samples
+  (:func:`~tendonarm.ident.materials.fit_material`: the standard linear solid
+  ``sls`` and Hunt-Crossley with Lankarani-Nikravesh unloading ``hcu``) and
+  their predicted loading (solid) and unloading (dashed) branches are drawn
+  over the measured loops, their fit in the legend; ``report.md`` lists those
+  fits too.
 
 The data are read where they are and never copied (their licences are in
 each family's README/PROVENANCE). A run the command refuses (the lever's
@@ -33,6 +39,8 @@ from tendonarm.ident.pipeline.identify import identify_contact
 from tendonarm.io.logs import read_log
 
 _HAPTIC = ("t_s", "theta_s_rad", "F_e_Nm")  # the slave lever's angle and contact torque
+# families whose hysteretic laws are fitted and drawn: law -> colour of its branches
+_HYSTERETIC = {"haptic-foam": {"hcu": "tab:red", "sls": "tab:green"}}
 # the lever's force path ends in a 40 Hz low-pass (its README, from singledof_base.mdl)
 _LEVER_FILTER = {"force_filter": 40.0}
 
@@ -63,6 +71,21 @@ def _params(d: dict) -> str:
     return ", ".join(f"{k} {d[k]:.4g}" for k in keys if d.get(k) is not None)
 
 
+def _hysteretic(res, law: str, colour: str) -> tuple[tuple, str]:
+    """A hysteretic law fitted to the samples ``res`` fitted: its branches, its table row."""
+    from tendonarm.ident.materials import fit_material
+    from tendonarm.ident.materials.data import contact_data_of
+
+    data = contact_data_of(res)
+    fit = fit_material(data, law)
+    label = f"{law} (fit {fit.fit_percent:.1f} %)"
+    values = ", ".join(f"{k} {v:.3g}" for k, v in fit.params.items())
+    undetermined = "; ".join(u.split(" (")[0] for u in fit.undetermined) or "-"
+    row = f"{law} | {values} | {fit.fit_percent:.1f} | {data.n_seg} | - | undetermined: "
+    row += undetermined
+    return (label, fit.yhat, data.dq > 0, colour), row
+
+
 def run_family(real: Path, name: str, out: Path) -> list[str]:
     """Identify every run of a family, draw its figure; return its table rows."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -74,6 +97,7 @@ def run_family(real: Path, name: str, out: Path) -> list[str]:
     paths = sorted(p for pattern in patterns for p in (real / folder).glob(pattern))
     rows = []
     results = []
+    laws = _HYSTERETIC.get(name, {})
     for path in paths:
         try:
             log = read_log(path, *cols, **options)
@@ -88,25 +112,35 @@ def run_family(real: Path, name: str, out: Path) -> list[str]:
             f"| {name} | {path.name} | {d['model']} | {_params(d)} | {d['fit_percent']:.1f} | "
             f"{len(d['segments'])} | {100 * d['contact_fraction']:.0f} % | {d['verdict']} |"
         )
-        results.append((path.stem, res))
+        branches = []
+        for law, colour in laws.items():
+            branch, row = _hysteretic(res, law, colour)
+            branches.append(branch)
+            rows.append(f"| {name} | {path.name} | {row} |")
+        results.append((path.stem, res, branches))
     if results:
         n = len(results)
-        ncol = 2 if n > 1 else 1
+        ncol = 2 if n > 1 and not laws else 1  # a run a row where its branches are drawn
         nrow = math.ceil(n / ncol)
-        fig = Figure(figsize=(11 * ncol, 3.6 * nrow), layout="constrained")
+        wide, high, left = (16, 4.6, 1.3) if laws else (11, 3.6, 1.0)
+        fig = Figure(figsize=(wide * ncol, high * nrow), layout="constrained")
         grid = fig.subplots(nrow, 2 * ncol, squeeze=False,
-                            gridspec_kw={"width_ratios": [1, 1.6] * ncol})  # fmt: skip
-        for i, (stem, res) in enumerate(results):
+                            gridspec_kw={"width_ratios": [left, 1.6] * ncol})  # fmt: skip
+        for i, (stem, res, branches) in enumerate(results):
             r, c = divmod(i, ncol)
             units = ("m", "N") if name == "friction-damper" else ("rad", "Nm")
-            plot_contact(res, (grid[r, 2 * c], grid[r, 2 * c + 1]), title=stem, units=units)
+            plot_contact(res, (grid[r, 2 * c], grid[r, 2 * c + 1]), title=stem, units=units,
+                         branches=branches)  # fmt: skip
         for j in range(n, nrow * ncol):
             r, c = divmod(j, ncol)
             grid[r, 2 * c].set_visible(False)
             grid[r, 2 * c + 1].set_visible(False)
-        fig.suptitle(f"{name} ({folder}): tendonarm identify --model auto --offset")
+        title = f"{name} ({folder}): tendonarm identify --model auto --offset"
+        if laws:
+            title += "; sls and hcu (ident.materials): loading solid, unloading dashed"
+        fig.suptitle(title)
         FigureCanvasAgg(fig)
-        fig.savefig(out / f"{name}.png", dpi=70)
+        fig.savefig(out / f"{name}.png", dpi=80 if laws else 70)
     return rows
 
 
@@ -127,6 +161,10 @@ def main(argv: list[str] | None = None) -> int:
         f"Data: `{args.real}` (read in place). Command per run: `tendonarm identify LOG "
         "--model auto --offset` with the family's columns (and `--force-filter 40` on the TU/e "
         "lever).",
+        "",
+        "On the foam each run has two more rows: the hysteretic laws `sls` and `hcu` fitted "
+        "to the same contact samples (`ident.materials.fit_material`); their last column lists "
+        "what the data do not determine.",
         "",
         "| family | run | model | parameters | fit [%] | segments | in contact | verdict |",
         "| --- | --- | --- | --- | --- | --- | --- | --- |",

@@ -35,3 +35,32 @@ def test_the_drawn_model_lies_on_the_measured_torque(contact):
     assert abs(np.max(curve.get_ydata()) / peak - 1) < 0.15
     assert a1.get_xlabel().startswith("penetration q - q_c [rad]")
     assert a2.get_ylabel() == "torque - sensor offset [Nm]"
+
+
+def test_a_hysteretic_laws_branches_are_drawn_apart_over_the_measured_loops():
+    """Each law's prediction at the in-contact samples: loading solid, unloading dashed,
+    on the measured samples' baseline, broken between the contact segments."""
+    from tendonarm.ident.materials.data import contact_data_of
+
+    t, q, tau = synthetic_hunt_crossley_log(
+        60.0, 1.5, 8.0, q_c=0.1, contact="intermittent", torque_offset=0.05, noise_std=NOISE,
+        rng=1,
+    )  # fmt: skip
+    res = identify_contact(t, q, tau, model="hc")
+    data = contact_data_of(res)
+    loading = data.dq > 0
+    fig = plot_contact(res, branches=[("law (fit 99 %)", data.y, loading, "tab:red")])
+    a1 = fig.axes[0]
+    lines = {ln.get_label(): ln for ln in a1.get_lines()}
+    up, down = lines["law (fit 99 %), loading"], lines["law (fit 99 %), unloading"]
+    assert up.get_linestyle() == "-" and down.get_linestyle() == "--"
+    y_up = np.asarray(up.get_ydata(), float)
+    y_down = np.asarray(down.get_ydata(), float)
+    # each sample on exactly one branch (or a segment's end, where the line breaks)
+    ends = np.r_[np.diff(data.sid) != 0, False]
+    assert np.array_equal(np.isfinite(y_up), loading & ~ends)
+    assert np.array_equal(np.isfinite(y_down), ~loading & ~ends)
+    # drawn where the measured torque is drawn: the prediction here is the data itself
+    measured = res.tau[res.segmentation.index()] - res.torque_offset
+    assert np.allclose(y_up[loading & ~ends], measured[loading & ~ends])
+    assert data.n_seg > 3

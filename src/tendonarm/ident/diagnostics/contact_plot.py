@@ -40,6 +40,7 @@ def plot_contact(
     *,
     title: str | None = None,
     units: tuple[str, str] = ("rad", "Nm"),
+    branches: Any = (),
 ):
     """Torque against penetration with the models' curves; the torque in time, contacts shaded.
 
@@ -51,6 +52,12 @@ def plot_contact(
     title : str, optional
     units : (str, str)
         Units of the angle and the torque columns (a linear log: "m", "N").
+    branches : sequence of (str, ndarray, ndarray, str), optional
+        Predictions of further laws drawn over the measured loops, each ``(label, yhat,
+        loading, colour)``: ``yhat`` (M,) the predicted torque at the in-contact samples
+        (``seg.index()``) less the segmentation's offset [Nm], ``loading`` (M,) True where
+        the penetration grows; the loading branch solid, the unloading branch dashed, at
+        the samples' own penetration (a hysteretic law has no single curve).
 
     Returns
     -------
@@ -96,6 +103,7 @@ def plot_contact(
     for i, (label, curve, qc_m) in enumerate(models):
         shift = ref_qc - qc_m if np.isfinite(qc_m) else 0.0  # over the first model's axis
         a1.plot(dd, curve(dd + shift) - fitted, color=f"C{i}", lw=1.6, label=label)
+    _draw_branches(a1, d, seg, branches, seg.torque_offset - off)
     lo, hi = np.quantile(y, [0.002, 0.998])  # the data's range: a curve may run off
     pad = 0.15 * (hi - lo) + 1e-12
     a1.set_ylim(min(0.0, lo) - pad, hi + pad)
@@ -130,3 +138,14 @@ def plot_contact(
         fontsize="small",
     )
     return fig
+
+
+def _draw_branches(ax, d, seg, branches, shift) -> None:
+    """Each law's loading (solid) and unloading (dashed) branch, broken between contacts."""
+    sid = seg.segment_ids()
+    cut = np.r_[sid[1:] != sid[:-1], False]  # break the line after each segment's end
+    for label, yhat, loading, colour in branches:
+        yhat = np.asarray(yhat, float) + shift
+        for part, style, name in ((loading, "-", "loading"), (~loading, "--", "unloading")):
+            yy = np.where(part & ~cut, yhat, np.nan)
+            ax.plot(d, yy, style, color=colour, lw=0.8, label=f"{label}, {name}")
