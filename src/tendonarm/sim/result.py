@@ -129,11 +129,11 @@ class SimulationResult:
     def online_estimate(self):
         """The on-line estimate at the end of the run with its sd and verdict, or None.
 
-        An :class:`~tendonarm.control.online_estimate.OnlineEstimate` from
+        An :class:`~tendonarm.sim.online_estimate.OnlineEstimate` from
         ``meta["online_estimate"]`` (judged from the log where the meta lacks it);
         None for a run without on-line estimation.
         """
-        from tendonarm.control.online_estimate import online_estimate
+        from tendonarm.sim.online_estimate import online_estimate
 
         return online_estimate(self)
 

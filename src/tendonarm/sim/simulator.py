@@ -265,7 +265,7 @@ def simulate(
         result = sink.finish(meta)  # with the notes of the whole run
     else:
         from tendonarm.control.force_report import run_notes
-        from tendonarm.control.online_estimate import OnlineJudge
+        from tendonarm.sim.online_estimate import OnlineJudge
 
         result = build_result(p, plog, clog, run.p_ch, run.c_ch, meta)
         result.meta["notes"] = run_notes(result) if not open_loop else []

@@ -137,7 +137,7 @@ class LogSink:
         self.keep: list[int] = []
         self._ch = None
         from tendonarm.control.force_report import RunNotes
-        from tendonarm.control.online_estimate import OnlineJudge
+        from tendonarm.sim.online_estimate import OnlineJudge
 
         self.run_notes = RunNotes(params)  # the notes of the whole run, not of the kept rows
         self.online = OnlineJudge(params)  # the on-line estimate judged over the whole run

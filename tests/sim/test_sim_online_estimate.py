@@ -15,11 +15,11 @@ import sys
 import pytest
 
 import tendonarm
-from tendonarm.control.online_estimate import OnlineEstimate, OnlineJudge
 from tendonarm.experiments.e5 import DE_TRUE, KE_TRUE, e5_params
 from tendonarm.experiments.e6 import e6_params
 from tendonarm.ident.diagnostics import VerdictCode
 from tendonarm.sim import simulate
+from tendonarm.sim.online_estimate import OnlineEstimate, OnlineJudge
 
 KE, DE = 8.0, 2.5
 ISSUE = {
@@ -35,11 +35,12 @@ def issue_run():
     return simulate(tendonarm.make("arm1x2", **ISSUE, duration=24.0))
 
 
-@pytest.mark.parametrize("end", [20.0, 24.0])
+@pytest.mark.parametrize("end", [20.0, 22.5, 24.0])
 def test_the_issue_run_is_poor_and_says_that_its_start_holds_it_back(issue_run, end):
     res = issue_run.window(0.0, end)
     est = OnlineEstimate.from_dict(OnlineJudge(res.params).add(res).result())
-    assert est.Ke < 0.93 * KE  # 19 % low at 20 s, 8 % low at 24 s
+    # 19 % low at 20 s, 10.5 % at 22.5 s (the issue's 7.12 was 11 %), 8 % at 24 s
+    assert est.Ke < 0.93 * KE
     # the sd from P does not cover the truth ...
     assert abs(est.Ke - KE) > 10 * est.Ke_std
     # ... so the verdict is poor, and its reason accounts for the error
