@@ -8,6 +8,8 @@ its start, one biased by a noisy angle, one that never updated.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from scipy.signal import lfilter, lfilter_zi
@@ -101,3 +103,13 @@ def test_an_estimator_that_never_updated_found_no_contact():
     assert out["verdict_code"] == VerdictCode.NO_CONTACT.value
     assert out["verdict"].startswith("poor: the on-line estimator never updated")
     assert out["Ke_std"] is None and out["De_std"] is None
+
+
+def test_a_torque_that_never_varies_gives_no_fit_and_no_nan():
+    """A constant filtered torque has no spread: the fit is None, as JSON can hold it."""
+    q, _ = _contact(n=3000)
+    tau = np.zeros(q.size)
+    out = _judge(q, tau, _rls_log(q, tau, P0=1e3), P0=1e3)
+    assert out["details"]["fit_percent"] is None
+    assert out["verdict_code"] != "good"
+    json.dumps(out, allow_nan=False)

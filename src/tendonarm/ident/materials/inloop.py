@@ -208,13 +208,13 @@ class InloopJudge:
         converged = bool(np.all(np.abs(pull) <= _tolerance(a, std)))
         found = self._reasons(a, std, pull, bias, fit, converged)
         details = {
-            "fit_percent": fit, "updates": n, "sigma": math.sqrt(s2),
-            "prior_weight": np.diag(B).tolist(), "pull": pull.tolist(),
-            "data_only": (a - pull).tolist(), "noise_bias": bias.tolist(),
-            "P_rebuilt": np.diag(P).tolist(), "changes": self.changes,
+            "fit_percent": _finite(fit), "updates": n, "sigma": math.sqrt(s2),
+            "prior_weight": _finite(np.diag(B)), "pull": _finite(pull),
+            "data_only": _finite(a - pull), "noise_bias": _finite(bias),
+            "P_rebuilt": _finite(np.diag(P)), "changes": self.changes,
         }  # fmt: skip
-        return {"Ke": float(a[0]), "Ke_std": float(std[0]), "De": float(a[1]),
-                "De_std": float(std[1]), "converged": converged, **_verdict_fields(found),
+        return {"Ke": _finite(a[0]), "Ke_std": _finite(std[0]), "De": _finite(a[1]),
+                "De_std": _finite(std[1]), "converged": converged, **_verdict_fields(found),
                 "details": details}  # fmt: skip
 
     def _reasons(self, a, std, pull, bias, fit, converged) -> list:
@@ -245,6 +245,13 @@ class InloopJudge:
                 advice = "excite the contact over a wider range of penetration and rate"
                 found.append((VerdictCode.ILL_POSED, reason, advice))
         return found
+
+
+def _finite(v: Any) -> Any:
+    """A float, or a list of floats, with None for what is not finite (JSON has no NaN)."""
+    if np.ndim(v):
+        return [_finite(x) for x in np.asarray(v, float)]
+    return float(v) if math.isfinite(v) else None
 
 
 def _tolerance(a: np.ndarray, std: np.ndarray) -> np.ndarray:
