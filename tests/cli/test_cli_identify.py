@@ -259,7 +259,9 @@ def test_model_auto_says_why(tap_log):
     res = _run([tap_log, "--model", "auto"])
     assert res.exit_code == 0, res.output
     assert "model       hc" in res.output
-    assert "selection   hc: lower held-out RMS error" in res.output
+    # every model compared held out; hc kept over kv, the hysteretic laws no better by 5 %
+    assert "selection   hc: held-out RMS error kv " in res.output
+    assert "hc" in res.output.split("selection")[1] and "sls" in res.output
     assert "verdict     good" in res.output
 
 

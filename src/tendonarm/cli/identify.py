@@ -181,15 +181,85 @@ def _read_input(log: Path, time_col, angle_col, torque_col, *, degrees, resample
     return t, q, tau, columns, data, info
 
 
+def _run_paths(logs: tuple[Path, ...]) -> list[Path]:
+    """The runs: the LOGs given, or the CSV logs of one folder that has no log.json."""
+    if len(logs) == 1 and logs[0].is_dir() and not (logs[0] / "log.json").is_file():
+        found = sorted(logs[0].glob("*.csv"))
+        if not found:
+            raise TendonarmError(
+                f"{logs[0]} is a folder without log.json and without CSV logs; give a CSV "
+                "log, a tendonarm simulate output folder, or a folder of CSV runs"
+            )
+        return found if len(found) > 1 else found[:1]
+    return list(logs)
+
+
+def _identify_runs(runs, model, method, *, contact, offset, as_json, track, plot_dir,
+                   force_filter, contact_threshold, columns, degrees, resample,
+                   others) -> None:  # fmt: skip
+    """Several runs of one material (``identify_contact`` on a list of logs)."""
+    from tendonarm.ident.options import OptionError
+    from tendonarm.ident.pipeline import check_options, identify_contact
+    from tendonarm.ident.pipeline.identify import check_runs
+
+    if track is not None or plot_dir is not None:
+        raise TendonarmError("--track and --plot take one run; leave them out for several")
+    given = [_FLAGS[k] for k, v in others.items() if v not in (None, False, "bounded")]
+    if given:
+        raise TendonarmError(
+            f"{', '.join(given)} do not apply to several runs (fitted off-line, --method ls)"
+        )
+    try:
+        check_options(model if model != "auto" else "kv", method, contact=contact,
+                      contact_threshold=contact_threshold)  # fmt: skip
+        check_runs([None, None], model, method, contact=contact, offset=offset)
+        read = []
+        for path in runs:
+            if not path.exists():
+                raise TendonarmError(f"{path}: no such file or folder (a run of several)")
+            read.append((path, *_read_input(path, *columns, degrees=degrees, resample=resample)))
+        kinds = {p: (info.kind if info is not None else "joint") for p, *_, info in read}
+        if len(set(kinds.values())) > 1:
+            listed = ", ".join(f"{p.name} ({k})" for p, k in kinds.items())
+            raise TendonarmError(
+                f"the runs are of different kinds ({listed}): several runs must be trials of "
+                "one contact (all joint, or all Cartesian)"
+            )
+        task_space = next(iter(kinds.values())) != "joint"
+        names = [p.stem if not p.is_dir() else p.resolve().name for p in runs]
+        result = identify_contact(
+            [(t, q, tau) for _, t, q, tau, *_ in read], model=model, method=method,
+            force_filter=force_filter, contact_threshold=contact_threshold,
+            surface_known=task_space, names=names,
+        )  # fmt: skip
+    except OptionError as exc:
+        raise TendonarmError(exc.render(_flag)) from None
+    if as_json:
+        from tendonarm.ident.numerics import jsonable
+
+        out = jsonable(result.to_dict())
+        out["logs"] = [str(p) for p in runs]
+        click.echo(json.dumps(out, allow_nan=False))
+    else:
+        for p, _, _, _, _, data, _ in read:
+            click.echo(f"log         {p} ({data.n_samples} samples, T = {data.T * 1e3:.4g} ms)")
+        unit = "N/m" if task_space else "Nm/rad"
+        click.echo(result.summary(unit))
+    if not result.good:
+        click.echo(f"warning: {result.consistency['verdict']}", err=True)
+
+
 @click.command("identify")
-@click.argument("log", type=click.Path(path_type=Path))
+@click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option(
     "--model",
-    type=click.Choice(["kv", "hc", "auto"]),
+    type=click.Choice(["kv", "hc", "sls", "hcu", "auto"]),
     default="kv",
     show_default=True,
-    help="kv: Kelvin-Voigt; hc: Hunt-Crossley k d^n + lambda d^n dd; auto: the one that "
-    "predicts held-out contacts better and has the lower BIC.",
+    help="kv: Kelvin-Voigt; hc: Hunt-Crossley k d^n + lambda d^n dd; sls: standard linear "
+    "solid (Zener); hcu: Hunt-Crossley with Lankarani-Nikravesh unloading; auto: every one "
+    "compared on held-out contacts, a richer one kept only when 5 % better there and "
+    "determined. Several runs: kv, sls or hcu.",
 )
 @click.option(
     "--contact",
@@ -275,7 +345,7 @@ def _read_input(log: Path, time_col, angle_col, torque_col, *, degrees, resample
     "lever): the angle gets the same lag before the fit.",
 )
 def identify(
-    log: Path,
+    logs: tuple[Path, ...],
     model: str,
     contact: str,
     contact_threshold: float | None,
@@ -296,7 +366,7 @@ def identify(
     svf_cut: float | None,
     force_filter: float | None,
 ) -> None:
-    """Identify a contact model of the environment from LOG.
+    """Identify a contact model of the environment from LOG, or one material from several.
 
     LOG is a CSV file with a header row (default columns time [s], theta [rad],
     tau_ext [Nm]; others are ignored) or a `tendonarm simulate` output folder,
@@ -308,10 +378,41 @@ def identify(
     k d^n + lambda d^n dd with d = theta - q_c > 0.
     Every result ends with a verdict, "good" or "poor: <reason>"; a poor one
     also prints one "warning: ..." line on stderr (the exit code stays 0).
+
+    Several LOGs (or one folder of CSV logs without a log.json) are trials of one
+    material: one law (--model kv, sls or hcu) is fitted to all of them with each
+    run's own contact angles and sensor offset; printed: each run, the shared fit,
+    the leave-one-run-out spread and a consistency verdict.
     """
     from tendonarm.ident.options import OptionError
     from tendonarm.ident.pipeline import check_options, identify_contact
 
+    runs = _run_paths(logs)
+    if len(runs) > 1:
+        _identify_runs(
+            runs,
+            model,
+            method,
+            contact=contact,
+            offset=offset,
+            as_json=as_json,
+            track=track,
+            plot_dir=plot_dir,
+            force_filter=force_filter,
+            contact_threshold=contact_threshold,
+            columns=(time_col, angle_col, torque_col),
+            degrees=degrees,
+            resample=resample,
+            others=dict(
+                detect_changes=detect_changes,
+                online=online,
+                Tf=forgetting_time,
+                windup=windup,
+                svf_cut=svf_cut,
+            ),
+        )
+        return
+    log = runs[0]
     _check_outputs(model, method, track, plot_dir)
     options = dict(
         contact=contact, contact_threshold=contact_threshold, detect_changes=detect_changes,

@@ -32,7 +32,8 @@ def test_three_runs_of_one_material_share_its_parameters():
         lo, hi = j.shared.intervals[name]
         assert lo <= v <= hi
         assert j.spread[name]["min"] <= j.shared.params[name] <= j.spread[name]["max"]
-    assert d["consistency"]["verdict"] == "same material", d["consistency"]
+    assert d["consistency"]["verdict"] == "good: same material", d["consistency"]
+    assert d["consistency"]["verdict_code"] == "good"
     assert d["consistency"]["ratio"] < 1.1
 
 
@@ -40,6 +41,8 @@ def test_three_runs_of_one_material_share_its_parameters():
 def test_a_stiffer_run_is_not_the_same_material():
     stiff = dict(TRUE, k=6.0)
     j = fit_runs(_runs([TRUE, TRUE, stiff]), "sls")
-    assert j.consistency["verdict"].startswith("not the same material"), j.consistency
+    assert j.consistency["verdict"].startswith("poor: not the same material"), j.consistency
+    assert j.consistency["verdict_code"] == "not_same_material"
+    assert len(j.consistency["verdict_reasons"]) == len(j.consistency["verdict_reason_codes"])
     assert j.consistency["ratio"] > 1.5
     assert j.consistency["p_value"] < 0.05

@@ -197,18 +197,34 @@ def weighted_contact_angle(qc: np.ndarray, data: ContactData) -> float:
 
 
 def covariance(J: np.ndarray, rss: float, m: int) -> np.ndarray:
+    """``sigma^2 (J^T J)^-1`` of the columns that move the prediction, shape (P, P).
+
+    A column of zeros (the contact angle of a segment in which the law never
+    pushes: any angle above its samples fits it equally) is undetermined alone,
+    inf in its row and column; it does not make the whole matrix singular (it
+    did: an intermittent Kelvin-Voigt fit with one such segment reported Ke as
+    "not determined (singular information matrix)" while the other columns
+    determined it). A singular matrix of the remaining columns is inf throughout.
+    """
     p = J.shape[1]
+    out = np.full((p, p), np.inf)
     scale = np.sqrt(np.einsum("ij,ij->j", J, J))
-    scale[scale == 0] = 1.0
-    Js = J / scale
+    live = scale > 0
+    if not np.any(live):
+        return out
+    Js = J[:, live] / scale[live]
     A = Js.T @ Js
     try:
         inv = np.linalg.inv(A)
     except np.linalg.LinAlgError:
-        return np.full((p, p), np.inf)
+        return out
     if not np.all(np.isfinite(inv)) or np.linalg.cond(A) > 1e14:
-        return np.full((p, p), np.inf)
-    return rss / max(m - p, 1) * inv / np.outer(scale, scale)
+        return out
+    keep = np.ix_(live, live)
+    out[keep] = (
+        rss / max(m - int(np.count_nonzero(live)), 1) * inv / np.outer(scale[live], scale[live])
+    )
+    return out
 
 
 def parameter_summaries(names, values, cov, data, qc_seg, qc_col0):

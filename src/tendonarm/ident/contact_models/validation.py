@@ -12,10 +12,10 @@ from tendonarm.ident.contact_models.fitting import ContactData, ContactModelFit
 from tendonarm.ident.contact_models.hunt_crossley import fit_hunt_crossley
 from tendonarm.ident.contact_models.kelvin_voigt import fit_kelvin_voigt
 
-__all__ = ["cross_validate", "select_model"]
+__all__ = ["cross_validate", "held_out_folds", "select_model"]
 
 
-def _folds(data: ContactData, n_blocks: int = 4) -> tuple[ContactData, list[list[int]]]:
+def held_out_folds(data: ContactData, n_blocks: int = 4) -> tuple[ContactData, list[list[int]]]:
     """Data whose segments can be held out, and two complementary folds of segment numbers.
 
     With one segment (continuous contact) it is cut into ``n_blocks`` blocks of
@@ -37,7 +37,7 @@ def cross_validate(data: ContactData, model: str, *, hinge: bool = True) -> floa
     segment only its contact angle is fitted (an unseen touch has an unknown
     surface), for both models alike. ``hinge`` as in :func:`fit_kelvin_voigt`.
     """
-    blocks, folds = _folds(data)
+    blocks, folds = held_out_folds(data)
     sq = 0.0
     m = 0
     for train, test in ((folds[0], folds[1]), (folds[1], folds[0])):

@@ -56,7 +56,10 @@ MIN_ENCODER_STEPS = 100
 #: Another model is "much better" when its residual RMS is below this share of ours.
 MUCH_BETTER = 0.67
 
-_MODEL_NAMES = {"kv": "Kelvin-Voigt", "hc": "Hunt-Crossley"}
+_MODEL_NAMES = {
+    "kv": "Kelvin-Voigt", "hc": "Hunt-Crossley", "sls": "the standard linear solid",
+    "hcu": "Hunt-Crossley with unloading",
+}  # fmt: skip
 
 
 class VerdictCode(enum.StrEnum):
@@ -78,6 +81,7 @@ class VerdictCode(enum.StrEnum):
     ONLINE_N_OUT_OF_RANGE = "online_n_out_of_range"
     ONLINE_NOT_CONVERGED = "online_not_converged"
     OBJECT_MOVED = "object_moved"
+    NOT_SAME_MATERIAL = "not_same_material"
 
 
 @dataclass(frozen=True)
@@ -201,7 +205,7 @@ def judge(
 
     Parameters
     ----------
-    model : {"kv", "hc"}
+    model : {"kv", "hc", "sls", "hcu"}
     fit_percent : float
         In-contact NRMSE fit [%].
     ill_posed : str, optional
@@ -251,7 +255,7 @@ def judge(
             VerdictCode.ILL_POSED,
             f"ill-posed, {ill_posed}",
             "excite the contact over a wider range of penetration"
-            + (", or fit {model=kv}" if model == "hc" else ""),
+            + (", or fit {model=kv}" if model != "kv" else ""),
         ))  # fmt: skip
     fit_low = not (math.isfinite(fit_percent) and fit_percent >= GOOD_FIT)
     if fit_low and penetration_steps < MIN_ENCODER_STEPS:
@@ -274,7 +278,8 @@ def judge(
         if whiteness is not None and not whiteness.passed:
             white = f", residuals not white (Bartlett {whiteness.statistic:.2f})"
         advice = (
-            "neither Kelvin-Voigt nor Hunt-Crossley describes this environment; check the "
+            "none of Kelvin-Voigt, Hunt-Crossley and the hysteretic laws describes this "
+            "environment; check the "
             "columns and {contact}"
             if compared
             else f"{name} does not describe this environment; try {{model=auto}}, check the "

@@ -42,7 +42,7 @@ from tendonarm.ident.materials.intervals import (
     white_covariance,
 )
 from tendonarm.ident.materials.models import (
-    MATERIAL_MODELS,
+    LAWS,
     segment_slices,
     stiffness_at,
 )
@@ -92,6 +92,8 @@ class MaterialFit:
     block : int
         Block length of the sandwich [samples].
     notes : list of str
+    sid : ndarray of int, shape (M,)
+        Segment number of each sample.
     """
 
     model: str
@@ -111,11 +113,45 @@ class MaterialFit:
     cov: np.ndarray = field(repr=False)
     block: int = 0
     notes: list = field(default_factory=list)
+    sid: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64), repr=False)
 
     @property
     def rms(self) -> float:
         """RMS of the residual [Nm]."""
         return math.sqrt(self.rss / max(self.n_obs, 1))
+
+    @property
+    def n_par(self) -> int:
+        """Parameters fitted: the law's and one surface angle per segment."""
+        return int(self.theta.size)
+
+    @property
+    def bic(self) -> float:
+        """Bayesian information criterion ``m ln(rss/m) + p ln m`` (Schwarz 1978)."""
+        m = max(self.n_obs, 1)
+        return m * math.log(max(self.rss, 1e-300) / m) + self.n_par * math.log(m)
+
+    @property
+    def q_c(self) -> float:
+        """The sample-weighted mean of the segments' surface angles [rad]."""
+        w = np.bincount(self.sid, minlength=len(self.q_c_segments)).astype(float)
+        qc = np.asarray(self.q_c_segments, float)
+        return float(np.sum(w * qc) / np.sum(w)) if w.sum() > 0 else math.nan
+
+    @property
+    def bounds_active(self) -> list[str]:
+        """The law's parameters stopped at a physical bound."""
+        return [u.split(":")[0] for u in self.undetermined if "at its bound" in u]
+
+    @property
+    def binding(self) -> list[str]:
+        """Binding bounds (not computed for these laws: a bound is undetermined instead)."""
+        return []
+
+    @property
+    def ill_posed(self) -> str | None:
+        """What the data do not determine, in one line, or None."""
+        return "; ".join(self.undetermined) if self.undetermined else None
 
     def stiffness(self, delta: float) -> tuple[float, float]:
         """Secant stiffness of the loading branch at a penetration, and its sandwich sd.
@@ -130,7 +166,7 @@ class MaterialFit:
         (value, std) : tuple of float
             [Nm/rad] (:func:`~tendonarm.ident.materials.models.stiffness_at`).
         """
-        spec = MATERIAL_MODELS[self.model]
+        spec = LAWS[self.model]
         p = spec.n_params
         base = stiffness_at(self.model, self.params, delta)
         grad = np.zeros(p)
@@ -255,7 +291,10 @@ def _undetermined(spec, theta, stds, corr, lower, upper) -> list[str]:
     out = []
     for i, name in enumerate(spec.names):
         v, s = theta[i], stds[name]
-        if abs(v - lower[i]) <= 1e-6 * max(1.0, abs(lower[i])) or (
+        at_zero = abs(v - lower[i]) <= 1e-6 * max(1.0, abs(lower[i]))
+        if name in ("De", "lambda") and at_zero and lower[i] == 0:
+            continue  # no damping resolved: its interval [0, high] says how much could be
+        if at_zero or (
             math.isfinite(upper[i]) and abs(v - upper[i]) <= 1e-6 * max(1.0, abs(upper[i]))
         ):
             bound = lower[i] if abs(v - lower[i]) <= abs(v - upper[i]) else upper[i]
@@ -286,7 +325,7 @@ def fit_material(
     ----------
     data : ContactData
         In-contact samples (angle [rad], rate [rad/s], offset-corrected torque [Nm]).
-    model : {"sls", "hcu"}
+    model : {"sls", "hcu", "kv"}
     T : float, optional
         Sample time [s]; default the median step of ``data.t``.
     starts : tuple of tuple of float, optional
@@ -309,11 +348,9 @@ def fit_material(
     TendonarmError
         For an unknown model.
     """
-    if model not in MATERIAL_MODELS:
-        raise TendonarmError(
-            f"material model must be one of {', '.join(MATERIAL_MODELS)}, got {model!r}"
-        )
-    spec = MATERIAL_MODELS[model]
+    if model not in LAWS:
+        raise TendonarmError(f"material model must be one of {', '.join(LAWS)}, got {model!r}")
+    spec = LAWS[model]
     p, S = spec.n_params, data.n_seg
     T = float(np.median(np.diff(data.t))) if T is None else float(T)
     segments = segment_slices(np.asarray(data.sid))
@@ -358,4 +395,5 @@ def fit_material(
         "sandwich",
         corr, undetermined, [float(v) for v in theta[p:]], nrmse_fit(data.y, yhat),
         float(np.einsum("i,i->", e, e)), int(data.y.size), yhat, theta, cov, block, notes,
+        np.asarray(data.sid, np.int64),
     )  # fmt: skip

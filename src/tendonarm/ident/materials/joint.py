@@ -19,9 +19,10 @@ segmentation, so its own sensor offset, removed before), and
   (Cochran 1954: ``Q = sum w_i (K_i - K_w)^2``, ``w_i = 1/sd_i^2``, chi-square
   with ``R - 1`` degrees of freedom under one common stiffness).
 
-``consistency`` is "same material" when Q does not reject at 5 % and the ratio is
-at most :data:`SAME_MATERIAL_RATIO`; otherwise "not the same material" with the
-reason. The default ``delta_ref`` is the median penetration of the shared fit
+``consistency`` is a verdict of ``identify``'s form: "good: same material" when Q
+does not reject at 5 % and the ratio is at most :data:`SAME_MATERIAL_RATIO`; otherwise
+"poor: not the same material, <reasons>" (``verdict_code`` "not_same_material").
+The default ``delta_ref`` is the median penetration of the shared fit
 over all contact samples that push.
 """
 
@@ -46,7 +47,7 @@ __all__ = [
 ]
 
 #: The parameters each run keeps free when its stiffness is compared under the shared shape.
-AMPLITUDE = {"hcu": ("k", "lambda"), "sls": ("k", "k_m")}
+AMPLITUDE = {"hcu": ("k", "lambda"), "sls": ("k", "k_m"), "kv": ("Ke", "De")}
 
 #: Largest max/min ratio of the runs' stiffness at the common penetration for one material.
 SAME_MATERIAL_RATIO = 1.5
@@ -90,6 +91,48 @@ class JointFit:
     stiffness: list
     spread: dict
     consistency: dict = field(default_factory=dict)
+
+    @property
+    def good(self) -> bool:
+        """True when the runs are consistent with one material."""
+        return self.consistency.get("verdict_code") == "good"
+
+    def summary(self, unit: str = "Nm/rad") -> str:
+        """A few human-readable lines: each run, the shared fit, the spread, the verdict.
+
+        Parameters
+        ----------
+        unit : str
+            Unit of a stiffness.
+
+        Returns
+        -------
+        str
+        """
+        d = self.delta_ref
+        lines = [f"runs        {len(self.runs)}, model {self.model}, each with its own contact "
+                 f"angles and sensor offset; K = secant stiffness at {d:.4g} rad"]  # fmt: skip
+        for name, f, g, (k, s) in zip(self.names, self.runs, self.scaled, self.stiffness,
+                                      strict=True):  # fmt: skip
+            und = f", undetermined alone: {', '.join(f.undetermined)}" if f.undetermined else ""
+            lines.append(f"run         {name}: fit {f.fit_percent:.1f} % ({len(f.q_c_segments)} "
+                         f"segments), K {k:.4g} +- {s:.3g} {unit} under the shared shape "
+                         f"(fit {g.fit_percent:.1f} %){und}")  # fmt: skip
+        sh = self.shared
+        parts = [f"{n} {v:.4g} [{sh.intervals[n][0]:.4g}, {sh.intervals[n][1]:.4g}]"
+                 for n, v in sh.params.items()]  # fmt: skip
+        lines.append(
+            f"shared      {', '.join(parts)} (95 %, {sh.interval_method}); "
+            f"fit {sh.fit_percent:.1f} %; K {sh.stiffness(d)[0]:.4g} {unit}"
+        )
+        for u in sh.undetermined:
+            lines.append(f"undetermined {u}")
+        spread = [f"{n} {v['min']:.4g} to {v['max']:.4g} (jackknife sd {v['jackknife_std']:.3g})"
+                  for n, v in self.spread.items()]  # fmt: skip
+        lines.append(f"spread      leave one run out: {'; '.join(spread)}")
+        c = self.consistency
+        lines.append(f"consistency {c['verdict']} (max/min {c['ratio']:.2f}; test: {c['test']})")
+        return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: ``runs``, ``shared``, ``spread``, ``consistency``."""
@@ -149,6 +192,32 @@ def _cochran(values: np.ndarray, stds: np.ndarray) -> tuple[float, int, float]:
     return Q, int(k.size - 1), float(chi2.sf(Q, k.size - 1))
 
 
+def _consistency(Q, dof, p, ratio, delta_ref) -> dict:
+    """The consistency verdict, in the form of ``identify``'s: ``verdict`` ("good: same
+    material" or "poor: not the same material, ..."), ``verdict_code``, the reasons."""
+    from tendonarm.ident.diagnostics.verdict import VerdictCode
+
+    why = []
+    if not (math.isfinite(p) and p >= 0.05):
+        why.append(f"Cochran's Q = {Q:.3g} on {dof} dof rejects one stiffness (p = {p:.2g})")
+    if ratio > SAME_MATERIAL_RATIO:
+        why.append(f"the stiffness at {delta_ref:.3g} rad varies {ratio:.2f}x across runs "
+                   f"(more than {SAME_MATERIAL_RATIO:g}x)")  # fmt: skip
+    out = {
+        "verdict": "good: same material" if not why
+                   else "poor: not the same material, " + "; ".join(why),
+        "verdict_code": (VerdictCode.GOOD if not why else VerdictCode.NOT_SAME_MATERIAL).value,
+        "test": "Cochran's Q (1954) on each run's secant stiffness at delta_ref under the "
+                "shared shape (sandwich sds), at 5 %, "
+                f"and max/min <= {SAME_MATERIAL_RATIO:g}",
+        "Q": Q, "dof": dof, "p_value": p, "ratio": ratio,
+    }  # fmt: skip
+    if why:
+        out["verdict_reasons"] = why
+        out["verdict_reason_codes"] = [VerdictCode.NOT_SAME_MATERIAL.value] * len(why)
+    return out
+
+
 def fit_runs(
     datas: list, model: str, *, names: list | None = None, T: float | None = None,
     delta_ref: float | None = None,
@@ -159,7 +228,7 @@ def fit_runs(
     ----------
     datas : list of ContactData
         Each run's contact samples (offset-corrected torque [Nm], angle [rad]).
-    model : {"sls", "hcu"}
+    model : {"sls", "hcu", "kv"}
     names : list of str, optional
         The runs' names (default "run1", ...).
     T : float, optional
@@ -207,20 +276,7 @@ def fit_runs(
     S = np.array([s for _, s in stiffness])
     Q, dof, p = _cochran(K, S)
     ratio = float(K.max() / K.min()) if K.min() > 0 else math.inf
-    same = math.isfinite(p) and p >= 0.05 and ratio <= SAME_MATERIAL_RATIO
-    why = []
-    if not (math.isfinite(p) and p >= 0.05):
-        why.append(f"Cochran's Q = {Q:.3g} on {dof} dof rejects one stiffness (p = {p:.2g})")
-    if ratio > SAME_MATERIAL_RATIO:
-        why.append(f"the stiffness at {delta_ref:.3g} rad varies {ratio:.2f}x across runs "
-                   f"(more than {SAME_MATERIAL_RATIO:g}x)")  # fmt: skip
-    consistency = {
-        "verdict": "same material" if same else "not the same material: " + "; ".join(why),
-        "test": "Cochran's Q on each run's secant stiffness at delta_ref under the shared "
-                "shape (sandwich sds), "
-                f"and max/min <= {SAME_MATERIAL_RATIO:g}",
-        "Q": Q, "dof": dof, "p_value": p, "ratio": ratio,
-    }  # fmt: skip
+    consistency = _consistency(Q, dof, p, ratio, delta_ref)
     return JointFit(
         model, names, runs, scaled, shared, loro, delta_ref, stiffness, spread, consistency
     )
@@ -228,7 +284,8 @@ def fit_runs(
 
 def identify_runs(
     logs: list, model: str = "hcu", *, names: list | None = None,
-    force_filter: float | None = None,
+    force_filter: float | None = None, contact_threshold: float | None = None,
+    surface_known: bool = False,
 ) -> JointFit:  # fmt: skip
     """Several logs of one material: segmented as ``identify_contact`` does, then :func:`fit_runs`.
 
@@ -237,12 +294,16 @@ def identify_runs(
     logs : list of (t, q, tau)
         Each run's time [s], angle [rad] (contact towards +q) and torque [Nm],
         shape (N_i,) each.
-    model : {"hcu", "sls"}
+    model : {"hcu", "sls", "kv"}
     names : list of str, optional
         The runs' names.
     force_filter : float, optional
         The force sensor's low-pass [Hz] (40 on the TU/e lever): as
         ``identify_contact(force_filter=...)``.
+    contact_threshold : float, optional
+        As ``identify_contact(contact_threshold=...)``, for every run.
+    surface_known : bool
+        As ``identify_contact(surface_known=...)``.
 
     Returns
     -------
@@ -253,6 +314,8 @@ def identify_runs(
 
     datas = []
     for t, q, tau in logs:
-        res = identify_contact(t, q, tau, model="kv", force_filter=force_filter)
+        res = identify_contact(t, q, tau, model="kv", force_filter=force_filter,
+                               contact_threshold=contact_threshold,
+                               surface_known=surface_known)  # fmt: skip
         datas.append(contact_data_of(res))
     return fit_runs(datas, model, names=names)

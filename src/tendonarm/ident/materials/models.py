@@ -50,7 +50,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["MATERIAL_MODELS", "MaterialModel", "material_force", "segment_slices", "stiffness_at"]
+__all__ = [
+    "LAWS",
+    "MATERIAL_MODELS",
+    "MaterialModel",
+    "material_force",
+    "segment_slices",
+    "stiffness_at",
+]
 
 
 @dataclass(frozen=True)
@@ -167,6 +174,24 @@ MATERIAL_MODELS: dict[str, MaterialModel] = {
 }  # fmt: skip
 
 
+def _kv_force(theta, delta, rate, segments, T):
+    Ke, De = theta
+    return np.where(delta > 0.0, Ke * delta + De * rate, 0.0)
+
+
+#: Every law :func:`~tendonarm.ident.materials.fit.fit_material` fits: the hysteretic ones
+#: and Kelvin-Voigt pushing only (``Ke delta + De d(delta)/dt``, clipped at zero), so that
+#: several runs of a spring are fitted together as a foam's are.
+LAWS: dict[str, MaterialModel] = {
+    **MATERIAL_MODELS,
+    "kv": MaterialModel(
+        "kv", "Kelvin-Voigt (pushing only)", ("Ke", "De"), ("Nm/rad", "Nm s/rad"),
+        (0.0, 0.0), (math.inf, math.inf), ((1.0, 0.1), (10.0, 0.5)), _kv_force,
+        "design.md section 2",
+    ),
+}  # fmt: skip
+
+
 def material_force(
     model: str, params: dict, q: Any, rate: Any, q_c: Any, sid: Any = None, T: float = 5e-4
 ) -> np.ndarray:
@@ -174,9 +199,9 @@ def material_force(
 
     Parameters
     ----------
-    model : {"sls", "hcu"}
+    model : {"sls", "hcu", "kv"}
     params : dict
-        The law's parameters by name (:data:`MATERIAL_MODELS`).
+        The law's parameters by name (:data:`LAWS`).
     q, rate : array_like, shape (M,)
         Angle [rad] and its rate [rad/s], in time order.
     q_c : float or array_like, shape (S,)
@@ -191,7 +216,7 @@ def material_force(
     ndarray, shape (M,)
         Torque [Nm], >= 0.
     """
-    spec = MATERIAL_MODELS[model]
+    spec = LAWS[model]
     q = np.asarray(q, float)
     rate = np.asarray(rate, float)
     sid = np.zeros(q.size, np.int64) if sid is None else np.asarray(sid, np.int64)

@@ -20,7 +20,10 @@ from tendonarm.ident.segmentation.segments import ContactSegmentation
 
 __all__ = ["ContactIdentification"]
 
-_NAMES = {"kv": "Kelvin-Voigt", "hc": "Hunt-Crossley"}
+_NAMES = {
+    "kv": "Kelvin-Voigt", "hc": "Hunt-Crossley", "sls": "standard linear solid",
+    "hcu": "Hunt-Crossley, Lankarani-Nikravesh unloading",
+}  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,6 +62,11 @@ class ContactIdentification:
         (:data:`~tendonarm.ident.diagnostics.units.JOINT`, or
         :data:`~tendonarm.ident.diagnostics.units.TASK_SPACE` for a penetration into a
         known surface); ``to_dict()["units"]`` and the summary state them.
+    uncertainty : dict
+        ``intervals`` (name -> [low, high], 95 %), ``interval_method``, ``undetermined``
+        (what the data do not determine) and ``stiffness`` (the determined combination
+        where k or n is not, or None):
+        :func:`~tendonarm.ident.pipeline.uncertainty.fit_uncertainty`.
 
     The result is immutable: :meth:`with_notes` and :func:`dataclasses.replace` make a
     new one.
@@ -86,6 +94,7 @@ class ContactIdentification:
     notes: tuple[str, ...] = ()
     online_run: Any = field(default=None, repr=False)  # CausalHuntCrossley (its track)
     units: ContactUnits = JOINT
+    uncertainty: dict = field(default_factory=dict)
 
     # --- values ----------------------------------------------------------------------
 
@@ -147,7 +156,7 @@ class ContactIdentification:
             out[name] = json_number(value)
             std = None
             if self.source == "fit":
-                std = self.fit.stds.get(name)
+                std = getattr(self.fit, "stds_white", self.fit.stds).get(name)
             elif self.source == "base":
                 std = getattr(self.base, f"{name}_std", None)
             out[f"{name}_std"] = json_number(std)
@@ -170,6 +179,14 @@ class ContactIdentification:
             "noise_std": json_number(seg.noise_std),
         }  # fmt: skip
         out["fit_percent"] = json_number(self.fit_percent)
+        u = self.uncertainty
+        if u and self.source != "online":
+            out["intervals"] = {k: [json_number(a), json_number(b)]
+                                for k, (a, b) in u["intervals"].items()
+                                if k in out}  # fmt: skip
+            out["interval_method"] = u["interval_method"]
+            out["undetermined"] = list(u["undetermined"])
+            out["stiffness_at"] = jsonable(u["stiffness"]) if u["stiffness"] else None
         out["verdict"] = self.verdict.text
         out["verdict_code"] = self.verdict.code.value
         if not self.verdict.good:
@@ -206,6 +223,26 @@ class ContactIdentification:
         """
         return dataclasses.replace(self, notes=(*before, *self.notes))
 
+    def _uncertainty_lines(self) -> list[str]:
+        u = self.uncertainty
+        if not u or self.source == "online":
+            return []
+        lines = [f"intervals   95 %, {u['interval_method']} (the +- beside the values: white "
+                 "residuals)" if self.source == "fit" else
+                 f"intervals   95 %, {u['interval_method']}"]  # fmt: skip
+        if self.source != "fit":
+            iv = u["intervals"]
+            lines[0] += ": " + ", ".join(f"{k} [{a:.4g}, {b:.4g}]" for k, (a, b) in iv.items())
+        for item in u["undetermined"]:
+            lines.append(f"undetermined {item}")
+        st = u.get("stiffness")
+        if st:
+            lines.append(
+                f"determined  stiffness at {st['delta']:.4g} {self.units.angle}: "
+                f"{st['value']:.4g} +- {st['std']:.3g} {self.units.of('Ke')}"
+            )
+        return lines
+
     def summary(self) -> str:
         """A few human-readable lines, in the result's units.
 
@@ -224,10 +261,13 @@ class ContactIdentification:
         else:
             lines.append(f"method      {self.method}")
             lines.append(f"model       {self.model} ({_NAMES[self.model]})")
-            stds = self.fit.stds if self.source == "fit" else {}
+            stds = getattr(self.fit, "stds_white", self.fit.stds) if self.source == "fit" else {}
+            iv = self.uncertainty.get("intervals", {}) if self.source == "fit" else {}
             for name, v in self.parameters().items():
                 s = stds.get(name)
                 tail = f" +- {s:.3g}" if s is not None and math.isfinite(s) else ""
+                if name in iv:
+                    tail += f"  [{iv[name][0]:.4g}, {iv[name][1]:.4g}]"
                 lines.append(f"{name:<11} {v:.6g}{tail} {self.units.of(name)}".rstrip())
             if self.q_c is not None:
                 s = self.fit.stds.get("q_c") if self.fit is not None else None
@@ -237,6 +277,7 @@ class ContactIdentification:
                 f"fit         {self.fit_percent:.2f} % "
                 f"(in-contact {self.units.torque_word}, NRMSE)"
             )
+        lines += self._uncertainty_lines()
         seg = self.segmentation
         if self.no_contact:
             lines.append("contact     none found")

@@ -5,16 +5,19 @@
 1. :func:`~tendonarm.ident.segmentation.segment_contacts` (``contact="auto"``) finds the
    contact segments and the force sensor's offset, or takes the whole log
    (``contact="all"``, or a log found to be in contact throughout);
-2. the model, ``"kv"`` (Kelvin-Voigt), ``"hc"`` (Hunt-Crossley) or ``"auto"``:
-   both fitted, compared on held-out segments
-   (:func:`~tendonarm.ident.contact_models.cross_validate`) and by BIC; Hunt-Crossley
-   is chosen only when it wins both (it has one parameter more), and the reason
-   is recorded;
+2. the model, ``"kv"`` (Kelvin-Voigt), ``"hc"`` (Hunt-Crossley), the hysteretic laws
+   ``"sls"`` and ``"hcu"`` of :mod:`tendonarm.ident.materials`, or ``"auto"``: every
+   one fitted and compared on held-out segments; a richer model is kept only when it
+   is materially better there and its parameters are determined
+   (:mod:`~tendonarm.ident.pipeline.selection`), and the reason is recorded;
 3. the method: off-line (``ls``, ``oe``; for Hunt-Crossley both are its
    non-linear least squares, the force being algebraic in the motion) or
    recursive (``rls``, ``svf-rls``; for Hunt-Crossley the on-line estimators of
    :mod:`tendonarm.ident.recursive.hunt_crossley_online`);
-4. a :class:`~tendonarm.ident.diagnostics.verdict.Verdict`.
+4. intervals that hold for coloured residuals and what is not determined
+   (:mod:`~tendonarm.ident.pipeline.uncertainty`), then a
+   :class:`~tendonarm.ident.diagnostics.verdict.Verdict` that lists the undetermined
+   parameters among its reasons (never under "good").
 
 A Kelvin-Voigt log in continuous contact goes through today's estimators
 (:func:`tendonarm.ident.offline.identify`), unchanged and as fast as before, and
@@ -35,19 +38,25 @@ from tendonarm.ident import offline
 from tendonarm.ident.contact_models.fitting import ContactData, ContactModelFit
 from tendonarm.ident.contact_models.hunt_crossley import fit_hunt_crossley
 from tendonarm.ident.contact_models.kelvin_voigt import fit_kelvin_voigt
-from tendonarm.ident.contact_models.validation import select_model
 from tendonarm.ident.diagnostics.units import JOINT, TASK_SPACE
+from tendonarm.ident.materials.fit import fit_material
 from tendonarm.ident.offline.context import LogContext, smooth_derivative
 from tendonarm.ident.options import OptionError
 from tendonarm.ident.pipeline.contact_result import ContactIdentification
 from tendonarm.ident.pipeline.judgement import contact_verdict, judge_online
+from tendonarm.ident.pipeline.selection import select_contact_model
+from tendonarm.ident.pipeline.uncertainty import fit_uncertainty
 from tendonarm.ident.recursive.fit import fit_recursive
 from tendonarm.ident.segmentation.segments import ContactSegmentation, segment_contacts
 
-__all__ = ["MODELS", "check_options", "identify_contact", "sensor_filtered"]
+__all__ = ["MODELS", "RUN_MODELS", "check_options", "check_runs", "identify_contact",
+           "sensor_filtered"]  # fmt: skip
 
 #: Values of ``model=`` (``--model``).
-MODELS = ("kv", "hc", "auto")
+MODELS = ("kv", "hc", "sls", "hcu", "auto")
+
+#: The hysteretic laws of :mod:`tendonarm.ident.materials`, fitted off-line only.
+MATERIAL = ("sls", "hcu")
 
 _RECURSIVE = ("rls", "svf-rls")
 
@@ -121,6 +130,10 @@ def check_options(
             "{detect_changes} needs a recursive method ({method=rls} or svf-rls), "
             f"not {method!r}"
         )
+    if model in MATERIAL and method not in ("ls", "oe"):
+        raise OptionError(
+            "{model=" + model + f"}} is fitted off-line only: use {{method=ls}}, not {method!r}"
+        )
     if detect_changes and model != "kv":
         raise OptionError("{detect_changes} applies to {model=kv}, not {model=" + model + "}")
     if online is not None and not (model == "hc" and recursive):
@@ -131,6 +144,44 @@ def check_options(
         )
     if contact_threshold is not None and contact == "all":
         raise OptionError("{contact_threshold} applies to {contact=auto}, not {contact=all}")
+
+
+#: The models several runs are fitted with (the laws of ``ident.materials``).
+RUN_MODELS = ("kv", "sls", "hcu")
+
+
+def check_runs(logs: Any, model: str, method: str = "ls", *, contact: str = "auto",
+               offset: bool = False, resample: bool = False) -> None:  # fmt: skip
+    """Refuse options that several runs of one material do not take.
+
+    Parameters
+    ----------
+    logs : list of (t, q, tau)
+        The runs (at least two).
+    model, method, contact, offset, resample
+        As for :func:`identify_contact`.
+
+    Raises
+    ------
+    OptionError
+    """
+    if not isinstance(logs, (list, tuple)) or len(logs) < 2:
+        raise OptionError(
+            "several runs need a list of at least two (t, q, tau); one log is identify_contact"
+            "(t, q, tau)"
+        )
+    if model not in RUN_MODELS:
+        raise OptionError(
+            "several runs of one material are fitted with {model=kv}, sls or hcu (one law "
+            "shared by every run), not " + repr(model)
+        )
+    if method not in ("ls", "oe"):
+        raise OptionError(f"several runs are fitted off-line: {{method=ls}}, not {method!r}")
+    if contact != "auto" or offset or resample:
+        raise OptionError(
+            "several runs are segmented as {contact=auto} does, each with its own contact "
+            "angles and sensor offset: leave {contact}, {offset} and resample out"
+        )
 
 
 def _online_hunt_crossley(ctx, seg, online: str, Tf, threshold, fit, notes: list):
@@ -219,8 +270,8 @@ def _contact_samples(t, q, tau, resample, contact, contact_threshold, force_filt
 
 def identify_contact(
     t: Any,
-    q: Any,
-    tau: Any,
+    q: Any = None,
+    tau: Any = None,
     *,
     model: str = "kv",
     method: str = "ls",
@@ -235,14 +286,24 @@ def identify_contact(
     resample: bool = False,
     force_filter: float | None = None,
     surface_known: bool = False,
+    names: list | None = None,
 ) -> ContactIdentification:
-    """Identify a contact model from a log (module docstring).
+    """Identify a contact model from a log, or one material from several (module docstring).
 
     Parameters
     ----------
     t, q, tau : array_like, shape (N,)
-        Time [s], joint angle [rad] (contact towards +q), torque [Nm].
-    model : {"kv", "hc", "auto"}
+        Time [s], joint angle [rad] (contact towards +q), torque [Nm]. Several runs of
+        one material: ``t`` a list of ``(t, q, tau)``, ``q`` and ``tau`` left out; the
+        result is then a :class:`~tendonarm.ident.materials.JointFit` (shared material
+        parameters, every run with its own contact angles and sensor offset, the
+        leave-one-run-out spread and a consistency verdict), for ``model`` kv, sls or
+        hcu and ``method`` ls or oe.
+    model : {"kv", "hc", "sls", "hcu", "auto"}
+        Kelvin-Voigt, Hunt-Crossley, the standard linear solid, Hunt-Crossley with
+        Lankarani-Nikravesh unloading (:mod:`tendonarm.ident.materials`; off-line only),
+        or every one compared on held-out segments
+        (:func:`~tendonarm.ident.pipeline.selection.select_contact_model`).
     method : {"ls", "oe", "rls", "svf-rls"}
     contact : {"auto", "all"}
     contact_threshold : float, optional
@@ -264,10 +325,12 @@ def identify_contact(
         Cut-off [Hz] of the force sensor's own first-order low-pass (40 Hz on the TU/e
         lever): the angle goes through it before the fit, so that model and measurement
         carry the same lag (:func:`sensor_filtered`); None: the torque is unfiltered.
+    names : list of str, optional
+        Several runs: their names (default run1, run2, ...).
 
     Returns
     -------
-    ContactIdentification
+    ContactIdentification or JointFit
 
     See Also
     --------
@@ -282,6 +345,13 @@ def identify_contact(
     check_options(model, method, contact=contact, contact_threshold=contact_threshold,
                   detect_changes=detect_changes, online=online, Tf=Tf, windup=windup,
                   svf_cut=svf_cut)  # fmt: skip
+    if q is None and tau is None:
+        check_runs(t, model, method, contact=contact, offset=offset, resample=resample)
+        from tendonarm.ident.materials.joint import identify_runs
+
+        return identify_runs(list(t), model, names=names, force_filter=force_filter,
+                             contact_threshold=contact_threshold,
+                             surface_known=surface_known)  # fmt: skip
     online = online or "single-stage"
     units = TASK_SPACE if surface_known else JOINT
     ctx, q_read, seg, data, notes = _contact_samples(
@@ -291,12 +361,10 @@ def identify_contact(
     base = fit = alternative = selection = online_out = changes = None
     chosen = model
     if model == "auto":
-        kv = fit_kelvin_voigt(data, offset=fit_qc, hinge=not seg.continuous)
-        hc = fit_hunt_crossley(data, kv=kv if fit_qc else None, fit_offset=seg.continuous)
-        chosen, selection = select_model(data, kv, hc, not seg.continuous, units.torque)
-        fit, alternative = (hc, kv) if chosen == "hc" else (kv, hc)
-        if chosen == "kv" and seg.continuous:
-            fit = None  # today's estimator reports it
+        fit, alternative, chosen, selection = _auto(ctx, seg, data, fit_qc, units)
+    elif model in MATERIAL:
+        fit = fit_material(data, model, T=ctx.T)
+        alternative = fit_kelvin_voigt(data, offset=fit_qc, hinge=not seg.continuous)
     if chosen == "kv" and seg.continuous and fit is None:
         options: dict[str, Any] = {"offset": offset}
         if method != "rls":
@@ -321,8 +389,19 @@ def identify_contact(
         )
     if fit is not None:
         notes.extend(fit.notes)
+    uncertainty = fit_uncertainty(fit, data, hinge=not seg.continuous, base=base)
     verdict = contact_verdict(
-        chosen, seg, data, fit, base, alternative, selection, q_read, offset, units
+        chosen,
+        seg,
+        data,
+        fit,
+        base,
+        alternative,
+        selection,
+        q_read,
+        offset,
+        units,
+        undetermined=uncertainty["undetermined"],
     )
     if online_out is not None:
         online_out, verdict = judge_online(online_out, data, fit, seg, verdict)
@@ -334,8 +413,25 @@ def identify_contact(
     return ContactIdentification(
         chosen, method, seg, fit, base, alternative, selection, online_out, changes, verdict,
         source, ctx.t, ctx.q, ctx.tau, ctx.dq_s, tuple(notes), online_run,
-        units,
+        units, uncertainty,
     )  # fmt: skip
+
+
+def _auto(ctx, seg, data, fit_qc, units):
+    """``model="auto"``: every model fitted, then :func:`select_contact_model`.
+    Returns ``(fit or None, alternative, chosen, selection)``."""
+    kv = fit_kelvin_voigt(data, offset=fit_qc, hinge=not seg.continuous)
+    fits = {
+        "kv": kv,
+        "hc": fit_hunt_crossley(data, kv=kv if fit_qc else None, fit_offset=seg.continuous),
+        **{m: fit_material(data, m, T=ctx.T) for m in MATERIAL},
+    }
+    chosen, selection = select_contact_model(data, fits, not seg.continuous, units.torque, ctx.T)
+    fit = fits[chosen]
+    alternative = fits["hc"] if chosen == "kv" else kv
+    if chosen == "kv" and seg.continuous:
+        fit = None  # today's estimator reports it
+    return fit, alternative, chosen, selection
 
 
 def sensor_filtered(x: Any, T: float, cutoff: float) -> np.ndarray:

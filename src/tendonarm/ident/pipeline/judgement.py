@@ -80,10 +80,13 @@ def _straight_law_with_offset(q, dq, y) -> tuple[float, float, float]:
 
 
 def contact_verdict(
-    chosen, seg, data, fit, base, alternative, selection, q_read, offset, units=JOINT
-):
+    chosen, seg, data, fit, base, alternative, selection, q_read, offset, units=JOINT,
+    undetermined=None,
+):  # fmt: skip
     """The result's :class:`~tendonarm.ident.diagnostics.verdict.Verdict` (fit, bounds,
-    resolution, rival)."""
+    resolution, rival). ``undetermined`` (:mod:`~tendonarm.ident.pipeline.uncertainty`),
+    when given, is the ill-posedness judged on the reported intervals; a parameter at
+    a bound that is binding is reported as binding instead."""
     q_in = q_read[seg.index()]
     if not seg.continuous:  # over the confirmed part: the onsets' ramps lag the stop's angle
         q_in = q_in[data.y > seg.threshold_on]
@@ -127,8 +130,18 @@ def contact_verdict(
                 f"{np.ptp(data.y):.3g} {units.torque} "
                 "with no free-motion level to tell contact from)"
             )
+        ill = ref.ill_posed
+        if undetermined is not None:
+            bound = {b.split(" ")[0] for b in (*ref.binding, *binding)}
+            skip = bool(q_c_missing or no_contact)
+            kept = [
+                u
+                for u in undetermined
+                if not ("at its bound" in u and (skip or u.split(":")[0] in bound))
+            ]
+            ill = "; ".join(kept) if kept else None
         verdict = judge(
-            chosen, ref.fit_percent, ill_posed=ref.ill_posed, binding=binding,
+            chosen, ref.fit_percent, ill_posed=ill, binding=binding,
             no_contact=no_contact,
             penetration_steps=steps, quantum=quantum, other=other, rms=ref.rms, whiteness=white,
             compared=selection is not None, q_c_missing=q_c_missing,

@@ -1,0 +1,198 @@
+"""What a contact fit determines: intervals that hold for coloured residuals, and the rest.
+
+:func:`fit_uncertainty` gives every fit of :func:`~tendonarm.ident.identify_contact`
+
+- ``intervals``: parameter -> [low, high], 95 %, from the block sandwich covariance of
+  :func:`~tendonarm.ident.materials.intervals.sandwich_covariance` (scores summed over
+  blocks of a few residual correlation times inside each contact segment), clipped to
+  the physical bounds; ``interval_method`` says so. For Kelvin-Voigt and Hunt-Crossley
+  the Jacobian is taken by forward differences of their law in the material parameters
+  and each segment's contact angle (the hysteretic laws carry their own);
+- ``undetermined``: the parameters the data do not determine, judged on those same
+  intervals: one at a physical bound (except a damping at zero, :data:`DAMPING`), a
+  stiffness or exponent whose sandwich relative standard deviation exceeds
+  :data:`~tendonarm.ident.contact_models.fitting.ILL_POSED_RELATIVE_STD` (a damping may
+  be small), a pair correlated beyond
+  :data:`~tendonarm.ident.contact_models.fitting.ILL_POSED_CORRELATION`;
+- ``stiffness``: where k or n of a Hunt-Crossley law is undetermined, the combination
+  that is: the secant stiffness of the loading branch ``k delta^(n-1)`` at the median
+  penetration, with its sandwich standard deviation.
+
+Today's estimator on a log in continuous contact keeps its own covariance
+(``interval_method`` "white residuals": the thesis's estimator, whose residuals are those
+of the filtered regression).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tendonarm.ident.contact_models.fitting import (
+    ILL_POSED_CORRELATION,
+    ILL_POSED_RELATIVE_STD,
+    N_RANGE,
+    ContactData,
+)
+
+__all__ = ["DAMPING", "LEVEL", "fit_uncertainty"]
+
+#: A damping at its bound 0 is a result (none resolved: the interval [0, high] says how
+#: much there could be), not an undetermined parameter; every other bound is.
+DAMPING = ("De", "lambda")
+
+#: Confidence level of the intervals.
+LEVEL = 0.95
+
+_BOUNDS = {"Ke": (0.0, math.inf), "De": (0.0, math.inf), "k": (0.0, math.inf),
+           "n": N_RANGE, "lambda": (0.0, math.inf)}  # fmt: skip
+_SPREAD_CHECKED = ("Ke", "k", "n")  # a damping may be near zero and still be fine
+
+
+def _predict(model, names, theta, data, hinge):
+    p = dict(zip(names, theta[: len(names)], strict=True))
+    qc = np.asarray(theta[len(names) :])[data.sid]
+    d = data.q - qc
+    if model == "kv":
+        f = p["Ke"] * d + p["De"] * data.dq
+        f = np.where(d > 0.0, f, 0.0) if hinge else f
+    else:
+        dn = np.maximum(d, 0.0) ** p["n"]
+        f = dn * (p["k"] + p["lambda"] * data.dq)
+    return f + p.get("torque_offset", 0.0)
+
+
+def _jacobian(model, names, theta, data, hinge):
+    base = _predict(model, names, theta, data, hinge)
+    J = np.zeros((data.y.size, theta.size))
+    for i in range(len(names)):
+        h = 1e-6 * max(abs(theta[i]), 1e-3)
+        moved = theta.copy()
+        moved[i] += h
+        J[:, i] = (_predict(model, names, moved, data, hinge) - base) / h
+    moved = theta.copy()
+    moved[len(names) :] += 1e-7  # each contact angle moves its own segment only
+    J[np.arange(data.y.size), len(names) + data.sid] = (
+        _predict(model, names, moved, data, hinge) - base
+    ) / 1e-7
+    return J
+
+
+def _sandwich(fit, data: ContactData, hinge: bool):
+    """(names, values, cov) of a Kelvin-Voigt or Hunt-Crossley fit's material parameters."""
+    from tendonarm.ident.materials.intervals import sandwich_covariance
+
+    names = list(fit.params)
+    qc = np.asarray(fit.q_c_segments, float)
+    if qc.size != data.n_seg:  # q measured from the contact (no angle fitted)
+        qc = np.zeros(data.n_seg)
+    values = np.array([fit.params[n] for n in names], float)
+    p = len(names)
+    if not (np.all(np.isfinite(values)) and np.all(np.isfinite(qc))):
+        return names, values, np.full((p, p), np.inf)
+    theta = np.concatenate((values, qc))
+    J = _jacobian(fit.model, names, theta, data, hinge)
+    free = np.array([n not in fit.bounds_active for n in names] + [fit.n_par > 2 or
+                     fit.model == "hc"] * data.n_seg)  # fmt: skip
+    cov = np.full((theta.size, theta.size), np.inf)
+    cols = np.flatnonzero(free)
+    cov[np.ix_(cols, cols)] = sandwich_covariance(J[:, cols], data.y - fit.yhat, data.sid)[0]
+    return names, values, cov[:p, :p]
+
+
+def _stiffness(model, params, C, delta):
+    """Secant stiffness k delta^(n-1) and its sd [unit of Ke] (C over k, n, ...)."""
+    k, n = params["k"], params["n"]
+    value = k * delta ** (n - 1.0)
+    g = np.zeros(C.shape[0])
+    g[0] = delta ** (n - 1.0)
+    g[1] = value * math.log(delta)
+    sub = C[:2, :2]
+    var = float(g[:2] @ sub @ g[:2]) if np.all(np.isfinite(sub)) else math.inf
+    return value, math.sqrt(var) if math.isfinite(var) else math.inf
+
+
+def _judged(names, values, stds, C, at_bound):
+    out = [f"{n}: at its bound" for n in at_bound if n not in DAMPING]
+    for i, n in enumerate(names):
+        if n in at_bound or n == "torque_offset":  # a damping at 0: its interval [0, hi]
+            continue
+        s = stds[n]
+        if not math.isfinite(s):
+            out.append(f"{n}: not determined (singular information matrix)")
+        elif n in _SPREAD_CHECKED and s > ILL_POSED_RELATIVE_STD * abs(values[i]):
+            out.append(f"{n}: not determined ({values[i]:.4g} +- {s:.3g}, sandwich)")
+    for i in range(len(names)):
+        for j in range(i + 1, len(names)):
+            if "torque_offset" in (names[i], names[j]):
+                continue
+            den = stds[names[i]] * stds[names[j]]
+            c = C[i, j] / den if math.isfinite(den) and den > 0 else math.nan
+            if math.isfinite(c) and abs(c) > ILL_POSED_CORRELATION:
+                out.append(f"{names[i]}/{names[j]}: not separable (correlation {c:+.5f})")
+    return out
+
+
+def fit_uncertainty(fit, data: ContactData, *, hinge: bool = True, base=None) -> dict:
+    """Intervals, their method, what is undetermined and the determined stiffness of a fit.
+
+    Parameters
+    ----------
+    fit : ContactModelFit or MaterialFit or None
+        The reported fit (None: today's estimator ``base`` is reported).
+    data : ContactData
+        The samples it was fitted to.
+    hinge : bool
+        The Kelvin-Voigt law has its hinge (intermittent contact).
+    base : IdentificationResult, optional
+        Today's estimator's result, when ``fit`` is None.
+
+    Returns
+    -------
+    dict
+        ``{"intervals": {name: [low, high]}, "interval_method": str,
+        "undetermined": [str], "stiffness": {"delta", "value", "std"} or None}``.
+    """
+    from scipy.stats import norm
+
+    z = float(norm.ppf(0.5 + LEVEL / 2.0))
+    if fit is None:
+        names = ["Ke", "De"]
+        values = np.array([base.Ke, base.De], float)
+        stds = {n: float(getattr(base, f"{n}_std", math.inf) or math.inf) for n in names}
+        iv = {n: [v - z * stds[n], v + z * stds[n]] for n, v in zip(names, values, strict=True)}
+        return {"intervals": iv, "interval_method": "white residuals (the continuous-contact "
+                "estimator's covariance)", "undetermined": [], "stiffness": None}  # fmt: skip
+    if hasattr(fit, "interval_method"):  # a hysteretic law: its own sandwich
+        out = {"intervals": dict(fit.intervals), "interval_method": fit.interval_method,
+               "undetermined": list(fit.undetermined), "stiffness": None}  # fmt: skip
+        if fit.model == "hcu" and any(u.split(":")[0] in ("k", "n", "k/n") for u in
+                                      fit.undetermined):  # fmt: skip
+            delta = _median_penetration(data, fit.q_c_segments)
+            value, std = fit.stiffness(delta)
+            out["stiffness"] = {"delta": delta, "value": value, "std": std}
+        return out
+    names, values, C = _sandwich(fit, data, hinge)
+    stds = {n: math.sqrt(C[i, i]) if np.isfinite(C[i, i]) else math.inf
+            for i, n in enumerate(names)}  # fmt: skip
+    intervals = {}
+    for i, n in enumerate(names):
+        lo, hi = _BOUNDS.get(n, (-math.inf, math.inf))
+        intervals[n] = [max(values[i] - z * stds[n], lo), min(values[i] + z * stds[n], hi)]
+    und = _judged(names, values, stds, C, list(fit.bounds_active))
+    if fit.ill_posed and "not separable" in fit.ill_posed and not any("/" in u for u in und):
+        und.append(fit.ill_posed)  # the white covariance's correlation, also a symptom
+    stiffness = None
+    if fit.model == "hc" and any(u.split(":")[0] in ("k", "n", "k/n") for u in und):
+        delta = _median_penetration(data, fit.q_c_segments)
+        value, std = _stiffness(fit.model, fit.params, C, delta)
+        stiffness = {"delta": delta, "value": value, "std": std}
+    return {"intervals": intervals, "interval_method": "sandwich",
+            "undetermined": und, "stiffness": stiffness}  # fmt: skip
+
+
+def _median_penetration(data: ContactData, q_c_segments) -> float:
+    pen = data.q - np.asarray(q_c_segments, float)[data.sid]
+    pen = pen[pen > 0]
+    return float(np.median(pen)) if pen.size else math.nan
