@@ -194,6 +194,19 @@ def _run_paths(logs: tuple[Path, ...]) -> list[Path]:
     return list(logs)
 
 
+def _kind_of(path: Path) -> str:
+    """A run's contact kind before it is read: a CSV log is a joint contact; a simulate
+    folder's log.json names its environment (an unreadable one is refused when read)."""
+    if not path.is_dir():
+        return "joint"
+    try:
+        meta = json.loads((path / "log.json").read_text(encoding="utf-8"))
+        kind = meta["params"]["environment"]["kind"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return "joint"
+    return "joint" if kind == "joint" else "Cartesian"
+
+
 def _identify_runs(runs, model, method, *, contact, offset, as_json, track, plot_dir,
                    force_filter, contact_threshold, columns, degrees, resample,
                    others) -> None:  # fmt: skip
@@ -213,18 +226,17 @@ def _identify_runs(runs, model, method, *, contact, offset, as_json, track, plot
         check_options(model if model != "auto" else "kv", method, contact=contact,
                       contact_threshold=contact_threshold)  # fmt: skip
         check_runs([None, None], model, method, contact=contact, offset=offset)
-        read = []
         for path in runs:
             if not path.exists():
                 raise TendonarmError(f"{path}: no such file or folder (a run of several)")
-            read.append((path, *_read_input(path, *columns, degrees=degrees, resample=resample)))
-        kinds = {p: (info.kind if info is not None else "joint") for p, *_, info in read}
+        kinds = {p: _kind_of(p) for p in runs}
         if len(set(kinds.values())) > 1:
             listed = ", ".join(f"{p.name} ({k})" for p, k in kinds.items())
             raise TendonarmError(
                 f"the runs are of different kinds ({listed}): several runs must be trials of "
                 "one contact (all joint, or all Cartesian)"
             )
+        read = [(p, *_read_input(p, *columns, degrees=degrees, resample=resample)) for p in runs]
         task_space = next(iter(kinds.values())) != "joint"
         names = [p.stem if not p.is_dir() else p.resolve().name for p in runs]
         result = identify_contact(

@@ -40,19 +40,41 @@ class ContactUnits:
             "lambda": f"{f} s/{a}^(n+1)", "q_c": a, "torque_offset": f,
         }  # fmt: skip
 
-    def of(self, name: str) -> str:
+    def parameters_of(self, model: str) -> dict[str, str]:
+        """The unit of each parameter of one model (the standard linear solid's ``k`` is a
+        stiffness, Hunt-Crossley's ``k`` is per ``angle^n``).
+
+        Parameters
+        ----------
+        model : {"kv", "hc", "sls", "hcu"}
+
+        Returns
+        -------
+        dict of str to str
+        """
+        a, f = self.angle, self.torque
+        out = dict(self.parameters)
+        if model == "sls":
+            out.update({"k": f"{f}/{a}", "k_m": f"{f}/{a}", "tau_r": "s"})
+        elif model == "hcu":
+            out.update({"rho": "-", "m": "-"})
+        return out
+
+    def of(self, name: str, model: str = "kv") -> str:
         """The unit of parameter ``name`` as a summary line prints it (``""`` for ``n``).
 
         Parameters
         ----------
         name : str
-            A key of :attr:`parameters`.
+            A key of :meth:`parameters_of`.
+        model : str
+            The model whose parameter it is.
 
         Returns
         -------
         str
         """
-        unit = self.parameters[name]
+        unit = self.parameters_of(model)[name]
         return "" if unit == "-" else unit
 
 

@@ -206,7 +206,7 @@ class ContactIdentification:
         notes = list(out.get("details", {}).get("notes", [])) if self.base is not None else []
         out["notes"] = notes + list(self.notes)
         out.setdefault("details", {})["notes"] = out["notes"]  # where they were before
-        out["units"] = {k: u for k, u in self.units.parameters.items() if k in out}
+        out["units"] = {k: u for k, u in self.units.parameters_of(self.model).items() if k in out}
         return out
 
     def with_notes(self, before) -> ContactIdentification:
@@ -268,7 +268,9 @@ class ContactIdentification:
                 tail = f" +- {s:.3g}" if s is not None and math.isfinite(s) else ""
                 if name in iv:
                     tail += f"  [{iv[name][0]:.4g}, {iv[name][1]:.4g}]"
-                lines.append(f"{name:<11} {v:.6g}{tail} {self.units.of(name)}".rstrip())
+                lines.append(
+                    f"{name:<11} {v:.6g}{tail} {self.units.of(name, self.model)}".rstrip()
+                )
             if self.q_c is not None:
                 s = self.fit.stds.get("q_c") if self.fit is not None else None
                 tail = f" +- {s:.3g}" if s is not None and math.isfinite(s) else ""

@@ -102,15 +102,17 @@ def _sandwich(fit, data: ContactData, hinge: bool):
 
 
 def _stiffness(model, params, C, delta):
-    """Secant stiffness k delta^(n-1) and its sd [unit of Ke] (C over k, n, ...)."""
+    """Secant stiffness k delta^(n-1) and its sd [unit of Ke] (C over k, n, ...; a
+    parameter held at its bound, inf in C, counts as known)."""
     k, n = params["k"], params["n"]
     value = k * delta ** (n - 1.0)
-    g = np.zeros(C.shape[0])
-    g[0] = delta ** (n - 1.0)
-    g[1] = value * math.log(delta)
+    g = np.array([delta ** (n - 1.0), value * math.log(delta)])
     sub = C[:2, :2]
-    var = float(g[:2] @ sub @ g[:2]) if np.all(np.isfinite(sub)) else math.inf
-    return value, math.sqrt(var) if math.isfinite(var) else math.inf
+    ok = np.isfinite(np.diag(sub))
+    if not np.any(ok):
+        return value, math.inf
+    var = float(g[ok] @ sub[np.ix_(ok, ok)] @ g[ok])
+    return value, math.sqrt(max(var, 0.0)) if math.isfinite(var) else math.inf
 
 
 def _judged(names, values, stds, C, at_bound):

@@ -1,0 +1,103 @@
+"""``tendonarm identify`` in a subprocess: the hysteretic models, intervals in the JSON, and
+several runs of one material (the runs, the shared fit, the spread, the consistency), with
+the bad inputs of several runs refused in one line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tendonarm.ident.materials.synthetic import synthetic_material_log
+
+SLS = {"k": 3.0, "k_m": 4.0, "tau_r": 0.1}
+
+
+def _write(path, t, q, tau):
+    np.savetxt(path, np.c_[t, q, tau], delimiter=",", header="time,theta,tau_ext", comments="")
+    return path
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("runs")
+    out = []
+    for i in range(3):
+        t, q, tau, _ = synthetic_material_log("sls", SLS, rng=20 + i, duration=3.0, n_press=6)
+        out.append(_write(folder / f"trial{i + 1}.csv", t, q, tau))
+    return out
+
+
+def _identify(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "tendonarm", "identify", *map(str, args)],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+
+
+def _refused(res, *words):
+    assert res.returncode == 2, (res.returncode, res.stderr)
+    assert res.stdout == "", res.stdout  # no partial output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), res.stderr
+    for w in words:
+        assert w in lines[0], lines[0]
+
+
+@pytest.mark.slow
+def test_several_runs_json_and_summary(runs):
+    res = _identify(*runs, "--model", "sls", "--json")
+    assert res.returncode == 0 and res.stderr == "", res.stderr
+    d = json.loads(res.stdout)
+    assert [r["run"] for r in d["runs"]] == ["trial1", "trial2", "trial3"]
+    assert d["logs"] == [str(p) for p in runs]
+    assert d["consistency"]["verdict"] == "good: same material", d["consistency"]
+    assert "Cochran" in d["consistency"]["test"] and d["consistency"]["ratio"] < 1.5
+    shared = d["shared"]
+    for name, v in SLS.items():
+        assert shared["intervals"][name][0] <= v <= shared["intervals"][name][1]
+        assert d["spread"][name]["min"] <= shared[name] <= d["spread"][name]["max"]
+    assert shared["interval_method"] == "sandwich" and shared["undetermined"] == []
+    # the folder of the runs is the same as naming them; the printed summary
+    res = _identify(runs[0].parent, "--model", "sls")
+    assert res.returncode == 0, res.stderr
+    for head in ("runs        3, model sls", "run         trial2: fit", "shared      k ",
+                 "spread      leave one run out: k ", "consistency good: same material"):  # fmt: skip
+        assert head in res.stdout, (head, res.stdout)
+
+
+def test_bad_runs_are_refused_in_one_line(runs, tmp_path):
+    _refused(_identify(runs[0], tmp_path / "missing.csv", "--model", "sls"), "missing.csv")
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time,theta,tau_ext\n0,1,x\n", encoding="utf-8")
+    _refused(_identify(runs[0], bad, "--model", "sls"), "bad.csv")
+    _refused(_identify(*runs, "--model", "hc"), "--model kv, sls or hcu")
+    _refused(_identify(*runs, "--model", "sls", "--method", "rls"), "--method ls")
+    _refused(_identify(*runs, "--plot", tmp_path / "figs"), "--plot")
+    folder = tmp_path / "object_run"  # a Cartesian simulate folder beside a joint CSV
+    folder.mkdir()
+    _write(folder / "log.csv", *np.loadtxt(runs[1], delimiter=",", skiprows=1).T)
+    (folder / "log.csv").write_text(
+        (folder / "log.csv").read_text().replace("time,theta,tau_ext", "time,penetration,F_n_meas")
+    )
+    meta = {"time": {"column": "time"},
+            "channels": {"time": "s", "penetration": "m", "F_n_meas": "N"},
+            "params": {"environment": {"kind": "object"}, "controller": {}}}  # fmt: skip
+    (folder / "log.json").write_text(json.dumps(meta), encoding="utf-8")
+    _refused(_identify(runs[0], folder, "--model", "sls"), "different kinds")
+    assert not (tmp_path / "figs").exists()
+
+
+def test_one_run_with_a_hysteretic_model_carries_intervals(runs):
+    res = _identify(runs[0], "--model", "hcu", "--json")
+    assert res.returncode == 0, res.stderr
+    d = json.loads(res.stdout)
+    assert d["model"] == "hcu" and d["interval_method"] == "sandwich"
+    assert set(d["intervals"]) == {"k", "n", "lambda", "rho", "m"}
+    assert isinstance(d["undetermined"], list)
+    if d["undetermined"]:  # never a good verdict over what is not determined
+        assert d["verdict"].startswith("poor"), d["verdict"]
+    assert d["units"]["rho"] == "-" and d["units"]["k"] == "Nm/rad^n"
