@@ -64,8 +64,9 @@ def test_several_runs_json_and_summary(runs):
     # the folder of the runs is the same as naming them; the printed summary
     res = _identify(runs[0].parent, "--model", "sls")
     assert res.returncode == 0, res.stderr
-    for head in ("runs        3, model sls", "run         trial2: fit", "shared      k ",
-                 "spread      leave one run out: k ", "consistency good: same material"):  # fmt: skip
+    heads = ("runs        3, model sls", "run         trial2: fit", "shared      k ",
+             "spread      leave one run out: k ", "consistency good: same material")  # fmt: skip
+    for head in heads:
         assert head in res.stdout, (head, res.stdout)
 
 

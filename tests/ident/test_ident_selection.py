@@ -4,13 +4,12 @@
 from __future__ import annotations
 
 import pytest
+from tests.ident.test_ident_uncertainty import DE, KE, presses
 
 from tendonarm.ident import identify_contact
 from tendonarm.ident.materials.synthetic import synthetic_material_log
 from tendonarm.ident.options import OptionError
 from tendonarm.ident.pipeline.selection import AUTO_ORDER, HELD_OUT_GAIN
-
-from tests.ident.test_ident_uncertainty import DE, KE, presses
 
 SLS = {"k": 3.0, "k_m": 4.0, "tau_r": 0.1}
 
