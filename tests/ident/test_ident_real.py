@@ -51,8 +51,13 @@ def test_foam_is_segmented_and_fitted_inside_contact(foam_auto):
     # measured: 83.1, 83.7, 84.3, 81.8, 84.1, 78.2 (the issue asks >= 80 on 5 of 6);
     # before the onsets and the Kelvin-Voigt hinge 81.0, 81.3, 81.1, 80.7, 79.9, 75.0
     assert sum(f >= 80.0 for f in fits.values()) >= 5
-    # today's whole-log ls --offset: 43-76 %
-    assert min(fits.values()) > 77.0
+    # today's whole-log ls --offset: 43-76 %. Run f was 78.2 with Hunt-Crossley at n = 3,
+    # its bound: since issue 21 auto keeps only determined models, so Kelvin-Voigt, 73.0 %
+    assert min(fits.values()) > 72.0
+    assert foam_auto["f"].model == "kv"
+    assert "hc +18.8 % held out but undetermined (n: at its bound)" in (
+        foam_auto["f"].selection["reason"]
+    )
 
 
 def test_foam_kelvin_voigt_stiffness_is_consistent_across_runs(foam_kv):
