@@ -102,3 +102,14 @@ def test_one_run_with_a_hysteretic_model_carries_intervals(runs):
     if d["undetermined"]:  # never a good verdict over what is not determined
         assert d["verdict"].startswith("poor"), d["verdict"]
     assert d["units"]["rho"] == "-" and d["units"]["k"] == "Nm/rad^n"
+
+
+def test_intervals_bootstrap_flag(runs):
+    res = _identify(runs[0], "--model", "kv", "--intervals", "bootstrap", "--json")
+    assert res.returncode == 0, res.stderr
+    d = json.loads(res.stdout)
+    assert d["interval_method"] == "segment bootstrap (200 of 200 draws of 6 contacts)"
+    for name in ("Ke", "De"):
+        lo, hi = d["intervals"][name]
+        assert lo <= d[name] <= hi and lo < hi
+    _refused(_identify(*runs, "--intervals", "bootstrap"), "--intervals")

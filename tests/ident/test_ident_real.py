@@ -55,8 +55,9 @@ def test_foam_is_segmented_and_fitted_inside_contact(foam_auto):
     # its bound: since issue 21 auto keeps only determined models, so Kelvin-Voigt, 73.0 %
     assert min(fits.values()) > 72.0
     assert foam_auto["f"].model == "kv"
-    assert "hc +18.8 % held out but undetermined (n: at its bound)" in (
-        foam_auto["f"].selection["reason"]
+    assert (
+        "hc +18.8 % held out but undetermined (n: at its bound)"
+        in (foam_auto["f"].selection["reason"])
     )
 
 

@@ -23,9 +23,10 @@ from tendonarm.ident.pipeline.uncertainty import fit_uncertainty
 KE, DE, QC, T = 8.0, 2.5, 0.2, 1e-3
 
 
-def presses(seed: int = 0):
+def presses(seed: int = 0, noise: float = 0.005):
     """Eight presses into a Kelvin-Voigt contact that pulls as it is left (arm1x2's law),
-    the encoder of the TU/e lever (2 pi / 40000) and 5 mNm of torque noise, 12 s at 1 kHz."""
+    the encoder of the TU/e lever (2 pi / 40000) and ``noise`` [Nm] of torque noise, 12 s
+    at 1 kHz."""
     g = np.random.default_rng(seed)
     t = np.arange(int(12 / T)) * T
     q = np.full(t.size, QC - 0.03) + 0.01 * np.sin(2 * np.pi * 0.7 * t)
@@ -36,7 +37,7 @@ def presses(seed: int = 0):
         q[a + n : a + n + 200] = np.linspace(QC, q[a + n + 200], 200)
     tau = np.where(q > QC, KE * (q - QC) + DE * np.gradient(q, T), 0.0)
     step = 2 * np.pi / 40000
-    return t, np.round(q / step) * step, tau + g.normal(0, 0.005, t.size)
+    return t, np.round(q / step) * step, tau + g.normal(0, noise, t.size)
 
 
 def with_a_dead_segment(data: ContactData, seed: int = 5) -> ContactData:
@@ -107,3 +108,46 @@ def test_an_exponent_at_its_bound_is_undetermined_and_not_good():
     # binding here (the data ask for n < 0.5); at a bound that does not bind, ill-posed
     assert not res.verdict.good, out["verdict"]
     assert out["verdict_code"] in ("binding_bound", "ill_posed"), out["verdict"]
+
+
+def exact_segments(seed: int, n_seg: int = 10, noise: float = 0.01) -> ContactData:
+    """Kelvin-Voigt presses with their exact rate and white torque noise, each of a random
+    depth and length (contacts that differ independently, what a bootstrap resamples)."""
+    g = np.random.default_rng(seed)
+    t, q, dq, y, sid = [], [], [], [], []
+    for i in range(n_seg):
+        n = int(g.uniform(0.3, 0.8) / T)
+        w = np.pi / (n * T)
+        tt = np.arange(n) * T
+        d = g.uniform(0.02, 0.05) * np.sin(w * tt) ** 2
+        rate = d.max() / np.sin(w * tt).max() ** 2 * w * np.sin(2 * w * tt)
+        keep = KE * d + DE * rate > 0.02  # the part a segmentation finds
+        t.append(tt[keep] + 2.0 * i)
+        q.append(QC + d[keep])
+        dq.append(rate[keep])
+        y.append(KE * d[keep] + DE * rate[keep] + g.normal(0, noise, keep.sum()))
+        sid.append(np.full(keep.sum(), i))
+    cat = np.concatenate
+    return ContactData(cat(t), cat(q), cat(dq), cat(y), cat(sid).astype(np.int64), n_seg)
+
+
+def test_the_segment_bootstrap_covers_the_truth_and_says_how_it_was_made():
+    # on presses(0) through identify_contact the bootstrap, [8.044, 8.081], misses the
+    # 0.6 % bias that the smoothed rate leaves in Ke (it sees only how the contacts
+    # differ; the sandwich, [7.82, 8.28], covers it): here the rate is exact. Measured
+    # over seeds 0-19 (60 draws): the bootstrap covers Ke in 17, De in 15 of 20, the
+    # sandwich 17 and 16: with ten contacts both are a little narrow. Seed 1 misses De.
+    data = exact_segments(0)
+    fit = fit_kelvin_voigt(data)
+    u = fit_uncertainty(fit, data, method="bootstrap", n_boot=60)
+    assert u["interval_method"] == "segment bootstrap (60 of 60 draws of 10 contacts)"
+    s = fit_uncertainty(fit, data)
+    for name, true in (("Ke", KE), ("De", DE)):
+        lo, hi = u["intervals"][name]
+        assert lo <= true <= hi, (name, lo, hi)
+        width, ref = hi - lo, s["intervals"][name][1] - s["intervals"][name][0]
+        assert 0.2 < width / ref < 5, (name, width, ref)  # the same order as the sandwich
+    few = data.subset([0, 1, 2, 3])
+    assert fit_uncertainty(fit_kelvin_voigt(few), few, method="bootstrap")[
+        "interval_method"
+    ].startswith("sandwich (a segment bootstrap needs 5 contact segments")

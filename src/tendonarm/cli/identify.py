@@ -57,6 +57,7 @@ _FLAGS = {
     "contact_threshold": "--contact-threshold", "detect_changes": "--detect-changes",
     "online": "--online", "Tf": "--forgetting-time", "windup": "--windup",
     "svf_cut": "--svf-cut", "offset": "--offset", "force_filter": "--force-filter",
+    "intervals": "--intervals",
 }  # fmt: skip
 
 
@@ -220,7 +221,8 @@ def _identify_runs(runs, model, method, *, contact, offset, as_json, track, plot
     given = [_FLAGS[k] for k, v in others.items() if v not in (None, False, "bounded")]
     if given:
         raise TendonarmError(
-            f"{', '.join(given)} do not apply to several runs (fitted off-line, --method ls)"
+            f"{', '.join(given)} do not apply to several runs (fitted off-line, --method ls, "
+            "sandwich intervals)"
         )
     try:
         check_options(model if model != "auto" else "kv", method, contact=contact,
@@ -272,6 +274,14 @@ def _identify_runs(runs, model, method, *, contact, offset, as_json, track, plot
     "solid (Zener); hcu: Hunt-Crossley with Lankarani-Nikravesh unloading; auto: every one "
     "compared on held-out contacts, a richer one kept only when 5 % better there and "
     "determined. Several runs: kv, sls or hcu.",
+)
+@click.option(
+    "--intervals",
+    type=click.Choice(["sandwich", "bootstrap"]),
+    default="sandwich",
+    show_default=True,
+    help="95 % intervals: sandwich (coloured residuals, blocks within contacts) or a "
+    "bootstrap of whole contact segments (200 refits, at least 5 contacts).",
 )
 @click.option(
     "--contact",
@@ -358,6 +368,7 @@ def _identify_runs(runs, model, method, *, contact, offset, as_json, track, plot
 )
 def identify(
     logs: tuple[Path, ...],
+    intervals: str,
     model: str,
     contact: str,
     contact_threshold: float | None,
@@ -421,6 +432,7 @@ def identify(
                 Tf=forgetting_time,
                 windup=windup,
                 svf_cut=svf_cut,
+                intervals=None if intervals == "sandwich" else intervals,
             ),
         )
         return
@@ -438,7 +450,7 @@ def identify(
         task_space = info is not None and info.task_space
         result = identify_contact(
             t, q, tau, model=model, method=method, offset=offset, force_filter=force_filter,
-            surface_known=task_space, **options,
+            surface_known=task_space, intervals=intervals, **options,
         )  # fmt: skip
     except OptionError as exc:
         raise TendonarmError(exc.render(_flag)) from None

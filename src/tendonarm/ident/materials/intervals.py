@@ -16,8 +16,11 @@ their correlation time in samples.
   samples, which sets the block length.
 - :func:`normal_intervals`: ``value ± z sd`` with z for a stated confidence.
 
-A segment bootstrap (whole contacts resampled with replacement, refitted) is not
-implemented yet (issue #21).
+- :func:`segment_bootstrap`: whole contact segments resampled with replacement and
+  refitted (Efron & Tibshirani 1993, ch. 8: resampling the independent units; here the
+  contacts, whose residuals are correlated within and hardly between), percentile
+  intervals. It makes no assumption on the residuals' correlation inside a contact, at
+  the price of one refit per draw.
 """
 
 from __future__ import annotations
@@ -27,7 +30,18 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["correlation_time", "normal_intervals", "sandwich_covariance", "white_covariance"]
+__all__ = [
+    "BOOTSTRAP_MIN_SEGMENTS",
+    "correlation_time",
+    "normal_intervals",
+    "resample_segments",
+    "sandwich_covariance",
+    "segment_bootstrap",
+    "white_covariance",
+]
+
+#: Fewest contact segments a segment bootstrap resamples (fewer: the sandwich is kept).
+BOOTSTRAP_MIN_SEGMENTS = 5
 
 
 def correlation_time(e: Any, sid: Any, max_lag: int = 2000) -> float:
@@ -187,3 +201,76 @@ def normal_intervals(values: dict, stds: dict, level: float = 0.95) -> dict:
         s = s if s is not None and math.isfinite(s) else math.inf
         out[name] = [v - z * s, v + z * s]
     return out
+
+
+def resample_segments(data: Any, pick: Any) -> Any:
+    """The contact samples of the segments ``pick`` (repeats allowed), renumbered 0..len - 1.
+
+    Parameters
+    ----------
+    data : ContactData
+    pick : array_like of int
+        Segment numbers of ``data``, in the order wanted.
+
+    Returns
+    -------
+    ContactData
+        Each picked segment its own segment, in time order of the picks.
+    """
+    from tendonarm.ident.contact_models import ContactData
+
+    sid = np.asarray(data.sid)
+    rows = [np.flatnonzero(sid == int(i)) for i in pick]
+    idx = np.concatenate(rows)
+    new = np.concatenate([np.full(r.size, j, np.int64) for j, r in enumerate(rows)])
+    t = np.concatenate([data.t[r] - data.t[r[0]] + 10.0 * j for j, r in enumerate(rows)])
+    return ContactData(t, data.q[idx], data.dq[idx], data.y[idx], new, len(rows))
+
+
+def segment_bootstrap(
+    refit: Any, data: Any, names: Any, *, n_boot: int = 200, level: float = 0.95, rng: Any = 0
+) -> tuple[dict, int]:
+    """Percentile intervals of parameters refitted on contact segments drawn with replacement.
+
+    Parameters
+    ----------
+    refit : callable
+        ``refit(data, pick) -> dict`` of the parameters fitted to ``data`` (the
+        resampled segments; ``pick`` their numbers in the original data, for starting
+        values).
+    data : ContactData
+        The contact samples, at least :data:`BOOTSTRAP_MIN_SEGMENTS` segments.
+    names : sequence of str
+        The parameters to give intervals of.
+    n_boot : int
+        Number of draws.
+    level : float
+        Confidence level, in (0, 1).
+    rng : int or numpy.random.Generator
+        Seed of the draws.
+
+    Returns
+    -------
+    intervals : dict
+        name -> [low, high], the ``(1 -+ level) / 2`` quantiles of the draws.
+    n_ok : int
+        The draws whose refit succeeded (a refit that raises is left out).
+    """
+    gen = np.random.default_rng(rng)
+    S = int(data.n_seg)
+    draws = []
+    for _ in range(n_boot):
+        pick = gen.integers(0, S, S)
+        try:
+            p = refit(resample_segments(data, pick), pick)
+        except Exception:
+            continue
+        draws.append([float(p[n]) for n in names])
+    a = (1.0 - level) / 2.0
+    out = {}
+    D = np.asarray(draws, float).reshape(-1, len(names))
+    for j, n in enumerate(names):
+        col = D[:, j][np.isfinite(D[:, j])]
+        out[n] = [float(np.quantile(col, a)), float(np.quantile(col, 1 - a))] if col.size else [
+            -math.inf, math.inf]  # fmt: skip
+    return out, len(draws)

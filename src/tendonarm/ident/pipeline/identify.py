@@ -287,6 +287,7 @@ def identify_contact(
     force_filter: float | None = None,
     surface_known: bool = False,
     names: list | None = None,
+    intervals: str = "sandwich",
 ) -> ContactIdentification:
     """Identify a contact model from a log, or one material from several (module docstring).
 
@@ -327,6 +328,10 @@ def identify_contact(
         carry the same lag (:func:`sensor_filtered`); None: the torque is unfiltered.
     names : list of str, optional
         Several runs: their names (default run1, run2, ...).
+    intervals : {"sandwich", "bootstrap"}
+        How the reported intervals are made: the block sandwich, or a bootstrap of whole
+        contact segments (200 refits; one run, at least 5 segments)
+        (:mod:`~tendonarm.ident.pipeline.uncertainty`).
 
     Returns
     -------
@@ -345,7 +350,11 @@ def identify_contact(
     check_options(model, method, contact=contact, contact_threshold=contact_threshold,
                   detect_changes=detect_changes, online=online, Tf=Tf, windup=windup,
                   svf_cut=svf_cut)  # fmt: skip
+    if intervals not in ("sandwich", "bootstrap"):
+        raise OptionError(f"{{intervals}} must be sandwich or bootstrap, got {intervals!r}")
     if q is None and tau is None:
+        if intervals != "sandwich":
+            raise OptionError("several runs give sandwich {intervals} (no segment bootstrap)")
         check_runs(t, model, method, contact=contact, offset=offset, resample=resample)
         from tendonarm.ident.materials.joint import identify_runs
 
@@ -389,7 +398,8 @@ def identify_contact(
         )
     if fit is not None:
         notes.extend(fit.notes)
-    uncertainty = fit_uncertainty(fit, data, hinge=not seg.continuous, base=base)
+    uncertainty = fit_uncertainty(fit, data, hinge=not seg.continuous, base=base,
+                                  method=intervals, T=ctx.T)  # fmt: skip
     verdict = contact_verdict(
         chosen,
         seg,

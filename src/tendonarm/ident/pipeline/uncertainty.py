@@ -136,8 +136,14 @@ def _judged(names, values, stds, C, at_bound):
     return out
 
 
-def fit_uncertainty(fit, data: ContactData, *, hinge: bool = True, base=None) -> dict:
+def fit_uncertainty(fit, data: ContactData, *, hinge: bool = True, base=None,
+                    method: str = "sandwich", n_boot: int = 200, T: float | None = None,
+                    ) -> dict:  # fmt: skip
     """Intervals, their method, what is undetermined and the determined stiffness of a fit.
+
+    With ``method="bootstrap"`` the intervals are :func:`_bootstrapped` instead (at least
+    :data:`~tendonarm.ident.materials.intervals.BOOTSTRAP_MIN_SEGMENTS` segments; fewer keep
+    the sandwich and say why in ``interval_method``).
 
     Parameters
     ----------
@@ -149,6 +155,12 @@ def fit_uncertainty(fit, data: ContactData, *, hinge: bool = True, base=None) ->
         The Kelvin-Voigt law has its hinge (intermittent contact).
     base : IdentificationResult, optional
         Today's estimator's result, when ``fit`` is None.
+    method : {"sandwich", "bootstrap"}
+        How the intervals are made.
+    n_boot : int
+        Draws of the segment bootstrap.
+    T : float, optional
+        Sample time [s] (the hysteretic laws' refits).
 
     Returns
     -------
@@ -156,6 +168,57 @@ def fit_uncertainty(fit, data: ContactData, *, hinge: bool = True, base=None) ->
         ``{"intervals": {name: [low, high]}, "interval_method": str,
         "undetermined": [str], "stiffness": {"delta", "value", "std"} or None}``.
     """
+    out = _sandwich_uncertainty(fit, data, hinge, base)
+    if method == "bootstrap" and fit is not None:
+        out = _bootstrapped(out, fit, data, hinge, n_boot, T)
+    return out
+
+
+def _bootstrapped(out: dict, fit, data: ContactData, hinge: bool, n_boot: int, T) -> dict:
+    """The segment bootstrap's percentile intervals in place of the sandwich's, and
+    "not determined" judged on them (a bootstrap sd: the interval's width over 2 z)."""
+    from scipy.stats import norm
+
+    from tendonarm.ident.contact_models import fit_hunt_crossley, fit_kelvin_voigt
+    from tendonarm.ident.materials.fit import fit_material
+    from tendonarm.ident.materials.intervals import BOOTSTRAP_MIN_SEGMENTS, segment_bootstrap
+
+    if data.n_seg < BOOTSTRAP_MIN_SEGMENTS:
+        return {
+            **out,
+            "interval_method": f"sandwich (a segment bootstrap needs "
+            f"{BOOTSTRAP_MIN_SEGMENTS} contact segments, this log has {data.n_seg})",
+        }
+    names = [n for n in fit.params if n != "torque_offset"]
+    if fit.model == "kv":
+
+        def refit(d, pick):
+            return fit_kelvin_voigt(d, hinge=hinge).params
+    elif fit.model == "hc":
+
+        def refit(d, pick):
+            return fit_hunt_crossley(d, kv=fit_kelvin_voigt(d)).params
+    else:
+        start = (tuple(fit.theta[: len(fit.params)]),)
+        qc = np.asarray(fit.q_c_segments, float)
+
+        def refit(d, pick):
+            return fit_material(d, fit.model, T=T, starts=start, q_c0=qc[pick]).params
+
+    intervals, n_ok = segment_bootstrap(refit, data, names, n_boot=n_boot, level=LEVEL)
+    z = float(norm.ppf(0.5 + LEVEL / 2.0))
+    und = [u for u in out["undetermined"] if "sandwich" not in u]
+    for n in names:
+        lo, hi = intervals[n]
+        v = fit.params[n]
+        if n not in DAMPING and (hi - lo) / (2 * z) > ILL_POSED_RELATIVE_STD * abs(v):
+            und.append(f"{n}: not determined ({v:.4g}, 95 % [{lo:.4g}, {hi:.4g}], bootstrap)")
+    method = f"segment bootstrap ({n_ok} of {n_boot} draws of {data.n_seg} contacts)"
+    return {**out, "intervals": intervals, "interval_method": method, "undetermined": und}
+
+
+def _sandwich_uncertainty(fit, data: ContactData, hinge: bool, base) -> dict:
+    """:func:`fit_uncertainty` by the sandwich (module docstring)."""
     from scipy.stats import norm
 
     z = float(norm.ppf(0.5 + LEVEL / 2.0))
