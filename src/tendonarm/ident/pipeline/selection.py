@@ -15,7 +15,7 @@ parameters) only when both hold:
   Kelvin-Voigt);
 - its parameters are **determined**: none at a physical bound, none with a relative
   sandwich standard deviation above 0.3, no pair correlated beyond 0.999
-  (:func:`undetermined`).
+  (:func:`undetermined`, the list the result's verdict reports).
 
 Every model's held-out RMS, BIC and undetermined parameters are kept in the
 selection, with the reason of the choice.
@@ -71,25 +71,31 @@ def held_out_rms(data: ContactData, model: str, T: float | None = None) -> float
     return math.sqrt(sq / max(m, 1))
 
 
-def undetermined(fit) -> list[str]:
+def undetermined(fit, data: ContactData, hinge: bool = True) -> list[str]:
     """What a fit's data do not determine, each with why ([] when everything is).
+
+    The same list the fit's result reports
+    (:func:`~tendonarm.ident.pipeline.uncertainty.fit_uncertainty`, judged on its
+    sandwich intervals), so that ``auto`` rejects exactly what a verdict would.
 
     Parameters
     ----------
     fit : ContactModelFit or MaterialFit
+    data : ContactData
+        The samples it was fitted to.
+    hinge : bool
+        Intermittent contact.
 
     Returns
     -------
     list of str
-        A parameter at a physical bound, one not determined (relative standard deviation
-        above 0.3 or a singular information matrix), a pair not separable.
+        A parameter at a physical bound (a damping at 0 excepted), one not determined
+        (relative standard deviation above 0.3 or a singular information matrix), a pair
+        not separable.
     """
-    if hasattr(fit, "undetermined"):
-        return list(fit.undetermined)
-    out = [f"{name}: at its bound" for name in fit.bounds_active]
-    if fit.ill_posed:
-        out.append(fit.ill_posed)
-    return out
+    from tendonarm.ident.pipeline.uncertainty import fit_uncertainty
+
+    return list(fit_uncertainty(fit, data, hinge=hinge)["undetermined"])
 
 
 def select_contact_model(data: ContactData, fits: dict, hinge: bool, unit: str = "Nm",
@@ -119,7 +125,7 @@ def select_contact_model(data: ContactData, fits: dict, hinge: bool, unit: str =
     for m in AUTO_ORDER:
         cv[m] = (held_out_rms(data, m, T) if m in _MATERIAL
                  else cross_validate(data, m, hinge=hinge))  # fmt: skip
-    und = {m: undetermined(fits[m]) for m in AUTO_ORDER}
+    und = {m: undetermined(fits[m], data, hinge) for m in AUTO_ORDER}
     kept = AUTO_ORDER[0]
     why = []
     for m in AUTO_ORDER[1:]:
