@@ -13,8 +13,8 @@ The Jacobian is by forward differences, the surface angles perturbed all at once
 evaluations for ``P`` material parameters.
 
 What is reported is what the data determine (:attr:`MaterialFit.undetermined`):
-a parameter at a physical bound, one whose relative standard deviation
-(sandwich) exceeds :data:`~tendonarm.ident.contact_models.fitting.ILL_POSED_RELATIVE_STD`,
+a parameter at a physical bound (a damping, De or lambda, at 0 excepted), one other
+than a damping whose relative standard deviation (sandwich) exceeds :data:`~tendonarm.ident.contact_models.fitting.ILL_POSED_RELATIVE_STD`,
 and the pairs whose correlation exceeds
 :data:`~tendonarm.ident.contact_models.fitting.ILL_POSED_CORRELATION`. The combination
 that stays determined when k and n trade off is the secant stiffness at a stated
@@ -301,7 +301,8 @@ def _undetermined(spec, theta, stds, corr, lower, upper) -> list[str]:
             out.append(f"{name}: at its bound {bound:g}")
         elif not math.isfinite(s):
             out.append(f"{name}: not determined (singular information matrix)")
-        elif s > ILL_POSED_RELATIVE_STD * abs(v):
+        elif s > ILL_POSED_RELATIVE_STD * abs(v) and name not in ("De", "lambda"):
+            # a damping may be small and still be fine (as for Kelvin-Voigt, Hunt-Crossley)
             out.append(f"{name}: not determined ({v:.4g} +- {s:.3g}, sandwich)")
     for key, c in corr.items():
         if math.isfinite(c) and abs(c) > ILL_POSED_CORRELATION:
