@@ -35,3 +35,19 @@ def test_the_drawn_model_lies_on_the_measured_torque(contact):
     assert abs(np.max(curve.get_ydata()) / peak - 1) < 0.15
     assert a1.get_xlabel().startswith("penetration q - q_c [rad]")
     assert a2.get_ylabel() == "torque - sensor offset [Nm]"
+
+
+def test_a_hysteretic_law_is_drawn_with_its_branches():
+    from tendonarm.ident.materials.synthetic import synthetic_material_log
+
+    t, q, tau, _ = synthetic_material_log(
+        "sls", {"k": 3.0, "k_m": 4.0, "tau_r": 0.1}, rng=7, duration=3.0, n_press=6
+    )
+    res = identify_contact(t, q, tau, model="sls")
+    fig = plot_contact(res)
+    lines = {ln.get_label(): ln for ln in fig.axes[0].get_lines()}
+    branch = lines[f"sls: loading and unloading (fit {res.fit_percent:.1f} %)"]
+    np.testing.assert_allclose(
+        branch.get_ydata(), res.fit.yhat[:: max(1, res.fit.yhat.size // 6000)]
+    )
+    assert "standard linear solid" in fig.axes[0].get_xlabel()

@@ -8,7 +8,8 @@ import numpy as np
 
 __all__ = ["plot_contact"]
 
-_NAMES = {"kv": "Kelvin-Voigt", "hc": "Hunt-Crossley"}
+_NAMES = {"kv": "Kelvin-Voigt", "hc": "Hunt-Crossley", "sls": "standard linear solid",
+          "hcu": "Hunt-Crossley with unloading"}  # fmt: skip
 
 
 def _curve(fit, d):
@@ -29,6 +30,8 @@ def _label(fit) -> str:
     p = fit.params
     if fit.model == "kv":
         vals = f"Ke {p['Ke']:.3g}, De {p['De']:.3g}"
+    elif fit.model in ("sls", "hcu"):
+        vals = ", ".join(f"{k} {v:.3g}" for k, v in p.items())
     else:
         vals = f"k {p['k']:.3g}, n {p['n']:.3g}, lambda {p['lambda']:.3g}"
     return f"{_NAMES[fit.model]} ({vals}; fit {fit.fit_percent:.1f} %)"
@@ -78,8 +81,11 @@ def plot_contact(
         qc_b = base.q_c if base.q_c is not None else 0.0
         text = f"Kelvin-Voigt (Ke {base.Ke:.3g}, De {base.De:.3g}; fit {base.fit_percent:.1f} %)"
         models.append((text, lambda d, b=base: b.Ke * d, qc_b))  # today's: both ways
+    hysteretic = None  # a law with branches is drawn as its prediction, not one curve
     for f in (result.fit, result.alternative):
-        if f is not None:
+        if f is not None and f.model in ("sls", "hcu"):
+            hysteretic = f
+        elif f is not None:
             models.append((_label(f), lambda d, f=f: _curve(f, d), f.q_c))
     if result.fit is not None and len(result.fit.q_c_segments) == seg.n_segments:
         qc = np.asarray(result.fit.q_c_segments)[seg.segment_ids()]
@@ -91,6 +97,10 @@ def plot_contact(
     d = q - qc
     step = max(1, d.size // 6000)
     a1.plot(d[::step], y[::step], ".", ms=1.5, color="0.6", label="measured (in contact)")
+    if hysteretic is not None and hysteretic.yhat.size == d.size:
+        a1.plot(d[::step], hysteretic.yhat[::step], ".", ms=1.0, color="C3",
+                label=f"{hysteretic.model}: loading and unloading "
+                f"(fit {hysteretic.fit_percent:.1f} %)")  # fmt: skip
     dd = np.linspace(min(0.0, float(np.min(d))), max(float(np.max(d)), 1e-12), 200)
     fitted = _fitted_offset(result.fit)  # in ``off``: the curves carry their own
     for i, (label, curve, qc_m) in enumerate(models):
@@ -102,6 +112,8 @@ def plot_contact(
     a1.axhline(0.0, color="k", lw=0.5)
     a1.axvline(0.0, color="k", lw=0.5)
     first = models[0][0].split(" (")[0] if models else ""
+    if hysteretic is not None and hysteretic is result.fit:
+        first = _NAMES[hysteretic.model]
     a1.set_xlabel(f"penetration q - q_c [{u_q}]" + (f" (q_c of {first})" if first else ""))
     a1.set_ylabel(f"{what} - sensor offset [{u_tau}]")
     a1.legend(loc="upper left", fontsize="x-small")

@@ -14,7 +14,8 @@ evaluations for ``P`` material parameters.
 
 What is reported is what the data determine (:attr:`MaterialFit.undetermined`):
 a parameter at a physical bound (a damping, De or lambda, at 0 excepted), one other
-than a damping whose relative standard deviation (sandwich) exceeds :data:`~tendonarm.ident.contact_models.fitting.ILL_POSED_RELATIVE_STD`,
+than a damping whose relative standard deviation (sandwich) exceeds
+:data:`~tendonarm.ident.contact_models.fitting.ILL_POSED_RELATIVE_STD`,
 and the pairs whose correlation exceeds
 :data:`~tendonarm.ident.contact_models.fitting.ILL_POSED_CORRELATION`. The combination
 that stays determined when k and n trade off is the secant stiffness at a stated
