@@ -32,6 +32,7 @@ import numpy as np
 
 __all__ = [
     "BOOTSTRAP_MIN_SEGMENTS",
+    "MIN_BLOCKS_PER_PARAMETER",
     "correlation_time",
     "normal_intervals",
     "resample_segments",
@@ -39,6 +40,9 @@ __all__ = [
     "segment_bootstrap",
     "white_covariance",
 ]
+
+#: Fewest blocks per parameter of the sandwich (its block length is cut to give them).
+MIN_BLOCKS_PER_PARAMETER = 4
 
 #: Fewest contact segments a segment bootstrap resamples (fewer: the sandwich is kept).
 BOOTSTRAP_MIN_SEGMENTS = 5
@@ -144,7 +148,8 @@ def sandwich_covariance(
         Segment number of each sample (blocks never straddle two segments).
     block : int, optional
         Block length [samples]; default ``4 x`` :func:`correlation_time`, at
-        least 10, at most half the shortest segment.
+        least 10, at most half the shortest segment, and short enough to give
+        :data:`MIN_BLOCKS_PER_PARAMETER` blocks per parameter.
 
     Returns
     -------
@@ -162,6 +167,10 @@ def sandwich_covariance(
         block = int(
             min(max(10, math.ceil(4.0 * correlation_time(e, sid))), max(shortest // 2, 10))
         )
+        # at least 4 blocks per parameter: the score's covariance from fewer is rank
+        # deficient (a quasi-static spring in one contact gave 2 blocks and Ke/De
+        # correlated -1.0 where the white correlation was 0.0003)
+        block = int(max(1, min(block, e.size // (MIN_BLOCKS_PER_PARAMETER * p))))
     b = _blocks(sid, block)
     g = J * e[:, None]
     G = np.zeros((int(b.max()) + 1, p))

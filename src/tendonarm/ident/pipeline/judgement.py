@@ -99,11 +99,12 @@ def contact_verdict(
         white = base.whiteness  # before the residual is held here (two at once, a long log)
         e = base.residual
         rms = float(np.sqrt(np.mean(e**2))) if e.size else math.nan
+        missing = _missing_contact_angle(seg, data, chosen, offset, base.fit_percent, units)
+        ill = "; ".join(undetermined) if undetermined and not missing else None
         verdict = judge(chosen, base.fit_percent, penetration_steps=steps, quantum=quantum,
-                        other=other, rms=rms, whiteness=white,
+                        other=other, rms=rms, whiteness=white, ill_posed=ill,
                         compared=selection is not None, units=units,
-                        q_c_missing=_missing_contact_angle(
-                            seg, data, chosen, offset, base.fit_percent, units))  # fmt: skip
+                        q_c_missing=missing)  # fmt: skip
     else:
         from tendonarm.ident.signals.whiteness import bartlett_test
 

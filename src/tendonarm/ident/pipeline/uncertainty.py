@@ -20,7 +20,9 @@
 
 Today's estimator on a log in continuous contact keeps its own covariance
 (``interval_method`` "white residuals": the thesis's estimator, whose residuals are those
-of the filtered regression).
+of the filtered regression); what is undetermined is judged on the sandwich of the
+bounded least-squares Kelvin-Voigt fit of the same samples (a quasi-static spring, whose
+rate hardly varies, does not determine De: Ke and De are then not separable).
 """
 
 from __future__ import annotations
@@ -227,8 +229,14 @@ def _sandwich_uncertainty(fit, data: ContactData, hinge: bool, base) -> dict:
         values = np.array([base.Ke, base.De], float)
         stds = {n: float(getattr(base, f"{n}_std", math.inf) or math.inf) for n in names}
         iv = {n: [v - z * stds[n], v + z * stds[n]] for n, v in zip(names, values, strict=True)}
+        # what the samples determine, judged on the bounded least squares of the same law
+        from tendonarm.ident.contact_models import fit_kelvin_voigt
+
+        ref = fit_kelvin_voigt(data, offset=base.q_c is not None, hinge=False)
+        und = [u for u in _sandwich_uncertainty(ref, data, False, None)["undetermined"]
+               if "at its bound" not in u]  # fmt: skip
         return {"intervals": iv, "interval_method": "white residuals (the continuous-contact "
-                "estimator's covariance)", "undetermined": [], "stiffness": None}  # fmt: skip
+                "estimator's covariance)", "undetermined": und, "stiffness": None}  # fmt: skip
     if hasattr(fit, "interval_method"):  # a hysteretic law: its own sandwich
         out = {"intervals": dict(fit.intervals), "interval_method": fit.interval_method,
                "undetermined": list(fit.undetermined), "stiffness": None}  # fmt: skip
