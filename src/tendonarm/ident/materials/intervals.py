@@ -170,7 +170,7 @@ def sandwich_covariance(
         # at least 4 blocks per parameter: the score's covariance from fewer is rank
         # deficient (a quasi-static spring in one contact gave 2 blocks and Ke/De
         # correlated -1.0 where the white correlation was 0.0003)
-        block = int(max(1, min(block, e.size // (MIN_BLOCKS_PER_PARAMETER * p))))
+        block = int(max(1, min(block, e.size // (MIN_BLOCKS_PER_PARAMETER * max(p, 1)))))
     b = _blocks(sid, block)
     g = J * e[:, None]
     G = np.zeros((int(b.max()) + 1, p))
