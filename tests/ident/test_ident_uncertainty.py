@@ -151,3 +151,15 @@ def test_the_segment_bootstrap_covers_the_truth_and_says_how_it_was_made():
     assert fit_uncertainty(fit_kelvin_voigt(few), few, method="bootstrap")[
         "interval_method"
     ].startswith("sandwich (a segment bootstrap needs 5 contact segments")
+
+
+def test_a_jacobian_too_large_keeps_the_white_covariance_and_says_so(monkeypatch):
+    import tendonarm.ident.pipeline.uncertainty as unc
+
+    data = exact_segments(0)
+    fit = fit_kelvin_voigt(data)
+    monkeypatch.setattr(unc, "MAX_JACOBIAN", 10)
+    u = unc.fit_uncertainty(fit, data)
+    assert u["interval_method"].startswith("white residuals (a sandwich needs a ")
+    lo, hi = u["intervals"]["Ke"]
+    assert hi - lo == pytest.approx(2 * 1.959964 * fit.stds["Ke"], rel=1e-5)

@@ -186,13 +186,9 @@ def _run_paths(logs: tuple[Path, ...]) -> list[Path]:
     """The runs: the LOGs given, or the CSV logs of one folder that has no log.json."""
     if len(logs) == 1 and logs[0].is_dir() and not (logs[0] / "log.json").is_file():
         found = sorted(logs[0].glob("*.csv"))
-        if not found:
-            raise TendonarmError(
-                f"{logs[0]} is a folder without log.json and without CSV logs; give a CSV "
-                "log, a tendonarm simulate output folder, or a folder of CSV runs"
-            )
-        return found if len(found) > 1 else found[:1]
-    return list(logs)
+        if len(found) > 1:
+            return found
+    return list(logs)  # one folder: a simulate folder (or refused as one without log.json)
 
 
 def _kind_of(path: Path) -> str:

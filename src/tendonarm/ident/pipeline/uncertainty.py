@@ -20,9 +20,7 @@
 
 Today's estimator on a log in continuous contact keeps its own covariance
 (``interval_method`` "white residuals": the thesis's estimator, whose residuals are those
-of the filtered regression); what is undetermined is judged on the sandwich of the
-bounded least-squares Kelvin-Voigt fit of the same samples (a quasi-static spring, whose
-rate hardly varies, does not determine De: Ke and De are then not separable).
+of the filtered regression) and its verdict's checks; ``undetermined`` is then empty.
 """
 
 from __future__ import annotations
@@ -38,7 +36,7 @@ from tendonarm.ident.contact_models.fitting import (
     ContactData,
 )
 
-__all__ = ["DAMPING", "LEVEL", "fit_uncertainty"]
+__all__ = ["DAMPING", "LEVEL", "MAX_JACOBIAN", "fit_uncertainty"]
 
 #: A damping at its bound 0 is a result (none resolved: the interval [0, high] says how
 #: much there could be), not an undetermined parameter; every other bound is.
@@ -46,6 +44,10 @@ DAMPING = ("De", "lambda")
 
 #: Confidence level of the intervals.
 LEVEL = 0.95
+
+#: Largest Jacobian (samples x parameters) a Kelvin-Voigt or Hunt-Crossley sandwich builds
+#: (8 bytes each: 160 MB); a longer log keeps the white covariance and says so.
+MAX_JACOBIAN = 2e7
 
 _BOUNDS = {"Ke": (0.0, math.inf), "De": (0.0, math.inf), "k": (0.0, math.inf),
            "n": N_RANGE, "lambda": (0.0, math.inf)}  # fmt: skip
@@ -229,14 +231,10 @@ def _sandwich_uncertainty(fit, data: ContactData, hinge: bool, base) -> dict:
         values = np.array([base.Ke, base.De], float)
         stds = {n: float(getattr(base, f"{n}_std", math.inf) or math.inf) for n in names}
         iv = {n: [v - z * stds[n], v + z * stds[n]] for n, v in zip(names, values, strict=True)}
-        # what the samples determine, judged on the bounded least squares of the same law
-        from tendonarm.ident.contact_models import fit_kelvin_voigt
-
-        ref = fit_kelvin_voigt(data, offset=base.q_c is not None, hinge=False)
-        und = [u for u in _sandwich_uncertainty(ref, data, False, None)["undetermined"]
-               if "at its bound" not in u]  # fmt: skip
+        # not judged again here: a second fit and its (M, P) Jacobian on a long continuous
+        # log cost 145 MB over the reading's 4 x its arrays (tests/reliability)
         return {"intervals": iv, "interval_method": "white residuals (the continuous-contact "
-                "estimator's covariance)", "undetermined": und, "stiffness": None}  # fmt: skip
+                "estimator's covariance)", "undetermined": [], "stiffness": None}  # fmt: skip
     if hasattr(fit, "interval_method"):  # a hysteretic law: its own sandwich
         out = {"intervals": dict(fit.intervals), "interval_method": fit.interval_method,
                "undetermined": list(fit.undetermined), "stiffness": None}  # fmt: skip
@@ -246,7 +244,16 @@ def _sandwich_uncertainty(fit, data: ContactData, hinge: bool, base) -> dict:
             value, std = fit.stiffness(delta)
             out["stiffness"] = {"delta": delta, "value": value, "std": std}
         return out
-    names, values, C = _sandwich(fit, data, hinge)
+    width = len(fit.params) + data.n_seg
+    if data.y.size * width > MAX_JACOBIAN:  # the white covariance, said so
+        names = list(fit.params)
+        values = np.array([fit.params[n] for n in names], float)
+        C = np.diag([fit.stds.get(n, math.inf) ** 2 for n in names])
+        method = (f"white residuals (a sandwich needs a {data.y.size} x {width} Jacobian, "
+                  f"over {MAX_JACOBIAN:.0e} entries)")  # fmt: skip
+    else:
+        names, values, C = _sandwich(fit, data, hinge)
+        method = "sandwich"
     stds = {n: math.sqrt(C[i, i]) if np.isfinite(C[i, i]) else math.inf
             for i, n in enumerate(names)}  # fmt: skip
     intervals = {}
@@ -261,7 +268,7 @@ def _sandwich_uncertainty(fit, data: ContactData, hinge: bool, base) -> dict:
         delta = _median_penetration(data, fit.q_c_segments)
         value, std = _stiffness(fit.model, fit.params, C, delta)
         stiffness = {"delta": delta, "value": value, "std": std}
-    return {"intervals": intervals, "interval_method": "sandwich",
+    return {"intervals": intervals, "interval_method": method,
             "undetermined": und, "stiffness": stiffness}  # fmt: skip
 
 
