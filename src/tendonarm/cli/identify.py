@@ -57,6 +57,7 @@ _FLAGS = {
     "contact_threshold": "--contact-threshold", "detect_changes": "--detect-changes",
     "online": "--online", "Tf": "--forgetting-time", "windup": "--windup",
     "svf_cut": "--svf-cut", "offset": "--offset", "force_filter": "--force-filter",
+    "intervals": "--intervals",
 }  # fmt: skip
 
 
@@ -181,15 +182,102 @@ def _read_input(log: Path, time_col, angle_col, torque_col, *, degrees, resample
     return t, q, tau, columns, data, info
 
 
+def _run_paths(logs: tuple[Path, ...]) -> list[Path]:
+    """The runs: the LOGs given, or the CSV logs of one folder that has no log.json."""
+    if len(logs) == 1 and logs[0].is_dir() and not (logs[0] / "log.json").is_file():
+        found = sorted(logs[0].glob("*.csv"))
+        if len(found) > 1:
+            return found
+    return list(logs)  # one folder: a simulate folder (or refused as one without log.json)
+
+
+def _kind_of(path: Path) -> str:
+    """A run's contact kind before it is read: a CSV log is a joint contact; a simulate
+    folder's log.json names its environment (an unreadable one is refused when read)."""
+    if not path.is_dir():
+        return "joint"
+    try:
+        meta = json.loads((path / "log.json").read_text(encoding="utf-8"))
+        kind = meta["params"]["environment"]["kind"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return "joint"
+    return "joint" if kind == "joint" else "Cartesian"
+
+
+def _identify_runs(runs, model, method, *, contact, offset, as_json, track, plot_dir,
+                   force_filter, contact_threshold, columns, degrees, resample,
+                   others) -> None:  # fmt: skip
+    """Several runs of one material (``identify_contact`` on a list of logs)."""
+    from tendonarm.ident.options import OptionError
+    from tendonarm.ident.pipeline import check_options, identify_contact
+    from tendonarm.ident.pipeline.identify import check_runs
+
+    if track is not None or plot_dir is not None:
+        raise TendonarmError("--track and --plot take one run; leave them out for several")
+    given = [_FLAGS[k] for k, v in others.items() if v not in (None, False, "bounded")]
+    if given:
+        raise TendonarmError(
+            f"{', '.join(given)} do not apply to several runs (fitted off-line, --method ls, "
+            "sandwich intervals)"
+        )
+    try:
+        check_options(model if model != "auto" else "kv", method, contact=contact,
+                      contact_threshold=contact_threshold)  # fmt: skip
+        check_runs([None, None], model, method, contact=contact, offset=offset)
+        for path in runs:
+            if not path.exists():
+                raise TendonarmError(f"{path}: no such file or folder (a run of several)")
+        kinds = {p: _kind_of(p) for p in runs}
+        if len(set(kinds.values())) > 1:
+            listed = ", ".join(f"{p.name} ({k})" for p, k in kinds.items())
+            raise TendonarmError(
+                f"the runs are of different kinds ({listed}): several runs must be trials of "
+                "one contact (all joint, or all Cartesian)"
+            )
+        read = [(p, *_read_input(p, *columns, degrees=degrees, resample=resample)) for p in runs]
+        task_space = next(iter(kinds.values())) != "joint"
+        names = [p.stem if not p.is_dir() else p.resolve().name for p in runs]
+        result = identify_contact(
+            [(t, q, tau) for _, t, q, tau, *_ in read], model=model, method=method,
+            force_filter=force_filter, contact_threshold=contact_threshold,
+            surface_known=task_space, names=names,
+        )  # fmt: skip
+    except OptionError as exc:
+        raise TendonarmError(exc.render(_flag)) from None
+    if as_json:
+        from tendonarm.ident.numerics import jsonable
+
+        out = jsonable(result.to_dict())
+        out["logs"] = [str(p) for p in runs]
+        click.echo(json.dumps(out, allow_nan=False))
+    else:
+        for p, _, _, _, _, data, _ in read:
+            click.echo(f"log         {p} ({data.n_samples} samples, T = {data.T * 1e3:.4g} ms)")
+        unit = "N/m" if task_space else "Nm/rad"
+        click.echo(result.summary(unit))
+    if not result.good:
+        click.echo(f"warning: {result.consistency['verdict']}", err=True)
+
+
 @click.command("identify")
-@click.argument("log", type=click.Path(path_type=Path))
+@click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option(
     "--model",
-    type=click.Choice(["kv", "hc", "auto"]),
+    type=click.Choice(["kv", "hc", "sls", "hcu", "auto"]),
     default="kv",
     show_default=True,
-    help="kv: Kelvin-Voigt; hc: Hunt-Crossley k d^n + lambda d^n dd; auto: the one that "
-    "predicts held-out contacts better and has the lower BIC.",
+    help="kv: Kelvin-Voigt; hc: Hunt-Crossley k d^n + lambda d^n dd; sls: standard linear "
+    "solid (Zener); hcu: Hunt-Crossley with Lankarani-Nikravesh unloading; auto: every one "
+    "compared on held-out contacts, a richer one kept only when 5 % better there and "
+    "determined. Several runs: kv, sls or hcu.",
+)
+@click.option(
+    "--intervals",
+    type=click.Choice(["sandwich", "bootstrap"]),
+    default="sandwich",
+    show_default=True,
+    help="95 % intervals: sandwich (coloured residuals, blocks within contacts) or a "
+    "bootstrap of whole contact segments (200 refits, at least 5 contacts).",
 )
 @click.option(
     "--contact",
@@ -275,7 +363,8 @@ def _read_input(log: Path, time_col, angle_col, torque_col, *, degrees, resample
     "lever): the angle gets the same lag before the fit.",
 )
 def identify(
-    log: Path,
+    logs: tuple[Path, ...],
+    intervals: str,
     model: str,
     contact: str,
     contact_threshold: float | None,
@@ -296,7 +385,7 @@ def identify(
     svf_cut: float | None,
     force_filter: float | None,
 ) -> None:
-    """Identify a contact model of the environment from LOG.
+    """Identify a contact model of the environment from LOG, or one material from several.
 
     LOG is a CSV file with a header row (default columns time [s], theta [rad],
     tau_ext [Nm]; others are ignored) or a `tendonarm simulate` output folder,
@@ -308,10 +397,42 @@ def identify(
     k d^n + lambda d^n dd with d = theta - q_c > 0.
     Every result ends with a verdict, "good" or "poor: <reason>"; a poor one
     also prints one "warning: ..." line on stderr (the exit code stays 0).
+
+    Several LOGs (or one folder of CSV logs without a log.json) are trials of one
+    material: one law (--model kv, sls or hcu) is fitted to all of them with each
+    run's own contact angles and sensor offset; printed: each run, the shared fit,
+    the leave-one-run-out spread and a consistency verdict.
     """
     from tendonarm.ident.options import OptionError
     from tendonarm.ident.pipeline import check_options, identify_contact
 
+    runs = _run_paths(logs)
+    if len(runs) > 1:
+        _identify_runs(
+            runs,
+            model,
+            method,
+            contact=contact,
+            offset=offset,
+            as_json=as_json,
+            track=track,
+            plot_dir=plot_dir,
+            force_filter=force_filter,
+            contact_threshold=contact_threshold,
+            columns=(time_col, angle_col, torque_col),
+            degrees=degrees,
+            resample=resample,
+            others=dict(
+                detect_changes=detect_changes,
+                online=online,
+                Tf=forgetting_time,
+                windup=windup,
+                svf_cut=svf_cut,
+                intervals=None if intervals == "sandwich" else intervals,
+            ),
+        )
+        return
+    log = runs[0]
     _check_outputs(model, method, track, plot_dir)
     options = dict(
         contact=contact, contact_threshold=contact_threshold, detect_changes=detect_changes,
@@ -325,7 +446,7 @@ def identify(
         task_space = info is not None and info.task_space
         result = identify_contact(
             t, q, tau, model=model, method=method, offset=offset, force_filter=force_filter,
-            surface_known=task_space, **options,
+            surface_known=task_space, intervals=intervals, **options,
         )  # fmt: skip
     except OptionError as exc:
         raise TendonarmError(exc.render(_flag)) from None
