@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tendonarm.rig import protocol as pr
+from tendonarm.rig.poll import receive_into
 from tendonarm.rig.safety import (
     EXIT_FAULT,
     EXIT_HANDSHAKE,
@@ -86,8 +87,16 @@ class _Link:
         self.held: bytes | None = None
         self.blackout_k = round(faults.blackout[0] / T) if faults.blackout[1] else -1
         self.counts = {"dropped": 0, "duplicated": 0, "reordered": 0, "corrupted": 0}
+        # no fault to inject: every state leaves at once, without a copy or the queue
+        self.plain = faults == Faults(seed=faults.seed)
 
     def send(self, data, k: int) -> None:
+        if self.plain:
+            try:
+                self.sock.send(data)
+            except OSError:
+                pass  # the controller is gone: the watchdog says so
+            return
         fx, rng, c = self.fx, self.rng, self.counts
         if 0 <= self.blackout_k <= k < self.blackout_k + self.fx.blackout[1]:
             c["dropped"] += 1
@@ -165,6 +174,9 @@ class Emulator:
         Watchdog: periods in a row without a command (real time only).
     say : callable
         Where the emulator's lines go (default print).
+    spin_us : float
+        Busy-poll from this long before a command is expected until this long
+        after [us] (:func:`~tendonarm.rig.poll.receive_into`); 0: block only.
     """
 
     def __init__(
@@ -177,6 +189,7 @@ class Emulator:
         timeout_s: float = 0.02,
         max_misses: int = 20,
         say: Callable[[str], None] = print,
+        spin_us: float = 250.0,
     ):
         from tendonarm.sim.steppable import Plant
 
@@ -201,6 +214,16 @@ class Emulator:
         self.applied = 0
         self.last_cmd_ns = 0
         self.got_ns = 0
+        self.sent_ns = 0  # the last state's sending time [ns]
+        self.T_ns = round(params.controller.T * 1e9)
+        self.spin_ns = int(spin_us * 1e3)
+        N, M = params.n_joints, params.n_tendons
+        f = self.state.f  # the fields in use, as views made once
+        self._state_views = (f["q"][:N], f["theta_m"][:M], f["tau_ext"][:N], f["f"][:M],
+                             f["F_n"], f["status"], f["hold_ns"])  # fmt: skip
+        self._rx_tau, self._rx_stop = self.rx.f["tau_m"][:M], self.rx.f["stop"]
+        at = self.rx.spec.dtype.fields["tau_m"][1]
+        self._tau_bytes = (at, at + 8 * M)  # the torques' bytes, where --corrupt flips a bit
 
     # -- the handshake --------------------------------------------------------------------
     def handshake(self, wait_s: float) -> bool:
@@ -237,58 +260,66 @@ class Emulator:
         self.seq += 1
         if diff:
             raise SafeStop(f"handshake refused: {diff}; nothing moved", EXIT_HANDSHAKE)
+        self.sock.setblocking(False)  # from here on: receive_into's bounded busy-poll
         self._send_state(0, pr.RIG_RUNNING)
         return True
 
     # -- one period -----------------------------------------------------------------------
     def _send_state(self, hold_ns: int, status: int) -> None:
         m = self.plant.measure()
-        N, M = self.p.n_joints, self.p.n_tendons
-        f = self.state.f
-        f["q"][:N] = m.q
-        f["theta_m"][:M] = m.theta_m
-        f["tau_ext"][:N] = m.tau_ext
-        f["f"][:M] = m.f
-        f["F_n"][0] = m.F_n
-        f["status"][0] = status
-        f["hold_ns"][0] = min(hold_ns, 2**32 - 1)
-        pkt = self.state.seal(self.seq, max(self.track.last, 0), time.monotonic_ns())
+        q, th, te, tf, F_n, st, hold = self._state_views
+        q[:] = m.q
+        th[:] = m.theta_m
+        te[:] = m.tau_ext
+        tf[:] = m.f
+        F_n[0] = m.F_n
+        st[0] = status
+        hold[0] = min(hold_ns, 2**32 - 1)
+        self.sent_ns = time.monotonic_ns()
+        pkt = self.state.seal(self.seq, max(self.track.last, 0), self.sent_ns)
         self.link.send(pkt, self.plant.k)
         self.seq += 1
 
     def _receive(self, until_ns: int) -> int:
-        """Wait for a valid new command until ``until_ns``: 1 stepped-for, 2 stop, 0 none."""
-        rx, sock = self.rx, self.sock
+        """Wait for a valid new command until ``until_ns``: 1 stepped-for, 2 stop, 0 none.
+
+        Busy-polls within ``spin_ns`` of the next command's expected arrival
+        (one period after the last one's; at once in lockstep), blocks outside it."""
+        rx, sock, clock = self.rx, self.sock, time.monotonic_ns
+        T_ns, W = self.T_ns, self.spin_ns
         while True:
-            now = time.monotonic_ns()
+            now = clock()
             due = self.link.next_due()
             self.link.flush(now)
-            end = until_ns if due is None else min(until_ns, due)
             if now >= until_ns:
                 return 0
-            sock.settimeout(max(end - now, 1000) * 1e-9)
+            end = until_ns if due is None else min(until_ns, due)
+            if self.lockstep or not self.got_ns:
+                expect = self.sent_ns  # the answer to the state just sent
+            else:  # the first of got + j T (j >= 1) whose window is not yet over
+                expect = self.got_ns + T_ns * max(1, (now - W - self.got_ns) // T_ns + 1)
             try:
-                n = sock.recv_into(rx.buf)
-            except TimeoutError:
-                continue
+                n = receive_into(sock, rx.buf, expect - W, expect + W, end)
             except ConnectionRefusedError:
                 continue  # the controller's port is closed: the watchdog says so
+            if n < 0:
+                continue
             self.got_ns = time.monotonic_ns()
-            tau = rx.spec.dtype.fields["tau_m"][1]
-            self.link.damage(rx.buf, tau, tau + 8 * self.p.n_tendons)
+            if self.link.fx.corrupt:
+                self.link.damage(rx.buf, *self._tau_bytes)
             why = rx.check(n)
             if why == "type":
                 continue  # a repeated hello of the handshake
             if why != "ok":
                 self.corrupt += 1  # rejected, never applied
                 continue
-            if not self.track.accept(int(rx.f["seq"][0])):
+            if not self.track.accept(rx.seq):
                 continue
             self.wd.feed(self.got_ns)
             self.last_cmd_ns = self.got_ns
-            if rx.f["stop"][0]:
+            if self._rx_stop[0]:
                 return 2
-            self.tau[:] = rx.f["tau_m"][: self.p.n_tendons]
+            self.tau[:] = self._rx_tau
             return 1
 
     def _step(self, status: int) -> None:
@@ -304,45 +335,52 @@ class Emulator:
             if got == 0:
                 self.wd.check(time.monotonic_ns(), "command")
                 continue
-            self.rate.add(True)
             self._step(pr.RIG_RUNNING)
+            self.rate.add(True)
 
     def _serve_realtime(self) -> str:
-        T_ns = round(self.p.controller.T * 1e9)
+        T_ns = self.T_ns
         # a start-up grace period for the first command (as Simulink Real-Time's)
         got = self._receive(time.monotonic_ns() + max(self.wd.timeout_ns, _GRACE_NS))
         if got == 0:
             raise SafeStop(f"no first command in {_GRACE_NS * 1e-9:g} s", EXIT_WATCHDOG)
         if got == 2:
             return "the controller sent the stop flag"
-        boundary = self.got_ns + T_ns // 2  # end of the first period
-        pending = True
+        # Period j ends at `boundary`, kept half a period after the commands' arrival: each
+        # command nudges it by 1/8 of its offset, so one late first command (a slow first
+        # period, a slow wake-up) does not put the boundary where the commands arrive.
+        # A command is stepped at once unless the plant is already a period ahead of the
+        # clock (k = j + 2); a period that ends with the plant behind (k < j + 1) is
+        # stepped under the held torques.
+        boundary = self.got_ns + T_ns // 2
+        j, pending, commanded = 0, True, True
         while True:
-            if pending:
-                self.rate.add(True)
+            if pending:  # one command more than the plant could take last period
                 self._step(pr.RIG_RUNNING)
-                pending = False
-                stepped = True
-            else:
-                stepped = False
+                self.rate.add(True)
+                pending, commanded = False, True
             while True:
                 got = self._receive(boundary)
                 if got == 2:
                     return "the controller sent the stop flag"
-                if got == 1 and not stepped:
-                    self.rate.add(True)
-                    self._step(pr.RIG_RUNNING)
-                    stepped = True
-                elif got == 1:
-                    pending = True  # early for the next period
-                now = time.monotonic_ns()
-                if now >= boundary:
+                if got == 1:
+                    commanded = True
+                    boundary += (self.got_ns + T_ns // 2 - boundary) // 8
+                    if self.plant.k <= j + 1:
+                        self._step(pr.RIG_RUNNING)
+                        self.rate.add(True)
+                    else:
+                        pending = True  # stepped at the start of the next period
+                if time.monotonic_ns() >= boundary:
                     break
-            if not stepped:  # the period passed without a command: the arm keeps moving
+            if not commanded:  # the period passed without a command: counted, a miss
                 self.wd.miss()
                 self.rate.add(False)
+            if self.plant.k < j + 1:  # and the arm keeps moving under the held torques
                 self._step(pr.RIG_RUNNING | pr.RIG_HELD)
+            j += 1
             boundary += T_ns
+            commanded = False
             self.wd.check(time.monotonic_ns(), "command")
 
     def serve(self, wait_s: float = 60.0) -> tuple[int, str]:

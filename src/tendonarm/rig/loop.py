@@ -112,12 +112,16 @@ class _Loop:
         self.k = 0
         self.rows = 0
 
-    def log(self, k: int, fresh: bool) -> None:
+    def log_state(self, k: int) -> None:
+        """Period ``k``'s plant row from the newest state (the one period ``k`` steps on)."""
         s, row = self.state, self.plog[k]
         for cols, name in self.cols:
             row[cols] = getattr(s, name)
         row[self.col_fn] = s.F_n
-        row[self.col_tau] = self.cmd.tau_m
+
+    def log_command(self, k: int) -> None:
+        """Period ``k``'s command and controller row; row ``k`` is then complete."""
+        self.plog[k, self.col_tau] = self.cmd.tau_m
         self.clog[k, : self.nc] = self.ctrl.log_row
         self.rows = k + 1
 
@@ -139,35 +143,45 @@ class _Loop:
 
 
 def _periods(lp: _Loop, ticker: Ticker | None) -> None:
-    """The loop itself: every period until the duration, or a safe stop."""
+    """The loop itself: every period until the duration, or a safe stop.
+
+    Between the deadline and the command only the controller's step runs;
+    the period's log row is written after the exchange (the plant's part
+    from the state the period steps on, logged when it came)."""
     n, T_ns = lp.p.n_steps, round(lp.p.controller.T * 1e9)
     clock = time.monotonic_ns
     timeout = lp.wd.timeout_ns
     fresh = True
     prev = clock()
     k = 0
+    lp.log_state(0)
     while k < n:
         late = 0.0
         if ticker is not None:
-            start = ticker.wait(ticker.deadline(k))
-            behind = (start - ticker.deadline(k)) // T_ns
+            due = ticker.deadline(k)
+            start = ticker.wait(due)
+            behind = (start - due) // T_ns
             if behind >= 1:  # woke after the next deadline: skip the missed periods
                 for j in range(k, min(n, k + int(behind))):
-                    lp.log(j, False)
+                    lp.log_state(j)
+                    lp.log_command(j)
                     lp.clog[j, lp.nc :] = (np.nan, 0.0, np.nan, 1.0, 0.0)
                     lp.rate.add(False)
                 k += int(behind)
                 if k >= n:
                     break
+                lp.log_state(k)
                 late = 1.0
         else:
             start = clock()
         lp.control(k, fresh)
-        lp.log(k, fresh)
         sent = clock()
         end = start + timeout if ticker is None else ticker.deadline(k + 1) - ticker.spin_ns
         got = lp.tr.exchange(lp.cmd, lp.state, end)
         now = clock()
+        lp.log_command(k)
+        if k + 1 < n:
+            lp.log_state(k + 1)
         if sent - start > T_ns // 2 and ticker is not None:
             late = 1.0
         rtt = lp.state.rtt_ns * 1e-9 if got and lp.state.rtt_ns else np.nan

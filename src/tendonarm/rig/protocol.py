@@ -18,6 +18,7 @@ allocates nothing for its packets.
 from __future__ import annotations
 
 import json
+import struct
 import zlib
 from dataclasses import asdict, dataclass
 
@@ -65,8 +66,8 @@ RIG_RUNNING, RIG_SAFE_STOP, RIG_HELD = 1, 2, 4
 # bits of COMMAND.status
 CTRL_RUNNING, CTRL_CLAMPED, CTRL_HELD = 1, 2, 4
 
-_TYPES = {"u16": ("<u2", "uint16_t"), "u32": ("<u4", "uint32_t"), "u64": ("<u8", "uint64_t"),
-          "f64": ("<f8", "double")}  # fmt: skip
+_TYPES = {"u16": ("<u2", "uint16_t", "H"), "u32": ("<u4", "uint32_t", "I"),
+          "u64": ("<u8", "uint64_t", "Q"), "f64": ("<f8", "double", "d")}  # fmt: skip
 
 # (name, type, count, unit, meaning)
 HEADER = (
@@ -149,6 +150,12 @@ PACKETS = {
 }
 _HEADER_DTYPE = np.dtype([(n, _TYPES[t][0]) for n, t, *_ in HEADER])
 HEADER_SIZE = _HEADER_DTYPE.itemsize  # 24
+_COUNTERS_AT = _HEADER_DTYPE.fields["seq"][1]
+# the header and the trailer as struct formats: one call reads or writes them (a period's
+# packets are read and written without numpy scalar indexing)
+_HEADER_STRUCT = struct.Struct("<" + "".join(_TYPES[t][2] for _, t, *_ in HEADER))
+_COUNTERS = struct.Struct("<" + "".join(_TYPES[t][2] for _, t, *_ in HEADER[3:]))  # seq ack t_ns
+_CRC = struct.Struct("<" + _TYPES[TRAILER[0][1]][2])
 
 
 class HandshakeError(TendonarmError):
@@ -170,6 +177,8 @@ class PacketBuffer:
     f : dict of str to ndarray
         A writable view of each field: shape (1,) for a scalar, (count,) for
         an array.
+    seq, ack : int
+        The header's counters of the last packet :meth:`check` found valid (-1 before).
     """
 
     def __init__(self, kind: int):
@@ -183,6 +192,8 @@ class PacketBuffer:
         self.f["version"][0] = VERSION
         self.f["type"][0] = kind
         self._body = self.view[: self.size - 4]
+        self._crc_at = self.size - _CRC.size
+        self.seq = self.ack = -1
 
     def seal(self, seq: int, ack: int, t_ns: int) -> memoryview:
         """Write the header's counters and time and the CRC; return the bytes to send.
@@ -199,15 +210,15 @@ class PacketBuffer:
         memoryview
             The whole packet.
         """
-        f = self.f
-        f["seq"][0] = seq
-        f["ack"][0] = ack
-        f["t_ns"][0] = t_ns
-        f["crc"][0] = zlib.crc32(self._body)
+        _COUNTERS.pack_into(self.buf, _COUNTERS_AT, seq, ack, t_ns)
+        _CRC.pack_into(self.buf, self._crc_at, zlib.crc32(self._body))
         return self.view
 
     def check(self, nbytes: int) -> str:
         """Validate bytes received into :attr:`buf`: ``"ok"`` or what is wrong.
+
+        The header's ``seq`` and ``ack`` of a packet found ``"ok"`` are then
+        :attr:`seq` and :attr:`ack`.
 
         Parameters
         ----------
@@ -221,15 +232,16 @@ class PacketBuffer:
         """
         if nbytes != self.size:
             return "size"
-        f = self.f
-        if f["magic"][0] != MAGIC:
+        magic, version, kind, seq, ack, _ = _HEADER_STRUCT.unpack_from(self.buf)
+        if magic != MAGIC:
             return "magic"
-        if zlib.crc32(self._body) != f["crc"][0]:
+        if zlib.crc32(self._body) != _CRC.unpack_from(self.buf, self._crc_at)[0]:
             return "crc"
-        if f["version"][0] != VERSION:
+        if version != VERSION:
             return "version"
-        if f["type"][0] != self.spec.type:
+        if kind != self.spec.type:
             return "type"
+        self.seq, self.ack = seq, ack
         return "ok"
 
 

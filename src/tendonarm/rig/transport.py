@@ -19,6 +19,7 @@ import numpy as np
 
 from tendonarm.errors import TendonarmError
 from tendonarm.rig import protocol as pr
+from tendonarm.rig.poll import receive_into
 
 __all__ = ["Command", "LinkStats", "RigState", "Transport", "UdpTransport", "parse_address"]
 
@@ -200,10 +201,15 @@ class UdpTransport:
     ----------
     address : str or tuple
         The rig's ``"HOST:PORT"``.
+    spin_us : float
+        After each command, how long to busy-poll for the rig's answer before
+        a blocking wait [us] (:func:`~tendonarm.rig.poll.receive_into`); 0: wait
+        blocking only.
     """
 
-    def __init__(self, address):
+    def __init__(self, address, spin_us: float = 300.0):
         self.address = parse_address(address) if isinstance(address, str) else tuple(address)
+        self.spin_ns = int(spin_us * 1e3)
         self.stats = LinkStats()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.connect(self.address)
@@ -212,6 +218,8 @@ class UdpTransport:
         self._seq = 0
         self._track = pr.SeqTracker()
         self.N = self.M = 0
+        self._views: tuple = ()
+        self._tau_view = self._cmd.f["tau_m"][:0]
 
     def open(self, arm: pr.ArmInfo, state: RigState, timeout_s: float = 5.0) -> pr.ArmInfo:
         """Send hello until the rig answers (every 0.2 s, up to ``timeout_s``), then take
@@ -253,7 +261,11 @@ class UdpTransport:
                 continue
             rig = self._handshake_reply(bytes(reply[:n]), arm)
             if rig is not None:
-                self.N, self.M = arm.n_joints, arm.n_tendons
+                self.N, self.M = N, M = arm.n_joints, arm.n_tendons
+                f = self._rx.f  # the state's fields in use, as views made once
+                self._views = (f["q"][:N], f["theta_m"][:M], f["tau_ext"][:N], f["f"][:M])
+                self._tau_view = self._cmd.f["tau_m"][:M]
+                self.sock.setblocking(False)  # from here on: receive_into's bounded busy-poll
                 if not self._receive(state, time.monotonic_ns() + int(timeout_s * 1e9), 0, False):
                     raise pr.HandshakeError("the rig welcomed but sent no first state")
                 state.rtt_ns = 0
@@ -303,7 +315,7 @@ class UdpTransport:
 
     def _send(self, command: Command) -> None:
         f = self._cmd.f
-        f["tau_m"][: self.M] = command.tau_m
+        self._tau_view[:] = command.tau_m
         f["status"][0] = command.status
         f["stop"][0] = 1 if command.stop else 0
         self._sent_ns = time.monotonic_ns()
@@ -311,25 +323,24 @@ class UdpTransport:
             self.sock.send(self._cmd.seal(self._seq, max(self._track.last, 0), self._sent_ns))
         except ConnectionRefusedError:
             pass  # the rig is gone: the watchdog will say so
+        except BlockingIOError:
+            pass  # the socket's buffer is full: counted as lost by the rig
         self._seq += 1
         self.stats.sent += 1
 
     def _receive(self, state: RigState, deadline_ns: int, sent_ns: int, answer_only=True) -> bool:
         """Take every valid new state until the one answering the last command (any one
         without ``answer_only``) or the deadline; ``state`` holds the newest. Whether any came."""
-        rx, stats, sock = self._rx, self.stats, self.sock
+        rx, stats, sock, clock = self._rx, self.stats, self.sock, time.monotonic_ns
+        spin_until = clock() + self.spin_ns
         got = False
         while True:
-            wait = (deadline_ns - time.monotonic_ns()) * 1e-9
-            if wait <= 0:
-                return got
-            sock.settimeout(wait)
             try:
-                n = sock.recv_into(rx.buf)
-            except TimeoutError:
-                return got
+                n = receive_into(sock, rx.buf, 0, spin_until, deadline_ns)
             except ConnectionRefusedError:
                 continue  # an ICMP error of a command sent after the rig left; its states stay
+            if n < 0:
+                return got
             now = time.monotonic_ns()
             why = rx.check(n)
             if why == "type":
@@ -339,19 +350,19 @@ class UdpTransport:
                 stats.corrupt_kinds[why] = stats.corrupt_kinds.get(why, 0) + 1
                 continue
             f = rx.f
-            if not self._track.accept(int(f["seq"][0])):
+            if not self._track.accept(rx.seq):
                 self._copy_counts()
                 continue
-            N, M = self.N, self.M
-            state.q[:] = f["q"][:N]
-            state.theta_m[:] = f["theta_m"][:M]
-            state.tau_ext[:] = f["tau_ext"][:N]
-            state.f[:] = f["f"][:M]
+            q, th, te, tf = self._views
+            state.q[:] = q
+            state.theta_m[:] = th
+            state.tau_ext[:] = te
+            state.f[:] = tf
             state.F_n = float(f["F_n"][0])
             state.status = int(f["status"][0])
             state.hold_ns = int(f["hold_ns"][0])
             state.seq = self._track.last
-            answer = int(f["ack"][0]) == self._seq - 1
+            answer = rx.ack == self._seq - 1
             state.rtt_ns = now - sent_ns if answer else 0
             stats.received += 1
             self._copy_counts()
