@@ -31,15 +31,12 @@ def _meta(out) -> dict:
     return json.loads((out / "log.json").read_text())["meta"]["rig"]
 
 
-_REAL_TIME_FLAKY = pytest.mark.xfail(
-    strict=False,
-    reason="issue #18: at the end of session 5 the 1 kHz real-time link fell to a 28-45 % "
-    "success rate on an idle machine (99.85 % earlier the same day, and in the 60 s bench "
-    "at 21:40); not yet explained, so these two real-time checks may fail here",
-)
+def _skip_if_no_fifo_and_loaded(stdout: str, success_percent: float) -> None:
+    """The one reason a real-time check may skip: SCHED_FIFO refused on a loaded machine."""
+    if "SCHED_FIFO priority 80 granted" not in stdout and success_percent < 99.0:
+        pytest.skip(f"no SCHED_FIFO and a loaded machine: success {success_percent} %")
 
 
-@_REAL_TIME_FLAKY
 def test_five_percent_of_states_dropped_is_counted_and_the_run_completes(emulator, tmp_path):
     emu = emulator("arm1x2", "--realtime", "--drop", "0.05", "--seed", "3")
     r = _rig_run(emu.address, tmp_path / "run", "arm1x2", "--duration", "3")
@@ -100,7 +97,6 @@ def test_emulator_refuses_another_protocol_version_in_one_line(emulator):
     )
 
 
-@_REAL_TIME_FLAKY
 def test_real_time_online_estimate_ends_within_1_percent_of_simulate(emulator, tmp_path):
     toml = tmp_path / "online.toml"
     toml.write_text(_ONLINE)
@@ -108,8 +104,7 @@ def test_real_time_online_estimate_ends_within_1_percent_of_simulate(emulator, t
     r = _rig_run(emu.address, tmp_path / "run", str(toml), "--precision", "double")
     assert r.returncode == 0, r.stderr
     m = _meta(tmp_path / "run")
-    if "SCHED_FIFO priority 80 granted" not in r.stdout and m["success_rate_percent"] < 99.0:
-        pytest.skip(f"no SCHED_FIFO and a loaded machine: success {m['success_rate_percent']} %")
+    _skip_if_no_fifo_and_loaded(r.stdout, m["success_rate_percent"])
     assert m["success_rate_percent"] >= 99.0
     ref = simulate(load_system(str(toml)))
     res = tendonarm.load_result(tmp_path / "run")
@@ -117,6 +112,48 @@ def test_real_time_online_estimate_ends_within_1_percent_of_simulate(emulator, t
         assert abs(res[name][-1] / ref[name][-1] - 1.0) <= 0.01, name
     assert np.nanpercentile(res["rig_exec"], 50) < 1e-3  # the timing channels are logged
     emu.finish()
+
+
+#: a controller whose first command leaves 450 us late (a slow first period or wake-up):
+#: the emulator's period boundary must follow the commands, not that one command
+_LATE_FIRST = """
+import sys, time
+import tendonarm
+from tendonarm.rig import UdpTransport, run
+
+class LateFirst(UdpTransport):
+    first = True
+
+    def exchange(self, command, state, deadline_ns):
+        if self.first:
+            self.first = False
+            end = time.monotonic_ns() + 450_000
+            while time.monotonic_ns() < end:
+                pass
+        return super().exchange(command, state, deadline_ns)
+
+res = run(tendonarm.make("arm1x2"), LateFirst(sys.argv[1]), 3.0, realtime=True, say=print)
+s = res.summary
+print("RESULT", res.exit_code, s["success_rate_percent"], s["rtt_p99_us"])
+"""
+
+
+def test_a_late_first_command_does_not_shift_the_emulators_periods(emulator):
+    # Session 5's regression: the emulator's boundaries sat half a period after the first
+    # command's arrival; one late first command put them where the commands arrive, and
+    # the link fell to 28-45 % (commands answered a period late, or one of two per period
+    # never). Every command must be answered at once: rtt p99 under half a period.
+    emu = emulator("arm1x2", "--realtime")
+    r = subprocess.run([sys.executable, "-c", _LATE_FIRST, emu.address], cwd=ROOT,
+                       capture_output=True, text=True, timeout=180)  # fmt: skip
+    line = [x for x in r.stdout.splitlines() if x.startswith("RESULT")]
+    assert line, r.stdout + r.stderr
+    code, success, rtt_p99 = (float(x) for x in line[0].split()[1:])
+    assert code == 0, r.stdout
+    _skip_if_no_fifo_and_loaded(r.stdout, success)
+    assert success >= 99.0
+    assert rtt_p99 < 500.0
+    assert emu.finish()[0] == 0
 
 
 def test_the_example_pipe_transport_equals_simulate():
