@@ -14,6 +14,11 @@ them): 60 s of arm1x2 (``--quick``: 5 s). The figures come from the run's
     step, about 100-200 us of Python and compiled code, included).
 ``rig_exec_time_p99_us``
     99th percentile of state taken to command sent (the controller's step).
+``rig_udp_floor_block_p50_us``, ``rig_udp_floor_spin_p50_us``
+    The machine's floor: the median round trip of a bare 332-byte UDP
+    ping-pong between two processes at 1 kHz (the same CPUs and scheduling as
+    the rig's two ends, no protocol, no plant), both ends waiting blocking,
+    then both with :func:`~tendonarm.rig.poll.receive_into`'s bounded busy-poll.
 
 The machine's load average and whether SCHED_FIFO was granted are in each
 figure's note: timing measured on a shared machine says little about an idle one.
@@ -41,6 +46,62 @@ _FIGURES = {
     "rig_rtt_p50_us": ("rtt_p50_us", "round trip command -> state, p50", 100.0),
     "rig_exec_time_p99_us": ("exec_time_p99_us", "execution time state -> command, p99", 100.0),
 }
+
+
+#: a bare UDP ping-pong between two processes, 2000 round trips at 1 kHz, with the rig's CPUs,
+#: SCHED_FIFO (if granted) and waits; argv: spin window [us] (0: blocking). Prints p50 p99 [us].
+_PINGPONG = """
+import os, socket, sys, time
+import numpy as np
+from tendonarm.rig.poll import receive_into
+W, n, T = int(float(sys.argv[1]) * 1e3), 2000, 1_000_000
+a, b = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
+a.bind(("127.0.0.1", 0)); b.bind(("127.0.0.1", 0))
+a.connect(b.getsockname()); b.connect(a.getsockname())
+a.setblocking(False); b.setblocking(False)
+def rt(cpu):
+    try:
+        os.sched_setaffinity(0, {min(cpu, max(os.sched_getaffinity(0)))})
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(80))
+    except (OSError, AttributeError):
+        pass
+clock, buf, out = time.monotonic_ns, bytearray(2048), bytes(132)
+if os.fork() == 0:
+    rt(0)
+    due = clock()
+    for _ in range(n):
+        if receive_into(b, buf, due - W, due + W, clock() + 1_000_000_000) < 0:
+            break
+        b.send(buf[:332])
+        due = clock() + T
+    os._exit(0)
+rt(1)
+rtt = np.empty(n)
+t0 = clock() + 10 * T
+for i in range(n):
+    deadline = t0 + i * T
+    rest = deadline - clock() - 300_000
+    if rest > 0:
+        time.sleep(rest * 1e-9)
+    while clock() < deadline:
+        pass
+    sent = clock()
+    a.send(out)
+    receive_into(a, buf, 0, sent + W, sent + 900_000)
+    rtt[i] = (clock() - sent) * 1e-3
+os.wait()
+print(np.percentile(rtt, 50), np.percentile(rtt, 99))
+"""
+
+
+def _pingpong(spin_us: float, env: dict[str, str]) -> tuple[float, float]:
+    """The bare ping-pong's round trip (p50, p99) [us] with a spin window (0: blocking)."""
+    r = subprocess.run([sys.executable, "-c", _PINGPONG, f"{spin_us:g}"], env=env,
+                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    if r.returncode != 0:
+        raise RuntimeError(f"the UDP ping-pong failed: {r.stderr.strip()[-300:]}")
+    p50, p99 = (float(x) for x in r.stdout.split())
+    return p50, p99
 
 
 def _emulator(env: dict[str, str], cwd: str) -> tuple[subprocess.Popen, str]:
@@ -99,6 +160,7 @@ def bench_rig(
         if not log.is_file():  # a safe stop still writes it: this is a failure to start
             raise RuntimeError(f"tendonarm rig run failed: {r.stderr.strip()[-300:]}")
         meta = json.loads(log.read_text())["meta"]["rig"]
+    floor = {w: _pingpong(w, full_env) for w in (0.0, 300.0)}
     load1 = os.getloadavg()[0]
     fifo = "granted" if any("SCHED_FIFO priority" in x for x in meta["realtime"]) else "refused"
     note = (
@@ -109,7 +171,7 @@ def bench_rig(
         f"(2-core machine: remeasure idle); run wall {wall:.1f} s"
         + ("" if r.returncode == 0 else f"; the run ended in a safe stop: {meta['message']}")
     )
-    return [
+    figures = [
         Figure(
             name,
             float(meta[key]),
@@ -121,3 +183,17 @@ def bench_rig(
         )
         for name, (key, label, target) in _FIGURES.items()
     ]
+    for w, how in ((0.0, "block"), (300.0, "spin")):
+        p50, p99 = floor[w]
+        figures.append(
+            Figure(
+                f"rig_udp_floor_{how}_p50_us",
+                p50,
+                "us",
+                f"bare UDP ping-pong between two processes, 1 kHz, both ends {how}ing",
+                "p50 of 2000",
+                note=f"p99 {p99:.0f} us; the machine's floor for rig_rtt_p50_us; load "
+                f"average {load1:.1f}",
+            )
+        )
+    return figures

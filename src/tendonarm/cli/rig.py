@@ -77,6 +77,14 @@ def header(source: str | None) -> None:
     help="Watchdog: periods in a row without a command.",
 )
 @click.option(
+    "--spin",
+    type=float,
+    default=250.0,
+    show_default=True,
+    metavar="US",
+    help="Busy-poll this long before and after a command is due [us]; 0: block only.",
+)
+@click.option(
     "--wait",
     type=float,
     default=60.0,
@@ -84,7 +92,7 @@ def header(source: str | None) -> None:
     help="How long to wait for the controller [s].",
 )
 def emulate(source, bind, lockstep, realtime, drop, delay, jitter, duplicate, reorder, corrupt,
-            blackout, seed, timeout, max_misses, wait) -> None:  # fmt: skip
+            blackout, seed, timeout, max_misses, spin, wait) -> None:  # fmt: skip
     """Emulate the rig of PRESET_OR_TOML (the simulated plant) behind protocol v1."""
     from tendonarm.config import load_system
     from tendonarm.rig.emulator import Emulator, Faults
@@ -100,9 +108,9 @@ def emulate(source, bind, lockstep, realtime, drop, delay, jitter, duplicate, re
         except ValueError:
             msg = f"--blackout must be S:N (e.g. 2.0:30), got {blackout!r}"
             raise ParameterError(msg) from None
-    for name, v in (("delay", delay), ("jitter", jitter)):
+    for name, v, unit in (("delay", delay, "ms"), ("jitter", jitter, "ms"), ("spin", spin, "us")):
         if not v >= 0:
-            raise ParameterError(f"--{name} must be >= 0 ms, got {v}")
+            raise ParameterError(f"--{name} must be >= 0 {unit}, got {v}")
     faults = Faults(
         _prob("drop", drop),
         delay,
@@ -122,6 +130,7 @@ def emulate(source, bind, lockstep, realtime, drop, delay, jitter, duplicate, re
         timeout_s=timeout_s,
         max_misses=max_misses,
         say=lambda line: click.echo(line, err=True),
+        spin_us=spin,
     )
     _sigterm_interrupts()
     if realtime:
@@ -161,6 +170,14 @@ def emulate(source, bind, lockstep, realtime, drop, delay, jitter, duplicate, re
     show_default=True,
     help="Watchdog: periods in a row without a state.",
 )
+@click.option(
+    "--spin",
+    type=float,
+    default=300.0,
+    show_default=True,
+    metavar="US",
+    help="Busy-poll this long for the rig's answer before a blocking wait [us]; 0: block only.",
+)
 @click.option("--format", "fmt", type=click.Choice(["parquet", "csv"]), default="parquet")
 @click.option(
     "--precision",
@@ -170,7 +187,7 @@ def emulate(source, bind, lockstep, realtime, drop, delay, jitter, duplicate, re
 )
 @click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
 @click.option("--quiet", is_flag=True, help="Only the last line.")
-def run_cmd(source, address, duration, out, realtime, timeout, max_misses, fmt, precision,
+def run_cmd(source, address, duration, out, realtime, timeout, max_misses, spin, fmt, precision,
             no_figures, quiet) -> None:  # fmt: skip
     """Run the controller of PRESET_OR_TOML on the rig at HOST:PORT; write the folder
     `tendonarm simulate` writes, with the timing channels (rig_period, rig_exec, rig_rtt ...)."""
@@ -186,8 +203,10 @@ def run_cmd(source, address, duration, out, realtime, timeout, max_misses, fmt, 
         if not duration > 0:
             raise ParameterError(f"--duration must be > 0 s, got {duration}")
         params = params.replace(duration=duration)
+    if not spin >= 0:
+        raise ParameterError(f"--spin must be >= 0 us, got {spin}")
     out = out or Path("tendonarm-out") / f"{params.name}-rig"
-    transport = UdpTransport(address)
+    transport = UdpTransport(address, spin_us=spin)
     _sigterm_interrupts()
     try:
         res = run(
