@@ -183,14 +183,14 @@ def bench_rig(
         )
         for name, (key, label, target) in _FIGURES.items()
     ]
-    for w, how in ((0.0, "block"), (300.0, "spin")):
+    for w, how, verb in ((0.0, "block", "blocking"), (300.0, "spin", "busy-polling")):
         p50, p99 = floor[w]
         figures.append(
             Figure(
                 f"rig_udp_floor_{how}_p50_us",
                 p50,
                 "us",
-                f"bare UDP ping-pong between two processes, 1 kHz, both ends {how}ing",
+                f"bare UDP ping-pong between two processes, 1 kHz, both ends {verb}",
                 "p50 of 2000",
                 note=f"p99 {p99:.0f} us; the machine's floor for rig_rtt_p50_us; load "
                 f"average {load1:.1f}",

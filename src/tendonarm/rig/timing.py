@@ -2,7 +2,8 @@
 
 :class:`Ticker` waits for absolute deadlines on the monotonic clock: it
 sleeps until shortly before the deadline, then spins on the clock (a sleep
-alone wakes 50-100 us late on a loaded machine). :func:`request_realtime`
+alone wakes 50-100 us late, and on an idle VM at p99 120-740 us late:
+measured with SCHED_FIFO on this project's 2-core VM). :func:`request_realtime`
 asks for SCHED_FIFO, a CPU and locked memory and says what was granted.
 :func:`timing_summary` reduces the per-period channels of a run.
 """
@@ -39,7 +40,7 @@ class Ticker:
         How long before a deadline the sleep ends and the spin begins [ns].
     """
 
-    def __init__(self, period_ns: int, spin_ns: int = 150_000):
+    def __init__(self, period_ns: int, spin_ns: int = 300_000):
         self.period_ns = period_ns
         self.spin_ns = spin_ns
         self.t0 = time.monotonic_ns()
