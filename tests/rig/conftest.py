@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from _rig import EmulatorProcess
+from _rig import EmulatorProcess, machine_lock
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -30,7 +30,11 @@ def compiled_kernels():
 
 @pytest.fixture
 def emulator():
-    """Start emulators; each is killed at the end of the test if still running."""
+    """Start emulators; each is killed at the end of the test if still running.
+
+    The test holds the machine's rig lock (``_rig.machine_lock``) throughout: another
+    pytest run's rig tests wait for it rather than share the CPUs at real-time priority.
+    """
     started: list[EmulatorProcess] = []
 
     def start(*args: str) -> EmulatorProcess:
@@ -38,6 +42,7 @@ def emulator():
         started.append(e)
         return e
 
-    yield start
-    for e in started:
-        e.kill()
+    with machine_lock():
+        yield start
+        for e in started:
+            e.kill()

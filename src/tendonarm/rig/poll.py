@@ -10,17 +10,40 @@ bounded window ``[spin_from_ns, spin_until_ns)`` and sleeps in ``select``
 outside it, so a process never spins longer than the window per call: under
 SCHED_FIFO the rest of the period is left to the machine (and the kernel's
 real-time throttling, 95 % of each second by default, bounds it anyway).
+Under a real-time policy each turn of the spin yields (``sched_yield``): a
+process of the same priority on the same CPU (another rig pair, as when two
+test suites run at once) then gets the CPU when it needs it instead of waiting
+for the spin to end; alone on its CPU the yield returns at once.
 
 The socket must be non-blocking (``sock.setblocking(False)``).
 """
 
 from __future__ import annotations
 
+import os
 import select
 import socket
 import time
 
-__all__ = ["receive_into"]
+__all__ = ["receive_into", "yield_if_realtime"]
+
+_RT_POLICIES = frozenset(
+    getattr(os, name) for name in ("SCHED_FIFO", "SCHED_RR") if hasattr(os, name)
+)
+
+
+def yield_if_realtime():
+    """``os.sched_yield`` if this process runs under a real-time policy, else None.
+
+    Returns
+    -------
+    callable or None
+        What a spin loop calls each turn (None: nothing to call).
+    """
+    try:
+        return os.sched_yield if os.sched_getscheduler(0) in _RT_POLICIES else None
+    except (OSError, AttributeError):
+        return None
 
 
 def receive_into(
@@ -55,6 +78,7 @@ def receive_into(
         An ICMP error of a datagram sent to a closed port (the caller decides).
     """
     clock = time.monotonic_ns
+    give = yield_if_realtime() if spin_until_ns > spin_from_ns else None
     while True:
         try:
             return sock.recv_into(buf)
@@ -63,6 +87,8 @@ def receive_into(
         now = clock()
         if now >= deadline_ns:
             return -1
-        if now >= spin_until_ns or now < spin_from_ns:
+        if give is not None and spin_from_ns <= now < spin_until_ns:
+            give()
+        elif now >= spin_until_ns or now < spin_from_ns:
             end = deadline_ns if now >= spin_until_ns else min(spin_from_ns, deadline_ns)
             select.select((sock,), (), (), (end - now) * 1e-9)

@@ -17,6 +17,8 @@ import time
 
 import numpy as np
 
+from tendonarm.rig.poll import yield_if_realtime
+
 __all__ = ["TIMING_CHANNELS", "Ticker", "request_realtime", "timing_summary"]
 
 #: per-period timing channels of a rig log: (name, unit, meaning)
@@ -65,8 +67,11 @@ class Ticker:
         rest = deadline_ns - clock() - self.spin_ns
         if rest > 0:
             time.sleep(rest * 1e-9)
+        give = yield_if_realtime()  # a peer of the same priority may run while we spin
         now = clock()
         while now < deadline_ns:
+            if give is not None:
+                give()
             now = clock()
         return now
 
