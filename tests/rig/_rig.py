@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
 import os
 import queue
 import re
@@ -13,31 +11,6 @@ import threading
 import time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-
-#: held by every test that starts an emulator, across pytest processes on this machine: two
-#: real-time rig pairs pinned to the same two CPUs at the same SCHED_FIFO priority starve
-#: each other (measured: 3-5 % and 77-78 % success when two 5 s runs overlapped)
-LOCK_PATH = "/tmp/tendonarm-rig-tests.lock"
-
-
-@contextlib.contextmanager
-def machine_lock(timeout: float = 900.0):
-    """Hold :data:`LOCK_PATH` (waiting up to ``timeout`` s for another test run to finish)."""
-    with open(LOCK_PATH, "a+") as fh:
-        end = time.monotonic() + timeout
-        while True:
-            try:
-                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except BlockingIOError:
-                if time.monotonic() > end:
-                    raise TimeoutError(f"{LOCK_PATH} held for more than {timeout:g} s") from None
-                time.sleep(0.2)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 class EmulatorProcess:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import pytest
-from _rig import EmulatorProcess, machine_lock
+from _rig import EmulatorProcess
+
+from tendonarm.rig.timing import machine_lock
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -32,8 +34,9 @@ def compiled_kernels():
 def emulator():
     """Start emulators; each is killed at the end of the test if still running.
 
-    The test holds the machine's rig lock (``_rig.machine_lock``) throughout: another
-    pytest run's rig tests wait for it rather than share the CPUs at real-time priority.
+    The test holds the machine's rig lock (``tendonarm.rig.timing.machine_lock``)
+    throughout: another pytest run's rig tests (or a rig bench) wait for it rather than
+    share the CPUs at real-time priority.
     """
     started: list[EmulatorProcess] = []
 

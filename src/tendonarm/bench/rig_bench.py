@@ -36,6 +36,7 @@ import time
 from pathlib import Path
 
 from tendonarm.bench.harness import Figure
+from tendonarm.rig.timing import machine_lock
 
 __all__ = ["bench_rig"]
 
@@ -141,6 +142,7 @@ def bench_rig(
     load0 = os.getloadavg()[0]
     with (
         step(f"rig: {duration:g} s of arm1x2 at 1 kHz against the emulator", progress),
+        machine_lock(),  # not beside another rig pair (tests/rig, another bench)
         tempfile.TemporaryDirectory(prefix="tendonarm-bench-rig-") as tmp,
     ):
         emu, address = _emulator(full_env, tmp)
@@ -160,7 +162,8 @@ def bench_rig(
         if not log.is_file():  # a safe stop still writes it: this is a failure to start
             raise RuntimeError(f"tendonarm rig run failed: {r.stderr.strip()[-300:]}")
         meta = json.loads(log.read_text())["meta"]["rig"]
-    floor = {w: _pingpong(w, full_env) for w in (0.0, 300.0)}
+    with machine_lock():
+        floor = {w: _pingpong(w, full_env) for w in (0.0, 300.0)}
     load1 = os.getloadavg()[0]
     fifo = "granted" if any("SCHED_FIFO priority" in x for x in meta["realtime"]) else "refused"
     note = (

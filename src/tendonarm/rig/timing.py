@@ -10,16 +10,25 @@ asks for SCHED_FIFO, a CPU and locked memory and says what was granted.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
+import fcntl
 import os
 import time
+from collections.abc import Iterator
 
 import numpy as np
 
 from tendonarm.rig.poll import yield_if_realtime
 
-__all__ = ["TIMING_CHANNELS", "Ticker", "request_realtime", "timing_summary"]
+__all__ = ["RIG_LOCK_PATH", "TIMING_CHANNELS", "Ticker", "machine_lock", "request_realtime",
+           "timing_summary"]  # fmt: skip
+
+#: the lock that ``tests/rig`` and ``tendonarm bench --only rig`` hold on this machine: two
+#: real-time rig pairs pinned to the same CPUs at the same SCHED_FIFO priority starve each
+#: other (two overlapping 5 s runs: 5 % and 77 % success)
+RIG_LOCK_PATH = "/tmp/tendonarm-rig-realtime.lock"
 
 #: per-period timing channels of a rig log: (name, unit, meaning)
 TIMING_CHANNELS = (
@@ -74,6 +83,38 @@ class Ticker:
                 give()
             now = clock()
         return now
+
+
+@contextlib.contextmanager
+def machine_lock(timeout_s: float = 900.0, path: str = RIG_LOCK_PATH) -> Iterator[None]:
+    """Hold the machine's rig lock, waiting for another holder up to ``timeout_s``.
+
+    Parameters
+    ----------
+    timeout_s : float
+        [s]
+    path : str
+        The lock file.
+
+    Raises
+    ------
+    TimeoutError
+        Still held by another process after ``timeout_s``.
+    """
+    with open(path, "a+") as fh:
+        end = time.monotonic() + timeout_s
+        while True:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() > end:
+                    raise TimeoutError(f"{path} held for more than {timeout_s:g} s") from None
+                time.sleep(0.2)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def request_realtime(priority: int = 80, cpu: int | None = None) -> list[str]:
