@@ -2,21 +2,33 @@
 
 :class:`Ticker` waits for absolute deadlines on the monotonic clock: it
 sleeps until shortly before the deadline, then spins on the clock (a sleep
-alone wakes 50-100 us late on a loaded machine). :func:`request_realtime`
+alone wakes 50-100 us late, and on an idle VM at p99 120-740 us late:
+measured with SCHED_FIFO on this project's 2-core VM). :func:`request_realtime`
 asks for SCHED_FIFO, a CPU and locked memory and says what was granted.
 :func:`timing_summary` reduces the per-period channels of a run.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import ctypes.util
+import fcntl
 import os
 import time
+from collections.abc import Iterator
 
 import numpy as np
 
-__all__ = ["TIMING_CHANNELS", "Ticker", "request_realtime", "timing_summary"]
+from tendonarm.rig.poll import yield_if_realtime
+
+__all__ = ["RIG_LOCK_PATH", "TIMING_CHANNELS", "Ticker", "machine_lock", "request_realtime",
+           "timing_summary"]  # fmt: skip
+
+#: the lock that ``tests/rig`` and ``tendonarm bench --only rig`` hold on this machine: two
+#: real-time rig pairs pinned to the same CPUs at the same SCHED_FIFO priority starve each
+#: other (two overlapping 5 s runs: 5 % and 77 % success)
+RIG_LOCK_PATH = "/tmp/tendonarm-rig-realtime.lock"
 
 #: per-period timing channels of a rig log: (name, unit, meaning)
 TIMING_CHANNELS = (
@@ -39,7 +51,7 @@ class Ticker:
         How long before a deadline the sleep ends and the spin begins [ns].
     """
 
-    def __init__(self, period_ns: int, spin_ns: int = 150_000):
+    def __init__(self, period_ns: int, spin_ns: int = 300_000):
         self.period_ns = period_ns
         self.spin_ns = spin_ns
         self.t0 = time.monotonic_ns()
@@ -64,10 +76,45 @@ class Ticker:
         rest = deadline_ns - clock() - self.spin_ns
         if rest > 0:
             time.sleep(rest * 1e-9)
+        give = yield_if_realtime()  # a peer of the same priority may run while we spin
         now = clock()
         while now < deadline_ns:
+            if give is not None:
+                give()
             now = clock()
         return now
+
+
+@contextlib.contextmanager
+def machine_lock(timeout_s: float = 900.0, path: str = RIG_LOCK_PATH) -> Iterator[None]:
+    """Hold the machine's rig lock, waiting for another holder up to ``timeout_s``.
+
+    Parameters
+    ----------
+    timeout_s : float
+        [s]
+    path : str
+        The lock file.
+
+    Raises
+    ------
+    TimeoutError
+        Still held by another process after ``timeout_s``.
+    """
+    with open(path, "a+") as fh:
+        end = time.monotonic() + timeout_s
+        while True:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() > end:
+                    raise TimeoutError(f"{path} held for more than {timeout_s:g} s") from None
+                time.sleep(0.2)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def request_realtime(priority: int = 80, cpu: int | None = None) -> list[str]:
