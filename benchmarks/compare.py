@@ -168,6 +168,11 @@ def wall_rounds(revs: list[Revision], rounds: int, quick: bool) -> dict:
             row = out.setdefault(preset, {}).setdefault(rev.label, {})
             for key in ("loop", "simulate", "loop_cpu", "simulate_cpu"):
                 row.setdefault(key, []).append(min(res[f"{key}_us"]))
+        res = rev.probe(["steps", "arm2x6", "1000" if quick else "3000", "5"], rev.cache)
+        for key, values in res.items():
+            if key.endswith("_us"):
+                row = out.setdefault("steps", {}).setdefault(rev.label, {})
+                row.setdefault(key[:-3], []).append(min(values))
         print(f"  wall round {r} {rev.label} done", file=sys.stderr)
     return out
 
@@ -213,9 +218,11 @@ def instr_rounds(revs, processes: int, lib: Path, presets, n1: int, n2: int) -> 
         counts = _dumps(folder)
         for preset in presets:
             row = out.setdefault(preset, {}).setdefault(rev.label, {"loop": [], "simulate": []})
-            for what in ("loop", "simulate"):
+            for what in ("loop", "simulate", "round", "update", "python_update"):
+                if f"{preset}:{what}-{n2}" not in counts:
+                    continue  # a revision without Controller/Plant or update()
                 d = counts[f"{preset}:{what}-{n2}"] - counts[f"{preset}:{what}-{n1}"]
-                row[what].append(d / (n2 - n1))
+                row.setdefault(what, []).append(d / (n2 - n1))
         print(
             f"  instructions {r} {rev.label}: {out[presets[0]][rev.label]['loop'][-1]:.0f}",
             file=sys.stderr,
@@ -249,12 +256,20 @@ def summarise(raw: dict, revs: list[Revision]) -> list[dict]:
     rows = []
 
     def add(name, unit, per_rev):
-        s = {label: stats(v) for label, v in per_rev.items()}
-        b, h = s[revs[0].label], s[revs[1].label]
-        ratios = {"ratio_median": h["median"] / b["median"], "ratio_min": h["min"] / b["min"]}
+        s = {label: stats(v) for label, v in per_rev.items() if v}
+        h = s.get(revs[-1].label)
+        ratios = {
+            f"ratio_{rev.label}": h["median"] / s[rev.label]["median"]
+            for rev in revs[:-1]
+            if h is not None and rev.label in s
+        }
         rows.append({"figure": name, "unit": unit, **s, **ratios})
 
     for preset, per in raw.get("wall", {}).items():
+        if preset == "steps":
+            for key in ("round", "update", "python_update"):
+                add(f"{key} from Python", "us/call", {k: v.get(key, []) for k, v in per.items()})
+            continue
         for key, what in _WALL_FIGURES:
             add(f"{preset} {what}", "us/period", {k: v[key] for k, v in per.items()})
     for what, key in (
@@ -276,6 +291,14 @@ def summarise(raw: dict, revs: list[Revision]) -> list[dict]:
             "Ir/period",
             {k: v["simulate"] for k, v in per.items()},
         )
+        add(
+            f"{preset} round from Python",
+            "Ir/call",
+            {k: v.get("round", []) for k, v in per.items()},
+        )
+        if preset == "arm2x6":
+            for key in ("update", "python_update"):
+                add(f"{key} instructions", "Ir/call", {k: v.get(key, []) for k, v in per.items()})
     return rows
 
 
@@ -285,26 +308,38 @@ def _digits(s: dict) -> str:
 
 
 def print_table(rows: list[dict], revs: list[Revision]) -> None:
-    b, h = revs[0].label, revs[1].label
-    print(
-        f"{'figure':34s} {'unit':10s} {b + ' median (min, spread)':>28s} "
-        f"{h + ' median (min, spread)':>28s} {'head/base':>10s}"
+    labels = [rev.label for rev in revs]
+    head = f"{'figure':34s} {'unit':10s}" + "".join(
+        f" {f'{rev.label} {rev.sha} median (min, spread)':>40s}" for rev in revs
     )
+    print(head + "".join(f" {'head/' + b:>12s}" for b in labels[:-1]))
     for r in rows:
         cells = [
             f"{r[k]['median']:10.{_digits(r[k])}} ({r[k]['min']:.{_digits(r[k])}}, "
             f"{100 * r[k]['spread']:.2f} %)"
-            for k in (b, h)
+            if k in r
+            else "-"
+            for k in labels
+        ]
+        ratios = [
+            f"{r[f'ratio_{b}']:12.3f}" if f"ratio_{b}" in r else f"{'-':>12s}" for b in labels[:-1]
         ]
         print(
-            f"{r['figure']:34s} {r['unit']:10s} {cells[0]:>28s} {cells[1]:>28s} "
-            f"{r['ratio_median']:10.3f}"
+            f"{r['figure']:34s} {r['unit']:10s}"
+            + "".join(f" {c:>40s}" for c in cells)
+            + " "
+            + " ".join(ratios)
         )
 
 
 def parse_args(argv):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--base", default="29cb5e4", help="the base revision (default 29cb5e4)")
+    ap.add_argument(
+        "--base",
+        default=["29cb5e4"],
+        nargs="+",
+        help="the base revisions (default 29cb5e4); ratios are HEAD against each",
+    )
     ap.add_argument("--head", default="HEAD", help="the revision compared with it")
     ap.add_argument("--rounds", type=int, default=5, help="wall-time processes per revision")
     ap.add_argument("--cold-rounds", type=int, default=1, help="cold compiles per revision")
@@ -331,10 +366,13 @@ def main(argv=None) -> int:
     started = time.perf_counter()
     try:
         shutil.copy(PROBE, tmp)  # a copy: editing the probe during a run changes nothing
-        revs = [Revision("base", a.base, tmp), Revision("head", a.head, tmp)]
+        revs = [Revision(f"base{i}" if len(a.base) > 1 else "base", b, tmp)
+                for i, b in enumerate(a.base)]  # fmt: skip
+        revs.append(Revision("head", a.head, tmp))
         for rev in revs:
             rev.cpu = {} if a.cpu == "host" else HASWELL
-        print(f"base {revs[0].sha}, head {revs[1].sha}, in {tmp}", file=sys.stderr)
+        names = ", ".join(f"{rev.label} {rev.sha}" for rev in revs)
+        print(f"{names}, in {tmp}", file=sys.stderr)
         raw: dict = {}
 
         def keep(key, value):  # every phase on disk as soon as it is measured
@@ -350,8 +388,8 @@ def main(argv=None) -> int:
             keep("instr", instr_rounds(revs, a.instr_processes, lib, presets, *a.periods))
         rows = summarise(raw, revs)
         meta = {
-            "base": revs[0].sha,
-            "head": revs[1].sha,
+            "base": [rev.sha for rev in revs[:-1]],
+            "head": revs[-1].sha,
             "cpu": a.cpu,
             "load": os.getloadavg(),
             "elapsed_s": time.perf_counter() - started,

@@ -11,6 +11,7 @@ Modes::
     python compare_probe.py cold                 # first simulate of arm2x6, fresh cache
     python compare_probe.py wall PRESET D R      # R runs of D seconds after a warm-up
     python compare_probe.py instr PRESET N1 N2   # under callgrind, see below
+    python compare_probe.py steps PRESET N R     # the Python round, update(), R x N calls
 
 ``instr`` runs under ``valgrind --tool=callgrind --instr-atstart=no`` and switches
 instrumentation on only around the measured calls, through callgrind's client requests
@@ -18,13 +19,16 @@ in the small C library named by ``$TA_CALLGRIND_LIB`` (compare.py builds it with
 the compiled loop alone (the dispatcher call of ``run_loop`` that ``simulate`` makes,
 one call per run) and the whole ``simulate()``, each for ``N1`` and ``N2`` periods.
 compare.py divides the differences by ``N2 - N1``, so that start-up and per-call costs
-cancel.
+cancel. Where the revision has them, the same for one ``Controller``/``Plant`` round from
+Python, one ``RecursiveLeastSquares.update()`` and the plain-Python step it is compared
+with (``_steppers``).
 """
 
 from __future__ import annotations
 
 import ctypes
 import json
+import math
 import os
 import resource
 import sys
@@ -62,6 +66,87 @@ def cold() -> dict:
     first = time.perf_counter() - started
     return {"import_s": t_import, "first_simulate_s": first, "cpu_s": _cpu_s(),
             "peak_rss_mb": _peak_rss_mb()}  # fmt: skip
+
+
+def _steppers(preset: str):
+    """``(round, update, python_update)`` callables of one step each, or None where the
+    revision lacks ``Controller``/``Plant`` or ``RecursiveLeastSquares``.
+
+    ``round``: ``plant.step(ctrl.step(plant.measure()))`` from Python (``python_step_us`` of
+    ``tendonarm bench``); ``update``: ``RecursiveLeastSquares(2, windup="none").update`` with
+    a list and a float (``rls_update_us``); ``python_update``: the plain-Python two-parameter
+    step on floats it is measured against (the bench's ``python_rls_update``).
+    """
+    import itertools
+
+    import tendonarm
+
+    rnd = upd = py = None
+    if hasattr(tendonarm, "Controller") and hasattr(tendonarm, "Plant"):
+        p = tendonarm.make(preset).replace(duration=60.0)
+        plant, ctrl = tendonarm.Plant(p), tendonarm.Controller(p)
+
+        def rnd():
+            plant.step(ctrl.step(plant.measure()))
+
+    try:
+        from tendonarm.ident import RecursiveLeastSquares
+    except ImportError:
+        return rnd, upd, py
+    rls = RecursiveLeastSquares(2, beta=0.9999, P0=1e3, windup="none")
+    k = itertools.count()
+    sample = [[0.05 + 0.02 * math.sin(0.001 * i), 0.02 * math.cos(0.003 * i)] for i in range(997)]
+    ys = [3.7819 * g[0] + 3.8482 * g[1] for g in sample]
+    s = [0.0, 0.0, 1e3, 0.0, 1e3]
+
+    def upd():
+        i = next(k) % 997
+        rls.update(sample[i], ys[i])
+
+    def py():
+        i = next(k) % 997
+        g = sample[i]
+        _python_rls_update(s, g[0], g[1], ys[i], 0.9999)
+
+    return rnd, upd, py
+
+
+def _python_rls_update(s: list, g0: float, g1: float, y: float, beta: float) -> float:
+    """The bench's plain-Python two-parameter step (tendonarm.bench.baselines), copied so
+    that every revision is measured against the same code."""
+    a0, a1, p00, p01, p11 = s
+    v0 = p00 * g0 + p01 * g1
+    v1 = p01 * g0 + p11 * g1
+    c = 1.0 / (beta + g0 * v0 + g1 * v1)
+    e = y - (g0 * a0 + g1 * a1)
+    k0 = c * v0
+    k1 = c * v1
+    s[0] = a0 + k0 * e
+    s[1] = a1 + k1 * e
+    s[2] = (p00 - k0 * v0) / beta
+    s[3] = (p01 - k0 * v1) / beta
+    s[4] = (p11 - k1 * v1) / beta
+    return e
+
+
+def steps(preset: str, n: int, repeats: int) -> dict:
+    """Microseconds per call of the Python round and of update() beside the plain-Python
+    step, interleaved: the best of ``repeats`` blocks of ``n`` calls each."""
+    fns = dict(zip(("round", "update", "python_update"), _steppers(preset), strict=True))
+    out: dict = {}
+    for fn in fns.values():
+        if fn is not None:
+            for _ in range(200):
+                fn()
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            if fn is None:
+                continue
+            started = time.perf_counter()
+            for _ in range(n):
+                fn()
+            out.setdefault(f"{name}_us", []).append((time.perf_counter() - started) / n * 1e6)
+    return out
 
 
 def wall(preset: str, duration: float, repeats: int) -> dict:
@@ -135,6 +220,17 @@ def instr(preset: str, n1: int, n2: int) -> dict:
         simulate(p, duration=d, chunk_seconds=d)
         cg.ta_dump(f"{preset}:simulate-{n}".encode())
         cg.ta_stop()
+    for name, fn in zip(("round", "update", "python_update"), _steppers(preset), strict=True):
+        if fn is None:
+            continue
+        for _ in range(200):
+            fn()
+        for n in (n1, n2):
+            cg.ta_start()
+            for _ in range(n):
+                fn()
+            cg.ta_dump(f"{preset}:{name}-{n}".encode())
+            cg.ta_stop()
     return {"preset": preset, "n1": n1, "n2": n2}
 
 
@@ -144,6 +240,8 @@ def main(argv: list[str]) -> None:
         out = cold()
     elif mode == "wall":
         out = wall(argv[1], float(argv[2]), int(argv[3]))
+    elif mode == "steps":
+        out = steps(argv[1], int(argv[2]), int(argv[3]))
     elif mode == "instr":
         out = {"runs": [instr(pr, int(argv[2]), int(argv[3])) for pr in argv[1].split(",")]}
     else:

@@ -100,16 +100,25 @@ def test_the_step_kernels_allocate_nothing():
     import numba
 
     from tendonarm._jit import is_compiled
+    from tendonarm.control.controller import controller_step_packed
     from tendonarm.control.stack import controller_step_kernel
-    from tendonarm.sim.steppable import plant_measure_kernel, plant_step_kernel
+    from tendonarm.sim.steppable import (
+        plant_measure_kernel,
+        plant_measure_packed,
+        plant_step_kernel,
+        plant_step_packed,
+    )
 
     if not is_compiled():
         pytest.skip("inspects compiled code")
     p = tendonarm.make("arm1x2")
     plant, ctrl = tendonarm.Plant(p), tendonarm.Controller(p)
     plant.step(ctrl.step(plant.measure()))
-    for kernel in (controller_step_kernel, plant_measure_kernel, plant_step_kernel):
+    called = (controller_step_packed, plant_measure_packed, plant_step_packed)
+    for kernel in called:
         assert kernel.signatures, kernel  # compiled for the objects' arguments
+    # and the kernels these call (linked into them, so compiled only without a cache)
+    for kernel in (*called, controller_step_kernel, plant_measure_kernel, plant_step_kernel):
         assert kernel.targetoptions["_nrt"] is False, kernel
 
     @numba.njit(_nrt=False)
@@ -118,3 +127,26 @@ def test_the_step_kernels_allocate_nothing():
 
     with pytest.raises(numba.core.errors.TypingError):
         allocates(3)
+
+
+def test_lists_and_strided_arrays_step_as_the_packed_float64_path():
+    """A measurement of lists or strided views (the general path, converted in Python) gives
+    the same steps, bit for bit, as the float64 vectors the packed kernels read directly; a
+    plant stepped with lists likewise."""
+    p = _scenario("arm1x2")
+    plants = tendonarm.Plant(p), tendonarm.Plant(p)
+    ctrls = tendonarm.Controller(p), tendonarm.Controller(p)
+    for k in range(300):
+        m, m1 = plants[0].measure(), plants[1].measure()
+        wide = np.zeros((len(m1.theta_m), 2))
+        wide[:, 0] = m1.theta_m  # a strided view
+        if k % 4 == 1:  # lists: converted in Python
+            m1 = tendonarm.Measurement(m1.t, m1.q.tolist(), m1.theta_m, m1.tau_ext, m1.f, m1.F_n)
+        elif k % 4 == 2:  # a strided view: read through its strides by the packed kernel
+            m1 = tendonarm.Measurement(m1.t, m1.q, wide[:, 0], m1.tau_ext, m1.f, m1.F_n)
+        u_fast, u_general = ctrls[0].step(m), ctrls[1].step(m1)
+        np.testing.assert_array_equal(u_fast, u_general)
+        plants[0].step(u_fast)
+        plants[1].step(u_general.tolist() if k % 3 else u_general)
+        np.testing.assert_array_equal(plants[0].log_row, plants[1].log_row)
+    np.testing.assert_array_equal(ctrls[0].log_row, ctrls[1].log_row)

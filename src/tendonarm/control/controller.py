@@ -17,7 +17,10 @@ the simulated :class:`~tendonarm.sim.steppable.Plant` the pair gives what
     0.1
 
 A step allocates nothing in the kernel; from Python a call costs a few
-microseconds (``python_step_us`` in ``tendonarm bench``).
+microseconds (``python_step_us`` in ``tendonarm bench``): the kernel's fixed
+arguments are packed once (:mod:`tendonarm._packed`), so a step unboxes an
+address, three scalars and the measurement's four arrays, and the kernel
+copies those in.
 """
 
 from __future__ import annotations
@@ -27,14 +30,18 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numba import types
 
-from tendonarm._jit import is_compiled
+from tendonarm._jit import is_compiled, jit_hot
+from tendonarm._packed import ANY_VECTOR, Packed, load, packed_entry
 from tendonarm.control.spec import ControllerSpec, controller_spec
 from tendonarm.control.stack import controller_buffers, controller_init, controller_step_kernel
 from tendonarm.errors import ParameterError
 from tendonarm.model.params import SystemParams, as_array
 
-__all__ = ["Controller", "ControllerState", "Measurement"]
+__all__ = ["Controller", "ControllerState", "Measurement", "controller_step_packed"]
+
+_F64 = np.dtype(np.float64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,6 +105,37 @@ def compiled_entry(kernel, *args):
     sig = tuple(kernel.typeof_pyval(a) for a in args)
     kernel.compile(sig)  # or load it from the cache; nothing runs
     return kernel.overloads[sig].entry_point
+
+
+@jit_hot
+def controller_step_packed(addr, tref, t, F_n, k, q, th, te, f):
+    """:func:`controller_step_kernel` on the arguments packed at ``addr``, measurement copied in.
+
+    The packed tuple is ``(C, Z, q_m, th_m, tau_ext_m, f_true, excitation,
+    tau_m, log)``; ``q, th, te, f`` are the measurement's arrays and ``k`` the
+    step, which picks the excitation row (the last, zero, row after the end).
+    Returns the number of clipped tension commands, or -1 when ``t`` is not
+    finite and -2 when an array has the wrong length (nothing is changed then).
+    """
+    C, Z, q_m, th_m, te_m, f_true, exc, tau_m, log = load(addr, tref)
+    if (
+        q.shape[0] != q_m.shape[0]
+        or th.shape[0] != th_m.shape[0]
+        or te.shape[0] != te_m.shape[0]
+        or f.shape[0] != f_true.shape[0]
+    ):
+        return -2
+    if not math.isfinite(t):
+        return -1
+    for i in range(q_m.shape[0]):
+        q_m[i] = q[i]
+        te_m[i] = te[i]
+    for i in range(th_m.shape[0]):
+        th_m[i] = th[i]
+        f_true[i] = f[i]
+    last = exc.shape[0] - 1
+    row = exc[min(k, last)]
+    return controller_step_kernel(C, Z, t, q_m, th_m, te_m, F_n, f_true, row, tau_m, log)
 
 
 class Controller:
@@ -180,7 +218,17 @@ class Controller:
         # the kernel's arguments; step() sets the time (2), F_n (6) and the excitation row (8)
         self._argv = [self._C, self._buffers, 0.0, self._q, self._th, self._te, 0.0, self._f,
                       self._rows[0], self._tau, self._log]  # fmt: skip
-        self._entry = compiled_entry(controller_step_kernel, *self._argv)
+        self._entry = None  # the unpacked kernel's, made when first needed
+        self._fast = None
+        if is_compiled():
+            self._packed = Packed(
+                (self._C, self._buffers, self._q, self._th, self._te, self._f, self._exc,
+                 self._tau, self._log)
+            )  # fmt: skip
+            self._fast = packed_entry(
+                controller_step_packed, self._packed, types.float64, types.float64,
+                types.int64, ANY_VECTOR, ANY_VECTOR, ANY_VECTOR, ANY_VECTOR,
+            )  # fmt: skip
 
     @property
     def T(self) -> float:
@@ -228,6 +276,28 @@ class Controller:
         ndarray, shape (M,)
             Motor torques [Nm], within the torque limit.
         """
+        if self._fast is not None:
+            q, th, te, f = m.q, m.theta_m, m.tau_ext, m.f
+            if f is None:
+                f = self._f
+            try:
+                fits = (
+                    q.dtype is _F64 and th.dtype is _F64 and te.dtype is _F64 and f.dtype is _F64
+                    and q.ndim == 1 and th.ndim == 1 and te.ndim == 1 and f.ndim == 1
+                )  # fmt: skip
+            except AttributeError:  # not arrays: the general path converts them
+                fits = False
+            if fits:
+                pk = self._packed
+                n = self._fast(pk.addr, pk.tref, m.t, m.F_n, self.k, q, th, te, f)
+                if n >= 0:
+                    self.n_infeasible += n
+                    self.k += 1
+                    return self._tau.copy()
+        return self._step_general(m)
+
+    def _step_general(self, m: Measurement) -> np.ndarray:
+        """:meth:`step` for any measurement: copies, converts and checks in Python."""
         try:
             self._q[:] = m.q
             self._th[:] = m.theta_m
@@ -244,6 +314,8 @@ class Controller:
         argv[6] = float(m.F_n)
         k = self.k
         argv[8] = self._rows[k] if k < len(self._rows) else self._rows[-1]
+        if self._entry is None:
+            self._entry = compiled_entry(controller_step_kernel, *argv)
         self.n_infeasible += self._entry(*argv)
         self.k = k + 1
         return self._tau.copy()

@@ -16,8 +16,10 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numba import types
 
-from tendonarm._jit import jit_hot
+from tendonarm._jit import is_compiled, jit_hot
+from tendonarm._packed import ANY_VECTOR, Packed, load, packed_entry
 from tendonarm.control.controller import Measurement, compiled_entry
 from tendonarm.errors import ParameterError
 from tendonarm.model.params import SystemParams
@@ -38,9 +40,11 @@ from tendonarm.sim.kernel import (
 from tendonarm.sim.plant import plant_arrays
 from tendonarm.sim.simulator import divergence_error, initial_state, plant_channels, state_names
 
-__all__ = ["Plant"]
+__all__ = ["Plant", "plant_measure_packed", "plant_step_packed"]
 
 _NOISE_BLOCK = 1024  # periods of force-sensor noise drawn at once
+_F64 = np.dtype(np.float64)
+_new, _setattr = object.__new__, object.__setattr__
 
 
 @jit_hot
@@ -64,6 +68,31 @@ def plant_step_kernel(P, B, u, env, row):
         tau_m[i] = min(max(u[i], -P.tau_limit), P.tau_limit)
     log_plant_row(P, B, vec, env[0], env[1], row)
     return advance_plant(P, B, env[0], env[1], vec)
+
+
+@jit_hot
+def plant_measure_packed(addr, tref, t, k_noise):
+    """:func:`plant_measure_kernel` on the packed ``(P, B, noise_block, env, u, row)``.
+
+    ``k_noise`` is the row of the noise block to sample with.
+    """
+    P, B, noise, env, _, _ = load(addr, tref)
+    return plant_measure_kernel(P, B, t, noise[k_noise], env)
+
+
+@jit_hot
+def plant_step_packed(addr, tref, u_in):
+    """:func:`plant_step_kernel` on the packed ``(P, B, noise_block, env, u, row)``, ``u_in`` in.
+
+    Returns the index of the first non-finite state entry, -1 when all are
+    finite, or -2 when ``u_in`` has the wrong length (nothing is changed then).
+    """
+    P, B, _, env, u, row = load(addr, tref)
+    if u_in.shape[0] != u.shape[0]:
+        return -2
+    for i in range(u.shape[0]):
+        u[i] = u_in[i]
+    return plant_step_kernel(P, B, u, env, row)
 
 
 class Plant:
@@ -121,11 +150,22 @@ class Plant:
         self._T = params.controller.T
         self._sampled = -1  # the period whose sample V holds
         self.k = 0
-        self._draw_noise()
         self._measure_args = [self._P, self._B, 0.0, self._noise, self._env]
-        self._measure = compiled_entry(plant_measure_kernel, *self._measure_args)
         self._step_args = (self._P, self._B, self._u, self._env, self._row)
-        self._step = compiled_entry(plant_step_kernel, *self._step_args)
+        self._fast_measure = self._fast_step = None
+        if is_compiled():  # the fixed arguments packed once (tendonarm._packed)
+            self._packed = Packed(
+                (self._P, self._B, self._noise_block, self._env, self._u, self._row)
+            )
+            self._fast_measure = packed_entry(
+                plant_measure_packed, self._packed, types.float64, types.int64
+            )
+            self._fast_step = packed_entry(plant_step_packed, self._packed, ANY_VECTOR)
+            self._measure = self._step = None  # the unpacked kernels', made when first needed
+        else:
+            self._measure = plant_measure_kernel
+            self._step = plant_step_kernel
+        self._draw_noise()
         # the rows sample_plant fills: q_m, th_m, tau_ext_m, f, and the normal force F_n_m
         V = self._B.V
         self._views = (V[Q_M, :N], V[TH_M, :M], V[TAU_EXT_M, :N], V[F, :M])
@@ -134,9 +174,10 @@ class Plant:
     def _draw_noise(self) -> None:
         # a generator's stream does not depend on how it is split: the rows are simulate's
         k = self.k % _NOISE_BLOCK
-        if k == 0:
-            self._noise_block = self._noise_stream.draw(_NOISE_BLOCK)
-        self._noise[:] = self._noise_block[k]  # in place: the measure kernel's argument
+        if k == 0:  # in place: the packed kernels hold the block
+            self._noise_block[:] = self._noise_stream.draw(_NOISE_BLOCK)
+        if self._fast_measure is None:
+            self._noise[:] = self._noise_block[k]  # in place: the measure kernel's argument
 
     @property
     def t(self) -> float:
@@ -164,11 +205,16 @@ class Plant:
         return state_names(self.params)
 
     def _sample(self) -> None:
-        if self._sampled != self.k:
-            a = self._measure_args
-            a[2] = self.k * self._T
-            self._measure(*a)
-            self._sampled = self.k
+        k = self.k
+        if self._sampled != k:
+            if self._fast_measure is not None:
+                pk = self._packed
+                self._fast_measure(pk.addr, pk.tref, k * self._T, k % _NOISE_BLOCK)
+            else:
+                a = self._measure_args
+                a[2] = k * self._T
+                self._measure(*a)
+            self._sampled = k
 
     def measure(self) -> Measurement:
         """The sensors at the current instant: encoders, force sensor, and the true tensions.
@@ -181,7 +227,12 @@ class Plant:
         """
         self._sample()
         q, th, te, f = self._views
-        return Measurement(self.t, q.copy(), th.copy(), te.copy(), f.copy(), float(self._F_n[0]))
+        m = _new(Measurement)
+        # what the frozen dataclass's __init__ builds, six object.__setattr__ calls in one
+        d = {"t": self.k * self._T, "q": q.copy(), "theta_m": th.copy(), "tau_ext": te.copy()}
+        d["f"], d["F_n"] = f.copy(), self._F_n[0].item()
+        _setattr(m, "__dict__", d)
+        return m
 
     def step(self, u: Any) -> None:
         """Hold the motor torques ``u``, saturated at the limit, for one control period.
@@ -197,17 +248,27 @@ class Plant:
             The state became non-finite during the period.
         """
         self._sample()  # the period's sample under the previous torque, if not yet measured
+        bad = -2
+        if self._fast_step is not None and u.__class__ is np.ndarray and u.dtype is _F64:
+            if u.ndim == 1:
+                bad = self._fast_step(self._packed.addr, self._packed.tref, u)
+        if bad == -2:  # not a float64 vector of M: the general path converts or refuses it
+            bad = self._step_general(u)
+        if bad >= 0:
+            raise divergence_error(self.params, self.k, bad)
+        self.k += 1
+        self._draw_noise()
+
+    def _step_general(self, u: Any) -> int:
         try:
             self._u[:] = u
         except ValueError:
             raise ParameterError(
                 f"u must be {self.params.n_tendons} motor torques, got shape {np.shape(u)}"
             ) from None
-        bad = self._step(*self._step_args)
-        if bad >= 0:
-            raise divergence_error(self.params, self.k, bad)
-        self.k += 1
-        self._draw_noise()
+        if self._step is None:
+            self._step = compiled_entry(plant_step_kernel, *self._step_args)
+        return self._step(*self._step_args)
 
     @property
     def signals(self) -> dict[str, float]:

@@ -57,7 +57,9 @@ import math
 from typing import Any
 
 import numpy as np
+from numba import types
 
+from tendonarm._jit import is_compiled
 from tendonarm.errors import NumericalError, TendonarmError
 from tendonarm.ident.recursive.changes import ChangeDetector, change_test_step_py
 from tendonarm.ident.recursive.rls_kernels import (
@@ -65,10 +67,13 @@ from tendonarm.ident.recursive.rls_kernels import (
     STATUS_NOT_PD,
     STATUS_OK,
     STOP_AT_CHANGE,
+    STREAM,
+    STREAM_DIVERGED,
+    STREAM_NOT_PD,
     is_spd,
     no_detection,
     rls2_kernel,
-    rls2_step,
+    rls2_update,
     rls_kernel,
 )
 from tendonarm.ident.recursive.track import RLSTrack
@@ -108,8 +113,27 @@ def forgetting_factor(Tf: float, T: float) -> float:
     return math.exp(-T / Tf)
 
 
-# the step as plain Python for update(): a compiled call from Python costs more than it
-_rls2_step_py = getattr(rls2_step, "py_func", rls2_step)
+_ST = STREAM  # the slots of the streaming state array
+_F64 = types.float64
+
+
+def _stream_entry():
+    """:func:`rls2_update`'s compiled entry point (the kernel itself uncompiled).
+
+    Through the entry point a call unboxes one array and three floats: about
+    0.1 us, against about 2 us for :func:`rls2_step` as plain Python (its Joseph
+    form is some 70 float operations).
+    """
+    if not is_compiled():
+
+        def update(st, g0, g1, y):  # overflow gives inf silently, as compiled and in floats
+            with np.errstate(all="ignore"):
+                return rls2_update(st, g0, g1, y)
+
+        return update
+    sig = (types.Array(types.float64, 1, "C"), _F64, _F64, _F64)
+    rls2_update.compile(sig)
+    return rls2_update.overloads[sig].entry_point
 
 
 class RecursiveLeastSquares:
@@ -201,6 +225,7 @@ class RecursiveLeastSquares:
         if a.shape != (n,) or not np.all(np.isfinite(a)):
             raise TendonarmError(f"alpha0 must be {n} finite numbers, got {alpha0!r}")
         self.n = n
+        self._st = np.zeros(len(_ST))  # the streaming state (rls2_update), settings included
         self.beta = beta
         self.windup = windup
         self._mode = WINDUP_SCHEMES.index(windup)
@@ -210,10 +235,8 @@ class RecursiveLeastSquares:
             raise TendonarmError(f"P_max must be > 0, got {P_max!r}")
         self._alpha = a
         self._P = P
-        self.skipped = 0
-        self.n_updates = 0
-        self.max_trace = float(np.trace(P))
-        self._k = 0
+        self._st[_ST["max_trace"]] = float(np.trace(P))
+        self._st[_ST["mode"]] = self._mode
         if detector is not None:
             if not isinstance(detector, ChangeDetector):
                 raise TendonarmError(f"detector must be a ChangeDetector, got {detector!r}")
@@ -232,19 +255,20 @@ class RecursiveLeastSquares:
         self._det_on = detector is not None
         self._dstate = np.zeros(4)
         self.changes: list[int] = []
+        self._update2 = _stream_entry() if n == 2 else None
         self._sync_scalars()
 
     # --- state -----------------------------------------------------------------------
 
     def _sync_scalars(self) -> None:
-        # Plain floats for the two-parameter streaming update.
+        # The two-parameter streaming state: estimate and covariance in _st.
         if self.n == 2:
             a, P = self._alpha, self._P
-            self._s = [float(a[0]), float(a[1]), float(P[0, 0]), float(P[0, 1]), float(P[1, 1])]
+            self._st[:5] = a[0], a[1], P[0, 0], P[0, 1], P[1, 1]
 
     def _sync_arrays(self) -> None:
         if self.n == 2:
-            a0, a1, p00, p01, p11 = self._s
+            a0, a1, p00, p01, p11 = self._st[:5].tolist()
             self._alpha = np.array([a0, a1])
             self._P = np.array([[p00, p01], [p01, p11]])
 
@@ -252,14 +276,14 @@ class RecursiveLeastSquares:
     def alpha(self) -> np.ndarray:
         """Current estimate, shape (n,) (a copy)."""
         if self.n == 2:
-            return np.array(self._s[:2])
+            return self._st[:2].copy()
         return self._alpha.copy()
 
     @property
     def P(self) -> np.ndarray:
         """Current covariance matrix, shape (n, n) (a copy)."""
         if self.n == 2:
-            _, _, p00, p01, p11 = self._s
+            _, _, p00, p01, p11 = self._st[:5].tolist()
             return np.array([[p00, p01], [p01, p11]])
         return self._P.copy()
 
@@ -267,6 +291,41 @@ class RecursiveLeastSquares:
     def n_samples(self) -> int:
         """Samples processed so far."""
         return self._k
+
+    def _setting(name: str, doc: str):  # a float setting kept in the streaming state
+        i = _ST[name]
+
+        def get(self) -> float:
+            return float(self._st[i])
+
+        def set_(self, value: float) -> None:
+            self._st[i] = value
+
+        return property(get, set_, doc=doc)
+
+    beta = _setting("beta", "Forgetting factor, 0 < beta <= 1.")
+    threshold = _setting("threshold", "Excitation threshold of conditional updating (6.12).")
+    P_max = _setting("P_max", "Trace bound of ``windup='bounded'``.")
+    del _setting
+
+    @property
+    def _k(self) -> int:
+        return int(self._st[_ST["k"]])
+
+    @property
+    def skipped(self) -> int:
+        """Steps skipped by the anti-wind-up scheme so far."""
+        return int(self._st[_ST["skipped"]])
+
+    @property
+    def n_updates(self) -> int:
+        """Steps that updated the estimate so far."""
+        return int(self._st[_ST["n_updates"]])
+
+    @property
+    def max_trace(self) -> float:
+        """The largest trace of P so far (the initial one included)."""
+        return float(self._st[_ST["max_trace"]])
 
     # --- streaming -------------------------------------------------------------------
 
@@ -295,60 +354,56 @@ class RecursiveLeastSquares:
             e = np.empty(1)
             self._run_arrays(G, np.array([float(y)]), True, None, e)
             return float(e[0])
-        a0, a1, p00, p01, p11 = self._s
+        st = self._st
         if self._det_on:
-            p00, p01, p11 = self._detect(a0, a1, p00, p01, p11, gamma, y)
-        e, updated, a0, a1, q00, q01, q11 = _rls2_step_py(
-            a0, a1, p00, p01, p11, float(gamma[0]), float(gamma[1]), float(y), self.beta,
-            self._mode, self.threshold, self.P_max,
-        )  # fmt: skip
-        self._k += 1
-        if not updated:
-            self.skipped += 1
-            return e
-        self._commit(a0, a1, q00, q01, q11)
+            return self._update_detecting(gamma, y)
+        e = self._update2(st, gamma[0], gamma[1], y)
+        if e != e and st[13] != 0.0:  # NaN: a refused step (or NaN data on a skipped one)
+            self._refuse()
         return e
 
-    def _detect(self, a0, a1, p00, p01, p11, gamma, y):
-        """The change test of one streaming step; the covariance to update with."""
+    def _update_detecting(self, gamma, y) -> float:
+        """:meth:`update` with the change test first (plain Python, then the same step)."""
+        st = self._st
+        a0, a1, p00, p01, p11 = st[:5].tolist()
         g0, g1 = float(gamma[0]), float(gamma[1])
-        st = self._dstate
+        ds = self._dstate
         r = g0 * (p00 * g0 + p01 * g1) + g1 * (p01 * g0 + p11 * g1)
-        alarm, st[0], st[1], st[2], st[3] = change_test_step_py(
-            st[0], st[1], st[2], st[3], float(y) - (g0 * a0 + g1 * a1), r, *self._det[:4]
+        alarm, ds[0], ds[1], ds[2], ds[3] = change_test_step_py(
+            ds[0], ds[1], ds[2], ds[3], float(y) - (g0 * a0 + g1 * a1), r, *self._det[:4]
         )
         if alarm:
             self.changes.append(self._k)
             R = self._P_reset
-            return float(R[0, 0]), float(R[0, 1]), float(R[1, 1])
-        return p00, p01, p11
+            st[2:5] = R[0, 0], R[0, 1], R[1, 1]
+        e = self._update2(st, g0, g1, y)
+        if e != e and st[13] != 0.0:
+            st[2:5] = p00, p01, p11  # the state as it was before the call
+            self._refuse()
+        return e
 
-    def _commit(self, a0, a1, q00, q01, q11) -> None:
-        if not (q00 > 0.0 and q11 > 0.0 and q00 * q11 - q01 * q01 > 0.0):
-            self._k -= 1
-            if not all(math.isfinite(x) for x in (a0, a1, q00, q01, q11)):
-                raise NumericalError(
-                    f"RLS diverged at sample {self._k}: non-finite estimate or covariance "
-                    "(wind-up without excitation; use windup='conditional', 'directional' "
-                    "or 'bounded')",
-                    time=None,
-                    channel="P",
-                )
+    def _refuse(self) -> None:
+        """Raise the error of the step :func:`rls2_update` refused (its status in the state)."""
+        st = self._st
+        k = self._k
+        status = int(st[_ST["status"]])
+        if status == STREAM_DIVERGED:
             raise NumericalError(
-                f"RLS covariance lost positive definiteness at sample {self._k} "
+                f"RLS diverged at sample {k}: non-finite estimate or covariance "
+                "(wind-up without excitation; use windup='conditional', 'directional' "
+                "or 'bounded')",
+                time=None,
+                channel="P",
+            )
+        if status == STREAM_NOT_PD:
+            q00, q01, q11 = st[14:17].tolist()
+            raise NumericalError(
+                f"RLS covariance lost positive definiteness at sample {k} "
                 f"(P = [[{q00:.3g}, {q01:.3g}], [{q01:.3g}, {q11:.3g}]]); "
                 "the regressors are not exciting or P wound up",
                 channel="P",
             )
-        if not (math.isfinite(a0) and math.isfinite(a1) and math.isfinite(q00 + q11)):
-            self._k -= 1
-            raise NumericalError(f"RLS diverged at sample {self._k}: non-finite values")
-        self.n_updates += 1
-        s = self._s
-        s[0], s[1], s[2], s[3], s[4] = a0, a1, q00, q01, q11
-        tr = q00 + q11
-        if tr > self.max_trace:
-            self.max_trace = tr
+        raise NumericalError(f"RLS diverged at sample {k}: non-finite values")
 
     # --- batch -----------------------------------------------------------------------
 
@@ -402,10 +457,11 @@ class RecursiveLeastSquares:
         self._dstate = dstate
         self._last_changes = np.flatnonzero(c_out)
         self.changes.extend(int(self._k + r) for r in self._last_changes)
-        self.skipped += int(skipped)
-        self.n_updates += int(n_upd)
-        self.max_trace = max(self.max_trace, float(max_tr))
-        self._k += N
+        st = self._st
+        st[_ST["skipped"]] += int(skipped)
+        st[_ST["n_updates"]] += int(n_upd)
+        st[_ST["max_trace"]] = max(self.max_trace, float(max_tr))
+        st[_ST["k"]] += N
         self._sync_scalars()
         return a_out, pd_out, tr_out, e_out, u_out, int(skipped), float(max_tr), int(n_upd)
 

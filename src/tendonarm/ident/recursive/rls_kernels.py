@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from tendonarm._jit import jit, jit_inline
+from tendonarm._jit import jit, jit_hot, jit_inline
 from tendonarm.ident.recursive.changes import change_test_step
 
 __all__ = [
@@ -20,11 +20,16 @@ __all__ = [
     "STATUS_NOT_PD",
     "STATUS_OK",
     "STOP_AT_CHANGE",
+    "STREAM",
+    "STREAM_DIVERGED",
+    "STREAM_NON_FINITE",
+    "STREAM_NOT_PD",
     "is_spd",
     "joseph_update",
     "no_detection",
     "rls2_kernel",
     "rls2_step",
+    "rls2_update",
     "rls_kernel",
 ]
 
@@ -39,6 +44,19 @@ def no_detection(n: int):
 
 #: det[4] of the kernels: 1 stops the run after the row of an alarm (status STATUS_CHANGED).
 STOP_AT_CHANGE = 4
+
+#: The slots of the streaming state of :func:`rls2_update` (one float64 array): the estimate,
+#: the covariance, the counters, the settings, the last status and the rejected covariance.
+STREAM = {
+    name: i
+    for i, name in enumerate(
+        "a0 a1 p00 p01 p11 k skipped n_updates max_trace beta mode threshold P_max status "
+        "q00 q01 q11".split()
+    )
+}
+#: Status codes of :func:`rls2_update`: P not positive definite (finite, or with a non-finite
+#: value), or a non-finite estimate with P positive definite.
+STREAM_NOT_PD, STREAM_DIVERGED, STREAM_NON_FINITE = 1, 2, 4
 
 
 @jit
@@ -271,6 +289,52 @@ def rls2_step(a0, a1, p00, p01, p11, g0, g1, y, beta, mode, threshold, trace_max
             q01 /= b
             q11 /= b
     return e, updated, a0, a1, q00, q01, q11
+
+
+@jit_hot
+def rls2_update(st, g0, g1, y):
+    """One streaming step of :meth:`RecursiveLeastSquares.update` on the state ``st`` (STREAM).
+
+    :func:`rls2_step`, then the checks of the result: on a failure ``st`` keeps
+    its estimate, covariance and counters, ``st[status]`` says which check failed
+    (``st[q00..q11]`` the rejected covariance) and NaN is returned; otherwise the
+    a-priori error (NaN only from NaN data on a skipped step, ``st[status]`` 0).
+    """
+    e, updated, a0, a1, q00, q01, q11 = rls2_step(
+        st[0], st[1], st[2], st[3], st[4], g0, g1, y, st[9], int(st[10]), st[11], st[12]
+    )
+    st[13] = 0.0
+    if not updated:
+        st[5] += 1.0
+        st[6] += 1.0
+        return e
+    if not (q00 > 0.0 and q11 > 0.0 and q00 * q11 - q01 * q01 > 0.0):
+        finite = (
+            math.isfinite(a0)
+            and math.isfinite(a1)
+            and math.isfinite(q00)
+            and math.isfinite(q01)
+            and math.isfinite(q11)
+        )
+        st[13] = STREAM_NOT_PD if finite else STREAM_DIVERGED
+        st[14] = q00
+        st[15] = q01
+        st[16] = q11
+        return math.nan
+    if not (math.isfinite(a0) and math.isfinite(a1) and math.isfinite(q00 + q11)):
+        st[13] = STREAM_NON_FINITE
+        return math.nan
+    st[0] = a0
+    st[1] = a1
+    st[2] = q00
+    st[3] = q01
+    st[4] = q11
+    st[5] += 1.0
+    st[7] += 1.0
+    tr = q00 + q11
+    if tr > st[8]:
+        st[8] = tr
+    return e
 
 
 @jit
