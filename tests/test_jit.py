@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -125,3 +126,27 @@ def test_the_cache_key_covers_every_module_a_kernel_reads_globals_from():
     assert {"control/stack.py", "sim/kernel.py", "_jit.py"} <= names  # kernels and this one
     assert {"_layout.py", "control/spec.py", "model/params.py"} <= names  # imported by them
     assert not {"cli/simulate.py", "report/html.py", "__init__.py"} & names  # no kernel reads
+
+
+@pytest.mark.skipif(not is_compiled(), reason="compiles in a subprocess")
+def test_a_kernel_compiled_not_loaded_says_so_on_stderr_with_its_time(tmp_path):
+    """One line when a kernel starts compiling and one with its time; nothing when it is
+    loaded from the cache, nothing with TENDONARM_COMPILE_NOTICE=0."""
+    code = "from tendonarm.ident import RecursiveLeastSquares as R; R(2).update([1.0, 0.5], 1.0)"
+
+    def run(flag: str) -> str:
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "TENDONARM_COMPILE_NOTICE": flag}
+        env.pop("NUMBA_DISABLE_JIT", None)
+        r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        return r.stderr
+
+    first = run("1").splitlines()
+    assert first[0].startswith("tendonarm: compiling rls2_update (ident.recursive.rls_kernels)")
+    assert str(tmp_path) in first[0]
+    assert len(first) == 2
+    assert re.fullmatch(r"tendonarm: compiled rls2_update in \d+\.\d s", first[1])
+    assert run("1") == ""  # from the cache
+    for f in tmp_path.rglob("*rls2_update*"):
+        f.unlink()
+    assert run("0") == ""

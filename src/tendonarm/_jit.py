@@ -15,6 +15,11 @@ its own file changes, not when a kernel it calls from another module does;
 the hash makes any source change start a fresh cache instead of running a
 stale inlined callee.
 
+Compiling takes long on a first run (about a minute for the closed loop), so a
+kernel compiled rather than loaded from the cache says so on stderr, one line
+when it starts and one with its time (:class:`_CompileNotice`): when stderr is
+a terminal, or always with ``TENDONARM_COMPILE_NOTICE=1`` (never with ``0``).
+
 Importing tendonarm changes nothing in numba's configuration: the cache folder
 is given to each tendonarm kernel by its own cache object (:class:`_KernelCache`,
 whose locator is :class:`_KernelCacheLocator`), so other numba code in the same
@@ -27,12 +32,16 @@ import functools
 import hashlib
 import os
 import re
+import sys
+import threading
+import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
 import numba
+from numba.core import event
 
 # numba's own caching classes (the ones its cache=True uses; underscored, but unchanged
 # for many releases): tests/test_jit.py checks the cache end to end on the installed numba
@@ -182,6 +191,49 @@ def _warn_uncached() -> None:
         RuntimeWarning,
         stacklevel=4,
     )
+
+
+class _CompileNotice(event.Listener):
+    """numba's ``numba:compile`` events of tendonarm's kernels, as lines on stderr.
+
+    Only the outermost compile of a thread is announced (the kernels it calls
+    compile inside it); a kernel loaded from the cache raises no event.
+    """
+
+    def __init__(self):
+        self._local = threading.local()
+
+    @staticmethod
+    def _wanted() -> bool:
+        flag = os.environ.get("TENDONARM_COMPILE_NOTICE", "")
+        if flag in ("0", "1"):
+            return flag == "1"
+        return sys.stderr is not None and sys.stderr.isatty()
+
+    def on_start(self, event):
+        stack = self._local.__dict__.setdefault("stack", [])
+        func = getattr(event.data["dispatcher"], "py_func", None)
+        module = getattr(func, "__module__", "") or ""
+        say = not stack and module.startswith("tendonarm.") and self._wanted()
+        if say:
+            where = module.removeprefix("tendonarm.")
+            print(
+                f"tendonarm: compiling {func.__name__} ({where}); once, then cached in "
+                f"{cache_dir()}",
+                file=sys.stderr,
+                flush=True,
+            )
+        stack.append((func, time.perf_counter(), say))
+
+    def on_end(self, event):
+        func, started, said = self._local.stack.pop()
+        if said:
+            took = time.perf_counter() - started
+            line = f"tendonarm: compiled {func.__name__} in {took:.1f} s"
+            print(line, file=sys.stderr, flush=True)
+
+
+event.register("numba:compile", _CompileNotice())
 
 
 def jit(func: F) -> F:
