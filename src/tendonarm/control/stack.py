@@ -818,7 +818,7 @@ def tension_control(C, Z, q_m, th_m, f_true, tau_m, log):
         log[C.o_z_ref + i] = C.c[i] * fd[i] + C.d[i]
 
 
-@jit_hot_inline
+@jit_hot
 def controller_step(C, Z, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, tau_m, log):
     """One control period: measurements in, saturated motor torques ``tau_m`` (M,) out.
 
@@ -828,7 +828,11 @@ def controller_step(C, Z, t, q_m, th_m, tau_ext_m, F_n_m, f_true, excite, tau_m,
     :func:`joint_reference`), :func:`joint_control`,
     :func:`stiffness_reference`, the allocation
     (:func:`allocate_tensions_excess`), :func:`tension_control`; each is
-    inlined. They pass vectors through the scratch rows of ``Z.cw``.
+    inlined here. They pass vectors through the scratch rows of ``Z.cw``. The
+    step itself is called, once per period, not inlined into the loop: the
+    first run compiles it once instead of re-typing it inside ``run_loop_core``
+    (issue 22: cold compile 108 -> 66 s of CPU, peak 1.46 GB -> 0.39 GB, for
+    +7 % instructions per arm2x6 period, +14 % arm1x2, the flattened arguments).
 
     Parameters
     ----------

@@ -166,9 +166,12 @@ def plant_vectors(P, B):
             V[8, :N], V[9, :N], V[10, :M], V[11, :M], V[12, :N], V[13, :1])  # fmt: skip
 
 
-@jit_hot_inline
+@jit_hot
 def sample_plant(P, B, t, noise_row, vec):
     """The plant at ``t`` under the torque ``vec[TAU_M]`` still held, and what its sensors read.
+
+    Called, not inlined into the loop, as :func:`~tendonarm.control.stack.controller_step`
+    (its plant derivative is then compiled once more, not inside ``run_loop_core``).
 
     One derivative evaluation at ``B.x`` fills ``vec`` (:func:`plant_vectors`):
     ``k1 = F(x)``, the true tensions ``f``, the environment torque
