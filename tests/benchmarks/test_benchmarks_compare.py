@@ -83,3 +83,29 @@ def test_export_writes_the_tree_of_a_revision(tmp_path, monkeypatch):
 def test_rounds_alternate_which_revision_goes_first():
     order = [(r, rev) for r, rev in alternate(["base", "head"], 3)]
     assert order == [(0, "base"), (0, "head"), (1, "head"), (1, "base"), (2, "base"), (2, "head")]
+
+
+def test_the_table_gives_head_against_every_base_and_skips_what_a_revision_lacks(capsys):
+    """Two bases and HEAD: ratios against each base; figures a base cannot measure (the
+    Python round before Controller existed) are a dash, not an error."""
+    from types import SimpleNamespace
+
+    from benchmarks.compare import print_table, summarise
+
+    revs = [SimpleNamespace(label=x, sha=x[-1] * 7) for x in ("base0", "base1", "head")]
+    per = {"base0": {"loop": [10.0, 12.0], "simulate": [20.0, 20.0]},
+           "base1": {"loop": [8.0, 8.0], "simulate": [16.0, 16.0]},
+           "head": {"loop": [5.0, 6.0], "simulate": [10.0, 10.0]}}  # fmt: skip
+    per["base0"]["round"] = [100.0, 100.0]
+    per["head"]["round"] = [50.0, 50.0]
+    rows = summarise({"instr": {"arm1x2": per}}, revs)
+    by = {r["figure"]: r for r in rows}
+    loop = by["arm1x2 loop instructions"]
+    assert loop["ratio_base0"] == 5.5 / 11.0 and loop["ratio_base1"] == 5.5 / 8.0
+    rnd = by["arm1x2 round from Python"]
+    assert rnd["ratio_base0"] == 0.5 and "ratio_base1" not in rnd and "base1" not in rnd
+    print_table(rows, revs)
+    out = capsys.readouterr().out.splitlines()
+    assert "head/base0" in out[0] and "head/base1" in out[0]
+    line = next(x for x in out if x.startswith("arm1x2 round from Python"))
+    assert line.split()[-2:] == ["0.500", "-"]
