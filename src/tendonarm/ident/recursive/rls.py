@@ -301,6 +301,7 @@ class RecursiveLeastSquares:
         def set_(self, value: float) -> None:
             self._st[i] = value
 
+        get.__doc__ = doc
         return property(get, set_, doc=doc)
 
     beta = _setting("beta", "Forgetting factor, 0 < beta <= 1.")
