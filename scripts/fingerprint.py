@@ -35,8 +35,19 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 
 #: Keys whose values are measurements of the machine, not results.
-_VOLATILE = {"wall_time_s", "versions", "created", "elapsed_s", "python", "platform",
-             "timing", "cpu_time_s", "wall_s", "hostname", "date"}
+_VOLATILE = {
+    "wall_time_s",
+    "versions",
+    "created",
+    "elapsed_s",
+    "python",
+    "platform",
+    "timing",
+    "cpu_time_s",
+    "wall_s",
+    "hostname",
+    "date",
+}
 
 #: family -> (folder, glob, (time, angle, torque), extra identify options)
 _REAL = {
@@ -65,8 +76,13 @@ def _strip(obj):
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "tendonarm", *args], cwd=cwd,
-                          capture_output=True, text=True, check=False)
+    return subprocess.run(
+        [sys.executable, "-m", "tendonarm", *args],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
 
 
 def _simulations(tmp: Path) -> dict:
@@ -78,8 +94,16 @@ def _simulations(tmp: Path) -> dict:
     for name, args in _SIMULATIONS.items():
         args = args or [str(online)]
         folder = tmp / f"sim-{name}"
-        proc = _cli("simulate", *args, "--out", str(folder), "--precision", "double",
-                    "--no-figures", cwd=tmp)
+        proc = _cli(
+            "simulate",
+            *args,
+            "--out",
+            str(folder),
+            "--precision",
+            "double",
+            "--no-figures",
+            cwd=tmp,
+        )
         if proc.returncode != 0:
             out[name] = {"returncode": proc.returncode, "stderr": proc.stderr.strip()}
             continue
@@ -107,8 +131,22 @@ def _identify(real: Path, tmp: Path) -> dict:
     for family, (folder, pattern, (t, q, tau), extra) in _REAL.items():
         for path in sorted((real / folder).glob(pattern)):
             for model in ("kv", "auto"):
-                proc = _cli("identify", str(path), "--time", t, "--angle", q, "--torque", tau,
-                            "--offset", "--model", model, "--json", *extra, cwd=tmp)
+                proc = _cli(
+                    "identify",
+                    str(path),
+                    "--time",
+                    t,
+                    "--angle",
+                    q,
+                    "--torque",
+                    tau,
+                    "--offset",
+                    "--model",
+                    model,
+                    "--json",
+                    *extra,
+                    cwd=tmp,
+                )
                 key = f"{family}/{path.name}/{model}"
                 if proc.returncode == 0:
                     out[key] = _strip(json.loads(proc.stdout))
@@ -117,9 +155,11 @@ def _identify(real: Path, tmp: Path) -> dict:
         print(f"identify {family}", file=sys.stderr)
     for path in sorted((ROOT / "tests" / "data" / "bad" / "logs").glob("*.csv")):
         proc = _cli("identify", str(path), "--json", cwd=tmp)
-        out[f"bad/{path.name}"] = {"returncode": proc.returncode,
-                                   "stderr": proc.stderr.strip(),
-                                   "stdout_sha256": hashlib.sha256(proc.stdout.encode()).hexdigest()}
+        out[f"bad/{path.name}"] = {
+            "returncode": proc.returncode,
+            "stderr": proc.stderr.strip(),
+            "stdout_sha256": hashlib.sha256(proc.stdout.encode()).hexdigest(),
+        }
     return out
 
 
