@@ -4,7 +4,8 @@
 sleeps until shortly before the deadline, then spins on the clock (a sleep
 alone wakes 50-100 us late, and on an idle VM at p99 120-740 us late:
 measured with SCHED_FIFO on this project's 2-core VM). :func:`request_realtime`
-asks for SCHED_FIFO, a CPU and locked memory and says what was granted.
+asks for SCHED_FIFO, a CPU, locked memory and a 0 us CPU wake-up latency and says
+what was granted.
 :func:`timing_summary` reduces the per-period channels of a run.
 """
 
@@ -15,6 +16,7 @@ import ctypes
 import ctypes.util
 import fcntl
 import os
+import struct
 import time
 from collections.abc import Iterator
 
@@ -118,7 +120,7 @@ def machine_lock(timeout_s: float = 900.0, path: str = RIG_LOCK_PATH) -> Iterato
 
 
 def request_realtime(priority: int = 80, cpu: int | None = None) -> list[str]:
-    """Ask the OS for SCHED_FIFO, one CPU and locked memory; say what was granted.
+    """Ask the OS for SCHED_FIFO, one CPU, locked memory and awake CPUs; say what was granted.
 
     A refusal is a line, not an error (an unprivileged user gets none of it).
 
@@ -155,7 +157,37 @@ def request_realtime(priority: int = 80, cpu: int | None = None) -> list[str]:
             lines.append(f"realtime: mlockall refused ({os.strerror(ctypes.get_errno())})")
     except (OSError, AttributeError, TypeError) as exc:
         lines.append(f"realtime: mlockall unavailable ({_why(exc)})")
+    lines.append(_hold_cpu_awake())
     return lines
+
+
+#: the open PM QoS request of :func:`_hold_cpu_awake` (released when the process ends)
+_LATENCY_REQUEST: list[int] = []
+
+
+def _hold_cpu_awake() -> str:
+    """Ask the kernel for a 0 us CPU wake-up latency while this process lives.
+
+    An idle CPU halts between periods, and on a VM a halted vCPU takes from 0.1 to
+    several ms to run again: on this project's idle 2-core VM a 3 s real-time run
+    had a 74 % success rate and a round-trip median of 613 us, and 99.7 % and 73 us
+    with this request held (the same run under load needs none: busy CPUs never
+    halt). The PM QoS interface holds the request as long as the file stays open,
+    as ``cyclictest`` does.
+    """
+    if _LATENCY_REQUEST:
+        return "realtime: CPU wake-up latency already held at 0 us"
+    try:
+        fd = os.open("/dev/cpu_dma_latency", os.O_WRONLY)
+    except OSError as exc:
+        return f"realtime: CPU wake-up latency request refused ({_why(exc)}); idle CPUs may halt"
+    try:
+        os.write(fd, struct.pack("i", 0))  # a native s32, in us
+    except OSError as exc:
+        os.close(fd)
+        return f"realtime: CPU wake-up latency request refused ({_why(exc)}); idle CPUs may halt"
+    _LATENCY_REQUEST.append(fd)
+    return "realtime: CPU wake-up latency held at 0 us (/dev/cpu_dma_latency)"
 
 
 def _why(exc: BaseException) -> str:
