@@ -51,7 +51,11 @@ def header(source: str | None) -> None:
 @click.argument("source", metavar="PRESET_OR_TOML", default="arm1x2")
 @click.option("--bind", default="127.0.0.1:0", show_default=True, help="HOST:PORT to listen on.")
 @click.option("--lockstep", is_flag=True, help="One period per command, no clock.")
-@click.option("--realtime", is_flag=True, help="Ask for SCHED_FIFO, CPU 0 and locked memory.")
+@click.option(
+    "--realtime",
+    is_flag=True,
+    help="Ask for SCHED_FIFO, CPU 0, locked memory and a 0 us CPU wake-up latency.",
+)
 @click.option("--drop", type=float, default=0.0, help="Probability a state is dropped.")
 @click.option("--delay", type=float, default=0.0, metavar="MS", help="Delay of the states [ms].")
 @click.option("--jitter", type=float, default=0.0, metavar="MS", help="+- jitter of it [ms].")
@@ -155,7 +159,11 @@ def emulate(source, bind, lockstep, realtime, drop, delay, jitter, duplicate, re
     default=None,
     help="Output folder (default: ./tendonarm-out/NAME-rig).",
 )
-@click.option("--realtime", is_flag=True, help="Ask for SCHED_FIFO, a CPU and locked memory.")
+@click.option(
+    "--realtime",
+    is_flag=True,
+    help="Ask for SCHED_FIFO, a CPU, locked memory and a 0 us CPU wake-up latency.",
+)
 @click.option(
     "--timeout",
     type=float,

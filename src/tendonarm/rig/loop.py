@@ -226,7 +226,8 @@ def run(
     max_misses : int
         Watchdog: periods in a row without a new state.
     realtime : bool
-        Ask the OS for SCHED_FIFO, a CPU and locked memory (refusals are lines).
+        Ask the OS for SCHED_FIFO, a CPU, locked memory and a 0 us CPU wake-up latency
+        (refusals are lines).
     handshake_timeout_s : float
         How long to wait for the rig at the start [s].
     say : callable, optional
