@@ -177,14 +177,13 @@ def _hold_cpu_awake() -> str:
     """
     if _LATENCY_REQUEST:
         return "realtime: CPU wake-up latency already held at 0 us"
+    fd = -1
     try:
         fd = os.open("/dev/cpu_dma_latency", os.O_WRONLY)
-    except OSError as exc:
-        return f"realtime: CPU wake-up latency request refused ({_why(exc)}); idle CPUs may halt"
-    try:
         os.write(fd, struct.pack("i", 0))  # a native s32, in us
     except OSError as exc:
-        os.close(fd)
+        if fd >= 0:
+            os.close(fd)
         return f"realtime: CPU wake-up latency request refused ({_why(exc)}); idle CPUs may halt"
     _LATENCY_REQUEST.append(fd)
     return "realtime: CPU wake-up latency held at 0 us (/dev/cpu_dma_latency)"
