@@ -48,17 +48,18 @@ def test_foam_is_segmented_and_fitted_inside_contact(foam_auto):
     for r in foam_auto.values():
         assert not r.segmentation.continuous and r.segmentation.n_segments >= 4
         assert 0.3 < r.segmentation.fraction < 0.8
-    # measured: 83.1, 83.7, 84.3, 81.8, 84.1, 78.2 (the issue asks >= 80 on 5 of 6);
+    # measured: 80.7, 83.7, 84.3, 81.8, 87.3, 88.9 (the issue asks >= 80 on 5 of 6);
     # before the onsets and the Kelvin-Voigt hinge 81.0, 81.3, 81.1, 80.7, 79.9, 75.0
     assert sum(f >= 80.0 for f in fits.values()) >= 5
     # today's whole-log ls --offset: 43-76 %. Run f was 78.2 with Hunt-Crossley at n = 3,
-    # its bound: since issue 21 auto keeps only determined models, so Kelvin-Voigt, 73.0 %
+    # its bound: since issue 21 auto keeps only determined models, so Kelvin-Voigt, 73.0 %;
+    # with zhc (the sensor's inertia read too) 88.9 % on f, 87.3 on e, measured
     assert min(fits.values()) > 72.0
-    assert foam_auto["f"].model == "kv"
-    assert (
-        "hc +18.8 % held out but undetermined (n: at its bound)"
-        in (foam_auto["f"].selection["reason"])
-    )
+    assert foam_auto["f"].model == "zhc" and foam_auto["e"].model == "zhc"
+    reason = foam_auto["f"].selection["reason"]
+    assert "hc +18.8 % held out but undetermined (n: at its bound)" in reason
+    assert "zhc +56.4 % held out, determined: kept over kv" in reason
+    assert fits["f"] > 88.0 and foam_auto["f"].verdict.good
 
 
 def test_foam_kelvin_voigt_stiffness_is_consistent_across_runs(foam_kv):

@@ -263,13 +263,14 @@ def _identify_runs(runs, model, method, *, contact, offset, as_json, track, plot
 @click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option(
     "--model",
-    type=click.Choice(["kv", "hc", "sls", "hcu", "auto"]),
+    type=click.Choice(["kv", "hc", "sls", "hcu", "zhc", "auto"]),
     default="kv",
     show_default=True,
     help="kv: Kelvin-Voigt; hc: Hunt-Crossley k d^n + lambda d^n dd; sls: standard linear "
-    "solid (Zener); hcu: Hunt-Crossley with Lankarani-Nikravesh unloading; auto: every one "
+    "solid (Zener); hcu: Hunt-Crossley with Lankarani-Nikravesh unloading; zhc: Zener with a "
+    "Hunt-Crossley spring, read with the force sensor's inertia J_s; auto: every one "
     "compared on held-out contacts, a richer one kept only when 5 % better there and "
-    "determined. Several runs: kv, sls or hcu.",
+    "determined. Several runs: kv, sls, hcu or zhc.",
 )
 @click.option(
     "--intervals",

@@ -57,3 +57,23 @@ def test_hunt_crossley_with_unloading_covers_the_truth_and_its_stiffness():
     est = [f.stiffness(0.03) for f in fits]
     assert sum(abs(k - k_true) <= 1.96 * s for k, s in est) >= 8
     assert sum(abs(k / k_true - 1) <= 0.05 for k, _ in est) >= 6
+
+
+@pytest.mark.slow
+def test_zener_with_a_hunt_crossley_spring_and_the_sensors_inertia_is_recovered():
+    truth = {"k": 8.0, "n": 1.4, "k_m": 2.0, "tau_r": 0.1, "J_s": 4e-4}
+    fits = []
+    for seed in range(5):
+        t, q, tau, _ = synthetic_material_log("zhc", truth, rng=seed)
+        # the rate smoothed at 200 Hz: at contact_data's 50 Hz the acceleration's peaks are
+        # cut, and J_s comes out 8 % high, tau_r 9 % low (measured on 6 seeds; 100 Hz: 5 %)
+        fits.append(fit_material(contact_data(t, q, tau, rate_cutoff=200.0)[0], "zhc"))
+    for name, v in truth.items():
+        covered = sum(f.intervals[name][0] <= v <= f.intervals[name][1] for f in fits)
+        assert covered >= 4, (name, covered)
+    for name, tol in (("n", 0.05), ("k_m", 0.05), ("tau_r", 0.1), ("J_s", 0.1)):
+        within = sum(abs(f.params[name] / truth[name] - 1) <= tol for f in fits)
+        assert within >= 4, (name, within)
+    k_true = stiffness_at("zhc", truth, 0.03)
+    assert sum(abs(f.stiffness(0.03)[0] / k_true - 1) <= 0.05 for f in fits) >= 4
+    assert all(f.fit_percent > 90 and not f.undetermined for f in fits)

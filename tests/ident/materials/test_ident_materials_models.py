@@ -63,3 +63,29 @@ def test_stiffness_at_is_the_loading_secant():
     p = {"k": 20.0, "n": 1.5, "lambda": 0.0, "rho": 0.4, "m": 2.0}
     assert stiffness_at("hcu", p, 0.04) == pytest.approx(20.0 * 0.04**1.5 / 0.04)
     assert stiffness_at("sls", {"k": 3.0, "k_m": 1.0, "tau_r": 0.1}, 0.04) == 3.0
+
+
+def test_zhc_is_a_power_law_zener_plus_the_sensors_inertia():
+    # delta = v t, then held: F = k delta^n + k_m x (x as the standard linear solid's),
+    # read with J_s times the acceleration, which a constant rate does not have
+    k, n, k_m, tau, J_s, v, t1 = 8.0, 1.4, 5.0, 0.08, 4e-4, 0.2, 0.15
+    t = np.arange(round(0.6 / T)) * T
+    delta = np.where(t < t1, v * t, v * t1) + 1e-12
+    rate = np.where(t < t1, v, 0.0)
+    params = {"k": k, "n": n, "k_m": k_m, "tau_r": tau, "J_s": 0.0}
+    F = material_force("zhc", params, delta, rate, 0.0, T=T)
+    sls = material_force("sls", {"k": 0.0, "k_m": k_m, "tau_r": tau}, delta, rate, 0.0, T=T)
+    assert np.allclose(F, k * delta**n + sls, rtol=1e-12, atol=1e-15)
+    # the inertia term: a sinusoidal rate w A cos(w t) reads -J_s w^2 A sin(w t) on top
+    w, A = 2 * math.pi * 3.0, 0.01
+    delta = 0.03 + A * np.sin(w * t)
+    rate = w * A * np.cos(w * t)
+    F0 = material_force("zhc", params, delta, rate, 0.0, T=T)
+    F1 = material_force("zhc", dict(params, J_s=J_s), delta, rate, 0.0, T=T)
+    inner = slice(1, -1)  # np.gradient is one-sided at the ends
+    exact = -J_s * w**2 * A * np.sin(w * t)
+    assert np.max(np.abs((F1 - F0 - exact)[inner])) < 1e-3 * J_s * w**2 * A
+    # out of contact the sensor still reads the inertia, and nothing else
+    away = material_force("zhc", dict(params, J_s=J_s), delta - 1.0, rate, 0.0, T=T)
+    assert np.max(np.abs((away - exact)[inner])) < 1e-3 * J_s * w**2 * A
+    assert stiffness_at("zhc", params, 0.04) == pytest.approx(k * 0.04 ** (n - 1))

@@ -9,7 +9,11 @@ import numpy as np
 __all__ = ["plot_contact"]
 
 _NAMES = {"kv": "Kelvin-Voigt", "hc": "Hunt-Crossley", "sls": "standard linear solid",
-          "hcu": "Hunt-Crossley with unloading"}  # fmt: skip
+          "hcu": "Hunt-Crossley with unloading", "zhc": "Zener, Hunt-Crossley spring"}  # fmt: skip
+
+
+#: The laws drawn as their prediction (no single curve): ``ident.materials``'.
+_HYSTERETIC = ("sls", "hcu", "zhc")
 
 
 def _curve(fit, d):
@@ -30,7 +34,7 @@ def _label(fit) -> str:
     p = fit.params
     if fit.model == "kv":
         vals = f"Ke {p['Ke']:.3g}, De {p['De']:.3g}"
-    elif fit.model in ("sls", "hcu"):
+    elif fit.model in _HYSTERETIC:
         vals = ", ".join(f"{k} {v:.3g}" for k, v in p.items())
     else:
         vals = f"k {p['k']:.3g}, n {p['n']:.3g}, lambda {p['lambda']:.3g}"
@@ -90,7 +94,7 @@ def plot_contact(
         models.append((text, lambda d, b=base: b.Ke * d, qc_b))  # today's: both ways
     hysteretic = None  # a law with branches is drawn as its prediction, not one curve
     for f in (result.fit, result.alternative):
-        if f is not None and f.model in ("sls", "hcu"):
+        if f is not None and f.model in _HYSTERETIC:
             hysteretic = f
         elif f is not None:
             models.append((_label(f), lambda d, f=f: _curve(f, d), f.q_c))

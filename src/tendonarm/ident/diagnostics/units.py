@@ -46,7 +46,7 @@ class ContactUnits:
 
         Parameters
         ----------
-        model : {"kv", "hc", "sls", "hcu"}
+        model : {"kv", "hc", "sls", "hcu", "zhc"}
 
         Returns
         -------
@@ -58,6 +58,8 @@ class ContactUnits:
             out.update({"k": f"{f}/{a}", "k_m": f"{f}/{a}", "tau_r": "s"})
         elif model == "hcu":
             out.update({"rho": "-", "m": "-"})
+        elif model == "zhc":
+            out.update({"k_m": f"{f}/{a}", "tau_r": "s", "J_s": f"{f} s^2/{a}"})
         return out
 
     def of(self, name: str, model: str = "kv") -> str:

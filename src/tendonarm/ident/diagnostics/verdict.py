@@ -58,7 +58,7 @@ MUCH_BETTER = 0.67
 
 _MODEL_NAMES = {
     "kv": "Kelvin-Voigt", "hc": "Hunt-Crossley", "sls": "the standard linear solid",
-    "hcu": "Hunt-Crossley with unloading",
+    "hcu": "Hunt-Crossley with unloading", "zhc": "Zener with a Hunt-Crossley spring",
 }  # fmt: skip
 
 
@@ -206,7 +206,7 @@ def judge(
 
     Parameters
     ----------
-    model : {"kv", "hc", "sls", "hcu"}
+    model : {"kv", "hc", "sls", "hcu", "zhc"}
     fit_percent : float
         In-contact NRMSE fit [%].
     ill_posed : str, optional

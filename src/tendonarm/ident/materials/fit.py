@@ -13,8 +13,8 @@ The Jacobian is by forward differences, the surface angles perturbed all at once
 evaluations for ``P`` material parameters.
 
 What is reported is what the data determine (:attr:`MaterialFit.undetermined`):
-a parameter at a physical bound (a damping, De or lambda, at 0 excepted), one other
-than a damping whose relative standard deviation (sandwich) exceeds
+a parameter at a physical bound (a damping, De or lambda, or the sensor's inertia J_s,
+at 0 excepted), one other than these whose relative standard deviation (sandwich) exceeds
 :data:`~tendonarm.ident.contact_models.fitting.ILL_POSED_RELATIVE_STD`,
 and the pairs whose correlation exceeds
 :data:`~tendonarm.ident.contact_models.fitting.ILL_POSED_CORRELATION`. The combination
@@ -44,6 +44,7 @@ from tendonarm.ident.materials.intervals import (
 )
 from tendonarm.ident.materials.models import (
     LAWS,
+    law_torque,
     segment_slices,
     stiffness_at,
 )
@@ -62,7 +63,7 @@ class MaterialFit:
     Attributes
     ----------
     model : str
-        "sls" or "hcu".
+        "sls", "hcu", "zhc" or "kv".
     params : dict
         Material parameters by name (units in ``MATERIAL_MODELS[model].units``).
     stds_white : dict
@@ -203,7 +204,7 @@ def _predict(spec, theta, data, segments, T):
     p = spec.n_params
     qc = theta[p:]
     delta = data.q - qc[data.sid]
-    return np.maximum(spec.force(tuple(theta[:p]), delta, data.dq, segments, T), 0.0)
+    return law_torque(spec, theta[:p], delta, data.dq, segments, T)
 
 
 def prediction_jacobian(spec, theta, data: ContactData, segments, T, base=None) -> np.ndarray:
@@ -288,12 +289,16 @@ def _summaries(spec, cov, white):
     return stds, stds_white, corr
 
 
+#: Parameters that may be 0 or small and still fine: the dampings and the sensor's inertia.
+_MAY_VANISH = ("De", "lambda", "J_s")
+
+
 def _undetermined(spec, theta, stds, corr, lower, upper) -> list[str]:
     out = []
     for i, name in enumerate(spec.names):
         v, s = theta[i], stds[name]
         at_zero = abs(v - lower[i]) <= 1e-6 * max(1.0, abs(lower[i]))
-        if name in ("De", "lambda") and at_zero and lower[i] == 0:
+        if name in _MAY_VANISH and at_zero and lower[i] == 0:
             continue  # no damping resolved: its interval [0, high] says how much could be
         if at_zero or (
             math.isfinite(upper[i]) and abs(v - upper[i]) <= 1e-6 * max(1.0, abs(upper[i]))
@@ -302,8 +307,9 @@ def _undetermined(spec, theta, stds, corr, lower, upper) -> list[str]:
             out.append(f"{name}: at its bound {bound:g}")
         elif not math.isfinite(s):
             out.append(f"{name}: not determined (singular information matrix)")
-        elif s > ILL_POSED_RELATIVE_STD * abs(v) and name not in ("De", "lambda"):
-            # a damping may be small and still be fine (as for Kelvin-Voigt, Hunt-Crossley)
+        elif s > ILL_POSED_RELATIVE_STD * abs(v) and name not in _MAY_VANISH:
+            # a damping may be small and still be fine (as for Kelvin-Voigt, Hunt-Crossley),
+            # so may the sensor's inertia (a measurement term)
             out.append(f"{name}: not determined ({v:.4g} +- {s:.3g}, sandwich)")
     for key, c in corr.items():
         if math.isfinite(c) and abs(c) > ILL_POSED_CORRELATION:
@@ -327,7 +333,7 @@ def fit_material(
     ----------
     data : ContactData
         In-contact samples (angle [rad], rate [rad/s], offset-corrected torque [Nm]).
-    model : {"sls", "hcu", "kv"}
+    model : {"sls", "hcu", "zhc", "kv"}
     T : float, optional
         Sample time [s]; default the median step of ``data.t``.
     starts : tuple of tuple of float, optional

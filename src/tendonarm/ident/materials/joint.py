@@ -17,7 +17,8 @@ segmentation, so its own sensor offset, removed before), and
   ``delta_ref`` (:meth:`~tendonarm.ident.materials.fit.MaterialFit.stiffness`,
   with its sandwich sd), their max/min ratio, and Cochran's Q test of homogeneity
   (Cochran 1954: ``Q = sum w_i (K_i - K_w)^2``, ``w_i = 1/sd_i^2``, chi-square
-  with ``R - 1`` degrees of freedom under one common stiffness).
+  with ``R - 1`` degrees of freedom under one common stiffness). For ``zhc`` the
+  amplitude is k and k_m; its shape (n, tau_r) and the sensor's inertia J_s are shared.
 
 ``consistency`` is a verdict of ``identify``'s form: "good: same material" when Q
 does not reject at 5 % and the ratio is at most :data:`SAME_MATERIAL_RATIO`; otherwise
@@ -47,7 +48,7 @@ __all__ = [
 ]
 
 #: The parameters each run keeps free when its stiffness is compared under the shared shape.
-AMPLITUDE = {"hcu": ("k", "lambda"), "sls": ("k", "k_m"), "kv": ("Ke", "De")}
+AMPLITUDE = {"hcu": ("k", "lambda"), "sls": ("k", "k_m"), "zhc": ("k", "k_m"), "kv": ("Ke", "De")}
 
 #: Largest max/min ratio of the runs' stiffness at the common penetration for one material.
 SAME_MATERIAL_RATIO = 1.5
@@ -228,7 +229,7 @@ def fit_runs(
     ----------
     datas : list of ContactData
         Each run's contact samples (offset-corrected torque [Nm], angle [rad]).
-    model : {"sls", "hcu", "kv"}
+    model : {"sls", "hcu", "zhc", "kv"}
     names : list of str, optional
         The runs' names (default "run1", ...).
     T : float, optional
@@ -294,7 +295,7 @@ def identify_runs(
     logs : list of (t, q, tau)
         Each run's time [s], angle [rad] (contact towards +q) and torque [Nm],
         shape (N_i,) each.
-    model : {"hcu", "sls", "kv"}
+    model : {"hcu", "sls", "zhc", "kv"}
     names : list of str, optional
         The runs' names.
     force_filter : float, optional

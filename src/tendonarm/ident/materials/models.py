@@ -1,4 +1,5 @@
-"""Hysteretic contact laws: a standard linear solid and Hunt-Crossley with its own unloading.
+"""Hysteretic contact laws: a standard linear solid, Hunt-Crossley with its own unloading, and
+a Zener solid with a Hunt-Crossley spring read through the sensor's inertia.
 
 Both act on the penetration ``delta = q - q_c_i`` of a contact segment ``i``
 (``q_c_i`` its surface angle, as in :mod:`tendonarm.ident.contact_models`) and
@@ -34,6 +35,23 @@ gone (the foam's permanent set within a touch), ``m`` the unloading exponent,
 Reloading below ``delta_max`` retraces the unloading branch (the memory rule of
 the elastoplastic models).
 
+**Zener with a Hunt-Crossley spring, read through the sensor's inertia**
+(``zhc``): the standard linear solid with its equilibrium spring made the
+power law of Hunt & Crossley 1975 (a one-term Prony series over a non-linear
+elastic element, the "non-linear Zener" of foam models: Mills, *Polymer Foams
+Handbook*, 2007, ch. 12), plus what a strain gauge reads of the mass beyond it::
+
+    F_c = k delta^n + k_m x,      dx/dt = d(delta)/dt - x / tau_r   (as sls)
+    F   = max(F_c, 0) + J_s d^2q/dt^2
+
+``J_s`` [Nm s^2/rad] is the inertia of the part of the lever beyond the gauge
+(a measurement term, not the material's): that mass is accelerated by the gauge,
+so the reading is the contact torque plus ``J_s`` times the acceleration, in
+contact or not. On the TU/e lever's free-motion run the force channel follows the
+acceleration with 2.6e-4 Nm s^2/rad (the lever's whole inertia is 1.58e-3); on the
+foam runs it is what the Hunt-Crossley laws miss most (scripts/materials_foam.py).
+The acceleration is the derivative of the rate within each segment.
+
 :data:`MATERIAL_MODELS` holds each law with its parameter names, units, physical
 bounds and starting points; :func:`stiffness_at` gives the combination that the
 data determine best, the secant stiffness of the loading branch at a stated
@@ -54,7 +72,9 @@ __all__ = [
     "LAWS",
     "MATERIAL_MODELS",
     "MaterialModel",
+    "law_torque",
     "material_force",
+    "segment_acceleration",
     "segment_slices",
     "stiffness_at",
 ]
@@ -67,7 +87,7 @@ class MaterialModel:
     Parameters
     ----------
     name : str
-        Key of :data:`MATERIAL_MODELS` ("sls", "hcu").
+        Key of :data:`MATERIAL_MODELS` ("sls", "hcu", "zhc").
     title : str
         Human-readable name.
     names : tuple of str
@@ -82,6 +102,9 @@ class MaterialModel:
         ``force(theta, delta, rate, segments, T) -> F`` [Nm], unclipped.
     reference : str
         Where the law comes from.
+    inertia : bool
+        The last parameter is the sensor's inertia ``J_s``, its term added after the
+        contact force is clipped at zero (:func:`law_torque`).
     """
 
     name: str
@@ -93,6 +116,7 @@ class MaterialModel:
     starts: tuple
     force: Callable = None
     reference: str = ""
+    inertia: bool = False
 
     @property
     def n_params(self) -> int:
@@ -174,6 +198,72 @@ MATERIAL_MODELS: dict[str, MaterialModel] = {
 }  # fmt: skip
 
 
+def _zhc_force(theta, delta, rate, segments, T):
+    k, n, k_m, tau_r = theta[:4]
+    x = _maxwell(delta, segments, tau_r, T)
+    return np.where(delta > 0.0, k * np.maximum(delta, 0.0) ** n + k_m * x, 0.0)
+
+
+MATERIAL_MODELS["zhc"] = MaterialModel(
+    "zhc", "Zener with a Hunt-Crossley spring, and the sensor's inertia",
+    ("k", "n", "k_m", "tau_r", "J_s"), ("Nm/rad^n", "", "Nm/rad", "s", "Nm s^2/rad"),
+    (0.0, 0.5, 0.0, 1e-3, 0.0), (math.inf, 3.0, math.inf, 10.0, math.inf),
+    ((10.0, 1.5, 3.0, 0.05, 3e-4), (5.0, 1.0, 3.0, 0.3, 3e-4), (50.0, 2.0, 5.0, 2.0, 3e-4)),
+    _zhc_force, "Zener 1948; Hunt & Crossley 1975; Mills 2007, ch. 12", inertia=True,
+)  # fmt: skip
+
+
+def segment_acceleration(rate: np.ndarray, segments: list[slice], T: float) -> np.ndarray:
+    """Derivative of the rate within each segment [rad/s^2], shape of ``rate``.
+
+    Parameters
+    ----------
+    rate : ndarray, shape (M,)
+        Rate [rad/s].
+    segments : list of slice
+        The segments' sample ranges (:func:`segment_slices`).
+    T : float
+        Sample time [s].
+
+    Returns
+    -------
+    ndarray, shape (M,)
+        0 in a segment of fewer than 3 samples.
+    """
+    acc = np.zeros_like(rate)
+    for s in segments:
+        if s.stop - s.start > 2:
+            acc[s] = np.gradient(rate[s], T)
+    return acc
+
+
+def law_torque(spec: MaterialModel, theta: Any, delta: np.ndarray, rate: np.ndarray,
+               segments: list[slice], T: float) -> np.ndarray:  # fmt: skip
+    """What the sensor reads of a law: the contact force clipped at zero, and the inertia term.
+
+    Parameters
+    ----------
+    spec : MaterialModel
+    theta : sequence of float, shape (P,)
+        The law's parameters.
+    delta, rate : ndarray, shape (M,)
+        Penetration [rad] and its rate [rad/s].
+    segments : list of slice
+    T : float
+        Sample time [s].
+
+    Returns
+    -------
+    ndarray, shape (M,)
+        Torque [Nm] (below zero only through the inertia term).
+    """
+    theta = tuple(theta)
+    F = np.maximum(spec.force(theta, delta, rate, segments, T), 0.0)
+    if spec.inertia:
+        F = F + theta[-1] * segment_acceleration(rate, segments, T)
+    return F
+
+
 def _kv_force(theta, delta, rate, segments, T):
     Ke, De = theta
     return np.where(delta > 0.0, Ke * delta + De * rate, 0.0)
@@ -199,7 +289,7 @@ def material_force(
 
     Parameters
     ----------
-    model : {"sls", "hcu", "kv"}
+    model : {"sls", "hcu", "zhc", "kv"}
     params : dict
         The law's parameters by name (:data:`LAWS`).
     q, rate : array_like, shape (M,)
@@ -214,7 +304,7 @@ def material_force(
     Returns
     -------
     ndarray, shape (M,)
-        Torque [Nm], >= 0.
+        Torque [Nm], >= 0 (but for a law's inertia term).
     """
     spec = LAWS[model]
     q = np.asarray(q, float)
@@ -223,19 +313,19 @@ def material_force(
     qc = np.atleast_1d(np.asarray(q_c, float))
     delta = q - (qc[sid] if qc.size > 1 else qc[0])
     theta = tuple(float(params[n]) for n in spec.names)
-    return np.maximum(spec.force(theta, delta, rate, segment_slices(sid), T), 0.0)
+    return law_torque(spec, theta, delta, rate, segment_slices(sid), T)
 
 
 def stiffness_at(model: str, params: dict, delta: float) -> float:
     """Secant stiffness ``F/delta`` of the loading branch at a penetration [Nm/rad].
 
     For the standard linear solid, its relaxed (equilibrium) stiffness ``k``;
-    for Hunt-Crossley with unloading, ``k delta^(n-1)`` (k and n trade off,
-    this combination does not).
+    for Hunt-Crossley with unloading and for ``zhc`` (its relaxed spring),
+    ``k delta^(n-1)`` (k and n trade off, this combination does not).
 
     Parameters
     ----------
-    model : {"sls", "hcu", "kv", "hc"}
+    model : {"sls", "hcu", "zhc", "kv", "hc"}
     params : dict
     delta : float
         Penetration [rad], > 0.

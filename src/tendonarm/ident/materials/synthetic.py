@@ -107,7 +107,7 @@ def synthetic_material_log(
     mids = np.array([0.5 * (a + b) for a, b in presses])
     sid = np.argmin(np.abs(t[:, None] - mids[None, :]), axis=1)
     q_true = rel + q_c[sid]
-    rate = np.gradient(q_true, T)
+    rate = np.gradient(rel, T)  # the lever's own motion: q_true jumps with the surface
     force = material_force(model, params, q_true, rate, q_c, sid, T)
     b, a = butter(1, LEVER_FORCE_FILTER, fs=1.0 / T)
     noise = lfilter(b, a, gen.normal(0.0, 1.0, t.size + 2000))[2000:]

@@ -23,6 +23,7 @@ __all__ = ["ContactIdentification"]
 _NAMES = {
     "kv": "Kelvin-Voigt", "hc": "Hunt-Crossley", "sls": "standard linear solid",
     "hcu": "Hunt-Crossley, Lankarani-Nikravesh unloading",
+    "zhc": "Zener with a Hunt-Crossley spring, sensor inertia",
 }  # fmt: skip
 
 

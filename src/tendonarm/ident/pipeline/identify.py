@@ -6,7 +6,7 @@
    contact segments and the force sensor's offset, or takes the whole log
    (``contact="all"``, or a log found to be in contact throughout);
 2. the model, ``"kv"`` (Kelvin-Voigt), ``"hc"`` (Hunt-Crossley), the hysteretic laws
-   ``"sls"`` and ``"hcu"`` of :mod:`tendonarm.ident.materials`, or ``"auto"``: every
+   ``"sls"``, ``"hcu"`` and ``"zhc"`` of :mod:`tendonarm.ident.materials`, or ``"auto"``: every
    one fitted and compared on held-out segments; a richer model is kept only when it
    is materially better there and its parameters are determined
    (:mod:`~tendonarm.ident.pipeline.selection`), and the reason is recorded;
@@ -53,10 +53,10 @@ __all__ = ["MODELS", "RUN_MODELS", "check_options", "check_runs", "identify_cont
            "sensor_filtered"]  # fmt: skip
 
 #: Values of ``model=`` (``--model``).
-MODELS = ("kv", "hc", "sls", "hcu", "auto")
+MODELS = ("kv", "hc", "sls", "hcu", "zhc", "auto")
 
 #: The hysteretic laws of :mod:`tendonarm.ident.materials`, fitted off-line only.
-MATERIAL = ("sls", "hcu")
+MATERIAL = ("sls", "hcu", "zhc")
 
 _RECURSIVE = ("rls", "svf-rls")
 
@@ -147,7 +147,7 @@ def check_options(
 
 
 #: The models several runs are fitted with (the laws of ``ident.materials``).
-RUN_MODELS = ("kv", "sls", "hcu")
+RUN_MODELS = ("kv", "sls", "hcu", "zhc")
 
 
 def check_runs(logs: Any, model: str, method: str = "ls", *, contact: str = "auto",
@@ -172,7 +172,7 @@ def check_runs(logs: Any, model: str, method: str = "ls", *, contact: str = "aut
         )
     if model not in RUN_MODELS:
         raise OptionError(
-            "several runs of one material are fitted with {model=kv}, sls or hcu (one law "
+            "several runs of one material are fitted with {model=kv}, sls, hcu or zhc (one law "
             "shared by every run), not " + repr(model)
         )
     if method not in ("ls", "oe"):
@@ -300,7 +300,7 @@ def identify_contact(
         parameters, every run with its own contact angles and sensor offset, the
         leave-one-run-out spread and a consistency verdict), for ``model`` kv, sls or
         hcu and ``method`` ls or oe.
-    model : {"kv", "hc", "sls", "hcu", "auto"}
+    model : {"kv", "hc", "sls", "hcu", "zhc", "auto"}
         Kelvin-Voigt, Hunt-Crossley, the standard linear solid, Hunt-Crossley with
         Lankarani-Nikravesh unloading (:mod:`tendonarm.ident.materials`; off-line only),
         or every one compared on held-out segments

@@ -30,13 +30,14 @@ from tendonarm.ident.contact_models.validation import cross_validate, held_out_f
 
 __all__ = ["AUTO_ORDER", "HELD_OUT_GAIN", "held_out_rms", "select_contact_model", "undetermined"]
 
-#: The models ``auto`` compares, simplest first (material parameters: 2, 3, 3, 5).
-AUTO_ORDER = ("kv", "hc", "sls", "hcu")
+#: The models ``auto`` compares, simplest first (material parameters: 2, 3, 3, 5; zhc 4 and
+#: the sensor's inertia).
+AUTO_ORDER = ("kv", "hc", "sls", "hcu", "zhc")
 
 #: Least relative cut of the held-out RMS error for which a richer model is kept.
 HELD_OUT_GAIN = 0.05
 
-_MATERIAL = ("sls", "hcu")
+_MATERIAL = ("sls", "hcu", "zhc")
 
 
 def held_out_rms(data: ContactData, model: str, T: float | None = None) -> float:
@@ -50,7 +51,7 @@ def held_out_rms(data: ContactData, model: str, T: float | None = None) -> float
     ----------
     data : ContactData
         The samples in contact.
-    model : {"sls", "hcu", "kv"}
+    model : {"sls", "hcu", "zhc", "kv"}
         A law of :data:`tendonarm.ident.materials.models.LAWS`.
     T : float, optional
         Sample time [s].

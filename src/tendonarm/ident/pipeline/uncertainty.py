@@ -238,7 +238,7 @@ def _sandwich_uncertainty(fit, data: ContactData, hinge: bool, base) -> dict:
     if hasattr(fit, "interval_method"):  # a hysteretic law: its own sandwich
         out = {"intervals": dict(fit.intervals), "interval_method": fit.interval_method,
                "undetermined": list(fit.undetermined), "stiffness": None}  # fmt: skip
-        if fit.model == "hcu" and any(u.split(":")[0] in ("k", "n", "k/n") for u in
+        if fit.model in ("hcu", "zhc") and any(u.split(":")[0] in ("k", "n", "k/n") for u in
                                       fit.undetermined):  # fmt: skip
             delta = _median_penetration(data, fit.q_c_segments)
             value, std = fit.stiffness(delta)
