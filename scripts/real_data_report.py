@@ -14,10 +14,11 @@ into OUT:
   segments and fraction, verdict;
 - ``<family>.png``: per run, the torque against the penetration with both
   models' curves over it, and the torque in time with the contact segments
-  shaded. On the foam (``haptic-foam``) the two hysteretic laws of
+  shaded. On the foam (``haptic-foam``) the hysteretic laws of
   :mod:`tendonarm.ident.materials` are fitted to the same contact samples
   (:func:`~tendonarm.ident.materials.fit_material`: the standard linear solid
-  ``sls`` and Hunt-Crossley with Lankarani-Nikravesh unloading ``hcu``) and
+  ``sls``, Hunt-Crossley with Lankarani-Nikravesh unloading ``hcu`` and the Zener
+  solid with a Hunt-Crossley spring read through the sensor's inertia ``zhc``) and
   their predicted loading (solid) and unloading (dashed) branches are drawn
   over the measured loops, their fit in the legend; ``report.md`` lists those
   fits too.
@@ -40,7 +41,7 @@ from tendonarm.io.logs import read_log
 
 _HAPTIC = ("t_s", "theta_s_rad", "F_e_Nm")  # the slave lever's angle and contact torque
 # families whose hysteretic laws are fitted and drawn: law -> colour of its branches
-_HYSTERETIC = {"haptic-foam": {"hcu": "tab:red", "sls": "tab:green"}}
+_HYSTERETIC = {"haptic-foam": {"hcu": "tab:red", "sls": "tab:green", "zhc": "tab:purple"}}
 # the lever's force path ends in a 40 Hz low-pass (its README, from singledof_base.mdl)
 _LEVER_FILTER = {"force_filter": 40.0}
 
@@ -66,8 +67,13 @@ FAMILIES = {
 }  # fmt: skip
 
 
+# the parameters a table row gives, by model (Hunt-Crossley's otherwise)
+_KEYS = {"kv": ("Ke", "De"), "sls": ("k", "k_m", "tau_r"), "hcu": ("k", "n", "lambda", "rho", "m"),
+         "zhc": ("k", "n", "k_m", "tau_r", "J_s")}  # fmt: skip
+
+
 def _params(d: dict) -> str:
-    keys = ("Ke", "De") if d["model"] == "kv" else ("k", "n", "lambda")
+    keys = _KEYS.get(d["model"], ("k", "n", "lambda"))
     return ", ".join(f"{k} {d[k]:.4g}" for k in keys if d.get(k) is not None)
 
 
@@ -137,7 +143,7 @@ def run_family(real: Path, name: str, out: Path) -> list[str]:
             grid[r, 2 * c + 1].set_visible(False)
         title = f"{name} ({folder}): tendonarm identify --model auto --offset"
         if laws:
-            title += "; sls and hcu (ident.materials): loading solid, unloading dashed"
+            title += "; sls, hcu and zhc (ident.materials): loading solid, unloading dashed"
         fig.suptitle(title)
         FigureCanvasAgg(fig)
         fig.savefig(out / f"{name}.png", dpi=80 if laws else 70)
@@ -162,7 +168,8 @@ def main(argv: list[str] | None = None) -> int:
         "--model auto --offset` with the family's columns (and `--force-filter 40` on the TU/e "
         "lever).",
         "",
-        "On the foam each run has two more rows: the hysteretic laws `sls` and `hcu` fitted "
+        "On the foam each run has three more rows: the hysteretic laws `sls`, `hcu` and `zhc` "
+        "fitted "
         "to the same contact samples (`ident.materials.fit_material`); their last column lists "
         "what the data do not determine.",
         "",
