@@ -198,14 +198,14 @@ def stiffness_figure(rows: list, joint: dict, path: Path) -> None:
         a1.errorbar(x + 0.1 * i, K, 2 * S, fmt="o", capsize=3,
                     label=f"{model}: at {j['delta_ref']:.3g} rad, {K.max() / K.min():.2f}x, "
                     f"Q {j['consistency']['Q']:.3g}")  # fmt: skip
-    a1.set_title("secant stiffness at a common penetration, under the shared shape")
+    a1.set_title("secant stiffness at a common penetration,\nunder the shared shape", fontsize=10)
     a1.set_ylabel("K_ref [Nm/rad] (2 sd)")
     for i, r in enumerate(rows):
         v = np.array(r["loading_slopes"])
         a2.plot(np.full(v.size, i) + np.linspace(-0.2, 0.2, v.size), v, ".", color="C0")
         a2.plot([i - 0.25, i + 0.25], [np.nanmedian(v)] * 2, color="k")
-    a2.set_title(f"loading slope dF/dq at {SLOPE_WINDOW[0]:g}-{SLOPE_WINDOW[1]:g} Nm, each press "
-                 "(no surface angle); median black")  # fmt: skip
+    a2.set_title(f"loading slope dF/dq at {SLOPE_WINDOW[0]:g}-{SLOPE_WINDOW[1]:g} Nm, each press\n"
+                 "(no surface angle enters); the median in black", fontsize=10)  # fmt: skip
     a2.set_ylabel("dF/dq [Nm/rad]")
     for ax in (a1, a2):
         ax.set_xticks(x, [f"m2_{r['run']}_foam" for r in rows])

@@ -75,7 +75,7 @@ def test_bad_runs_are_refused_in_one_line(runs, tmp_path):
     bad = tmp_path / "bad.csv"
     bad.write_text("time,theta,tau_ext\n0,1,x\n", encoding="utf-8")
     _refused(_identify(runs[0], bad, "--model", "sls"), "bad.csv")
-    _refused(_identify(*runs, "--model", "hc"), "--model kv, sls or hcu")
+    _refused(_identify(*runs, "--model", "hc"), "--model kv, sls, hcu or zhc")
     _refused(_identify(*runs, "--model", "sls", "--method", "rls"), "--method ls")
     _refused(_identify(*runs, "--plot", tmp_path / "figs"), "--plot")
     folder = tmp_path / "object_run"  # a Cartesian simulate folder beside a joint CSV

@@ -400,7 +400,7 @@ def identify(
     also prints one "warning: ..." line on stderr (the exit code stays 0).
 
     Several LOGs (or one folder of CSV logs without a log.json) are trials of one
-    material: one law (--model kv, sls or hcu) is fitted to all of them with each
+    material: one law (--model kv, sls, hcu or zhc) is fitted to all of them with each
     run's own contact angles and sensor offset; printed: each run, the shared fit,
     the leave-one-run-out spread and a consistency verdict.
     """
