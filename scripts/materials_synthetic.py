@@ -2,15 +2,21 @@
 
 Usage (from the repository root)::
 
-    python scripts/materials_synthetic.py [--seeds 100] [--json out.json]
+    python scripts/materials_synthetic.py [--seeds 100] [--bootstrap-seeds 20] [--json out.json]
 
 For each law of :data:`tendonarm.ident.materials.MATERIAL_MODELS`, ``--seeds``
 logs of :func:`~tendonarm.ident.materials.synthetic.synthetic_material_log`
 (5 s at 2 kHz, ten presses, the TU/e lever's 40 Hz-coloured force noise of
 0.004 Nm, its encoder step) are segmented and fitted; printed per parameter:
-the share of seeds within 5 % of the truth, the median |error|, and the share
-whose 95 % interval covers the truth, for the sandwich interval and for the
-white-residual one (today's ±).
+the share of seeds within 5 % of the truth, the median |error| and the median
+signed error (the bias), the median relative sandwich sd (what the log
+determines: a parameter whose sd exceeds 2.5 % cannot be within 5 % in most
+seeds), and the share whose 95 % interval covers the truth: the sandwich, the
+white-residual one (today's ±), and for the first ``--bootstrap-seeds`` seeds
+the segment bootstrap (200 refits each, about a minute a seed).
+
+Measured 2026-12-20 (100 seeds; bootstrap 20 seeds), in docs/develop.md,
+"Synthetic truth of the hysteretic laws".
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ import numpy as np
 from tendonarm.ident.materials import fit_material, stiffness_at
 from tendonarm.ident.materials.data import contact_data
 from tendonarm.ident.materials.synthetic import synthetic_material_log
+from tendonarm.ident.pipeline.uncertainty import fit_uncertainty
 
 #: The true parameters of the synthetic materials (foam-like: forces up to about 0.3 Nm).
 TRUTH = {
@@ -34,37 +41,49 @@ TRUTH = {
 #: The penetration at which the secant stiffness K_ref is compared [rad].
 DELTA_REF = 0.03
 
+#: Two-sided 95 % normal quantile.
+Z = 1.959963984540054
 
-def run(model: str, seeds: int) -> dict:
-    """Fit ``seeds`` logs of ``model``; the per-parameter figures."""
+
+def one_seed(model: str, seed: int, bootstrap: bool) -> dict:
+    """Per parameter: error, sandwich sd (relative), covered (sandwich, white, bootstrap)."""
     truth = TRUTH[model]
-    rows = []
-    for seed in range(seeds):
-        t, q, tau, _ = synthetic_material_log(model, truth, rng=seed)
-        data, _ = contact_data(t, q, tau)
-        f = fit_material(data, model)
-        z = 1.959963984540054
-        k_ref, k_sd = f.stiffness(DELTA_REF)
-        k_true = stiffness_at(model, truth, DELTA_REF)
-        rows.append(
-            {
-                name: (
-                    f.params[name] / v - 1.0,
-                    f.intervals[name][0] <= v <= f.intervals[name][1],
-                    abs(f.params[name] - v) <= z * f.stds_white[name],
-                )
-                for name, v in truth.items()
-            }
-            | {"K_ref": (k_ref / k_true - 1.0, abs(k_ref - k_true) <= z * k_sd, False)}
-        )
+    t, q, tau, _ = synthetic_material_log(model, truth, rng=seed)
+    data, _ = contact_data(t, q, tau)
+    f = fit_material(data, model)
+    boot = None
+    if bootstrap:
+        boot = fit_uncertainty(f, data, method="bootstrap", T=float(t[1] - t[0]))["intervals"]
+    row = {}
+    for name, v in truth.items():
+        lo, hi = boot[name] if boot else (np.nan, np.nan)
+        row[name] = (f.params[name] / v - 1.0, f.stds[name] / v,
+                     f.intervals[name][0] <= v <= f.intervals[name][1],
+                     abs(f.params[name] - v) <= Z * f.stds_white[name],
+                     (lo <= v <= hi) if boot else None)  # fmt: skip
+    k_ref, k_sd = f.stiffness(DELTA_REF)
+    k_true = stiffness_at(model, truth, DELTA_REF)
+    row["K_ref"] = (k_ref / k_true - 1.0, k_sd / k_true, abs(k_ref - k_true) <= Z * k_sd, False,
+                    None)  # fmt: skip
+    return row
+
+
+def run(model: str, seeds: int, bootstrap_seeds: int = 0) -> dict:
+    """Fit ``seeds`` logs of ``model``; the per-parameter figures."""
+    rows = [one_seed(model, s, s < bootstrap_seeds) for s in range(seeds)]
     out = {}
-    for name in [*truth, "K_ref"]:
+    for name in [*TRUTH[model], "K_ref"]:
         err = np.array([r[name][0] for r in rows])
+        boot = [r[name][4] for r in rows if r[name][4] is not None]
         out[name] = {
             "within_5_percent": int(np.sum(np.abs(err) <= 0.05)),
             "median_abs_error_percent": float(100 * np.median(np.abs(err))),
-            "covered_sandwich": int(sum(r[name][1] for r in rows)),
-            "covered_white": int(sum(bool(r[name][2]) for r in rows)),
+            "median_error_percent": float(100 * np.median(err)),
+            "median_sandwich_sd_percent": float(100 * np.median([r[name][1] for r in rows])),
+            "covered_sandwich": int(sum(r[name][2] for r in rows)),
+            "covered_white": int(sum(bool(r[name][3]) for r in rows)),
+            "covered_bootstrap": int(sum(boot)) if boot else None,
+            "bootstrap_seeds": len(boot),
             "seeds": seeds,
         }
     return out
@@ -73,17 +92,23 @@ def run(model: str, seeds: int) -> dict:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=100)
+    parser.add_argument("--bootstrap-seeds", type=int, default=0)
     parser.add_argument("--json", default=None)
     parser.add_argument("--model", action="append", choices=sorted(TRUTH))
     args = parser.parse_args(argv)
     models = args.model or list(TRUTH)
-    result = {m: run(m, args.seeds) for m in models}
+    result = {m: run(m, args.seeds, args.bootstrap_seeds) for m in models}
+    print("law  param   within 5 %  median |err|  median err  sandwich sd  covered: sandwich"
+          "  white  bootstrap")  # fmt: skip
     for m, per in result.items():
         for name, r in per.items():
+            boot = (f"{r['covered_bootstrap']}/{r['bootstrap_seeds']}"
+                    if r["bootstrap_seeds"] else "-")  # fmt: skip
             print(
-                f"{m:4} {name:7} within 5 %: {r['within_5_percent']}/{r['seeds']}  median "
-                f"|err| {r['median_abs_error_percent']:.2f} %  covered: sandwich "
-                f"{r['covered_sandwich']}/{r['seeds']}, white {r['covered_white']}/{r['seeds']}"
+                f"{m:4} {name:7} {r['within_5_percent']:4}/{r['seeds']:<5} "
+                f"{r['median_abs_error_percent']:9.2f} % {r['median_error_percent']:+9.2f} % "
+                f"{r['median_sandwich_sd_percent']:9.2f} % {r['covered_sandwich']:9}/{r['seeds']}"
+                f" {r['covered_white']:5}/{r['seeds']}  {boot}"
             )
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:

@@ -52,7 +52,11 @@ def test_a_contact_begins_where_the_torque_last_left_the_no_contact_band():
     t, q, tau = _log("intermittent", 1)
     seg = segment_contacts(t, q, tau)
     x = tau - seg.torque_offset
-    for a, b in seg.segments:
+    # the fitted segments are the contacts with up to 20 ms (20 samples) of free motion
+    # either side (less where the log ends or the next contact is near)
+    pads = [(c - a, b - d) for (a, b), (c, d) in zip(seg.segments, seg.contacts, strict=True)]
+    assert all(0 <= p <= 20 for pair in pads for p in pair) and (20, 20) in pads
+    for a, b in seg.contacts:
         if a == 0:  # the log begins in contact
             continue
         assert x[a] > seg.threshold_off and x[a - 1] <= seg.threshold_off
@@ -60,7 +64,7 @@ def test_a_contact_begins_where_the_torque_last_left_the_no_contact_band():
         first_on = a + int(np.argmax(x[a:b] > seg.threshold_on))
         assert first_on > a  # the loading ramp below the on-threshold is in the contact
     # the onsets sit at the surface: the angle where each contact begins is near q_c
-    onset_q = np.array([q[a] for a, _ in seg.segments[1:]])
+    onset_q = np.array([q[a] for a, _ in seg.contacts[1:]])
     assert np.all(onset_q > QC) and np.median(onset_q - QC) < 0.01
 
 

@@ -57,3 +57,32 @@ def test_hunt_crossley_with_unloading_covers_the_truth_and_its_stiffness():
     est = [f.stiffness(0.03) for f in fits]
     assert sum(abs(k - k_true) <= 1.96 * s for k, s in est) >= 8
     assert sum(abs(k / k_true - 1) <= 0.05 for k, _ in est) >= 6
+
+
+def test_the_guards_take_away_the_bias_of_edges_chosen_by_the_noise():
+    # Without free motion on either side of a contact, its edges are where the noise
+    # lifted the torque above the lower threshold: Hunt-Crossley's n came out high in
+    # every seed (+1.1 % on average over seeds 0-9 against the guarded fit; the 100-seed
+    # median error +1.4 % bare, +0.2 % guarded: scripts/materials_synthetic.py).
+    n_true = TRUTH["hcu"]["n"]
+    guarded, bare = [], []
+    for seed in range(6):
+        t, q, tau, _ = synthetic_material_log("hcu", TRUTH["hcu"], rng=seed)
+        for out, guard in ((guarded, None), (bare, 0.0)):
+            f = fit_material(contact_data(t, q, tau, guard=guard)[0], "hcu")
+            out.append(f.params["n"] / n_true - 1.0)
+    shift = [b - g for b, g in zip(bare, guarded, strict=True)]
+    assert min(shift) > 0 and sum(shift) / len(shift) > 0.005, shift
+
+
+def test_the_sandwich_blocks_are_eight_correlation_times_with_ten_contact_angles():
+    from tendonarm.ident.materials.intervals import BLOCK_CORRELATION_TIMES, correlation_time
+
+    t, q, tau, _ = synthetic_material_log("hcu", TRUTH["hcu"], rng=3)
+    data = contact_data(t, q, tau)[0]
+    f = fit_material(data, "hcu")
+    # 5 material parameters and 10 contact angles: the blocks are not cut to give four
+    # per contact angle (they were 5.3 correlation times, and covered 87-92 of 100 seeds)
+    tau_c = correlation_time(data.y - f.yhat, data.sid)
+    assert f.block >= BLOCK_CORRELATION_TIMES * tau_c
+    assert data.y.size // f.block >= 4 * 5 + 10

@@ -19,8 +19,9 @@ __all__ = ["contact_data", "contact_data_of"]
 
 
 def contact_data(
-    t: Any, q: Any, tau: Any, *, rate_cutoff: float = 50.0, threshold: float | None = None
-):
+    t: Any, q: Any, tau: Any, *, rate_cutoff: float = 50.0, threshold: float | None = None,
+    guard: float | None = None,
+):  # fmt: skip
     """The in-contact samples of a log, for :func:`~tendonarm.ident.materials.fit.fit_material`.
 
     The contacts and the sensor offset come from
@@ -36,6 +37,9 @@ def contact_data(
         Cut-off of the rate's smoothing [Hz].
     threshold : float, optional
         Contact threshold [Nm] (default: the segmentation's).
+    guard : float, optional
+        Free motion fitted with each contact on either side [s] (default: the
+        segmentation's, 20 ms).
 
     Returns
     -------
@@ -48,7 +52,7 @@ def contact_data(
 
     t, q, tau = (np.asarray(x, float) for x in (t, q, tau))
     T = float(np.median(np.diff(t)))
-    seg = segment_contacts(t, q, tau, threshold=threshold)
+    seg = segment_contacts(t, q, tau, threshold=threshold, guard=guard)
     b, a = butter(2, rate_cutoff, fs=1.0 / T)
     dq = np.gradient(filtfilt(b, a, q), T)
     idx, sid = seg.index(), seg.segment_ids()

@@ -10,8 +10,13 @@ their correlation time in samples.
   ``A^-1 B A^-1`` with ``A = J^T J`` and ``B`` the covariance of the score
   ``sum_t J_t e_t`` estimated from sums over blocks of consecutive samples
   inside each contact segment (the batch-means form of a HAC estimator,
-  Newey & West 1987; blocks are a few correlation times long, so that blocks
-  are nearly independent).
+  Newey & West 1987; blocks are :data:`BLOCK_CORRELATION_TIMES` correlation times
+  long, so that blocks are nearly independent: batch means leave out the covariance
+  of neighbouring blocks, which for an AR(1) residual of integrated correlation time
+  ``tau`` lowers the variance by about ``2 sum_l l rho_l / (tau L)``, 13 % for the
+  TU/e lever's 40 Hz noise at 4 ``tau`` and 7 % at 8; on 100 seeded lever logs of
+  each hysteretic law 4 ``tau`` covered the truth in 87-96 of 100 seeds, 8 ``tau``
+  in 91-98, scripts/materials_synthetic.py).
 - :func:`correlation_time`: the residual's integrated correlation time in
   samples, which sets the block length.
 - :func:`normal_intervals`: ``value ± z sd`` with z for a stated confidence.
@@ -31,6 +36,7 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "BLOCK_CORRELATION_TIMES",
     "BOOTSTRAP_MIN_SEGMENTS",
     "MIN_BLOCKS_PER_PARAMETER",
     "correlation_time",
@@ -40,6 +46,9 @@ __all__ = [
     "segment_bootstrap",
     "white_covariance",
 ]
+
+#: Block length of the sandwich in residual correlation times (module docstring).
+BLOCK_CORRELATION_TIMES = 8.0
 
 #: Fewest blocks per parameter of the sandwich (its block length is cut to give them).
 MIN_BLOCKS_PER_PARAMETER = 4
@@ -111,6 +120,21 @@ def _inverse(A: np.ndarray) -> np.ndarray:
     return out
 
 
+def _shared(J: np.ndarray, sid: np.ndarray) -> int:
+    """How many parameters the blocks are sized for (each taking
+    :data:`MIN_BLOCKS_PER_PARAMETER` blocks): those that move more than one segment, and a
+    quarter of one for each that moves a single segment (a segment's own contact angle
+    needs one more block, not four: 5 material parameters and 10 contact angles had been
+    given blocks of 5 correlation times instead of 8)."""
+    if np.unique(sid).size < 2:
+        return max(J.shape[1], 1)
+    moves = np.zeros((int(sid.max()) + 1, J.shape[1]))
+    np.add.at(moves, sid, np.abs(J))
+    many = int(np.count_nonzero(np.count_nonzero(moves, axis=0) > 1))
+    return max(many + (J.shape[1] - many + MIN_BLOCKS_PER_PARAMETER - 1)
+               // MIN_BLOCKS_PER_PARAMETER, 1)  # fmt: skip
+
+
 def white_covariance(J: Any, e: Any) -> np.ndarray:
     """The usual ``sigma^2 (J^T J)^-1`` (white residuals), shape (P, P).
 
@@ -147,9 +171,11 @@ def sandwich_covariance(
     sid : array_like of int, shape (M,)
         Segment number of each sample (blocks never straddle two segments).
     block : int, optional
-        Block length [samples]; default ``4 x`` :func:`correlation_time`, at
+        Block length [samples]; default :data:`BLOCK_CORRELATION_TIMES` x
+        :func:`correlation_time`, at
         least 10, at most half the shortest segment, and short enough to give
-        :data:`MIN_BLOCKS_PER_PARAMETER` blocks per parameter.
+        :data:`MIN_BLOCKS_PER_PARAMETER` blocks per parameter that moves several
+        segments and one per parameter of a single segment.
 
     Returns
     -------
@@ -165,12 +191,15 @@ def sandwich_covariance(
     if block is None:
         shortest = int(np.min(np.bincount(sid)[np.unique(sid)]))
         block = int(
-            min(max(10, math.ceil(4.0 * correlation_time(e, sid))), max(shortest // 2, 10))
+            min(
+                max(10, math.ceil(BLOCK_CORRELATION_TIMES * correlation_time(e, sid))),
+                max(shortest // 2, 10),
+            )
         )
         # at least 4 blocks per parameter: the score's covariance from fewer is rank
         # deficient (a quasi-static spring in one contact gave 2 blocks and Ke/De
         # correlated -1.0 where the white correlation was 0.0003)
-        block = int(max(1, min(block, e.size // (MIN_BLOCKS_PER_PARAMETER * max(p, 1)))))
+        block = int(max(1, min(block, e.size // (MIN_BLOCKS_PER_PARAMETER * _shared(J, sid)))))
     b = _blocks(sid, block)
     g = J * e[:, None]
     G = np.zeros((int(b.max()) + 1, p))

@@ -88,7 +88,8 @@ def contact_verdict(
     when given, is the ill-posedness judged on the reported intervals; a parameter at
     a bound that is binding is reported as binding instead."""
     q_in = q_read[seg.index()]
-    if not seg.continuous:  # over the confirmed part: the onsets' ramps lag the stop's angle
+    # over the confirmed part: the onsets' ramps lag the stop's angle
+    if not seg.continuous and math.isfinite(seg.threshold_on):
         q_in = q_in[data.y > seg.threshold_on]
     steps, quantum = _penetration_steps(q_in)
     other = None

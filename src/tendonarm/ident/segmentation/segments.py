@@ -46,6 +46,28 @@ over after the start-up zeroing) must be removed first.
    the torque last rose above ``threshold_off`` (both ends of a contact at the
    same level): the loading ramp, which shows where the surface is, belongs to the
    contact. Steps 1-4 decide on the confirmed contacts only.
+6. **Guards.** Each segment (the samples a model is fitted to) takes ``guard``
+   samples of the free motion on either side (default ``min_duration``, at most
+   half the gap to the next contact) where its torque ramps from the free level (its
+   edge below ``threshold_on``; a jump, as where a pre-loaded spring is left, gets
+   none: a law without the jump would be fitted to it); ``mask`` stays the contact
+   proper. Every
+   contact law predicts no force outside the surface, so these samples cost a law
+   nothing, but without them the samples fitted are chosen by the noisy torque:
+   a contact starts and ends where the noise happened to lift the torque above
+   ``threshold_off``, so its edges carry noise of one sign. On seeded
+   Hunt-Crossley-with-unloading lever logs (scripts/materials_synthetic.py, 100
+   seeds) that biased n by +1.4 % and m by +2.7 % (median), k by +4.4 %; with
+   20 ms guards +0.2 %, +0.03 % and +1.4 %.
+
+With ``contact_angle`` (the surface's angle is known, as in a simulated joint
+contact: ``log.json``'s ``environment.q_c``) the contact is where the measured
+angle is beyond it, not where the torque rises: a Kelvin-Voigt contact left
+quickly pulls (``De dq < -Ke delta``), so its lowest torques are in contact and
+steps 1-5 would read the log as one continuous contact. Runs shorter than
+``min_duration`` are dropped, gaps shorter than it closed; the offset and noise
+come from the samples away from contact. No guards: the angle, not the noisy
+torque, chose the samples.
 
 The environment pushes back while ``q > q_c`` (design.md section 2); a sensor
 that reads compression as negative torque must be flipped by the user.
@@ -53,6 +75,7 @@ that reads compression as negative torque must be flipped by the user.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -89,14 +112,15 @@ class ContactSegmentation:
     mask : ndarray of bool, shape (N,)
         True inside contact.
     segments : tuple of (int, int)
-        Sample ranges ``[start, stop)`` of the contacts, in time order.
+        Sample ranges ``[start, stop)`` of the contacts, in time order, each with its
+        guards of free motion (the samples a model is fitted to; step 6).
     torque_offset : float
         The force sensor's no-contact reading [Nm] (0 when the log has no free motion).
     noise_std : float
         Standard deviation of the no-contact torque [Nm] (NaN without free motion).
     threshold_on, threshold_off : float
-        Hysteresis thresholds on the offset-corrected torque [Nm] (NaN for "all"
-        and for a continuous contact).
+        Hysteresis thresholds on the offset-corrected torque [Nm] (NaN for "all",
+        for a continuous contact and for contacts found from a known surface angle).
     continuous : bool
         No free motion was found (or ``mode="all"``): one segment, the whole log.
     notes : list of str
@@ -117,6 +141,12 @@ class ContactSegmentation:
     def fraction(self) -> float:
         """Share of the samples in contact [-]."""
         return float(np.count_nonzero(self.mask)) / max(self.mask.size, 1)
+
+    @property
+    def contacts(self) -> list[tuple[int, int]]:
+        """Sample ranges ``[start, stop)`` of the contacts proper (``mask``), without the
+        guards of ``segments``."""
+        return _runs(self.mask)
 
     @property
     def n_segments(self) -> int:
@@ -282,6 +312,8 @@ def segment_contacts(
     threshold: float | None = None,
     min_duration: float = 0.02,
     surface_known: bool = False,
+    contact_angle: float | None = None,
+    guard: float | None = None,
 ) -> ContactSegmentation:
     """Contact intervals and sensor offset of a log (module docstring).
 
@@ -300,6 +332,12 @@ def segment_contacts(
         Shortest contact kept [s].
     surface_known : bool
         q is a penetration into a known surface: no friction checks (step 4).
+    contact_angle : float, optional
+        The surface's angle [rad] where it is known: contact is ``q > contact_angle``
+        (module docstring), not found from the torque.
+    guard : float, optional
+        Free motion fitted with each contact on either side [s] (step 6); default
+        ``min_duration``, 0 for none (none with ``contact_angle``).
 
     Returns
     -------
@@ -330,6 +368,11 @@ def segment_contacts(
 
     if mode == "all":
         return whole([])
+    T = float((t[-1] - t[0]) / max(n - 1, 1))
+    n_min = max(2, math.ceil(min_duration / T))
+    n_guard = n_min if guard is None else max(0, round(guard / T))
+    if contact_angle is not None:  # chosen by the angle, not the noisy torque: no guards
+        return _beyond_surface(q, tau, float(contact_angle), n_min, 0, whole)
     _, lo, why = _free_motion(q, tau)
     if lo is None:
         if threshold is not None:
@@ -338,8 +381,6 @@ def segment_contacts(
                 f"measure it from ({why}); leave it out or use {{contact=all}}"
             )
         return whole([f"continuous contact: {why}"])
-    T = float((t[-1] - t[0]) / max(n - 1, 1))
-    n_min = max(2, math.ceil(min_duration / T))
     w = max(1, n_min // 2)  # direction of motion over +-10 ms (the encoder steps)
     direction = np.zeros(n)
     direction[w:-w] = np.sign(q[2 * w :] - q[: -2 * w])
@@ -391,7 +432,50 @@ def segment_contacts(
     mask = np.zeros(n, dtype=bool)
     for a, b in segments:
         mask[a:b] = True
-    return ContactSegmentation(mode, mask, tuple(segments), offset, sigma, on, off, False, notes)
+    guarded = _guarded(segments, n, n_guard, tau - offset, on)
+    return ContactSegmentation(mode, mask, guarded, offset, sigma, on, off, False, notes)
+
+
+def _guarded(segments: list[tuple[int, int]], n: int, guard: int, x=None, on=math.inf) -> tuple:
+    """Each segment widened by ``guard`` samples both ways, at most half of each gap (step 6);
+    with the corrected torque ``x``, only at an edge whose torque is below ``on`` (a ramp,
+    not a jump: a pre-loaded spring is left at its pre-load)."""
+    out = []
+    for i, (a, b) in enumerate(segments):
+        lo = 0 if i == 0 else (segments[i - 1][1] + a) // 2
+        hi = n if i == len(segments) - 1 else (b + segments[i + 1][0] + 1) // 2
+        ga = guard if x is None or x[a] < on else 0
+        gb = guard if x is None or x[b - 1] < on else 0
+        out.append((max(lo, a - ga), min(hi, b + gb)))
+    return tuple(out)
+
+
+def _beyond_surface(q, tau, q_c, n_min, guard, whole) -> ContactSegmentation:
+    """The contacts where the angle is beyond a known surface angle ``q_c`` (module docstring)."""
+    inside = q > q_c
+    runs = _runs(inside)
+    for (_, b), (a, _) in itertools.pairwise(runs):  # close the gaps shorter than n_min
+        if a - b < n_min:
+            inside[b:a] = True
+    runs = [(a, b) for a, b in _runs(inside) if b - a >= n_min]
+    note = f"contacts where the angle exceeds the known surface angle {q_c:.6g} rad"
+    mask = np.zeros(q.size, dtype=bool)
+    for a, b in runs:
+        mask[a:b] = True
+    if not runs:
+        raise OptionError(
+            f"no contact found: the angle never exceeds the known surface angle {q_c:.6g} rad "
+            f"for {n_min} samples; nothing to identify"
+        )
+    free = _away_from(mask, n_min)
+    if np.count_nonzero(~mask) < n_min:
+        return whole([f"continuous contact: {note} throughout"])
+    offset = float(np.median(tau[free]))
+    sigma = 1.4826 * float(np.median(np.abs(tau[free] - offset)))
+    return ContactSegmentation(
+        "auto", mask, _guarded(runs, q.size, guard), offset, sigma, math.nan, math.nan, False,
+        [note + " (not where the torque rises)"],
+    )  # fmt: skip
 
 
 def _unsettled(x: np.ndarray, sigma: float, on: float) -> list[str]:
