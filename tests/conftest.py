@@ -59,3 +59,20 @@ def assert_matches_seed(seed_setup):
             )
 
     return check
+
+
+@pytest.fixture(scope="session")
+def issue21_toml():
+    """``write(path, duration) -> path``: issue #21's arm1x2 run as a simulate TOML (Ke 8,
+    De 2.5 at q_c 0.2 rad, a 0.4 rad / 4 s sine, on-line estimation from (0, 0))."""
+
+    def write(path, duration: float):
+        path.write_text(
+            f'preset = "arm1x2"\nname = "issue"\nduration = {duration}\n'
+            "[environment]\nKe = 8.0\nDe = 2.5\n"
+            '[reference]\nkind = "sine"\namplitude = [0.4]\nperiod = 4.0\n'
+            '[controller]\nenv_compensation = "online"\n'
+        )
+        return path
+
+    return write

@@ -305,3 +305,30 @@ def test_a_simulate_folder_is_read_by_its_log_json(tmp_path):
     assert len(d["segments"]) == 1 and 1.0 < d["segments"][0][0] < 1.5
     assert abs(d["q_c"] - env["q_c"]) < 0.03
     assert d["verdict"].startswith(("good", "poor: "))
+
+
+def test_a_simulated_sticky_contact_is_segmented_by_its_known_surface_angle(
+    tmp_path, issue21_toml
+):
+    # issue #21's arm1x2 run: Ke 8, De 2.5 at q_c 0.2 rad, a 0.4 rad / 4 s sine. Left
+    # quickly, the contact pulls (De dq < -Ke delta), so the lowest torques are in
+    # contact and a segmentation by the torque read the log as one continuous contact
+    # (Kelvin-Voigt fit 2 %, Ke 0.30). From log.json's q_c: every contact, Ke and De
+    # inside intervals that cover the truth, and the run's own on-line estimate noted.
+    toml = issue21_toml(tmp_path / "issue.toml", 12.0)
+    out = tmp_path / "run"
+    sim = subprocess.run(
+        [sys.executable, "-m", "tendonarm", "simulate", str(toml), "--out", str(out),
+         "--no-figures", "--quiet"], capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert sim.returncode == 0, sim.stderr
+    res = _run([out, "--model", "auto", "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output.splitlines()[0])
+    assert d["model"] == "kv" and d["verdict"] == "good" and d["undetermined"] == []
+    assert len(d["segments"]) == 3 and 0.25 < d["contact_fraction"] < 0.35
+    assert d["intervals"]["Ke"][0] <= 8.0 <= d["intervals"]["Ke"][1]
+    assert d["intervals"]["De"][0] <= 2.5 <= d["intervals"]["De"][1]
+    assert abs(d["Ke"] / 8.0 - 1) < 0.02 and abs(d["De"] / 2.5 - 1) < 0.02
+    assert any("known surface angle 0.2 rad" in n for n in d["notes"])
+    assert any(n.startswith("the run's on-line estimate: Ke ") for n in d["notes"])

@@ -96,14 +96,10 @@ def test_a_run_without_on_line_estimation_has_none():
     assert res.sidecar()["meta"]["online_estimate"] is None
 
 
-def test_the_cli_prints_it_and_its_log_json_holds_what_simulate_gives(issue_run, tmp_path):
-    toml = tmp_path / "issue.toml"
-    toml.write_text(
-        'preset = "arm1x2"\nname = "issue"\nduration = 20.0\n'
-        "[environment]\nKe = 8.0\nDe = 2.5\n"
-        '[reference]\nkind = "sine"\namplitude = [0.4]\nperiod = 4.0\n'
-        '[controller]\nenv_compensation = "online"\n'
-    )
+def test_the_cli_prints_it_and_its_log_json_holds_what_simulate_gives(
+    issue_run, tmp_path, issue21_toml
+):
+    toml = issue21_toml(tmp_path / "issue.toml", 20.0)
     out = tmp_path / "run"
     run = subprocess.run(
         [sys.executable, "-m", "tendonarm", "simulate", str(toml), "--out", str(out),

@@ -38,12 +38,15 @@ class _FolderInput:
     """What a simulate folder's contact is: its kind, units and what to say about it.
 
     ``kind`` is the environment kind ("joint", "wall" or "object"); ``units``
-    those of the angle and force columns; ``notes`` go into the result.
+    those of the angle and force columns; ``notes`` go into the result;
+    ``contact_angle`` the surface angle of a joint contact [rad] (sign-flipped with
+    the angle), so that its contacts are where the angle is beyond it.
     """
 
     kind: str
     units: tuple[str, str]
     notes: tuple[str, ...] = ()
+    contact_angle: float | None = None
 
     @property
     def task_space(self) -> bool:
@@ -74,7 +77,8 @@ def _read_simulate_folder(folder: Path):
     (``log.parquet`` or ``log.csv``, through :func:`tendonarm.sim.logged.read_log_folder`):
     for a joint contact the measured angle ``q_meas_<j>`` [rad] and torque
     ``tau_ext_meas_<j>`` [Nm] of the contact joint (sign-flipped for a contact on
-    the negative side, so that the contact is entered towards +q); for a
+    the negative side, so that the contact is entered towards +q) and its known
+    surface angle ``environment.q_c``; for a
     Cartesian contact (a wall or an object) the force sensor's normal force
     ``F_n_meas`` [N] and the measured ``penetration`` [m] (the joint encoders
     through the forward kinematics, from the surface's known place; see
@@ -104,8 +108,9 @@ def _read_simulate_folder(folder: Path):
         j = int(env["joint"]) + 1
         angle, torque = f"q_meas_{j}", f"tau_ext_meas_{j}"
         sign = 1.0 if float(env.get("side", 1)) > 0 else -1.0
+        surface = sign * float(env["q_c"])
     elif kind in ("wall", "object"):
-        angle, torque, sign = "penetration", "F_n_meas", 1.0
+        angle, torque, sign, surface = "penetration", "F_n_meas", 1.0, None
         if force_estimate == "observer":
             notes.append(
                 "the force is the sensor's F_n_meas; this run's controller pressed with the "
@@ -121,8 +126,15 @@ def _read_simulate_folder(folder: Path):
             f"{side_car}: the {kind} contact needs the channels {', '.join(missing)}, which this "
             "log does not have (it was written before they were logged: simulate it again)"
         )
+    online = (meta.get("meta") or {}).get("online_estimate")
+    if isinstance(online, dict) and "verdict" in online:
+        from tendonarm.sim.online_estimate import OnlineEstimate
+
+        units = (channels.get("Ke_hat", ""), channels.get("De_hat", ""))
+        est = OnlineEstimate.from_dict(online).summary(units)
+        notes.append(f"the run's {est} (log.json meta.online_estimate; beside this fit)")
     data = read_log_folder(folder, time_col, angle, torque)
-    info = _FolderInput(kind, (channels[angle], channels[torque]), tuple(notes))
+    info = _FolderInput(kind, (channels[angle], channels[torque]), tuple(notes), surface)
     return data.t, sign * data.q, sign * data.tau, (time_col, angle, torque), data, info
 
 
@@ -444,9 +456,10 @@ def identify(
             log, time_col, angle_col, torque_col, degrees=degrees, resample=resample
         )
         task_space = info is not None and info.task_space
+        surface = None if info is None or contact_threshold is not None else info.contact_angle
         result = identify_contact(
             t, q, tau, model=model, method=method, offset=offset, force_filter=force_filter,
-            surface_known=task_space, intervals=intervals, **options,
+            surface_known=task_space, intervals=intervals, contact_angle=surface, **options,
         )  # fmt: skip
     except OptionError as exc:
         raise TendonarmError(exc.render(_flag)) from None

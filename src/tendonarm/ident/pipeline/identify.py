@@ -245,14 +245,14 @@ def _kelvin_voigt_continuous(ctx, data, method: str, options: dict, notes: list)
 
 
 def _contact_samples(t, q, tau, resample, contact, contact_threshold, force_filter,
-                     surface_known=False):  # fmt: skip
+                     surface_known=False, contact_angle=None):  # fmt: skip
     """The log's context, its raw angle readings, contact segments, contact samples and notes."""
     ctx = LogContext(t, q, tau, resample)
     q_read = ctx.q  # the readings, quantized by the encoder (for the resolution check)
     notes = list(ctx.notes)
     # the contacts are found on the readings; only the fit sees the filtered angle
     seg = segment_contacts(ctx.t, ctx.q, ctx.tau, mode=contact, threshold=contact_threshold,
-                           surface_known=surface_known)  # fmt: skip
+                           surface_known=surface_known, contact_angle=contact_angle)  # fmt: skip
     notes += list(seg.notes)
     if force_filter is not None:
         ctx = LogContext(ctx.t, sensor_filtered(ctx.q, ctx.T, force_filter), ctx.tau, False)
@@ -260,8 +260,8 @@ def _contact_samples(t, q, tau, resample, contact, contact_threshold, force_filt
             f"the angle passed through the force sensor's {force_filter:g} Hz first-order "
             "low-pass before the fit (the torque and the model carry the same lag)"
         )
-    if surface_known and not seg.continuous:
-        notes.append(_known_surface_rate(ctx, seg))
+    if (surface_known or contact_angle is not None) and not seg.continuous:
+        notes.append(_known_surface_rate(ctx, seg, fit_qc=not surface_known))
     data = _contact_data(ctx, seg)
     if data.y.size < 20:
         raise TendonarmError(f"only {data.y.size} samples in contact; nothing to identify")
@@ -288,6 +288,7 @@ def identify_contact(
     surface_known: bool = False,
     names: list | None = None,
     intervals: str = "sandwich",
+    contact_angle: float | None = None,
 ) -> ContactIdentification:
     """Identify a contact model from a log, or one material from several (module docstring).
 
@@ -332,6 +333,11 @@ def identify_contact(
         How the reported intervals are made: the block sandwich, or a bootstrap of whole
         contact segments (200 refits; one run, at least 5 segments)
         (:mod:`~tendonarm.ident.pipeline.uncertainty`).
+    contact_angle : float, optional
+        The surface angle [rad] where it is known (a simulated joint contact's
+        ``environment.q_c``): the contacts are where ``q`` exceeds it, not where the
+        torque rises (:func:`~tendonarm.ident.segmentation.segment_contacts`); each
+        segment's contact angle is still fitted. Not with ``contact_threshold``.
 
     Returns
     -------
@@ -363,9 +369,12 @@ def identify_contact(
                              surface_known=surface_known)  # fmt: skip
     online = online or "single-stage"
     units = TASK_SPACE if surface_known else JOINT
+    if contact_angle is not None and contact_threshold is not None:
+        raise OptionError("{contact_threshold} and a known contact angle exclude each other")
     ctx, q_read, seg, data, notes = _contact_samples(
-        t, q, tau, resample, contact, contact_threshold, force_filter, surface_known
-    )
+        t, q, tau, resample, contact, contact_threshold, force_filter, surface_known,
+        contact_angle,
+    )  # fmt: skip
     fit_qc = offset or not surface_known  # contact positions of intermittent Kelvin-Voigt
     base = fit = alternative = selection = online_out = changes = None
     chosen = model
@@ -488,7 +497,7 @@ def _recursive_in_contact(ctx, seg, method, Tf, windup, detect_changes, offset=T
     )  # fmt: skip
 
 
-def _known_surface_rate(ctx, seg) -> str:
+def _known_surface_rate(ctx, seg, fit_qc: bool = False) -> str:
     """Smooth ``ctx``'s rate at the bandwidth whose Kelvin-Voigt fit explains the force best.
 
     For ``identify_contact(surface_known=True)``: ``q`` is the penetration [m]
@@ -497,6 +506,11 @@ def _known_surface_rate(ctx, seg) -> str:
     no contact position unless ``offset`` (nor does the recursive fit over the
     contacts), the segmentation skips its friction checks (an approach, then a
     press, moves one way), and in intermittent contact the rate is smoothed here.
+    So is it for a joint contact whose surface angle is known (``contact_angle``;
+    ``fit_qc``: the Kelvin-Voigt fits that score a bandwidth fit each segment's
+    contact angle): a simulated contact is entered at speed and its torque jumps
+    by ``De dq``, which the default smoothing smears (arm1x2 on Ke 8, De 2.5, a
+    0.4 rad sine: 63 % fit, De 1.76 at 2 Hz; 95 %, De 2.50 at 10 Hz).
 
     A penetration measured from a known surface has no contact position to fit,
     and the least-squares Ke, De hardly depend on the rate's smoothing, but its
@@ -511,14 +525,15 @@ def _known_surface_rate(ctx, seg) -> str:
     best = (-math.inf, f0, ctx.dq_s, ctx.trim)
     while 4.0 * f < 0.25 / ctx.T:
         ctx.dq_s, ctx.trim = smooth_derivative(ctx.q, ctx.T, f)
-        score = fit_kelvin_voigt(_contact_data(ctx, seg), offset=False).fit_percent
+        score = fit_kelvin_voigt(_contact_data(ctx, seg), offset=fit_qc).fit_percent
         if score > best[0]:
             best = (score, f, ctx.dq_s, ctx.trim)
         f *= math.sqrt(2.0)
     _, f, ctx.dq_s, ctx.trim = best
     ctx.sl = slice(ctx.trim, ctx.q.size - ctx.trim)
     return (
-        f"penetration from a known surface: its rate smoothed at {4.0 * f:.3g} Hz, the "
+        f"{'contact angle' if fit_qc else 'penetration'} from a known surface: its rate "
+        f"smoothed at {4.0 * f:.3g} Hz, the "
         f"bandwidth that explains the force best "
         f"(default {4.0 * f0:.3g} Hz)"
     )
