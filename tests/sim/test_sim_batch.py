@@ -76,6 +76,23 @@ def test_kept_logs_are_bit_identical_to_simulate(runs, reference):
         np.testing.assert_array_equal(res.time, ref.time)
 
 
+def test_kept_logs_carry_the_judged_online_estimate_of_simulate():
+    issue = {"environment.Ke": 8.0, "environment.De": 2.5, "reference.kind": "sine",
+             "reference.amplitude": (0.4,), "reference.period": 4.0,
+             "controller.env_compensation": "online"}  # fmt: skip
+    runs = [p.with_changes(**issue).replace(duration=2.0) for p in sweep(2)]  # in contact
+    out = simulate_batch(runs, n_jobs=2, keep_logs=True)
+    for r, p in enumerate(runs):
+        ref = simulate(p).meta["online_estimate"]
+        assert ref is not None and ref["Ke"] > 0 and ref["Ke_std"] > 0
+        assert out.logs[r].meta["online_estimate"] == ref
+        assert out.meta["online_estimate"][r] == ref
+    json.dumps(out.to_dict()["meta"]["online_estimate"])
+    # without on-line estimation None, and without logs not given (nothing to judge from)
+    assert simulate_batch(sweep(1, 0.3), keep_logs=True).meta["online_estimate"] == [None]
+    assert "online_estimate" not in simulate_batch(runs[:1], n_jobs=1).meta
+
+
 def test_one_thread_and_two_threads_agree_and_controllers_are_shared(runs, batch):
     one = simulate_batch(runs, n_jobs=1)
     np.testing.assert_array_equal(one.stats, batch.stats)

@@ -193,7 +193,11 @@ class BatchResult:
     logs : tuple of SimulationResult or None
         Full logs when asked for (``keep_logs=True``).
     meta : dict
-        ``compiled``, ``state_names``, ``controllers_built``.
+        ``compiled``, ``state_names``, ``controllers_built``; with ``keep_logs``,
+        ``online_estimate``: each run's judged on-line estimate, as its log's
+        ``meta["online_estimate"]`` (None for a run without on-line estimation or
+        that logged nothing). Without logs it is not given: the judgement rebuilds the
+        estimator's regression from the run's log, which a summarized run does not keep.
     """
 
     channels: tuple[str, ...]
@@ -426,8 +430,10 @@ def simulate_batch(
             "state_names": tuple(state_names(params[0])),
             "controllers_built": batch.cache.built,
             "chunk_rows": _CHUNK,
+            **({"online_estimate": [g.meta["online_estimate"] if g is not None else None
+                                    for g in batch.logs]} if keep_logs else {}),
         },
-    )
+    )  # fmt: skip
 
 
 def _checked_runs(params_list, n_jobs, duration, on_error) -> tuple[tuple[SystemParams, ...], int]:
@@ -561,6 +567,11 @@ class _Batch:
 
 
 def _result(p, plog, clog, p_ch, c_ch, n_infeasible):
-    """A :class:`SimulationResult` of one run, built as :func:`simulate` builds it."""
+    """A :class:`SimulationResult` of one run, built as :func:`simulate` builds it, with its
+    judged on-line estimate in ``meta["online_estimate"]`` (None without one)."""
+    from tendonarm.sim.online_estimate import OnlineJudge
+
     meta = {"n_infeasible": n_infeasible, "open_loop": False, "batch": True}
-    return build_result(p, plog, clog, p_ch, c_ch, meta)
+    res = build_result(p, plog, clog, p_ch, c_ch, meta)
+    res.meta["online_estimate"] = OnlineJudge(p).add(res).result() if len(res.time) else None
+    return res
