@@ -15,7 +15,7 @@ seeds), and the share whose 95 % interval covers the truth: the sandwich, the
 white-residual one (today's ±), and for the first ``--bootstrap-seeds`` seeds
 the segment bootstrap (200 refits each, about a minute a seed).
 
-Measured 2026-12-20 (100 seeds; bootstrap 20 seeds), in docs/develop.md,
+Measured 2026-12-20 (100 seeds; bootstrap 40 seeds), in docs/develop.md,
 "Synthetic truth of the hysteretic laws".
 """
 

@@ -48,7 +48,8 @@ def test_foam_is_segmented_and_fitted_inside_contact(foam_auto):
     for r in foam_auto.values():
         assert not r.segmentation.continuous and r.segmentation.n_segments >= 4
         assert 0.3 < r.segmentation.fraction < 0.8
-    # measured: 83.1, 83.7, 84.3, 81.8, 84.1, 78.2 (the issue asks >= 80 on 5 of 6);
+    # measured: 81.8, 84.6, 83.9, 83.5, 85.3, 76.0 with the segments' 20 ms guards (before
+    # them 83.1, 83.7, 84.3, 81.8, 84.1, 78.2; the issue asks >= 80 on 5 of 6);
     # before the onsets and the Kelvin-Voigt hinge 81.0, 81.3, 81.1, 80.7, 79.9, 75.0
     assert sum(f >= 80.0 for f in fits.values()) >= 5
     # today's whole-log ls --offset: 43-76 %. Run f was 78.2 with Hunt-Crossley at n = 3,
@@ -56,7 +57,7 @@ def test_foam_is_segmented_and_fitted_inside_contact(foam_auto):
     assert min(fits.values()) > 72.0
     assert foam_auto["f"].model == "kv"
     assert (
-        "hc +18.8 % held out but undetermined (n: at its bound)"
+        "hc +12.3 % held out but undetermined (n: at its bound)"
         in (foam_auto["f"].selection["reason"])
     )
 

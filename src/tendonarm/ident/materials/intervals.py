@@ -14,9 +14,10 @@ their correlation time in samples.
   long, so that blocks are nearly independent: batch means leave out the covariance
   of neighbouring blocks, which for an AR(1) residual of integrated correlation time
   ``tau`` lowers the variance by about ``2 sum_l l rho_l / (tau L)``, 13 % for the
-  TU/e lever's 40 Hz noise at 4 ``tau`` and 7 % at 8; on 100 seeded lever logs of
-  each hysteretic law 4 ``tau`` covered the truth in 87-96 of 100 seeds, 8 ``tau``
-  in 91-98, scripts/materials_synthetic.py).
+  TU/e lever's 40 Hz noise at 4 ``tau`` and 6 % at 8; on 100 seeded lever logs of
+  each hysteretic law, blocks of 4 ``tau`` (cut to 5.3 by four blocks per contact
+  angle) covered the truth in 86-97 of 100 seeds, blocks of 8 ``tau`` in 91-97,
+  scripts/materials_synthetic.py and docs/develop.md).
 - :func:`correlation_time`: the residual's integrated correlation time in
   samples, which sets the block length.
 - :func:`normal_intervals`: ``value ± z sd`` with z for a stated confidence.
