@@ -150,3 +150,32 @@ def test_lists_and_strided_arrays_step_as_the_packed_float64_path():
         plants[1].step(u_general.tolist() if k % 3 else u_general)
         np.testing.assert_array_equal(plants[0].log_row, plants[1].log_row)
     np.testing.assert_array_equal(ctrls[0].log_row, ctrls[1].log_row)
+
+
+def test_a_sampled_measurement_is_a_measurement_of_its_own_vector():
+    """What Plant.measure gives: its fields views of one vector of its own (later periods do
+    not change it), replace() gives a plain one the controller steps the same, and a vector of
+    another arm is refused as any measurement of the wrong shape is."""
+    import dataclasses
+
+    p = tendonarm.make("arm1x2")
+    plant, ctrl = tendonarm.Plant(p), tendonarm.Controller(p)
+    m0 = plant.measure()
+    assert isinstance(m0, tendonarm.Measurement) and m0.sample.shape == (3 + 2 * (1 + 2),)
+    q0 = m0.q.copy()
+    for _ in range(50):
+        plant.step(ctrl.step(plant.measure()))
+    m = plant.measure()
+    np.testing.assert_array_equal(m0.q, q0)
+    assert m.t == pytest.approx(0.05) and m.q.shape == (1,) and m.f.shape == (2,)
+    assert np.shares_memory(m.q, m.sample) and "SampledMeasurement(t=0.05" in repr(m)
+    plain = dataclasses.replace(m, F_n=m.F_n)
+    assert plain.sample is None and plain.q is m.q
+    twin = tendonarm.Controller(p)
+    twin.restore_state(ctrl.save_state())
+    np.testing.assert_array_equal(ctrl.step(m), twin.step(plain))
+    np.testing.assert_array_equal(ctrl.log_row, twin.log_row)
+    other = tendonarm.Plant(tendonarm.make("arm2x6")).measure()
+    with pytest.raises(ParameterError, match="wrong shape"):
+        ctrl.step(other)
+    assert ctrl.k == 51 and plant.k == 50  # the refused step not counted

@@ -16,11 +16,13 @@ the simulated :class:`~tendonarm.sim.steppable.Plant` the pair gives what
     >>> round(plant.t, 6)
     0.1
 
-A step allocates nothing in the kernel; from Python a call costs a few
+A step allocates nothing in the kernel; from Python a round costs a few
 microseconds (``python_step_us`` in ``tendonarm bench``): the kernel's fixed
-arguments are packed once (:mod:`tendonarm._packed`), so a step unboxes an
-address, three scalars and the measurement's four arrays, and the kernel
-copies those in.
+arguments are packed once (:mod:`tendonarm._packed`), the step counters live
+in an array the kernel advances, and a :class:`SampledMeasurement` (what
+``Plant.measure`` returns) reaches the kernel as one flat vector, its arrays
+made only when read. A step therefore unboxes an address, that vector and the
+output array; a :class:`Measurement` of one's own, its four arrays.
 """
 
 from __future__ import annotations
@@ -32,16 +34,26 @@ from typing import Any
 import numpy as np
 from numba import types
 
-from tendonarm._jit import is_compiled, jit_hot
+from tendonarm._jit import is_compiled, jit_hot, jit_hot_inline
 from tendonarm._packed import ANY_VECTOR, Packed, load, packed_entry
 from tendonarm.control.spec import ControllerSpec, controller_spec
 from tendonarm.control.stack import controller_buffers, controller_init, controller_step_kernel
 from tendonarm.errors import ParameterError
 from tendonarm.model.params import SystemParams, as_array
 
-__all__ = ["Controller", "ControllerState", "Measurement", "controller_step_packed"]
+__all__ = [
+    "Controller",
+    "ControllerState",
+    "Measurement",
+    "SampledMeasurement",
+    "controller_round",
+    "controller_sampled_round",
+    "controller_step_packed",
+    "controller_step_sampled",
+]
 
 _F64 = np.dtype(np.float64)
+_empty = np.empty
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,36 +105,75 @@ class ControllerState:
     tau_m: np.ndarray
 
 
-def compiled_entry(kernel, *args):
-    """``kernel``'s compiled entry point for these argument types (the kernel itself uncompiled).
+#: Entries of a :class:`SampledMeasurement`'s vector before the arrays: t, F_n, N.
+SAMPLE_HEAD = 3
 
-    Calling the entry point skips the dispatcher's type resolution, which for
-    the kernels' parameter tuples (a hundred fields) costs more than the step
-    itself. The caller must always pass arguments of exactly these types.
+
+class _Sampled:
+    """A field of a :class:`SampledMeasurement`, made from its vector when first read."""
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+
+    def __get__(self, m, owner=None):
+        if m is None:
+            return self
+        b = m.sample
+        N = int(b[2])
+        M = (b.shape[0] - SAMPLE_HEAD - 2 * N) // 2
+        q, th = SAMPLE_HEAD + N, SAMPLE_HEAD + N + M
+        te = th + N
+        d = m.__dict__  # the frozen dataclass's fields live there; these are made once
+        d["t"], d["F_n"] = float(b[0]), float(b[1])
+        d["q"], d["theta_m"] = b[SAMPLE_HEAD:q], b[q:th]
+        d["tau_ext"], d["f"] = b[th:te], b[te : te + M]
+        return d[self.name]
+
+
+class SampledMeasurement(Measurement):
+    """A :class:`Measurement` held as one vector, as :meth:`tendonarm.Plant.measure` gives it.
+
+    ``sample`` is ``[t, F_n, N, q (N), theta_m (M), tau_ext (N), f (M)]``
+    (``N`` as a float); the fields are views of it, made when first read, so
+    a :class:`~tendonarm.Controller` step reads the vector directly and a
+    round that does not look at the fields builds none of them. Otherwise it
+    is a :class:`Measurement` (``dataclasses.replace`` of it gives one with
+    the fields as given and no vector).
+
+    Attributes
+    ----------
+    sample : ndarray, shape (3 + 2N + 2M,) or None
+        The vector (owned by this measurement); None when made from fields.
     """
-    if not is_compiled():
-        return kernel
-    sig = tuple(kernel.typeof_pyval(a) for a in args)
-    kernel.compile(sig)  # or load it from the cache; nothing runs
-    return kernel.overloads[sig].entry_point
+
+    sample: np.ndarray | None = None
+    t = _Sampled()
+    F_n = _Sampled()
+    q = _Sampled()
+    theta_m = _Sampled()
+    tau_ext = _Sampled()
+    f = _Sampled()
 
 
-@jit_hot
-def controller_step_packed(addr, tref, t, F_n, k, q, th, te, f):
-    """:func:`controller_step_kernel` on the arguments packed at ``addr``, measurement copied in.
+@jit_hot_inline
+def controller_round(V, t, F_n, q, th, te, f, u):
+    """One step on the controller's tuple ``V``, the measurement copied in, the torques out.
 
-    The packed tuple is ``(C, Z, q_m, th_m, tau_ext_m, f_true, excitation,
-    tau_m, log)``; ``q, th, te, f`` are the measurement's arrays and ``k`` the
-    step, which picks the excitation row (the last, zero, row after the end).
-    Returns the number of clipped tension commands, or -1 when ``t`` is not
-    finite and -2 when an array has the wrong length (nothing is changed then).
+    ``V`` is ``(C, Z, q_m, th_m, tau_ext_m, f_true, excitation, tau_m, log,
+    count)``; ``q, th, te, f`` the measurement's arrays, ``u`` (M,) receives
+    the motor torques [Nm]. ``count`` (2,) int64 holds the steps taken, which
+    picks the excitation row (the last, zero, row after the end), and the
+    clipped tension commands; both advance. Returns the number of clipped
+    commands of this step, or -1 when ``t`` is not finite and -2 when an
+    array has the wrong length (nothing is changed then).
     """
-    C, Z, q_m, th_m, te_m, f_true, exc, tau_m, log = load(addr, tref)
+    C, Z, q_m, th_m, te_m, f_true, exc, tau_m, log, count = V
     if (
         q.shape[0] != q_m.shape[0]
         or th.shape[0] != th_m.shape[0]
         or te.shape[0] != te_m.shape[0]
         or f.shape[0] != f_true.shape[0]
+        or u.shape[0] != tau_m.shape[0]
     ):
         return -2
     if not math.isfinite(t):
@@ -133,9 +184,42 @@ def controller_step_packed(addr, tref, t, F_n, k, q, th, te, f):
     for i in range(th_m.shape[0]):
         th_m[i] = th[i]
         f_true[i] = f[i]
-    last = exc.shape[0] - 1
-    row = exc[min(k, last)]
-    return controller_step_kernel(C, Z, t, q_m, th_m, te_m, F_n, f_true, row, tau_m, log)
+    row = exc[min(count[0], exc.shape[0] - 1)]
+    n = controller_step_kernel(C, Z, t, q_m, th_m, te_m, F_n, f_true, row, tau_m, log)
+    count[0] += 1
+    count[1] += n
+    for i in range(tau_m.shape[0]):
+        u[i] = tau_m[i]
+    return n
+
+
+@jit_hot_inline
+def controller_sampled_round(V, b, u):
+    """:func:`controller_round` on a :class:`SampledMeasurement`'s vector ``b``.
+
+    Returns -2 when ``b`` is not of the controller's N and M (nothing is
+    changed then), else as :func:`controller_round`.
+    """
+    N = V[2].shape[0]
+    M = V[3].shape[0]
+    if b.shape[0] != SAMPLE_HEAD + 2 * (N + M) or b[2] != N:
+        return -2
+    q = SAMPLE_HEAD + N
+    th = q + M
+    te = th + N
+    return controller_round(V, b[0], b[1], b[SAMPLE_HEAD:q], b[q:th], b[th:te], b[te : te + M], u)
+
+
+@jit_hot
+def controller_step_packed(addr, tref, t, F_n, q, th, te, f, u):
+    """:func:`controller_round` on the tuple packed at ``addr`` (:mod:`tendonarm._packed`)."""
+    return controller_round(load(addr, tref), t, F_n, q, th, te, f, u)
+
+
+@jit_hot
+def controller_step_sampled(addr, tref, b, u):
+    """:func:`controller_sampled_round` on the tuple packed at ``addr``."""
+    return controller_sampled_round(load(addr, tref), b, u)
 
 
 class Controller:
@@ -158,10 +242,6 @@ class Controller:
     Attributes
     ----------
     spec : ControllerSpec
-    k : int
-        Steps taken since the start or the last :meth:`reset`.
-    n_infeasible : int
-        Tension commands that had to be clipped.
 
     See Also
     --------
@@ -213,22 +293,35 @@ class Controller:
             raise ParameterError(f"excitation must have shape (n_steps, N = {N}), got {exc.shape}")
         self._exc = np.vstack([exc, np.zeros((1, N))])  # the last row: no excitation
         self._q0 = as_array(params.arm.q0 if q0 is None else q0).copy()
-        self._rows = list(self._exc)  # one view per step's excitation, made once
+        self._count = np.zeros(2, dtype=np.int64)  # steps taken, clipped tension commands
+        self._M = M
         self.reset()
-        # the kernel's arguments; step() sets the time (2), F_n (6) and the excitation row (8)
-        self._argv = [self._C, self._buffers, 0.0, self._q, self._th, self._te, 0.0, self._f,
-                      self._rows[0], self._tau, self._log]  # fmt: skip
-        self._entry = None  # the unpacked kernel's, made when first needed
-        self._fast = None
+        # the kernels' fixed arguments (controller_round's V), packed once when compiled
+        self._values = (self._C, self._buffers, self._q, self._th, self._te, self._f,
+                        self._exc, self._tau, self._log, self._count)  # fmt: skip
         if is_compiled():
-            self._packed = Packed(
-                (self._C, self._buffers, self._q, self._th, self._te, self._f, self._exc,
-                 self._tau, self._log)
+            pk = Packed(self._values)
+            self._packed, self._addr, self._tref = pk, pk.addr, pk.tref
+            self._round = packed_entry(
+                controller_step_packed, pk, types.float64, types.float64,
+                ANY_VECTOR, ANY_VECTOR, ANY_VECTOR, ANY_VECTOR, ANY_VECTOR,
             )  # fmt: skip
-            self._fast = packed_entry(
-                controller_step_packed, self._packed, types.float64, types.float64,
-                types.int64, ANY_VECTOR, ANY_VECTOR, ANY_VECTOR, ANY_VECTOR,
-            )  # fmt: skip
+            self._sampled = packed_entry(controller_step_sampled, pk, ANY_VECTOR, ANY_VECTOR)
+        else:  # the same rounds on the tuple itself
+            self._addr, self._tref = 0, None
+            values = self._values
+            self._round = lambda _a, _t, *args: controller_round(values, *args)
+            self._sampled = lambda _a, _t, b, u: controller_sampled_round(values, b, u)
+
+    @property
+    def k(self) -> int:
+        """Steps taken since the start or the last :meth:`reset`."""
+        return int(self._count[0])
+
+    @property
+    def n_infeasible(self) -> int:
+        """Tension commands that had to be clipped since the start or the last :meth:`reset`."""
+        return int(self._count[1])
 
     @property
     def T(self) -> float:
@@ -259,8 +352,7 @@ class Controller:
         self._log[:] = 0.0
         self._tau[:] = 0.0
         controller_init(self._C, self._q0, self._z, self._cs, self._l0)
-        self.k = 0
-        self.n_infeasible = 0
+        self._count[:] = 0
 
     def step(self, m: Measurement) -> np.ndarray:
         """One control period: the measurement in, the saturated motor torques out.
@@ -276,24 +368,26 @@ class Controller:
         ndarray, shape (M,)
             Motor torques [Nm], within the torque limit.
         """
-        if self._fast is not None:
-            q, th, te, f = m.q, m.theta_m, m.tau_ext, m.f
-            if f is None:
-                f = self._f
-            try:
-                fits = (
-                    q.dtype is _F64 and th.dtype is _F64 and te.dtype is _F64 and f.dtype is _F64
-                    and q.ndim == 1 and th.ndim == 1 and te.ndim == 1 and f.ndim == 1
-                )  # fmt: skip
-            except AttributeError:  # not arrays: the general path converts them
-                fits = False
-            if fits:
-                pk = self._packed
-                n = self._fast(pk.addr, pk.tref, m.t, m.F_n, self.k, q, th, te, f)
-                if n >= 0:
-                    self.n_infeasible += n
-                    self.k += 1
-                    return self._tau.copy()
+        if m.__class__ is SampledMeasurement:
+            b = m.sample
+            if b is not None:
+                u = _empty(self._M)
+                if self._sampled(self._addr, self._tref, b, u) >= 0:
+                    return u
+        q, th, te, f = m.q, m.theta_m, m.tau_ext, m.f
+        if f is None:
+            f = self._f  # the last tensions given
+        try:
+            fits = (
+                q.dtype is _F64 and th.dtype is _F64 and te.dtype is _F64 and f.dtype is _F64
+                and q.ndim == 1 and th.ndim == 1 and te.ndim == 1 and f.ndim == 1
+            )  # fmt: skip
+        except AttributeError:  # not arrays: the general path converts them
+            fits = False
+        if fits:
+            u = _empty(self._M)
+            if self._round(self._addr, self._tref, m.t, m.F_n, q, th, te, f, u) >= 0:
+                return u
         return self._step_general(m)
 
     def _step_general(self, m: Measurement) -> np.ndarray:
@@ -309,16 +403,10 @@ class Controller:
         t = float(m.t)
         if not math.isfinite(t):
             raise ParameterError(f"measurement time must be finite, got {m.t!r}")
-        argv = self._argv
-        argv[2] = t
-        argv[6] = float(m.F_n)
-        k = self.k
-        argv[8] = self._rows[k] if k < len(self._rows) else self._rows[-1]
-        if self._entry is None:
-            self._entry = compiled_entry(controller_step_kernel, *argv)
-        self.n_infeasible += self._entry(*argv)
-        self.k = k + 1
-        return self._tau.copy()
+        u = _empty(self._M)
+        self._round(self._addr, self._tref, t, float(m.F_n), self._q, self._th, self._te,
+                    self._f, u)  # fmt: skip
+        return u
 
     @property
     def signals(self) -> dict[str, float]:
@@ -361,8 +449,7 @@ class Controller:
         self._cs[:] = state.cs
         self._log[:] = state.log
         self._tau[:] = state.tau_m
-        self.k = state.k
-        self.n_infeasible = state.n_infeasible
+        self._count[:] = (state.k, state.n_infeasible)
 
     def __repr__(self) -> str:
         return f"Controller({self.params.name!r}, k = {self.k}, t = {self.k * self.T:g} s)"

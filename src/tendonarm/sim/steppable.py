@@ -16,11 +16,10 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numba import types
 
-from tendonarm._jit import is_compiled, jit_hot
+from tendonarm._jit import is_compiled, jit_hot, jit_hot_inline
 from tendonarm._packed import ANY_VECTOR, Packed, load, packed_entry
-from tendonarm.control.controller import Measurement, compiled_entry
+from tendonarm.control.controller import SAMPLE_HEAD, SampledMeasurement
 from tendonarm.errors import ParameterError
 from tendonarm.model.params import SystemParams
 from tendonarm.model.sensors import SensorNoiseStream
@@ -44,7 +43,7 @@ __all__ = ["Plant", "plant_measure_packed", "plant_step_packed"]
 
 _NOISE_BLOCK = 1024  # periods of force-sensor noise drawn at once
 _F64 = np.dtype(np.float64)
-_new, _setattr = object.__new__, object.__setattr__
+_new, _setattr, _empty, _ndarray = object.__new__, object.__setattr__, np.empty, np.ndarray
 
 
 @jit_hot
@@ -70,29 +69,75 @@ def plant_step_kernel(P, B, u, env, row):
     return advance_plant(P, B, env[0], env[1], vec)
 
 
-@jit_hot
-def plant_measure_packed(addr, tref, t, k_noise):
-    """:func:`plant_measure_kernel` on the packed ``(P, B, noise_block, env, u, row)``.
+@jit_hot_inline
+def plant_sample(V, b):
+    """Sample the plant's tuple ``V`` at its current period (once) and copy the sensors to ``b``.
 
-    ``k_noise`` is the row of the noise block to sample with.
+    ``V`` is ``(P, B, noise_block, env, u, row, count, T)``: ``count`` (2,)
+    int64 holds the periods stepped ``k`` and the period last sampled; the
+    sample uses the noise block's row ``k % len(noise_block)`` at ``t = k T``.
+    ``b`` receives :class:`~tendonarm.control.controller.SampledMeasurement`'s
+    vector ``[t, F_n, N, q_m, th_m, tau_ext_m, f]``. Returns 0, or -2 when
+    ``b`` has the wrong length (nothing is changed then).
     """
-    P, B, noise, env, _, _ = load(addr, tref)
-    return plant_measure_kernel(P, B, t, noise[k_noise], env)
+    P, B, noise, env, _, _, count, T = V
+    N = P.N
+    M = P.M
+    if b.shape[0] != SAMPLE_HEAD + 2 * (N + M):
+        return -2
+    k = count[0]
+    t = k * T
+    if count[1] != k:
+        plant_measure_kernel(P, B, t, noise[k % noise.shape[0]], env)
+        count[1] = k
+    vec = plant_vectors(P, B)
+    b[0] = t
+    b[1] = vec[F_N_M][0]
+    b[2] = N
+    i = SAMPLE_HEAD
+    for src, n in ((vec[Q_M], N), (vec[TH_M], M), (vec[TAU_EXT_M], N), (vec[F], M)):
+        for j in range(n):
+            b[i + j] = src[j]
+        i += n
+    return 0
+
+
+@jit_hot_inline
+def plant_advance(V, u_in):
+    """Hold ``u_in`` (M,) over the current period of the tuple ``V`` (see :func:`plant_sample`).
+
+    Samples the period first if not yet done, then saturates, logs and
+    advances it (:func:`plant_step_kernel`) and counts it. Returns the index
+    of the first non-finite state entry (the period not counted), -1 when all
+    are finite, -3 when they are and the noise block is used up (draw the
+    next), or -2 when ``u_in`` has the wrong length (nothing is changed then).
+    """
+    P, B, noise, env, u, row, count, T = V
+    if u_in.shape[0] != u.shape[0]:
+        return -2
+    k = count[0]
+    if count[1] != k:
+        plant_measure_kernel(P, B, k * T, noise[k % noise.shape[0]], env)
+        count[1] = k
+    for i in range(u.shape[0]):
+        u[i] = u_in[i]
+    bad = plant_step_kernel(P, B, u, env, row)
+    if bad >= 0:
+        return bad
+    count[0] = k + 1
+    return -3 if (k + 1) % noise.shape[0] == 0 else -1
+
+
+@jit_hot
+def plant_measure_packed(addr, tref, b):
+    """:func:`plant_sample` on the tuple packed at ``addr`` (:mod:`tendonarm._packed`)."""
+    return plant_sample(load(addr, tref), b)
 
 
 @jit_hot
 def plant_step_packed(addr, tref, u_in):
-    """:func:`plant_step_kernel` on the packed ``(P, B, noise_block, env, u, row)``, ``u_in`` in.
-
-    Returns the index of the first non-finite state entry, -1 when all are
-    finite, or -2 when ``u_in`` has the wrong length (nothing is changed then).
-    """
-    P, B, _, env, u, row = load(addr, tref)
-    if u_in.shape[0] != u.shape[0]:
-        return -2
-    for i in range(u.shape[0]):
-        u[i] = u_in[i]
-    return plant_step_kernel(P, B, u, env, row)
+    """:func:`plant_advance` on the tuple packed at ``addr``."""
+    return plant_advance(load(addr, tref), u_in)
 
 
 class Plant:
@@ -108,11 +153,6 @@ class Plant:
     rng : int or numpy.random.Generator, optional
         Seed of the force sensor's noise; default ``params.seed`` (the same
         draws as :func:`~tendonarm.sim.simulate`).
-
-    Attributes
-    ----------
-    k : int
-        Control periods stepped.
 
     See Also
     --------
@@ -141,43 +181,38 @@ class Plant:
         self._B = plant_buffers(params, self._x)
         self._env = np.zeros(2)
         self._u = np.zeros(M)
+        self._u_in = np.zeros(M)  # a converted u of the general path
         self._row = np.zeros(len(plant_channels(params)))
-        self._noise = np.zeros(2 * N + 1 + M)  # the loop's noise row (see sensor_noise)
         # simulate's noise rows (sensor_noise), drawn a block at a time
         gen = np.random.default_rng(params.seed if rng is None else rng)
         self._noise_stream = SensorNoiseStream(params.sensors, N, rng=gen, seed=params.seed, M=M)
         self._noise_block = np.zeros((_NOISE_BLOCK, 2 * N + 1 + M))
         self._T = params.controller.T
-        self._sampled = -1  # the period whose sample V holds
-        self.k = 0
-        self._measure_args = [self._P, self._B, 0.0, self._noise, self._env]
-        self._step_args = (self._P, self._B, self._u, self._env, self._row)
-        self._fast_measure = self._fast_step = None
-        if is_compiled():  # the fixed arguments packed once (tendonarm._packed)
-            self._packed = Packed(
-                (self._P, self._B, self._noise_block, self._env, self._u, self._row)
-            )
-            self._fast_measure = packed_entry(
-                plant_measure_packed, self._packed, types.float64, types.int64
-            )
-            self._fast_step = packed_entry(plant_step_packed, self._packed, ANY_VECTOR)
-            self._measure = self._step = None  # the unpacked kernels', made when first needed
-        else:
-            self._measure = plant_measure_kernel
-            self._step = plant_step_kernel
+        self._count = np.array([0, -1], dtype=np.int64)  # periods stepped, period sampled
+        self._nb = SAMPLE_HEAD + 2 * (N + M)
+        # the kernels' fixed arguments (plant_sample's V), packed once when compiled
+        self._values = (self._P, self._B, self._noise_block, self._env, self._u, self._row,
+                        self._count, float(self._T))  # fmt: skip
+        if is_compiled():
+            pk = Packed(self._values)
+            self._packed, self._addr, self._tref = pk, pk.addr, pk.tref
+            self._sample = packed_entry(plant_measure_packed, pk, ANY_VECTOR)
+            self._advance = packed_entry(plant_step_packed, pk, ANY_VECTOR)
+        else:  # the same kernels on the tuple itself
+            self._addr, self._tref = 0, None
+            values = self._values
+            self._sample = lambda _a, _t, b: plant_sample(values, b)
+            self._advance = lambda _a, _t, u: plant_advance(values, u)
         self._draw_noise()
-        # the rows sample_plant fills: q_m, th_m, tau_ext_m, f, and the normal force F_n_m
-        V = self._B.V
-        self._views = (V[Q_M, :N], V[TH_M, :M], V[TAU_EXT_M, :N], V[F, :M])
-        self._F_n = V[F_N_M, :1]
 
     def _draw_noise(self) -> None:
         # a generator's stream does not depend on how it is split: the rows are simulate's
-        k = self.k % _NOISE_BLOCK
-        if k == 0:  # in place: the packed kernels hold the block
-            self._noise_block[:] = self._noise_stream.draw(_NOISE_BLOCK)
-        if self._fast_measure is None:
-            self._noise[:] = self._noise_block[k]  # in place: the measure kernel's argument
+        self._noise_block[:] = self._noise_stream.draw(_NOISE_BLOCK)  # in place: it is packed
+
+    @property
+    def k(self) -> int:
+        """Control periods stepped."""
+        return int(self._count[0])
 
     @property
     def t(self) -> float:
@@ -204,34 +239,20 @@ class Plant:
         """Names of the entries of :attr:`state`."""
         return state_names(self.params)
 
-    def _sample(self) -> None:
-        k = self.k
-        if self._sampled != k:
-            if self._fast_measure is not None:
-                pk = self._packed
-                self._fast_measure(pk.addr, pk.tref, k * self._T, k % _NOISE_BLOCK)
-            else:
-                a = self._measure_args
-                a[2] = k * self._T
-                self._measure(*a)
-            self._sampled = k
-
-    def measure(self) -> Measurement:
+    def measure(self) -> SampledMeasurement:
         """The sensors at the current instant: encoders, force sensor, and the true tensions.
 
         Returns
         -------
-        Measurement
+        SampledMeasurement
             Time [s], ``q`` (N,) [rad], ``theta_m`` (M,) [rad], ``tau_ext`` (N,) [Nm],
-            the true tensions ``f`` (M,) [N] and the normal force [N].
+            the true tensions ``f`` (M,) [N] and the normal force [N], in one
+            vector of its own.
         """
-        self._sample()
-        q, th, te, f = self._views
-        m = _new(Measurement)
-        # what the frozen dataclass's __init__ builds, six object.__setattr__ calls in one
-        d = {"t": self.k * self._T, "q": q.copy(), "theta_m": th.copy(), "tau_ext": te.copy()}
-        d["f"], d["F_n"] = f.copy(), self._F_n[0].item()
-        _setattr(m, "__dict__", d)
+        b = _empty(self._nb)
+        self._sample(self._addr, self._tref, b)
+        m = _new(SampledMeasurement)
+        _setattr(m, "sample", b)
         return m
 
     def step(self, u: Any) -> None:
@@ -247,28 +268,24 @@ class Plant:
         NumericalError
             The state became non-finite during the period.
         """
-        self._sample()  # the period's sample under the previous torque, if not yet measured
-        bad = -2
-        if self._fast_step is not None and u.__class__ is np.ndarray and u.dtype is _F64:
-            if u.ndim == 1:
-                bad = self._fast_step(self._packed.addr, self._packed.tref, u)
-        if bad == -2:  # not a float64 vector of M: the general path converts or refuses it
-            bad = self._step_general(u)
+        if u.__class__ is _ndarray and u.dtype is _F64 and u.ndim == 1:
+            bad = self._advance(self._addr, self._tref, u)
+            if bad == -1:
+                return
+        else:
+            bad = -2
+        if bad == -2:  # not a float64 vector of M: converted, or refused
+            try:
+                self._u_in[:] = u
+            except ValueError:
+                raise ParameterError(
+                    f"u must be {self.params.n_tendons} motor torques, got shape {np.shape(u)}"
+                ) from None
+            bad = self._advance(self._addr, self._tref, self._u_in)
         if bad >= 0:
             raise divergence_error(self.params, self.k, bad)
-        self.k += 1
-        self._draw_noise()
-
-    def _step_general(self, u: Any) -> int:
-        try:
-            self._u[:] = u
-        except ValueError:
-            raise ParameterError(
-                f"u must be {self.params.n_tendons} motor torques, got shape {np.shape(u)}"
-            ) from None
-        if self._step is None:
-            self._step = compiled_entry(plant_step_kernel, *self._step_args)
-        return self._step(*self._step_args)
+        if bad == -3:
+            self._draw_noise()
 
     @property
     def signals(self) -> dict[str, float]:
