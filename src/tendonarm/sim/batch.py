@@ -34,7 +34,7 @@ import os
 import threading
 import time as _time
 from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
@@ -296,12 +296,17 @@ def _jsonable_list(a: np.ndarray) -> list:
 
 
 class _ControllerCache:
-    """Controller arrays per distinct controller, shared by the worker threads."""
+    """Controller arrays per distinct controller, shared by the worker threads.
+
+    Looked up by :meth:`_fields`, a tuple of the run's fields (no new
+    parameter set is built, no validation runs: a sweep's run costs a few
+    tens of microseconds here); the key :meth:`_key` builds, and the arrays,
+    only for a controller not seen before.
+    """
 
     def __init__(self):
         self._lock = threading.Lock()
-        self._by_key: dict[SystemParams, Any] = {}
-        self._trusted: dict[SystemParams, bool] = {}
+        self._by_fields: dict[tuple, tuple[Any, bool]] = {}
         self.built = 0
 
     @staticmethod
@@ -313,11 +318,21 @@ class _ControllerCache:
             seed=0, duration=p.controller.T, environment=replace(env, Ke=0.0, De=0.0, changes=())
         )
 
+    @staticmethod
+    def _fields(p: SystemParams) -> tuple:
+        # the fields _key keeps: equal tuples give equal keys
+        env = p.environment
+        return (
+            tuple(getattr(p, f.name) for f in fields(p) if f.name not in _RUN_FIELDS),
+            tuple(getattr(env, f.name) for f in fields(env) if f.name not in _TRUE_FIELDS),
+        )
+
     def get(self, p: SystemParams):
-        key = self._key(p)
+        look = self._fields(p)
         with self._lock:
-            C = self._by_key.get(key)
-            if C is None:
+            hit = self._by_fields.get(look)
+            if hit is None:
+                key = self._key(p)
                 C = controller_arrays(key)
                 # self-check: the same key with another true environment must give the same
                 # arrays, else the controller depends on Ke, De and is built for every run
@@ -326,15 +341,20 @@ class _ControllerCache:
                         key.environment, Ke=1.2345, De=0.678, changes=((1.0, 2.0, 3.0),)
                     )
                 )
-                self._trusted[key] = _same_arrays(C, controller_arrays(probe))
-                self._by_key[key] = C
+                hit = C, _same_arrays(C, controller_arrays(probe))
+                self._by_fields[look] = hit
                 self.built += 2
-            trusted = self._trusted[key]
+        C, trusted = hit
         if trusted:
             return C
         with self._lock:
             self.built += 1
         return controller_arrays(p)
+
+
+#: What :meth:`_ControllerCache._key` sets aside: the run's own fields and the true environment.
+_RUN_FIELDS = ("seed", "duration", "environment")
+_TRUE_FIELDS = ("Ke", "De", "changes")
 
 
 def _same_arrays(a, b) -> bool:
