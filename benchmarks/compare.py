@@ -19,6 +19,12 @@ first in even rounds, HEAD first in odd ones), each revision with its own
   and the whole ``simulate()``'s, arm2x6 and arm1x2, per process the minimum of its
   repeats; reported as the median, minimum and spread ((max - min) / median) over
   the rounds;
+- ``batch``: ``simulate_batch`` of the bench's arm1x2 sweep on 2 threads and a Python loop
+  of ``simulate()`` over its first runs, both scaled to 1000 runs of 15 s (``batch_seconds``
+  and its baseline), and their ratio;
+- ``mujoco``: MuJoCo's plant-only rollout of arm2x6 (Euler and RK4, ``mujoco_model.py``),
+  one process per round beside the wall rounds, so that the closed loop's factor over it is
+  of the same round;
 - ``instr``: instructions executed per control period under
   ``valgrind --tool=callgrind``, of the loop call alone and of the whole
   ``simulate()``: two run lengths in one process, their difference divided by the
@@ -177,6 +183,23 @@ def wall_rounds(revs: list[Revision], rounds: int, quick: bool) -> dict:
     return out
 
 
+def extra_rounds(revs: list[Revision], rounds: int, quick: bool) -> dict:
+    """Per round: MuJoCo's rollouts once (HEAD's sources), then the batch of each revision."""
+    n_runs, n_loop = (20, 2) if quick else (200, 10)
+    out: dict = {"mujoco": {}, "batch": {}}
+    for r, rev in alternate(revs, rounds):
+        if rev is revs[-1]:
+            res = rev.probe(["mujoco", "1.0" if quick else "5.0", "3"], rev.cache)
+            for key in ("mujoco_euler_us", "mujoco_rk4_us"):
+                out["mujoco"].setdefault(key, []).append(res[key][0])
+        res = rev.probe(["batch", str(n_runs), "15", str(n_loop), "2"], rev.cache)
+        row = out["batch"].setdefault(rev.label, {})
+        for key in ("batch_s", "loop_s"):
+            row.setdefault(key, []).append(res[key][0])
+        print(f"  batch round {r} {rev.label}: {res['batch_s'][0]:.1f} s", file=sys.stderr)
+    return out
+
+
 def _totals(path: Path) -> int:
     """The instruction total (``summary:`` or ``totals:``) of one callgrind dump."""
     m = re.search(r"^(?:summary|totals):\s*(\d+)", path.read_text(), re.MULTILINE)
@@ -272,6 +295,7 @@ def summarise(raw: dict, revs: list[Revision]) -> list[dict]:
             continue
         for key, what in _WALL_FIGURES:
             add(f"{preset} {what}", "us/period", {k: v[key] for k, v in per.items()})
+    _derived_rows(raw, add, revs[-1].label)
     for what, key in (
         ("compile cold", "first_simulate_s"),
         ("compile cold, CPU", "cpu_s"),
@@ -300,6 +324,34 @@ def summarise(raw: dict, revs: list[Revision]) -> list[dict]:
             for key in ("update", "python_update"):
                 add(f"{key} instructions", "Ir/call", {k: v.get(key, []) for k, v in per.items()})
     return rows
+
+
+def _derived_rows(raw: dict, add, head: str) -> None:
+    """Real-time factors, the closed loop over MuJoCo (per round), the batch over the loop."""
+    wall = raw.get("wall", {})
+    mj = raw.get("extra", {}).get("mujoco", {})
+    for preset in ("arm2x6", "arm1x2"):
+        per = wall.get(preset, {})
+        add(
+            f"{preset} realtime factor",
+            "x",
+            {k: [1e3 / u for u in v["loop"]] for k, v in per.items()},
+        )
+    for key, name in (("mujoco_euler_us", "Euler"), ("mujoco_rk4_us", "RK4")):
+        if mj.get(key):  # round r of MuJoCo against round r of each revision
+            add(f"MuJoCo {name} plant only", "us/step", {head: mj[key]})
+            add(f"arm2x6 loop / MuJoCo {name}", "x faster", {
+                k: [m / u for m, u in zip(mj[key], v["loop"], strict=False)]
+                for k, v in wall.get("arm2x6", {}).items()
+            })  # fmt: skip
+    batch = raw.get("extra", {}).get("batch", {})
+    if batch:
+        add("batch_seconds (1000 x 15 s)", "s", {k: v["batch_s"] for k, v in batch.items()})
+        add("batch: loop of simulate()", "s", {k: v["loop_s"] for k, v in batch.items()})
+        add("batch: speed-up over the loop", "x", {
+            k: [lo / b for lo, b in zip(v["loop_s"], v["batch_s"], strict=True)]
+            for k, v in batch.items()
+        })  # fmt: skip
 
 
 def _digits(s: dict) -> str:
@@ -352,6 +404,7 @@ def parse_args(argv):
         help="the CPU the timed processes compile for (default haswell, as the counted ones)",
     )
     ap.add_argument("--no-instr", action="store_true", help="skip the callgrind counts")
+    ap.add_argument("--no-extra", action="store_true", help="skip the batch and MuJoCo rounds")
     ap.add_argument("--quick", action="store_true", help="2 rounds, 2 counted processes")
     ap.add_argument("--json", type=Path, help="write every raw number here")
     ap.add_argument("--keep", action="store_true", help="keep the temporary folder")
@@ -382,6 +435,9 @@ def main(argv=None) -> int:
 
         keep("cold", cold_rounds(revs, a.cold_rounds))
         keep("wall", wall_rounds(revs, a.rounds, a.quick))
+        if not a.no_extra:
+            shutil.copy(HERE / "mujoco_model.py", tmp)
+            keep("extra", extra_rounds(revs, a.rounds, a.quick))
         if not a.no_instr:
             lib = build_callgrind_lib(tmp)
             presets = ["arm2x6", "arm1x2"]

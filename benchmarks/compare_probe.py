@@ -12,6 +12,9 @@ Modes::
     python compare_probe.py wall PRESET D R      # R runs of D seconds after a warm-up
     python compare_probe.py instr PRESET N1 N2   # under callgrind, see below
     python compare_probe.py steps PRESET N R     # the Python round, update(), R x N calls
+    python compare_probe.py batch N D L J        # simulate_batch of N x D s arm1x2 runs on
+                                                 # J threads; a loop of simulate() over L
+    python compare_probe.py mujoco D R           # MuJoCo's plant-only rollouts of arm2x6
 
 ``instr`` runs under ``valgrind --tool=callgrind --instr-atstart=no`` and switches
 instrumentation on only around the measured calls, through callgrind's client requests
@@ -234,6 +237,59 @@ def instr(preset: str, n1: int, n2: int) -> dict:
     return {"preset": preset, "n1": n1, "n2": n2}
 
 
+def batch(n_runs: int, duration: float, n_loop: int, n_jobs: int) -> dict:
+    """``simulate_batch`` of the bench's sweep (``batch_seconds``) and a loop of ``simulate()``.
+
+    The sweep is ``tendonarm bench``'s (arm1x2, Ke uniform in [1, 10], De in [0.5, 5],
+    seed = index), built here with the API every revision has; ``batch_s`` is the
+    batch's wall time scaled to 1000 runs, ``loop_s`` the mean ``simulate()`` of the
+    first ``n_loop`` runs times 1000 (``batch_python_loop_s``).
+    """
+    import numpy as np
+
+    import tendonarm
+    from tendonarm.sim import simulate
+    from tendonarm.sim.batch import simulate_batch
+
+    gen = np.random.default_rng(0)
+    base = tendonarm.make("arm1x2").replace(duration=duration)
+    Ke, De = gen.uniform(1.0, 10.0, n_runs), gen.uniform(0.5, 5.0, n_runs)
+    runs = [
+        base.with_changes(**{"environment.Ke": float(k), "environment.De": float(d)}).replace(
+            seed=i
+        )
+        for i, (k, d) in enumerate(zip(Ke, De, strict=True))
+    ]
+    simulate_batch(runs[:1], n_jobs=1, duration=0.01)
+    simulate(runs[0], duration=0.01)
+    res = simulate_batch(runs, n_jobs=n_jobs)
+    started = time.perf_counter()
+    for p in runs[:n_loop]:
+        simulate(p)
+    per_run = (time.perf_counter() - started) / n_loop
+    return {"batch_s": [res.wall_time_s * 1000 / n_runs], "loop_s": [per_run * 1000],
+            "n_runs": n_runs, "n_loop": n_loop, "n_jobs": n_jobs}  # fmt: skip
+
+
+def mujoco(duration: float, repeats: int) -> dict:
+    """MuJoCo's plant-only rollout of arm2x6, Euler and RK4: microseconds per 1 ms step.
+
+    ``benchmarks/mujoco_model.py`` (copied beside this file by compare.py) builds the model;
+    the anchor of ``closed_loop_realtime_factor`` (``benchmarks/external.py``).
+    """
+    import mujoco_model
+
+    import tendonarm
+
+    p = tendonarm.make("arm2x6")
+    out: dict = {}
+    for integ in ("Euler", "RK4"):
+        _, _, info = mujoco_model.rollout_realtime_factor(p, duration, repeats, integrator=integ)
+        out[f"mujoco_{integ.lower()}_us"] = [info["us_per_step"]]
+        out["mujoco"] = info["mujoco"]
+    return out
+
+
 def main(argv: list[str]) -> None:
     mode = argv[0]
     if mode == "cold":
@@ -242,10 +298,14 @@ def main(argv: list[str]) -> None:
         out = wall(argv[1], float(argv[2]), int(argv[3]))
     elif mode == "steps":
         out = steps(argv[1], int(argv[2]), int(argv[3]))
+    elif mode == "batch":
+        out = batch(int(argv[1]), float(argv[2]), int(argv[3]), int(argv[4]))
+    elif mode == "mujoco":
+        out = mujoco(float(argv[1]), int(argv[2]))
     elif mode == "instr":
         out = {"runs": [instr(pr, int(argv[2]), int(argv[3])) for pr in argv[1].split(",")]}
     else:
-        raise SystemExit(f"compare_probe.py: unknown mode {mode!r}; use cold, wall or instr")
+        raise SystemExit(f"compare_probe.py: unknown mode {mode!r}; see the docstring")
     out["tendonarm"] = _origin()
     print(json.dumps(out))
 
