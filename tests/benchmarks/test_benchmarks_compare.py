@@ -109,3 +109,27 @@ def test_the_table_gives_head_against_every_base_and_skips_what_a_revision_lacks
     assert "head/base0" in out[0] and "head/base1" in out[0]
     line = next(x for x in out if x.startswith("arm1x2 round from Python"))
     assert line.split()[-2:] == ["0.500", "-"]
+
+
+def test_derived_rows_pair_each_round_with_mujoco_and_the_batch_with_its_loop():
+    """The acceptance rows: 1000 / us per period, round r of MuJoCo against round r of each
+    revision's loop (not medians of medians), the batch's speed-up per round."""
+    from types import SimpleNamespace
+
+    from benchmarks.compare import summarise
+
+    revs = [SimpleNamespace(label=x, sha=x[0] * 7) for x in ("base", "head")]
+    loop = {"base": [2.0, 4.0], "head": [1.0, 2.0]}
+    wall = {"arm2x6": {k: {"loop": v, "simulate": v, "loop_cpu": v, "simulate_cpu": v}
+                       for k, v in loop.items()}}  # fmt: skip
+    extra = {
+        "mujoco": {"mujoco_euler_us": [3.0, 8.0], "mujoco_rk4_us": [9.0, 20.0]},
+        "batch": {"head": {"batch_s": [10.0, 20.0], "loop_s": [50.0, 60.0]}},
+    }
+    by = {r["figure"]: r for r in summarise({"wall": wall, "extra": extra}, revs)}
+    assert by["arm2x6 realtime factor"]["head"]["values"] == [1000.0, 500.0]
+    assert by["arm2x6 loop / MuJoCo Euler"]["head"]["values"] == [3.0, 4.0]
+    assert by["arm2x6 loop / MuJoCo RK4"]["base"]["values"] == [4.5, 5.0]
+    assert "base" not in by["MuJoCo Euler plant only"]
+    assert by["batch: speed-up over the loop"]["head"]["values"] == [5.0, 3.0]
+    assert "base" not in by["batch_seconds (1000 x 15 s)"]

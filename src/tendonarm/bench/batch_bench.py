@@ -90,6 +90,7 @@ def bench_batch(
                 ),
             ),
             note=(
+                f"{per_run * n_runs / wall:.2f} x the Python loop (the goal: >= 5); "
                 f"{wall / periods * jobs * 1e6:.2f} us per control period per thread, "
                 f"{failed} failed runs"
             ),

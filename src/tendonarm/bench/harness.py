@@ -166,6 +166,24 @@ def repeat(fn: Callable[[], Any], repeats: int, *, warmup: int = 1) -> list[floa
     return out
 
 
+def interleaved(fns: list[Callable[[], Any]], repeats: int) -> list[list[float]]:
+    """Wall times [s] of each of ``fns``, called in turn ``repeats`` times after one warm-up each.
+
+    Alternating the calls exposes all of them to the same load, so that the
+    minimum of each compares with the others' (a neighbour's burst slows one
+    repeat of each, not all the repeats of one).
+    """
+    for fn in fns:
+        fn()
+    out: list[list[float]] = [[] for _ in fns]
+    for _ in range(repeats):
+        for fn, times in zip(fns, out, strict=True):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+    return out
+
+
 def summarize(times: list[float], how: str = "min") -> tuple[float, str]:
     """``(value, "min of n")`` or the median; the minimum is the least disturbed by other load."""
     if how == "min":

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tendonarm.bench.harness import Baseline, Figure, repeat, summarize
+from tendonarm.bench.harness import Baseline, Figure, interleaved, repeat, summarize
 
 __all__ = [
     "bench_offline",
@@ -105,24 +105,30 @@ def bench_rls(quick: bool = False, progress: bool = False) -> list[Figure]:
     reps = 3 if quick else 5
     G, y = synthetic_regression(n_log)
     g0, g1, yl = G[:, 0].tolist(), G[:, 1].tolist(), y.tolist()
-    n_py = 200_000 if quick else n_log
     n_np = 10_000 if quick else 100_000
-    n_upd = 20_000 if quick else 200_000
+    # short blocks, many of them, in turn: a block a neighbour's burst misses is likelier
+    n_upd, n_blocks = (5_000, 9) if quick else (10_000, 21)
     with step("RLS: tendonarm compiled run over 10^6 samples", progress):
         compiled_rls_run(G[:100], y[:100])
         t_run, stat_run = _per_sample(lambda: compiled_rls_run(G, y), n_log, reps)
         alpha = compiled_rls_run(G, y)
-    with step(f"RLS: tendonarm update(), {n_upd} calls", progress):
-        t_upd, stat_upd = _per_sample(
-            lambda: compiled_rls_updates(G[:n_upd], y[:n_upd]), n_upd, reps
+    with step(f"RLS: update() and the plain-Python step, {n_blocks} x {n_upd} calls", progress):
+        # interleaved, the minimum of each: the two see the same load
+        # the data as lists and the estimator made outside the blocks, as in a user's loop
+        upd = _rls().update
+        gl, yb, g0b, g1b = G[:n_upd].tolist(), yl[:n_upd], g0[:n_upd], g1[:n_upd]
+
+        def updates():
+            for g, yk in zip(gl, yb, strict=True):
+                upd(g, yk)
+
+        upd_times, py_times = interleaved(
+            [updates, lambda: bl.python_rls(g0b, g1b, yb, BETA, P0)], n_blocks
         )
+        t_upd, stat_upd = min(upd_times) / n_upd, f"min of {len(upd_times)}"
+        t_py = min(py_times) / n_upd
     agree = []
-    with step(f"RLS baselines: plain Python ({n_py}), numpy ({n_np}) samples", progress):
-        t_py, _ = _per_sample(
-            lambda: bl.python_rls(g0[:n_py], g1[:n_py], yl[:n_py], BETA, P0),
-            n_py,
-            max(1, reps - 2),
-        )
+    with step(f"RLS baselines: numpy ({n_np} samples), agreement", progress):
         t_np, _ = _per_sample(lambda: bl.numpy_rls(G[:n_np], y[:n_np], BETA, P0), n_np, 1)
         ref = compiled_rls_run(G[:n_np], y[:n_np])
         agree.append(_rel(bl.numpy_rls(G[:n_np], y[:n_np], BETA, P0), ref))
@@ -150,7 +156,7 @@ def bench_rls(quick: bool = False, progress: bool = False) -> list[Figure]:
                 "rls_python_ns_per_sample",
                 t_py * 1e9,
                 "a plain-Python two-parameter RLS",
-                f"{n_py} samples",
+                f"{n_upd} samples, in turn with update()",
             ),
         ),
         note=(
@@ -167,9 +173,17 @@ def bench_rls(quick: bool = False, progress: bool = False) -> list[Figure]:
         target=2.0,
         baselines=(
             Baseline("rls_update_numpy_us", t_np * 1e6, "a plain numpy RLS step"),
-            Baseline("rls_update_python_us", t_py * 1e6, "a plain-Python two-parameter step"),
+            Baseline(
+                "rls_update_python_us",
+                t_py * 1e6,
+                "a plain-Python two-parameter step",
+                f"min of {len(py_times)} x {n_upd} calls, in turn with update()",
+            ),
         ),
-        note="gamma as a Python list, y a float, as a user's 1 kHz loop has them",
+        note=(
+            "gamma as a Python list, y a float, as a user's 1 kHz loop has them; "
+            f"{t_upd / t_py:.2f} x the plain-Python step (the goal: <= 1)"
+        ),
     )
     return [run_fig, upd_fig]
 

@@ -143,6 +143,7 @@ def bench_closed_loop(quick: bool = False, progress: bool = False) -> list[Figur
         "one plant.measure() + ctrl.step(m) + plant.step(u) round from Python, arm2x6 "
         "(the budget of a user's 1 kHz loop on a rig: 1000 us)",
         f"{r_stat} x {n_rounds} rounds",
+        target=5.0,
         baselines=(
             Baseline(
                 "python_step_compiled_loop_us",
