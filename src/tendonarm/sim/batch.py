@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from tendonarm import _layout
-from tendonarm._jit import is_compiled, jit
+from tendonarm._jit import is_compiled, jit, jit_inline
 from tendonarm.control.stack import controller_arrays, controller_channels
 from tendonarm.errors import NumericalError, ParameterError
 from tendonarm.model.params import SystemParams
@@ -86,35 +86,39 @@ def accumulate(IO, n_rows, S):
     ``S.acc`` (5, n_plant + n_controller) holds sum, sum of squares, min, max
     and last value per channel; ``S.track`` (N,) the sum of squared tracking
     errors ``q_j - q_ref_j`` (plant column ``S.iq[j]``, controller column
-    ``S.iqref[j]``).
+    ``S.iqref[j]``). A NaN enters the sums, not the minimum or maximum.
     """
+    if n_rows <= 0:
+        return
     plog = IO.plog
     clog = IO.clog
     acc = S.acc
     n_p = plog.shape[1]
-    n_c = clog.shape[1]
     for k in range(n_rows):
-        for c in range(n_p):
-            v = plog[k, c]
-            acc[0, c] += v
-            acc[1, c] += v * v
-            if v < acc[2, c]:
-                acc[2, c] = v
-            if v > acc[3, c]:
-                acc[3, c] = v
-            acc[4, c] = v
-        for c in range(n_c):
-            v = clog[k, c]
-            acc[0, n_p + c] += v
-            acc[1, n_p + c] += v * v
-            if v < acc[2, n_p + c]:
-                acc[2, n_p + c] = v
-            if v > acc[3, n_p + c]:
-                acc[3, n_p + c] = v
-            acc[4, n_p + c] = v
+        _fold(plog, k, acc, 0)
+        _fold(clog, k, acc, n_p)
         for j in range(S.iq.shape[0]):
             e = plog[k, S.iq[j]] - clog[k, S.iqref[j]]
             S.track[j] += e * e
+    last = n_rows - 1
+    for c in range(n_p):
+        acc[4, c] = plog[last, c]
+    for c in range(clog.shape[1]):
+        acc[4, n_p + c] = clog[last, c]
+
+
+@jit_inline
+def _fold(log, k, acc, at):
+    """Fold row ``k`` of ``log`` into the sums, minima, maxima of ``acc``'s columns ``at ..``."""
+    for c in range(log.shape[1]):
+        v = log[k, c]
+        i = at + c
+        acc[0, i] += v
+        acc[1, i] += v * v
+        lo = acc[2, i]
+        hi = acc[3, i]
+        acc[2, i] = v if v < lo else lo
+        acc[3, i] = v if v > hi else hi
 
 
 @jit
