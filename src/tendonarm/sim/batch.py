@@ -34,13 +34,13 @@ import os
 import threading
 import time as _time
 from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
 
 from tendonarm import _layout
-from tendonarm._jit import is_compiled, jit
+from tendonarm._jit import is_compiled, jit, jit_inline
 from tendonarm.control.stack import controller_arrays, controller_channels
 from tendonarm.errors import NumericalError, ParameterError
 from tendonarm.model.params import SystemParams
@@ -86,35 +86,39 @@ def accumulate(IO, n_rows, S):
     ``S.acc`` (5, n_plant + n_controller) holds sum, sum of squares, min, max
     and last value per channel; ``S.track`` (N,) the sum of squared tracking
     errors ``q_j - q_ref_j`` (plant column ``S.iq[j]``, controller column
-    ``S.iqref[j]``).
+    ``S.iqref[j]``). A NaN enters the sums, not the minimum or maximum.
     """
+    if n_rows <= 0:
+        return
     plog = IO.plog
     clog = IO.clog
     acc = S.acc
     n_p = plog.shape[1]
-    n_c = clog.shape[1]
     for k in range(n_rows):
-        for c in range(n_p):
-            v = plog[k, c]
-            acc[0, c] += v
-            acc[1, c] += v * v
-            if v < acc[2, c]:
-                acc[2, c] = v
-            if v > acc[3, c]:
-                acc[3, c] = v
-            acc[4, c] = v
-        for c in range(n_c):
-            v = clog[k, c]
-            acc[0, n_p + c] += v
-            acc[1, n_p + c] += v * v
-            if v < acc[2, n_p + c]:
-                acc[2, n_p + c] = v
-            if v > acc[3, n_p + c]:
-                acc[3, n_p + c] = v
-            acc[4, n_p + c] = v
+        _fold(plog, k, acc, 0)
+        _fold(clog, k, acc, n_p)
         for j in range(S.iq.shape[0]):
             e = plog[k, S.iq[j]] - clog[k, S.iqref[j]]
             S.track[j] += e * e
+    last = n_rows - 1
+    for c in range(n_p):
+        acc[4, c] = plog[last, c]
+    for c in range(clog.shape[1]):
+        acc[4, n_p + c] = clog[last, c]
+
+
+@jit_inline
+def _fold(log, k, acc, at):
+    """Fold row ``k`` of ``log`` into the sums, minima, maxima of ``acc``'s columns ``at ..``."""
+    for c in range(log.shape[1]):
+        v = log[k, c]
+        i = at + c
+        acc[0, i] += v
+        acc[1, i] += v * v
+        lo = acc[2, i]
+        hi = acc[3, i]
+        acc[2, i] = v if v < lo else lo
+        acc[3, i] = v if v > hi else hi
 
 
 @jit
@@ -300,12 +304,17 @@ def _jsonable_list(a: np.ndarray) -> list:
 
 
 class _ControllerCache:
-    """Controller arrays per distinct controller, shared by the worker threads."""
+    """Controller arrays per distinct controller, shared by the worker threads.
+
+    Looked up by :meth:`_fields`, a tuple of the run's fields (no new
+    parameter set is built, no validation runs: a sweep's run costs a few
+    tens of microseconds here); the key :meth:`_key` builds, and the arrays,
+    only for a controller not seen before.
+    """
 
     def __init__(self):
         self._lock = threading.Lock()
-        self._by_key: dict[SystemParams, Any] = {}
-        self._trusted: dict[SystemParams, bool] = {}
+        self._by_fields: dict[tuple, tuple[Any, bool]] = {}
         self.built = 0
 
     @staticmethod
@@ -317,11 +326,21 @@ class _ControllerCache:
             seed=0, duration=p.controller.T, environment=replace(env, Ke=0.0, De=0.0, changes=())
         )
 
+    @staticmethod
+    def _fields(p: SystemParams) -> tuple:
+        # the fields _key keeps: equal tuples give equal keys
+        env = p.environment
+        return (
+            tuple(getattr(p, f.name) for f in fields(p) if f.name not in _RUN_FIELDS),
+            tuple(getattr(env, f.name) for f in fields(env) if f.name not in _TRUE_FIELDS),
+        )
+
     def get(self, p: SystemParams):
-        key = self._key(p)
+        look = self._fields(p)
         with self._lock:
-            C = self._by_key.get(key)
-            if C is None:
+            hit = self._by_fields.get(look)
+            if hit is None:
+                key = self._key(p)
                 C = controller_arrays(key)
                 # self-check: the same key with another true environment must give the same
                 # arrays, else the controller depends on Ke, De and is built for every run
@@ -330,15 +349,20 @@ class _ControllerCache:
                         key.environment, Ke=1.2345, De=0.678, changes=((1.0, 2.0, 3.0),)
                     )
                 )
-                self._trusted[key] = _same_arrays(C, controller_arrays(probe))
-                self._by_key[key] = C
+                hit = C, _same_arrays(C, controller_arrays(probe))
+                self._by_fields[look] = hit
                 self.built += 2
-            trusted = self._trusted[key]
+        C, trusted = hit
         if trusted:
             return C
         with self._lock:
             self.built += 1
         return controller_arrays(p)
+
+
+#: What :meth:`_ControllerCache._key` sets aside: the run's own fields and the true environment.
+_RUN_FIELDS = ("seed", "duration", "environment")
+_TRUE_FIELDS = ("Ke", "De", "changes")
 
 
 def _same_arrays(a, b) -> bool:
