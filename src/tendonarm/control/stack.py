@@ -371,7 +371,27 @@ def task_penetration(C, q):
         phi += q[i]
         px += C.length[i] * math.cos(phi)
         py += C.length[i] * math.sin(phi)
+    return surface_penetration(C, px, py)
+
+
+@jit_hot_inline
+def surface_penetration(C, px, py):
+    """Penetration [m] of the point ``(px, py)`` [m] into the controller's surface ``C.wall``."""
     return -((px - C.wall[0]) * C.wall[2] + (py - C.wall[1]) * C.wall[3])
+
+
+@jit_hot_inline
+def task_penetration_sc(C, sn, cn):
+    """:func:`task_penetration` from the link angles' sines and cosines (N,) (``link_angles``).
+
+    The same sums in the same order: equal to it to the bit.
+    """
+    px = 0.0
+    py = 0.0
+    for i in range(sn.shape[0]):
+        px += C.length[i] * cn[i]
+        py += C.length[i] * sn[i]
+    return surface_penetration(C, px, py)
 
 
 @jit
@@ -584,7 +604,11 @@ def contact_force(C, Z, q_m, F_n_m):
     cw = Z.cw
     if C.task_space != 1:
         return 0.0, 0.0, 0.0
-    d_m = task_penetration(C, q_m)
+    # one sine and cosine per link for the penetration and the Jacobian
+    sn = cw[CW_SIN, :N]
+    cn = cw[CW_COS, :N]
+    link_angles(q_m, sn, cn)
+    d_m = task_penetration_sc(C, sn, cn)
     tau_dis = cw[CW_OTAU, :N]
     joint_disturbance_observer(
         C.fb, C.fa, C.forder, z, C.i_wrfob_dd, C.i_wrfob_d, C.i_wrfob_f, q_m,
@@ -593,8 +617,7 @@ def contact_force(C, Z, q_m, F_n_m):
         tau_dis,
     )  # fmt: skip
     Jw = cw[CW_JW : CW_JW + 2, :N]
-    link_angles(q_m, cw[CW_SIN, :N], cw[CW_COS, :N])
-    end_point_jacobian_sc(cw[CW_SIN, :N], cw[CW_COS, :N], C.length, Jw)
+    end_point_jacobian_sc(sn, cn, C.length, Jw)
     # the environment's torque on the arm is -tau_ext: tau_ext_hat = -tau_dis
     F_hat = -normal_force_from_torque(tau_dis, Jw, C.wall[2], C.wall[3])
     F_sensor = bank_step(C, z, C.i_sfil, F_n_m)
