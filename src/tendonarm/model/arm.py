@@ -64,9 +64,20 @@ def mass_matrix_sc(sn, cn, mass, length, com, inertia, out, W):
     """Fill ``out`` (N, N) with M(q) = sum_i m_i Jv_i^T Jv_i + I_i Jw_i^T Jw_i.
 
     ``sn``, ``cn`` (N,) come from :func:`link_angles`; ``W`` is scratch of at
-    least 2 rows of N (no allocation in the hot loop).
+    least 2 rows of N (no allocation in the hot loop). Two links run the same
+    loops with a constant count, which LLVM unrolls: the same operations in the
+    same order, a quarter of the instructions (421 -> 101 per call, issue 22).
     """
     n = sn.shape[0]
+    if n == 2:
+        _mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, 2)
+    else:
+        _mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, n)
+
+
+@jit_hot_inline
+def _mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, n):
+    """:func:`mass_matrix_sc` for ``n`` links (a constant where the caller has one)."""
     for a in range(n):
         for b in range(n):
             out[a, b] = 0.0
@@ -166,8 +177,20 @@ def end_point_kernel(q, length):
 
 @jit_hot
 def end_point_jacobian_sc(sn, cn, length, out):
-    """Fill ``out`` (2, N) with d(end point)/dq (4.4), from :func:`link_angles`."""
+    """Fill ``out`` (2, N) with d(end point)/dq (4.4), from :func:`link_angles`.
+
+    Two links run the loops with a constant count (see :func:`mass_matrix_sc`).
+    """
     n = sn.shape[0]
+    if n == 2:
+        _end_point_jacobian_n(sn, cn, length, out, 2)
+    else:
+        _end_point_jacobian_n(sn, cn, length, out, n)
+
+
+@jit_hot_inline
+def _end_point_jacobian_n(sn, cn, length, out, n):
+    """:func:`end_point_jacobian_sc` for ``n`` links (a constant where the caller has one)."""
     for j in range(n):
         sx = 0.0
         sy = 0.0
