@@ -16,7 +16,8 @@ object, whose symbol table (``nm -S``) gives each function's offset and size, an
 exported symbol's address (``get_pointer_to_function``) gives the object's base. The
 report is each function's *self* instructions per period (what numba and LLVM inlined
 into a function counts as its own), and the calls per period of the library functions
-(``exp``, ``sincos``) beside them.
+(``exp``, ``sincos``) beside them. The loop call's own costs (the dispatcher, the chunk's
+set-up) are spread over the periods: about 130 instructions per period at 500 periods.
 """
 
 from __future__ import annotations
@@ -34,7 +35,11 @@ from pathlib import Path
 
 from benchmarks.compare import HASWELL, build_callgrind_lib
 
-__all__ = ["breakdown", "main"]
+__all__ = ["CALLGRIND_FLAGS", "breakdown", "main"]
+
+#: valgrind's options for :func:`breakdown`'s dump: per instruction, nothing compressed.
+CALLGRIND_FLAGS = ("--tool=callgrind", "--instr-atstart=no", "--dump-instr=yes",
+                   "--dump-line=no", "--compress-pos=no", "--compress-strings=no")  # fmt: skip
 
 
 def _child(preset: str, periods: int, symbols: str) -> None:
@@ -159,10 +164,9 @@ def main(argv: list[str] | None = None) -> None:
         warm += f"simulate(tendonarm.make({args.preset!r}), duration=0.01)"
         subprocess.run([sys.executable, "-c", warm], env=env, check=True)
         out = tmp / "callgrind.out"
-        cmd = ["valgrind", "--tool=callgrind", "--instr-atstart=no", "--dump-instr=yes",
-               "--dump-line=no", "--compress-pos=no", "--compress-strings=no",
-               f"--callgrind-out-file={out}", sys.executable, "-m", "benchmarks.profile_instr",
-               args.preset, "--child", str(args.periods), str(tmp / "symbols.json")]  # fmt: skip
+        cmd = ["valgrind", *CALLGRIND_FLAGS, f"--callgrind-out-file={out}", sys.executable,
+               "-m", "benchmarks.profile_instr", args.preset, "--child", str(args.periods),
+               str(tmp / "symbols.json")]  # fmt: skip
         subprocess.run(cmd, env=env, check=True, capture_output=True)
         dump = next(tmp.glob("callgrind.out.*"))
         total, rows, lib_calls = breakdown(dump, tmp / "symbols.json", args.periods)
