@@ -36,7 +36,13 @@ from tendonarm.ident.pipeline.uncertainty import fit_uncertainty
 TRUTH = {
     "sls": {"k": 3.0, "k_m": 4.0, "tau_r": 0.1},
     "hcu": {"k": 20.0, "n": 1.5, "lambda": 0.5, "rho": 0.4, "m": 2.0},
+    "zhc": {"k": 8.0, "n": 1.4, "k_m": 2.0, "tau_r": 0.1, "J_s": 4e-4},
 }
+
+#: The rate's smoothing per law [Hz]: zhc reads the acceleration, whose peaks contact_data's
+#: default 50 Hz cuts (J_s about 8 % high, tau_r 9 % low on 6 seeds), so its logs are smoothed
+#: at 200 Hz, as in tests/ident/materials/test_ident_materials_fit.py.
+RATE_CUTOFF = {"zhc": 200.0}
 
 #: The penetration at which the secant stiffness K_ref is compared [rad].
 DELTA_REF = 0.03
@@ -49,7 +55,7 @@ def one_seed(model: str, seed: int, bootstrap: bool) -> dict:
     """Per parameter: error, sandwich sd (relative), covered (sandwich, white, bootstrap)."""
     truth = TRUTH[model]
     t, q, tau, _ = synthetic_material_log(model, truth, rng=seed)
-    data, _ = contact_data(t, q, tau)
+    data, _ = contact_data(t, q, tau, rate_cutoff=RATE_CUTOFF.get(model, 50.0))
     f = fit_material(data, model)
     boot = None
     if bootstrap:

@@ -19,14 +19,11 @@ def test_auto_keeps_kelvin_voigt_on_a_kelvin_voigt_contact():
     assert res.model == "kv", res.selection["reason"]
     sel = res.selection
     assert set(sel["held_out_rms"]) == set(AUTO_ORDER) and sel["gain_threshold"] == HELD_OUT_GAIN
-    # no richer push-only law cuts the held-out error by 5 %
+    # no richer law cuts the held-out error by 5 %; zhc neither: its unclipped sensor-inertia
+    # term mimicked this contact's pull as it is left (33 % better held out, J_s 0.021) until
+    # the segments took 20 ms of free motion either side (now 22.7 % worse, measured)
     for m in AUTO_ORDER[1:]:
-        if m != "zhc":
-            assert sel["held_out_rms"][m] > (1 - HELD_OUT_GAIN) * sel["held_out_rms"]["kv"], m
-    # zhc's sensor-inertia term is not clipped: it mimics this contact's pull as it is left
-    # (J_s 0.021 Nm s^2/rad, 13x the TU/e lever's whole inertia; 33 % better held out,
-    # measured), and auto keeps kv because that fit does not separate its Maxwell arm
-    assert sel["undetermined"]["zhc"], sel["reason"]
+        assert sel["held_out_rms"][m] > (1 - HELD_OUT_GAIN) * sel["held_out_rms"]["kv"], m
     assert res.verdict.good
     assert abs(res.parameters()["Ke"] / KE - 1) < 0.03
     assert abs(res.parameters()["De"] / DE - 1) < 0.03

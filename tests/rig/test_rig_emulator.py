@@ -117,6 +117,13 @@ def test_emulator_refuses_another_protocol_version_in_one_line(emulator):
     )
 
 
+#: the success a run needs before its on-line estimate is compared with simulate's: each
+#: period the link misses holds a command one more period, and the estimate moves with them
+#: (measured idle, De_hat against simulate: -0.19 % at 99.95 % success, -0.29 % at 99.8 %,
+#: -0.30 % at 99.7 %; CI's clean clone once ended 1.18 % off after a run above 99 %)
+_ESTIMATE_SUCCESS = 99.5
+
+
 def test_real_time_online_estimate_ends_within_1_percent_of_simulate(emulator, tmp_path):
     toml = tmp_path / "online.toml"
     toml.write_text(_ONLINE)
@@ -129,14 +136,14 @@ def test_real_time_online_estimate_ends_within_1_percent_of_simulate(emulator, t
         _skip_if_no_fifo_and_loaded(r.stdout, m["success_rate_percent"])
         emu.finish()
         seen.append(f"exit {r.returncode}: {_timing(r)}")
-        if r.returncode == 0 and m["success_rate_percent"] >= 99.0:
+        if r.returncode == 0 and m["success_rate_percent"] >= _ESTIMATE_SUCCESS:
             break
     assert r.returncode == 0, seen
     assert m["success_rate_percent"] >= 99.0, seen
     ref = simulate(load_system(str(toml)))
     res = tendonarm.load_result(out)
     for name in ("Ke_hat", "De_hat"):
-        assert abs(res[name][-1] / ref[name][-1] - 1.0) <= 0.01, name
+        assert abs(res[name][-1] / ref[name][-1] - 1.0) <= 0.01, (name, seen)
     assert np.nanpercentile(res["rig_exec"], 50) < 1e-3  # the timing channels are logged
 
 
