@@ -74,3 +74,48 @@ def run_cli(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
         cwd=ROOT,
         timeout=timeout,
     )
+
+
+#: a failed real-time attempt is the host's, not the code's, when the hypervisor took at
+#: least this share of the machine's CPU time during it (``HostTime``). Measured on this
+#: project's 2-core VM: CI's clean clone lost the link in 9 of 9 attempts of three tests
+#: (success 76-94 %, period error p99 1.9-2.3 ms) and a hand run under the same
+#: neighbours stole 10.9 % and ended at 78.7 %; eleven runs just after, under a steal of
+#: 0.00-0.17 %, each kept its success (docs/develop.md, "Real-time tests on a shared
+#: virtual machine")
+STARVED_STEAL_PERCENT = 3.0
+
+#: real-time attempts a check makes: another only after one that failed
+ATTEMPTS = 4
+
+
+def realtime_attempts(once, attempts: int = ATTEMPTS) -> list[str]:
+    """Run ``once()`` until it passes; fail, or skip if every failure was the host's.
+
+    ``once()`` returns ``(passed, note)``. A test that needs a real-time link cannot
+    pass on a machine whose hypervisor takes its CPUs from under it: when every
+    attempt failed while the hypervisor stole at least :data:`STARVED_STEAL_PERCENT`
+    of the CPU time, the test skips and says how much was stolen each time. One failure
+    on a machine that was not robbed fails the test, with every attempt's note.
+
+    Returns
+    -------
+    list of str
+        The notes, the passing attempt's last.
+    """
+    import pytest
+
+    from tendonarm.rig.timing import HostTime
+
+    seen, robbed = [], 0
+    for _ in range(attempts):
+        host = HostTime().start()
+        passed, note = once()
+        steal = host.stop()["host_steal_percent"]
+        seen.append(f"{note} [the hypervisor stole {steal:.1f} % of CPU time]")
+        if passed:
+            return seen
+        robbed += steal >= STARVED_STEAL_PERCENT
+    if robbed == attempts:
+        pytest.skip(f"the host kept no real time: {attempts} attempts failed under steal; {seen}")
+    raise AssertionError(f"{attempts} real-time attempts failed: {seen}")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import subprocess
 import sys
@@ -9,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from _rig import ROOT
+from _rig import ROOT, realtime_attempts
 
 import tendonarm
 from tendonarm.config import load_system
@@ -37,37 +38,29 @@ def _skip_if_no_fifo_and_loaded(stdout: str, success_percent: float) -> None:
         pytest.skip(f"no SCHED_FIFO and a loaded machine: success {success_percent} %")
 
 
-#: real-time runs a check may make: another run only after one below its figure (or one
-#: that ended in a safe stop). The CI suite's clean clone once measured 96.35 % success in
-#: the 10 s on-line run (00:57 on 2026-12-19; the same tests passed 17 of 18 by hand just
-#: after, and the 60 s bench idle gave 99.9 %): the VM is shared and not idle for certain,
-#: so a low run is reported in the failure message of the next, and three in a row fail the
-#: test. A systematic fault (session 5's regression failed every run) still fails it.
-_ATTEMPTS = 3
-
-
 def _timing(r: subprocess.CompletedProcess) -> str:
     text = r.stdout + r.stderr
     return next((x for x in text.splitlines() if x.startswith("timing")), text[-300:])
 
 
 def test_five_percent_of_states_dropped_is_counted_and_the_run_completes(emulator, tmp_path):
-    seen = []
-    for attempt in range(_ATTEMPTS):
+    last, runs = {}, itertools.count()
+
+    def once():
         emu = emulator("arm1x2", "--realtime", "--drop", "0.05", "--seed", "3")
-        out = tmp_path / f"run{attempt}"
-        r = _rig_run(emu.address, out, "arm1x2", "--duration", "3")
-        m = _meta(out)
-        loss = 100.0 * m["lost"] / (m["lost"] + m["states_received"])
-        code, err = emu.finish()
-        seen.append(f"exit {r.returncode}: {_timing(r)}")
-        if r.returncode == 0 and abs(m["success_rate_percent"] - (100.0 - loss)) <= 1.0:
-            break
-    assert r.returncode == 0, seen
-    assert abs(loss - 5.0) <= 1.0
-    assert abs(m["success_rate_percent"] - (100.0 - loss)) <= 1.0, seen  # the rate says so
+        out = tmp_path / f"run{next(runs)}"
+        last.update(r=_rig_run(emu.address, out, "arm1x2", "--duration", "3"), m=_meta(out))
+        last["code"], last["err"] = emu.finish()
+        m = last["m"]
+        last["loss"] = 100.0 * m["lost"] / (m["lost"] + m["states_received"])
+        rate_ok = abs(m["success_rate_percent"] - (100.0 - last["loss"])) <= 1.0
+        return last["r"].returncode == 0 and rate_ok, _timing(last["r"])
+
+    realtime_attempts(once)
+    r, m = last["r"], last["m"]
+    assert abs(last["loss"] - 5.0) <= 1.0
     assert f"success rate {m['success_rate_percent']:.1f} %" in r.stderr + r.stdout
-    assert code == 0 and "states dropped" in err
+    assert last["code"] == 0 and "states dropped" in last["err"]
 
 
 def test_a_flipped_bit_in_a_torque_is_rejected_counted_and_never_applied(emulator):
@@ -127,21 +120,20 @@ _ESTIMATE_SUCCESS = 99.5
 def test_real_time_online_estimate_ends_within_1_percent_of_simulate(emulator, tmp_path):
     toml = tmp_path / "online.toml"
     toml.write_text(_ONLINE)
-    seen = []
-    for attempt in range(_ATTEMPTS):
+    last, runs = {}, itertools.count()
+
+    def once():
         emu = emulator(str(toml), "--realtime")
-        out = tmp_path / f"run{attempt}"
+        last["out"] = out = tmp_path / f"run{next(runs)}"
         r = _rig_run(emu.address, out, str(toml), "--precision", "double")
-        m = _meta(out)
-        _skip_if_no_fifo_and_loaded(r.stdout, m["success_rate_percent"])
+        success = _meta(out)["success_rate_percent"]
+        _skip_if_no_fifo_and_loaded(r.stdout, success)
         emu.finish()
-        seen.append(f"exit {r.returncode}: {_timing(r)}")
-        if r.returncode == 0 and m["success_rate_percent"] >= _ESTIMATE_SUCCESS:
-            break
-    assert r.returncode == 0, seen
-    assert m["success_rate_percent"] >= 99.0, seen
+        return r.returncode == 0 and success >= _ESTIMATE_SUCCESS, _timing(r)
+
+    seen = realtime_attempts(once)
     ref = simulate(load_system(str(toml)))
-    res = tendonarm.load_result(out)
+    res = tendonarm.load_result(last["out"])
     for name in ("Ke_hat", "De_hat"):
         assert abs(res[name][-1] / ref[name][-1] - 1.0) <= 0.01, (name, seen)
     assert np.nanpercentile(res["rig_exec"], 50) < 1e-3  # the timing channels are logged
@@ -176,8 +168,7 @@ def test_a_late_first_command_does_not_shift_the_emulators_periods(emulator):
     # command's arrival; one late first command put them where the commands arrive, and
     # the link fell to 28-45 % (commands answered a period late, or one of two per period
     # never). Every command must be answered at once: rtt p99 under half a period.
-    seen = []
-    for _ in range(_ATTEMPTS):
+    def once():
         emu = emulator("arm1x2", "--realtime")
         r = subprocess.run([sys.executable, "-c", _LATE_FIRST, emu.address], cwd=ROOT,
                            capture_output=True, text=True, timeout=180)  # fmt: skip
@@ -186,12 +177,9 @@ def test_a_late_first_command_does_not_shift_the_emulators_periods(emulator):
         code, success, rtt_p99 = (float(x) for x in line[0].split()[1:])
         _skip_if_no_fifo_and_loaded(r.stdout, success)
         emu_code = emu.finish()[0]
-        seen.append(line[0])
-        if code == 0 and success >= 99.0 and rtt_p99 < 500.0:
-            break
-    assert code == 0 and emu_code == 0, seen
-    assert success >= 99.0, seen
-    assert rtt_p99 < 500.0, seen
+        return code == 0 and emu_code == 0 and success >= 99.0 and rtt_p99 < 500.0, line[0]
+
+    realtime_attempts(once)
 
 
 def test_the_example_pipe_transport_equals_simulate():

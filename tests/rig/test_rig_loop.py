@@ -56,6 +56,7 @@ def test_lockstep_equals_simulate(emulator, tmp_path, text):
     else:  # the arm pressed the object
         assert abs(np.mean(ref.window(6.0, 8.0)["F_n"]) - 2.0) < 0.05
     assert res.summary["lost"] == 0 and res.summary["corrupt"] == 0
+    assert res.summary["host_steal_ms"] >= 0.0 and res.summary["run_delay_ms"] >= 0.0
     if p.controller.env_compensation == "online":
         _identify_matches_simulate(res, p, tmp_path)
 

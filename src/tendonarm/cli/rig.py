@@ -250,5 +250,7 @@ def _summary_text(s: dict) -> str:
         f"rtt {us('rtt')}; deadline misses {s['deadline_miss_percent']:.2f} %; success rate "
         f"{s['success_rate_percent']:.1f} % (min over 100: {s['success_rate_min100_percent']:.0f}"
         f" %); states lost {s['lost']}, corrupt {s['corrupt']}, duplicated {s['duplicated']}, "
-        f"out of order {s['out_of_order']}; commands clamped {s['clamped_commands']}"
+        f"out of order {s['out_of_order']}; commands clamped {s['clamped_commands']}; host: "
+        f"the hypervisor stole {s['host_steal_ms']:.0f} ms of CPU ({s['host_steal_percent']:.1f}"
+        f" %), the controller waited {s['run_delay_ms']:.1f} ms for a CPU"
     )

@@ -33,7 +33,13 @@ from tendonarm.rig.safety import (
     Watchdog,
     clamp_command,
 )
-from tendonarm.rig.timing import TIMING_CHANNELS, Ticker, request_realtime, timing_summary
+from tendonarm.rig.timing import (
+    TIMING_CHANNELS,
+    HostTime,
+    Ticker,
+    request_realtime,
+    timing_summary,
+)
 from tendonarm.rig.transport import Command, RigState, Transport
 
 __all__ = ["RigRun", "run"]
@@ -57,7 +63,8 @@ class RigRun:
     periods : int
         Periods logged.
     summary : dict
-        :func:`~tendonarm.rig.timing.timing_summary` and the link's counters.
+        :func:`~tendonarm.rig.timing.timing_summary`, the link's counters and what the
+        machine took from the loop (:class:`~tendonarm.rig.timing.HostTime`).
     plog : ndarray, shape (periods, n_plant_channels)
         Plant channels as simulate logs them, from the rig's states.
     clog : ndarray, shape (periods, n_controller_channels + 5)
@@ -266,6 +273,7 @@ def run(
     ticker = None if lockstep else Ticker(round(p.controller.T * 1e9))
     lp.wd.feed(time.monotonic_ns())
     started = time.perf_counter()
+    host = HostTime().start()
     try:
         _periods(lp, ticker)
     except SafeStop as stop:
@@ -280,10 +288,10 @@ def run(
         lp.cmd.stop = True
         transport.close(lp.cmd)
     wall = time.perf_counter() - started
-    return _result(lp, rig, code, reason, granted, lockstep, wall)
+    return _result(lp, rig, code, reason, granted, lockstep, wall, host.stop())
 
 
-def _result(lp: _Loop, rig, code, reason, granted, lockstep, wall) -> RigRun:
+def _result(lp: _Loop, rig, code, reason, granted, lockstep, wall, host) -> RigRun:
     rows = max(lp.rows, 1)
     T = lp.p.controller.T
     summary = timing_summary(lp.clog[:rows, lp.nc :], T, lp.rate.min)
@@ -298,6 +306,7 @@ def _result(lp: _Loop, rig, code, reason, granted, lockstep, wall) -> RigRun:
         clamped_commands=lp.n_clamped, clamp_max_excess_Nm=lp.clamp_excess,
         n_infeasible=lp.ctrl.n_infeasible,
         lockstep=lockstep, wall_time_s=wall, last_success_rate_percent=100 * lp.rate.last,
+        **host,
     )  # fmt: skip
     t = lp.k * T
     if code == 0:

@@ -24,8 +24,8 @@ import numpy as np
 
 from tendonarm.rig.poll import yield_if_realtime
 
-__all__ = ["RIG_LOCK_PATH", "TIMING_CHANNELS", "Ticker", "machine_lock", "request_realtime",
-           "timing_summary"]  # fmt: skip
+__all__ = ["RIG_LOCK_PATH", "TIMING_CHANNELS", "HostTime", "Ticker", "machine_lock",
+           "request_realtime", "timing_summary"]  # fmt: skip
 
 #: the lock that ``tests/rig`` and ``tendonarm bench --only rig`` hold on this machine: two
 #: real-time rig pairs pinned to the same CPUs at the same SCHED_FIFO priority starve each
@@ -191,6 +191,72 @@ def _hold_cpu_awake() -> str:
 
 def _why(exc: BaseException) -> str:
     return getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
+
+
+class HostTime:
+    """What the machine took from a run: the hypervisor's steal and this process's waits.
+
+    On a virtual machine the hypervisor runs other guests on the same physical CPUs;
+    the time it takes from this one (the ``steal`` column of ``/proc/stat``) is time in
+    which no process here runs, SCHED_FIFO or not, and a 1 kHz loop misses its
+    periods whatever its code does. ``/proc/self/schedstat`` gives the time this
+    process was runnable but waited for a CPU (another process of this machine had
+    it). Both are read at :meth:`start` and at :meth:`stop`; where a file does not
+    exist (not Linux) its figure is NaN.
+
+    References
+    ----------
+    .. [1] proc(5), ``/proc/stat`` (steal, since Linux 2.6.11) and
+       ``/proc/[pid]/schedstat`` (run delay).
+    """
+
+    #: the kernel's USER_HZ: /proc/stat counts in ticks of 1/USER_HZ s
+    _TICK_S = 1.0 / os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 0.01
+
+    def __init__(self) -> None:
+        self._steal0 = self._wait0 = self._t0 = float("nan")
+
+    @classmethod
+    def steal_s(cls) -> float:
+        """The hypervisor's steal from every CPU of this machine since boot [s] (NaN: unknown)."""
+        try:
+            with open("/proc/stat") as fh:  # cpu user nice system idle iowait irq softirq steal
+                fields = fh.readline().split()
+            return int(fields[8]) * cls._TICK_S
+        except (OSError, IndexError, ValueError):
+            return float("nan")
+
+    @staticmethod
+    def run_delay_s() -> float:
+        """Time this process was runnable and waited for a CPU, since it started [s]."""
+        try:
+            with open("/proc/self/schedstat") as fh:
+                return int(fh.read().split()[1]) * 1e-9
+        except (OSError, IndexError, ValueError):
+            return float("nan")
+
+    def start(self) -> HostTime:
+        """Take the readings the run's figures start from; return ``self``."""
+        self._steal0, self._wait0 = self.steal_s(), self.run_delay_s()
+        self._t0 = time.monotonic()
+        return self
+
+    def stop(self) -> dict[str, float]:
+        """The figures since :meth:`start`.
+
+        Returns
+        -------
+        dict
+            ``host_steal_ms`` (summed over the CPUs), ``host_steal_percent`` (of the
+            CPU time the machine had in the interval), ``run_delay_ms`` (this process).
+        """
+        wall = max(time.monotonic() - self._t0, 1e-9)
+        steal = self.steal_s() - self._steal0
+        return {
+            "host_steal_ms": 1e3 * steal,
+            "host_steal_percent": 100.0 * steal / (wall * (os.cpu_count() or 1)),
+            "run_delay_ms": 1e3 * (self.run_delay_s() - self._wait0),
+        }
 
 
 def _pct(x: np.ndarray, q: float) -> float:
