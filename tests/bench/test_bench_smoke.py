@@ -18,9 +18,20 @@ from click.testing import CliRunner
 
 import tendonarm
 from tendonarm.bench import baselines as bl
-from tendonarm.bench.harness import Baseline, BenchReport, Figure, format_value, summarize
+from tendonarm.bench.harness import (
+    Baseline,
+    BenchReport,
+    Figure,
+    format_value,
+    package_snapshot,
+    run_probe,
+    summarize,
+)
+from tendonarm.bench.probe import COMPILE_PARTS
+from tendonarm.bench.suite import PARTS
 from tendonarm.cli import cli
 
+#: every figure but the cold compile's (test_the_compile_probe_times_cold_then_cached)
 REQUIRED = (
     "closed_loop_realtime_factor",
     "python_step_us",
@@ -29,8 +40,6 @@ REQUIRED = (
     "rls_update_us",
     "oe_fit_ms",
     "ls_fit_ms",
-    "compile_cold_s",
-    "compile_cached_s",
     "sweep_overhead_ratio",
     "simulate_end_to_end_realtime_factor",
 )
@@ -42,13 +51,17 @@ def _positive_finite(v):
 
 @pytest.mark.slow
 def test_bench_quick_json_has_every_figure_positive_and_finite():
+    # on the live tree and the suite's kernel cache: a cold compile of every kernel took
+    # 138 s of the 377 s this test took on the frozen copy under load (2026-12-20)
+    parts = [x for part in PARTS if part != "compile" for x in ("--only", part)]
     proc = subprocess.run(
-        [sys.executable, "-m", "tendonarm", "bench", "--quick", "--json", "--no-progress"],
+        [sys.executable, "-m", "tendonarm", "bench", "--quick", "--json", "--no-progress",
+         "--in-process", *parts],
         capture_output=True,
         text=True,
         timeout=600,
         check=False,
-    )
+    )  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-2000:]
     out = json.loads(proc.stdout)
     for key in REQUIRED:
@@ -72,6 +85,26 @@ def test_bench_quick_json_has_every_figure_positive_and_finite():
     # the lab's baselines are not in the package: the report says where they are
     assert not any("mujoco" in n or "padasip" in n for n in out["baselines"])
     assert any("python -m benchmarks.external" in n for n in out["notes"])
+
+
+def test_the_compile_probe_times_cold_then_cached():
+    """The probe behind ``compile_cold_s`` on two of its parts: a cold cache, then a warm one."""
+    from pathlib import Path
+
+    with package_snapshot() as env:
+        cache = Path(env["NUMBA_CACHE_DIR"])
+        cold = run_probe("compile", "parts=rls,rls_update", env=env)
+        written = sorted(cache.rglob("*.nbc"))
+        warm = run_probe("compile", "parts=rls,rls_update", env=env)
+        again = sorted(cache.rglob("*.nbc"))
+        with pytest.raises(RuntimeError, match="unknown compile parts"):
+            run_probe("compile", "parts=nonsense", env=env)
+    assert set(cold["parts"]) == set(warm["parts"]) == {"rls", "rls_update"}
+    assert set(COMPILE_PARTS) >= {"closed_loop", "python_step"}
+    assert all(_positive_finite(v) for v in (*cold["parts"].values(), *warm["parts"].values()))
+    # the cold run compiled into the empty cache; the second loaded and compiled nothing
+    assert written and again == written
+    print(cold["parts"], warm["parts"])
 
 
 def test_cli_rejects_bad_options_with_one_line():

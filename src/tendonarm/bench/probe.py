@@ -2,11 +2,13 @@
 
 Each task prints one JSON object on its last line of stdout.
 
-``compile``
+``compile [parts=a,b]``
     Import tendonarm, then call every compiled entry point once (closed loop,
-    batch driver, RLS, off-line fits) and time each first call. Run with a
-    fresh ``NUMBA_CACHE_DIR`` this is the cold compile time; run again with
-    the same directory, the time to load every kernel from the cache.
+    batch driver, RLS, off-line fits, the Controller and Plant stepped from
+    Python) and time each first call; ``parts`` limits it to those of
+    :data:`COMPILE_PARTS`. Run with a fresh ``NUMBA_CACHE_DIR`` this is the cold
+    compile time; run again with the same directory, the time to load every
+    kernel from the cache.
 ``measure [quick=1] [progress=1] [parts=a,b] [batch_runs=N] [n_jobs=N]``
     The in-process figures (:func:`tendonarm.bench.suite.measure`).
 ``uncompiled PRESET DURATION``
@@ -35,7 +37,17 @@ print(json.dumps({"import_tendonarm_s": t1 - t0, "import_sim_s": t2 - t1}))
 """
 
 
-def _compile() -> dict:
+#: the entry points the ``compile`` task calls, in order
+COMPILE_PARTS = ("closed_loop", "batch_driver", "rls", "rls_update", "fit_least_squares",
+                 "fit_output_error", "python_step")  # fmt: skip
+
+
+def _compile(*args: str) -> dict:
+    opts = dict(a.split("=", 1) for a in args)
+    wanted = opts.get("parts", ",".join(COMPILE_PARTS)).split(",")
+    unknown = sorted(set(wanted) - set(COMPILE_PARTS))
+    if unknown:
+        raise SystemExit(f"unknown compile parts {unknown}; parts: {', '.join(COMPILE_PARTS)}")
     t0 = time.perf_counter()
     import numpy as np
 
@@ -46,6 +58,8 @@ def _compile() -> dict:
     parts: dict[str, float] = {}
 
     def first(name, fn):
+        if name not in wanted:
+            return
         t = time.perf_counter()
         fn()
         parts[name] = time.perf_counter() - t
@@ -60,15 +74,26 @@ def _compile() -> dict:
     first("batch_driver", batch)
     from tendonarm.bench import ident_bench
 
-    if ident_bench.recursive_available():
+    if ident_bench.recursive_available() and {"rls", "rls_update"} & set(wanted):
         gamma, y = ident_bench.synthetic_regression(1000, rng=0)
         first("rls", lambda: ident_bench.compiled_rls_run(gamma, y))
         first("rls_update", lambda: ident_bench.compiled_rls_updates(gamma[:10], y[:10]))
-    if ident_bench.offline_available():
+    if ident_bench.offline_available() and {"fit_least_squares", "fit_output_error"} & set(wanted):
         log = ident_bench.contact_log(duration=2.0)
         first("fit_least_squares", lambda: ident_bench.fit_ls(log))
         first("fit_output_error", lambda: ident_bench.fit_oe(log))
-    del np
+
+    def python_step():
+        # the kernels a user's own 1 kHz loop calls (python_step_us; a rig's controller)
+        from tendonarm.control.controller import Controller
+        from tendonarm.sim.steppable import Plant
+
+        p = tendonarm.make("arm2x6")
+        plant, ctrl = Plant(p), Controller(p)
+        ctrl.step(plant.measure())
+        plant.step(np.zeros(p.n_tendons))
+
+    first("python_step", python_step)
     return {"import_s": t_import, "parts": parts, "total_s": sum(parts.values())}
 
 

@@ -17,6 +17,7 @@ the live sources during the benchmark changes nothing.
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 from tendonarm.bench.harness import BenchReport, Figure, package_snapshot, run_probe
@@ -104,8 +105,10 @@ def run_benchmarks(
         Threads of the batch; default all usable cores.
     isolated : bool
         Run against a frozen copy of the sources (module docstring); False
-        measures the in-process parts in this process (kernels from the
-        user's cache, compiled first if needed).
+        measures the in-process parts in this process and the start-up, end-to-end
+        and rig parts on the live sources, all with the user's kernel cache
+        (compiled first if needed); the cold compile still gets a copy and an empty
+        cache of its own.
 
     Returns
     -------
@@ -121,9 +124,11 @@ def run_benchmarks(
     report = BenchReport(quick=quick)
     t0 = time.perf_counter()
     inproc = [p for p in IN_PROCESS if p in parts]
-    with package_snapshot() as env:
+    # in process, the subprocess figures (start-up, end to end, the rig) run the live tree
+    # with the user's kernel cache too; a cold compile always needs a snapshot of its own
+    with package_snapshot() if isolated else contextlib.nullcontext({}) as env:
         if "compile" in parts:
-            report.add(*loop_bench.bench_compile(quick, progress, env))
+            report.add(*loop_bench.bench_compile(quick, progress, env if isolated else None))
         elif isolated and (inproc or "startup" in parts or "end_to_end" in parts):
             with step("compiling the kernels of the frozen copy (not measured)", progress):
                 run_probe("compile", env=env)

@@ -37,8 +37,9 @@ __all__ = ["bench"]
 @click.option(
     "--in-process",
     is_flag=True,
-    help="Measure closed loop, batch, RLS and fits in this process with your kernel cache, "
-    "instead of on a frozen copy of the sources (no compile run first).",
+    help="Measure on the live sources with your kernel cache (closed loop, batch, RLS and "
+    "fits in this process), instead of on a frozen copy (no compile run first; the cold "
+    "compile still gets a copy of its own).",
 )
 @click.option("--no-progress", is_flag=True, help="No progress on stderr.")
 def bench(
