@@ -305,6 +305,10 @@ def test_a_simulate_folder_is_read_by_its_log_json(tmp_path):
     assert len(d["segments"]) == 1 and 1.0 < d["segments"][0][0] < 1.5
     assert abs(d["q_c"] - env["q_c"]) < 0.03
     assert d["verdict"].startswith(("good", "poor: "))
+    # intervals that cover the truth: the impact sample, read 0.4 encoder step below q_c,
+    # is in the contact (without it De 3.740 [3.713, 3.767] for the true 3.848)
+    for name in ("Ke", "De"):
+        assert d["intervals"][name][0] <= env[name] <= d["intervals"][name][1], (name, d)
 
 
 def test_a_simulated_sticky_contact_is_segmented_by_its_known_surface_angle(

@@ -68,6 +68,34 @@ def test_a_contact_begins_where_the_torque_last_left_the_no_contact_band():
     assert np.all(onset_q > QC) and np.median(onset_q - QC) < 0.01
 
 
+def test_a_known_surface_keeps_the_impact_sample_that_reads_below_it():
+    # arm1x2 entering its obstacle at 0.42 rad/s: the first sample in contact carries the
+    # torque's jump De dq, but its reading was 0.4 encoder step below q_c, so the contact
+    # began one sample late (De 3.740 [3.713, 3.767] for the true 3.848; with it 3.859
+    # [3.772, 3.945]). The angle cannot tell within a step of q_c; the torque can.
+    step, T = 2 * np.pi / 40000, 1e-3
+    q_c = (1273 + 0.4) * step
+    n = 600
+    q = np.full(n, q_c - 0.03)
+    q[200:400] = q_c + 0.05 * step + 0.4 * T * np.arange(-100, 100)  # in at 0.4 rad/s at 300
+    q[400:] = q[399]
+    q = np.r_[q, q[::-1]]  # and out again the same way
+    tau = np.where(q > q_c, 8.0 * (q - q_c) + 2.5 * np.gradient(q, T), 0.0)
+    tau += np.random.default_rng(0).normal(0.0, 0.02, q.size)
+    read = np.round(q / step) * step
+    assert read[300] < q_c < q[300] and tau[300] > 0.9  # in contact, read outside
+    seg = segment_contacts(np.arange(q.size) * T, read, tau, contact_angle=q_c)
+    assert seg.segments == ((300, 900),)  # from the impact sample; left at 899 likewise
+    # a slow entry within a step of q_c, its torque in the noise, stays outside
+    slow = np.r_[np.full(300, q_c - 0.03), np.linspace(q_c - 0.5 * step, q_c + 0.03, 900)]
+    tau = np.where(slow > q_c, 8.0 * (slow - q_c), 0.0) + np.random.default_rng(1).normal(
+        0.0, 0.02, slow.size
+    )
+    read = np.round(slow / step) * step
+    seg = segment_contacts(np.arange(slow.size) * T, read, tau, contact_angle=q_c)
+    assert seg.segments[0][0] == int(np.argmax(read > q_c))
+
+
 @pytest.mark.parametrize("seed", [2, 4])
 def test_a_preloaded_spring_left_for_a_moment_is_segmented(seed):
     """A pre-loaded spring that the joint leaves at the bottom of each stroke, 4 % of the time.

@@ -67,7 +67,14 @@ quickly pulls (``De dq < -Ke delta``), so its lowest torques are in contact and
 steps 1-5 would read the log as one continuous contact. Runs shorter than
 ``min_duration`` are dropped, gaps shorter than it closed; the offset and noise
 come from the samples away from contact. No guards: the angle, not the noisy
-torque, chose the samples.
+torque, chose the samples. But within one encoder step of ``q_c`` the reading cannot
+tell which side the joint is on, and the torque can: a contact is widened by the sample
+before it (and the one after it) when that sample reads within a step of ``q_c`` and its
+torque is beyond six noise sigmas. A contact entered at speed jumps by ``De dq`` at its
+first sample, the one that carries most of the damping; arm1x2's 2.5 s step entered at
+0.42 rad/s and its first sample in contact read 0.4 step below ``q_c``, so the contact
+began one sample late and De came out 3.740 [3.713, 3.767] for the true 3.848 (with the
+sample, 3.859 [3.772, 3.945]).
 
 The environment pushes back while ``q > q_c`` (design.md section 2); a sensor
 that reads compression as negative torque must be flipped by the user.
@@ -472,10 +479,38 @@ def _beyond_surface(q, tau, q_c, n_min, guard, whole) -> ContactSegmentation:
         return whole([f"continuous contact: {note} throughout"])
     offset = float(np.median(tau[free]))
     sigma = 1.4826 * float(np.median(np.abs(tau[free] - offset)))
+    runs = _within_a_step(q, tau - offset, q_c, ON_SIGMAS * sigma, runs)
+    mask[:] = False
+    for a, b in runs:
+        mask[a:b] = True
     return ContactSegmentation(
         "auto", mask, _guarded(runs, q.size, guard), offset, sigma, math.nan, math.nan, False,
         [note + " (not where the torque rises)"],
     )  # fmt: skip
+
+
+def _encoder_step(q: np.ndarray) -> float:
+    """The smallest non-zero change of an angle's readings [rad] (its encoder step, for a
+    quantized angle; a tiny number for a smooth one)."""
+    d = np.abs(np.diff(q))
+    d = d[d > 1e-12]
+    return float(d.min()) if d.size else 0.0
+
+
+def _within_a_step(q, x, q_c, on, runs):
+    """Each contact widened by the sample before it and the one after it when that sample's
+    reading is within one encoder step of ``q_c`` and its corrected torque ``x`` exceeds
+    ``on`` in magnitude (module docstring, the known surface angle)."""
+    step = _encoder_step(q)
+    near = (np.abs(q - q_c) <= step) & (np.abs(x) > on)
+    out = []
+    for i, (a, b) in enumerate(runs):
+        lo = runs[i - 1][1] if i else 0
+        hi = runs[i + 1][0] if i + 1 < len(runs) else q.size
+        a = a - 1 if a - 1 >= lo and near[a - 1] else a
+        b = b + 1 if b < hi and near[b] else b
+        out.append((a, b))
+    return out
 
 
 def _unsettled(x: np.ndarray, sigma: float, on: float) -> list[str]:
