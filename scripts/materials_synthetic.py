@@ -15,8 +15,8 @@ seeds), and the share whose 95 % interval covers the truth: the sandwich, the
 white-residual one (today's ±), and for the first ``--bootstrap-seeds`` seeds
 the segment bootstrap (200 refits each, about a minute a seed).
 
-Measured 2026-12-20 (100 seeds; bootstrap 40 seeds), in docs/develop.md,
-"Synthetic truth of the hysteretic laws".
+Measured 2026-12-20 (100 seeds; bootstrap 40 seeds; zhc again after its offset refit), in
+docs/develop.md, "Synthetic truth of the hysteretic laws".
 """
 
 from __future__ import annotations
@@ -39,9 +39,11 @@ TRUTH = {
     "zhc": {"k": 8.0, "n": 1.4, "k_m": 2.0, "tau_r": 0.1, "J_s": 4e-4},
 }
 
-#: The rate's smoothing per law [Hz]: zhc reads the acceleration, whose peaks contact_data's
-#: default 50 Hz cuts (J_s about 8 % high, tau_r 9 % low on 6 seeds), so its logs are smoothed
-#: at 200 Hz, as in tests/ident/materials/test_ident_materials_fit.py.
+#: The rate's smoothing per law [Hz]: zhc reads the acceleration, whose peaks a low cut-off
+#: smears and whose encoder quantization a high one lets in (with the offset refitted, median
+#: J_s error on 12 seeds: +4.9 % at 100 Hz, +2.5 % at 200 Hz, -9.7 % at 400 Hz; 100 seeds at
+#: 200 Hz: -0.1 %), so its logs are smoothed at 200 Hz, as in
+#: tests/ident/materials/test_ident_materials_fit.py.
 RATE_CUTOFF = {"zhc": 200.0}
 
 #: The penetration at which the secant stiffness K_ref is compared [rad].

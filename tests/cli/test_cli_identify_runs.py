@@ -11,6 +11,7 @@ import sys
 import numpy as np
 import pytest
 
+import tendonarm
 from tendonarm.ident.materials.synthetic import synthetic_material_log
 
 SLS = {"k": 3.0, "k_m": 4.0, "tau_r": 0.1}
@@ -113,3 +114,57 @@ def test_intervals_bootstrap_flag(runs):
         lo, hi = d["intervals"][name]
         assert lo <= d[name] <= hi and lo < hi
     _refused(_identify(*runs, "--intervals", "bootstrap"), "--intervals")
+
+
+def _sticky(seed, q_c=0.2, n_press=2, duration=2.4, T=1e-3):
+    """A simulated joint contact's channels (Kelvin-Voigt Ke 8, De 2.5 beyond ``q_c``, which
+    pulls when it is left at 0.6 rad/s, as arm1x2's does; the arm1x2 encoder and 0.02 Nm)."""
+    g = np.random.default_rng(seed)
+    t = np.arange(round(duration / T)) * T
+    v = np.zeros(t.size)
+    for k in range(n_press):
+        a = k * duration / n_press + g.uniform(0.1, 0.15)
+        v[(t >= a) & (t < a + 0.2)] = 0.3
+        v[(t >= a + 0.8) & (t < a + 0.9)] = -0.6
+    w = np.hanning(51)
+    q = q_c - 0.03 + np.cumsum(np.convolve(v, w / w.sum(), "same")) * T
+    q += 0.002 * np.sin(2 * np.pi * 1.3 * t)
+    tau = np.where(q > q_c, 8.0 * (q - q_c) + 2.5 * np.gradient(q, T), 0.0)
+    step = 2 * np.pi / 40000
+    return t, np.round(q / step) * step, tau + g.normal(0.0, 0.02, t.size)
+
+
+def test_several_simulate_folders_are_segmented_by_their_own_surface_angles(tmp_path):
+    # Left quickly these contacts pull, so a segmentation by the torque reads each run as one
+    # continuous contact (1 segment each; Ke 7.97 [6.79, 9.15]); from each folder's
+    # log.json q_c: both presses of each run, and the shared Kelvin-Voigt pulls as one
+    # run's does (clipped at zero it gave Ke 7.83 [7.16, 8.51])
+    folders = []
+    for i, q_c in enumerate((0.2, 0.25)):
+        folder = tmp_path / f"sim{i + 1}"
+        folder.mkdir()
+        t, q, tau = _sticky(i + 1, q_c)
+        np.savetxt(folder / "log.csv", np.c_[t, q, tau], delimiter=",", comments="",
+                   header="time,q_meas_1,tau_ext_meas_1")  # fmt: skip
+        params = tendonarm.make("arm1x2", environment={"Ke": 8.0, "De": 2.5, "q_c": q_c})
+        meta = {"time": {"column": "time"},
+                "channels": {"q_meas_1": "rad", "tau_ext_meas_1": "Nm"},
+                "params": params.to_dict()}  # fmt: skip
+        (folder / "log.json").write_text(json.dumps(meta), encoding="utf-8")
+        folders.append(folder)
+    # in this process (CliRunner): the subprocess's imports would double the test's time
+    from click.testing import CliRunner
+
+    from tendonarm.cli import cli
+
+    res = CliRunner().invoke(cli, ["identify", *map(str, folders), "--model", "kv", "--json"])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output.splitlines()[0])
+    assert [len(r["q_c_segments"]) for r in d["runs"]] == [2, 2]
+    for r, q_c in zip(d["runs"], (0.2, 0.25), strict=True):
+        assert all(abs(v - q_c) < 0.002 for v in r["q_c_segments"]), r["q_c_segments"]
+    shared = d["shared"]
+    for name, v in (("Ke", 8.0), ("De", 2.5)):
+        assert shared["intervals"][name][0] <= v <= shared["intervals"][name][1], shared
+        assert abs(shared[name] / v - 1) < 0.01, shared
+    assert d["consistency"]["verdict"] == "good: same material", d["consistency"]

@@ -48,20 +48,23 @@ def test_foam_is_segmented_and_fitted_inside_contact(foam_auto):
     for r in foam_auto.values():
         assert not r.segmentation.continuous and r.segmentation.n_segments >= 4
         assert 0.3 < r.segmentation.fraction < 0.8
-    # measured: 81.8, 84.6, 83.9, 83.5, 88.3, 76.0 with the segments' 20 ms guards and zhc
-    # (before the guards 80.7, 83.7, 84.3, 81.8, 87.3, 88.9; the issue asks >= 80 on 5 of 6);
+    # measured: 81.8, 84.6, 83.9, 83.5, 88.4, 89.4 with zhc's offset refitted (before it
+    # 81.8, 84.6, 83.9, 83.5, 88.3, 76.0 with the segments' 20 ms guards and zhc;
+    # before the guards 80.7, 83.7, 84.3, 81.8, 87.3, 88.9; the issue asks >= 80 on 5 of 6);
     # before the onsets and the Kelvin-Voigt hinge 81.0, 81.3, 81.1, 80.7, 79.9, 75.0
     assert sum(f >= 80.0 for f in fits.values()) >= 5
     # today's whole-log ls --offset: 43-76 %. Run f was 78.2 with Hunt-Crossley at n = 3,
     # its bound: since issue 21 auto keeps only determined models, so Kelvin-Voigt, 73.0 %;
-    # unfiltered and guarded, zhc is 52.9 % better on f but its tau_r is not determined
-    # there (88.9 % before the guards); with --force-filter 40 auto keeps it (90.2 %)
-    assert min(fits.values()) > 72.0
+    # unfiltered and guarded, zhc was 52.9 % better on f but its tau_r was not determined
+    # (0.01087 +- 0.00359, 33 %); with the sensor offset refitted beside J_s (the free
+    # motion's median reads J_s times the acceleration too) tau_r is 0.01366 +- 0.0035
+    # (26 %) and auto keeps zhc, 89.4 %; with --force-filter 40 it did already (90.3 %)
+    assert min(fits.values()) > 80.0
     assert foam_auto["e"].model == "zhc" and fits["e"] > 86.0 and foam_auto["e"].verdict.good
-    assert foam_auto["f"].model == "kv"
+    assert foam_auto["f"].model == "zhc" and fits["f"] > 88.0 and foam_auto["f"].verdict.good
     reason = foam_auto["f"].selection["reason"]
     assert "hc +12.3 % held out but undetermined (n: at its bound)" in reason
-    assert "zhc +52.9 % held out but undetermined (tau_r: not determined" in reason
+    assert "zhc +53.2 % held out, determined: kept over kv" in reason
 
 
 def test_foam_kelvin_voigt_stiffness_is_consistent_across_runs(foam_kv):

@@ -249,10 +249,14 @@ def _identify_runs(runs, model, method, *, contact, offset, as_json, track, plot
         read = [(p, *_read_input(p, *columns, degrees=degrees, resample=resample)) for p in runs]
         task_space = next(iter(kinds.values())) != "joint"
         names = [p.stem if not p.is_dir() else p.resolve().name for p in runs]
+        # each simulate folder's own surface angle, as for one run (not with a threshold)
+        angles = [None if info is None or contact_threshold is not None else info.contact_angle
+                  for *_, info in read]  # fmt: skip
         result = identify_contact(
             [(t, q, tau) for _, t, q, tau, *_ in read], model=model, method=method,
             force_filter=force_filter, contact_threshold=contact_threshold,
             surface_known=task_space, names=names,
+            contact_angle=angles if any(a is not None for a in angles) else None,
         )  # fmt: skip
     except OptionError as exc:
         raise TendonarmError(exc.render(_flag)) from None

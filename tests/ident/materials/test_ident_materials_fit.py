@@ -71,11 +71,17 @@ def test_zener_with_a_hunt_crossley_spring_and_the_sensors_inertia_is_recovered(
     for name, v in truth.items():
         covered = sum(f.intervals[name][0] <= v <= f.intervals[name][1] for f in fits)
         assert covered >= 4, (name, covered)
-    for name, tol in (("n", 0.05), ("k_m", 0.05), ("tau_r", 0.1), ("J_s", 0.1)):
+    # within a tolerance only where the log determines it: tau_r's sandwich sd is 10 %
+    # (median of 100 seeds, scripts/materials_synthetic.py: within 5 % in 47), so it is held
+    # to its interval above; n, k_m and J_s have sds of 2.5, 2.9 and 4.7 %
+    for name, tol in (("n", 0.05), ("k_m", 0.05), ("J_s", 0.1)):
         within = sum(abs(f.params[name] / truth[name] - 1) <= tol for f in fits)
         assert within >= 4, (name, within)
+    # its sd is 5 % (100 seeds: within 5 % in 75, covered in 98): covered, and within 10 %
     k_true = stiffness_at("zhc", truth, 0.03)
-    assert sum(abs(f.stiffness(0.03)[0] / k_true - 1) <= 0.05 for f in fits) >= 4
+    est = [f.stiffness(0.03) for f in fits]
+    assert sum(abs(k - k_true) <= 1.96 * s for k, s in est) >= 4
+    assert sum(abs(k / k_true - 1) <= 0.1 for k, _ in est) >= 4
     assert all(f.fit_percent > 90 and not f.undetermined for f in fits)
 
 

@@ -8,6 +8,16 @@ Bounded non-linear least squares (:func:`scipy.optimize.least_squares`, trust
 region reflective) from each of the law's starting points; the force being given
 by the measured motion, this is also the output-error fit.
 
+A law with the sensor's inertia (``zhc``) also refits a correction to the sensor offset
+(one per run: ``offset_groups``; not for a single segment), a nuisance parameter like the
+surface angles. The
+segmentation takes the offset as the median free-motion torque, but in free motion the
+gauge reads ``J_s`` times the acceleration too, and the lever accelerates towards each
+contact and decelerates after it: on 100 seeded ``zhc`` lever logs
+(scripts/materials_synthetic.py) the offset came out about +0.002 Nm (half the noise's
+sd) and J_s -4.6 % (median), its interval covering the truth in 82; with the offset
+refitted, -0.1 % and 98 (docs/develop.md, "Synthetic truth of the hysteretic laws").
+
 The Jacobian is by forward differences, the surface angles perturbed all at once
 (each moves only its own segment's force), so it costs ``P + 1`` force
 evaluations for ``P`` material parameters.
@@ -25,7 +35,7 @@ penetration (:meth:`MaterialFit.stiffness`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -96,6 +106,9 @@ class MaterialFit:
     notes : list of str
     sid : ndarray of int, shape (M,)
         Segment number of each sample.
+    torque_offsets : list of float
+        For a law with the sensor's inertia: the correction [Nm] refitted to the
+        segmentation's sensor offset, one per offset group (one per run); empty otherwise.
     """
 
     model: str
@@ -116,6 +129,7 @@ class MaterialFit:
     block: int = 0
     notes: list = field(default_factory=list)
     sid: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64), repr=False)
+    torque_offsets: list = field(default_factory=list)
 
     @property
     def rms(self) -> float:
@@ -182,7 +196,7 @@ class MaterialFit:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (parameters, both standard deviations, intervals, undetermined)."""
-        return {
+        out = {
             "model": self.model,
             **{k: float(v) for k, v in self.params.items()},
             **{f"{k}_std": _finite(v) for k, v in self.stds.items()},
@@ -194,27 +208,37 @@ class MaterialFit:
             "q_c_segments": [float(v) for v in self.q_c_segments],
             "fit_percent": float(self.fit_percent),
         }
+        if self.torque_offsets:  # a law with the sensor's inertia refits the offset
+            out["torque_offset_correction"] = [float(v) for v in self.torque_offsets]
+        return out
 
 
 def _finite(v: float) -> float | None:
     return float(v) if v is not None and math.isfinite(v) else None
 
 
-def _predict(spec, theta, data, segments, T):
-    p = spec.n_params
-    qc = theta[p:]
+def _predict(spec, theta, data, segments, T, groups=None):
+    p, S = spec.n_params, data.n_seg
+    qc = theta[p : p + S]
     delta = data.q - qc[data.sid]
-    return law_torque(spec, theta[:p], delta, data.dq, segments, T)
+    F = law_torque(spec, theta[:p], delta, data.dq, segments, T)
+    if theta.size > p + S:  # the refitted sensor offsets, one per group of segments
+        g = np.zeros(S, np.int64) if groups is None else groups
+        F = F + theta[p + S :][g[data.sid]]
+    return F
 
 
-def prediction_jacobian(spec, theta, data: ContactData, segments, T, base=None) -> np.ndarray:
-    """Forward-difference Jacobian of the predicted torque, shape (M, P + S).
+def prediction_jacobian(
+    spec, theta, data: ContactData, segments, T, base=None, groups=None
+) -> np.ndarray:
+    """Forward-difference Jacobian of the predicted torque, shape (M, P + S + G).
 
     Parameters
     ----------
     spec : MaterialModel
-    theta : ndarray, shape (P + S,)
-        Material parameters, then one surface angle per segment [rad].
+    theta : ndarray, shape (P + S + G,)
+        Material parameters, then one surface angle per segment [rad], then (a law
+        with the sensor's inertia) one torque offset correction per group [Nm].
     data : ContactData
     segments : list of slice
         The segments' sample ranges in ``data``.
@@ -222,27 +246,33 @@ def prediction_jacobian(spec, theta, data: ContactData, segments, T, base=None) 
         Sample time [s].
     base : ndarray, shape (M,), optional
         The prediction at ``theta`` (computed when not given).
+    groups : ndarray of int, shape (S,), optional
+        Offset group of each segment (default all 0).
 
     Returns
     -------
-    ndarray, shape (M, P + S)
+    ndarray, shape (M, P + S + G)
     """
-    p = spec.n_params
-    base = _predict(spec, theta, data, segments, T) if base is None else base
+    p, S = spec.n_params, data.n_seg
+    base = _predict(spec, theta, data, segments, T, groups) if base is None else base
     J = np.zeros((data.y.size, theta.size))
     for i in range(p):
         h = 1e-6 * max(abs(theta[i]), 1e-3)
         moved = theta.copy()
         moved[i] += h
-        J[:, i] = (_predict(spec, moved, data, segments, T) - base) / h
+        J[:, i] = (_predict(spec, moved, data, segments, T, groups) - base) / h
     h = 1e-7
     moved = theta.copy()
-    moved[p:] += h  # each surface angle moves its own segment only
-    J[np.arange(data.y.size), p + data.sid] = (_predict(spec, moved, data, segments, T) - base) / h
+    moved[p : p + S] += h  # each surface angle moves its own segment only
+    rows = np.arange(data.y.size)
+    J[rows, p + data.sid] = (_predict(spec, moved, data, segments, T, groups) - base) / h
+    if theta.size > p + S:  # an offset adds 1 to the torque of its group's samples
+        g = np.zeros(S, np.int64) if groups is None else groups
+        J[rows, p + S + g[data.sid]] = 1.0
     return J
 
 
-def _solve(spec, data, theta0, lower, upper, segments, T, max_iter=200):
+def _solve(spec, data, theta0, lower, upper, segments, T, groups, max_iter=200):
     """Bounded Levenberg-Marquardt of :mod:`~tendonarm.ident.contact_models.solver`.
 
     Not :func:`scipy.optimize.least_squares`: its trust-region step takes an SVD of the
@@ -254,12 +284,12 @@ def _solve(spec, data, theta0, lower, upper, segments, T, max_iter=200):
     last = {}
 
     def residual(x):
-        last["x"], last["yhat"] = x.copy(), _predict(spec, x, data, segments, T)
+        last["x"], last["yhat"] = x.copy(), _predict(spec, x, data, segments, T, groups)
         return last["yhat"] - data.y
 
     def jacobian(x):
         base = last["yhat"] if np.array_equal(x, last.get("x")) else None
-        return prediction_jacobian(spec, x, data, segments, T, base=base)
+        return prediction_jacobian(spec, x, data, segments, T, base=base, groups=groups)
 
     return levenberg_marquardt(residual, jacobian, theta0, lower, upper, max_iter, 1e-10)
 
@@ -317,6 +347,25 @@ def _undetermined(spec, theta, stds, corr, lower, upper) -> list[str]:
     return out
 
 
+def _offset_groups(spec, S: int, groups: Any) -> np.ndarray | None:
+    """The offset group of each segment for a law with the sensor's inertia, else None.
+
+    Not for one segment (unless groups are given): a continuous contact, whose offset the
+    segmentation did not take from free motion, and whose surface angle cannot be told
+    from an offset there (TU/e spring f: a held-out fold's offset went to +0.48 Nm).
+    """
+    if not spec.inertia or (groups is None and S < 2):
+        return None  # one segment: a continuous contact, no free motion biased its offset
+    if groups is None:
+        return np.zeros(S, np.int64)
+    groups = np.asarray(groups, np.int64)
+    if groups.size == 0:
+        return None  # no offset refitted
+    if groups.shape != (S,) or groups.min() < 0:
+        raise TendonarmError(f"offset_groups must give each of the {S} segments a group >= 0")
+    return np.unique(groups, return_inverse=True)[1].astype(np.int64)
+
+
 def fit_material(
     data: ContactData,
     model: str,
@@ -326,6 +375,8 @@ def fit_material(
     q_c0: Any = None,
     fixed: dict | None = None,
     free: tuple = (),
+    offset_groups: Any = None,
+    pulling: bool = False,
 ) -> MaterialFit:
     """Fit a hysteretic contact law to contact segments (module docstring).
 
@@ -346,6 +397,15 @@ def fit_material(
     free : tuple of str
         With ``fixed``: the parameters fitted all the same (e.g. the stiffness of
         one run under a shared shape).
+    offset_groups : array_like of int, shape (S,), optional
+        For a law with the sensor's inertia (``zhc``): the offset group of each
+        segment (its run, when runs are fitted together); default one group. Such a
+        law refits a correction to the sensor offset per group, with the material
+        (module docstring); empty: none refitted.
+    pulling : bool
+        The law may pull while in contact (not clipped at zero): a simulated contact,
+        whose Kelvin-Voigt law pulls when it is left quickly (design.md section 2), as
+        :func:`~tendonarm.ident.contact_models.fit_kelvin_voigt`'s hinge does.
 
     Returns
     -------
@@ -358,14 +418,17 @@ def fit_material(
     """
     if model not in LAWS:
         raise TendonarmError(f"material model must be one of {', '.join(LAWS)}, got {model!r}")
-    spec = LAWS[model]
+    spec = replace(LAWS[model], clip=False) if pulling else LAWS[model]
     p, S = spec.n_params, data.n_seg
     T = float(np.median(np.diff(data.t))) if T is None else float(T)
     segments = segment_slices(np.asarray(data.sid))
     qc0 = _start_angles(data) if q_c0 is None else np.asarray(q_c0, float)
-    lower = np.concatenate((spec.lower, np.full(S, -np.inf)))
-    upper = np.concatenate((spec.upper, np.full(S, np.inf)))
-    fitted = np.ones(p + S, bool)
+    groups = _offset_groups(spec, S, offset_groups)
+    G = 0 if groups is None else int(groups.max()) + 1
+    qc0 = np.concatenate((qc0, np.zeros(G)))
+    lower = np.concatenate((spec.lower, np.full(S + G, -np.inf)))
+    upper = np.concatenate((spec.upper, np.full(S + G, np.inf)))
+    fitted = np.ones(p + S + G, bool)
     if fixed is not None:
         held = np.array([float(fixed[n]) for n in spec.names])
         fitted[:p] = [n in free for n in spec.names]
@@ -375,13 +438,13 @@ def fit_material(
         starts = (tuple(held),)
     best = None
     for start in starts or spec.starts:
-        sol = _solve(spec, data, np.concatenate((start, qc0)), lower, upper, segments, T)
+        sol = _solve(spec, data, np.concatenate((start, qc0)), lower, upper, segments, T, groups)
         if best is None or sol.cost < best.cost:
             best = sol
     theta = best.x
-    yhat = _predict(spec, theta, data, segments, T)
+    yhat = _predict(spec, theta, data, segments, T, groups)
     e = data.y - yhat
-    J = prediction_jacobian(spec, theta, data, segments, T, base=yhat)
+    J = prediction_jacobian(spec, theta, data, segments, T, base=yhat, groups=groups)
     cols = np.flatnonzero(fitted)
     cov = np.zeros((theta.size, theta.size))
     sub, block = sandwich_covariance(J[:, cols], e, data.sid)
@@ -401,7 +464,7 @@ def fit_material(
     return MaterialFit(
         model, params, stds_white, stds, intervals,
         "sandwich",
-        corr, undetermined, [float(v) for v in theta[p:]], nrmse_fit(data.y, yhat),
+        corr, undetermined, [float(v) for v in theta[p : p + S]], nrmse_fit(data.y, yhat),
         float(np.einsum("i,i->", e, e)), int(data.y.size), yhat, theta, cov, block, notes,
-        np.asarray(data.sid, np.int64),
+        np.asarray(data.sid, np.int64), [float(v) for v in theta[p + S :]],
     )  # fmt: skip

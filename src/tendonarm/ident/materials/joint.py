@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from tendonarm.errors import TendonarmError
 from tendonarm.ident.contact_models import ContactData
 from tendonarm.ident.materials.fit import MaterialFit, fit_material
 
@@ -180,6 +181,15 @@ def join_runs(datas: list) -> tuple[ContactData, list[np.ndarray]]:
     return joined, owners
 
 
+def _run_of_segment(datas: list) -> np.ndarray:
+    """The run of each segment of :func:`join_runs` (a law with the sensor's inertia refits
+    each run's sensor offset); empty (none refitted) when a run is one continuous contact,
+    as :func:`~tendonarm.ident.materials.fit.fit_material` does for one run."""
+    if any(d.n_seg < 2 for d in datas):
+        return np.zeros(0, np.int64)
+    return np.concatenate([np.full(d.n_seg, i, np.int64) for i, d in enumerate(datas)])
+
+
 def _cochran(values: np.ndarray, stds: np.ndarray) -> tuple[float, int, float]:
     from scipy.stats import chi2
 
@@ -221,7 +231,7 @@ def _consistency(Q, dof, p, ratio, delta_ref) -> dict:
 
 def fit_runs(
     datas: list, model: str, *, names: list | None = None, T: float | None = None,
-    delta_ref: float | None = None,
+    delta_ref: float | None = None, pulling: bool = False,
 ) -> JointFit:  # fmt: skip
     """Fit one hysteretic law to several runs of a material (module docstring).
 
@@ -236,6 +246,8 @@ def fit_runs(
         Sample time [s] (default the first run's median step).
     delta_ref : float, optional
         Common penetration [rad] (default: module docstring).
+    pulling : bool
+        The law may pull while in contact (``fit_material(pulling=True)``).
 
     Returns
     -------
@@ -244,11 +256,12 @@ def fit_runs(
     R = len(datas)
     names = list(names) if names is not None else [f"run{i + 1}" for i in range(R)]
     T = float(np.median(np.diff(datas[0].t))) if T is None else float(T)
-    runs = [fit_material(d, model, T=T) for d in datas]
+    runs = [fit_material(d, model, T=T, pulling=pulling) for d in datas]
     joined, owners = join_runs(datas)
     q_c0 = np.concatenate([f.q_c_segments for f in runs])
     starts = tuple(tuple(f.theta[: len(f.params)]) for f in runs)
-    shared = fit_material(joined, model, T=T, q_c0=q_c0, starts=starts)
+    shared = fit_material(joined, model, T=T, q_c0=q_c0, starts=starts,
+                          offset_groups=_run_of_segment(datas), pulling=pulling)  # fmt: skip
     if delta_ref is None:
         pen = joined.q - np.asarray(shared.q_c_segments)[joined.sid]
         delta_ref = float(np.median(pen[(pen > 0) & (shared.yhat > 0)]))
@@ -258,10 +271,12 @@ def fit_runs(
         rest = [d for j, d in enumerate(datas) if j != i]
         qc = np.concatenate([shared.q_c_segments[int(o[0]) : int(o[-1]) + 1]
                              for j, o in enumerate(owners) if j != i])  # fmt: skip
-        loro.append(fit_material(join_runs(rest)[0], model, T=T, q_c0=qc, starts=start))
+        loro.append(fit_material(join_runs(rest)[0], model, T=T, q_c0=qc, starts=start,
+                                 offset_groups=_run_of_segment(rest),
+                                 pulling=pulling))  # fmt: skip
     scaled = [
         fit_material(d, model, T=T, fixed=shared.params, free=AMPLITUDE[model],
-                     q_c0=shared.q_c_segments[int(o[0]) : int(o[-1]) + 1])
+                     q_c0=shared.q_c_segments[int(o[0]) : int(o[-1]) + 1], pulling=pulling)
         for d, o in zip(datas, owners, strict=True)
     ]  # fmt: skip
     stiffness = [f.stiffness(delta_ref) for f in scaled]
@@ -286,7 +301,7 @@ def fit_runs(
 def identify_runs(
     logs: list, model: str = "hcu", *, names: list | None = None,
     force_filter: float | None = None, contact_threshold: float | None = None,
-    surface_known: bool = False,
+    surface_known: bool = False, contact_angles: list | None = None,
 ) -> JointFit:  # fmt: skip
     """Several logs of one material: segmented as ``identify_contact`` does, then :func:`fit_runs`.
 
@@ -305,6 +320,10 @@ def identify_runs(
         As ``identify_contact(contact_threshold=...)``, for every run.
     surface_known : bool
         As ``identify_contact(surface_known=...)``.
+    contact_angles : list of (float or None), optional
+        Each run's known surface angle [rad] (a simulated joint contact's
+        ``environment.q_c``), None where it is not known: as
+        ``identify_contact(contact_angle=...)`` for that run.
 
     Returns
     -------
@@ -313,10 +332,18 @@ def identify_runs(
     from tendonarm.ident import identify_contact
     from tendonarm.ident.materials.data import contact_data_of
 
+    angles = [None] * len(logs) if contact_angles is None else list(contact_angles)
+    if len(angles) != len(logs):
+        raise TendonarmError(
+            f"contact_angles gives {len(angles)} surface angles for {len(logs)} runs"
+        )
     datas = []
-    for t, q, tau in logs:
+    for (t, q, tau), q_c in zip(logs, angles, strict=True):
         res = identify_contact(t, q, tau, model="kv", force_filter=force_filter,
                                contact_threshold=contact_threshold,
-                               surface_known=surface_known)  # fmt: skip
+                               surface_known=surface_known, contact_angle=q_c)  # fmt: skip
         datas.append(contact_data_of(res))
-    return fit_runs(datas, model, names=names)
+    # a known surface is a simulated contact, whose Kelvin-Voigt law pulls when it is left
+    # quickly: fitted as one run's Kelvin-Voigt is (its hinge), not clipped at zero
+    known = all(a is not None for a in angles) and not surface_known
+    return fit_runs(datas, model, names=names, pulling=known and model == "kv")

@@ -105,6 +105,9 @@ class MaterialModel:
     inertia : bool
         The last parameter is the sensor's inertia ``J_s``, its term added after the
         contact force is clipped at zero (:func:`law_torque`).
+    clip : bool
+        The contact force is clipped at zero (the law pushes only); False: it may pull
+        while in contact (a simulated Kelvin-Voigt contact, design.md section 2).
     """
 
     name: str
@@ -117,6 +120,7 @@ class MaterialModel:
     force: Callable = None
     reference: str = ""
     inertia: bool = False
+    clip: bool = True
 
     @property
     def n_params(self) -> int:
@@ -239,7 +243,8 @@ def segment_acceleration(rate: np.ndarray, segments: list[slice], T: float) -> n
 
 def law_torque(spec: MaterialModel, theta: Any, delta: np.ndarray, rate: np.ndarray,
                segments: list[slice], T: float) -> np.ndarray:  # fmt: skip
-    """What the sensor reads of a law: the contact force clipped at zero, and the inertia term.
+    """What the sensor reads of a law: the contact force clipped at zero (unless the law pulls,
+    ``spec.clip`` False), and the inertia term.
 
     Parameters
     ----------
@@ -258,7 +263,9 @@ def law_torque(spec: MaterialModel, theta: Any, delta: np.ndarray, rate: np.ndar
         Torque [Nm] (below zero only through the inertia term).
     """
     theta = tuple(theta)
-    F = np.maximum(spec.force(theta, delta, rate, segments, T), 0.0)
+    F = spec.force(theta, delta, rate, segments, T)
+    if spec.clip:
+        F = np.maximum(F, 0.0)
     if spec.inertia:
         F = F + theta[-1] * segment_acceleration(rate, segments, T)
     return F

@@ -288,7 +288,7 @@ def identify_contact(
     surface_known: bool = False,
     names: list | None = None,
     intervals: str = "sandwich",
-    contact_angle: float | None = None,
+    contact_angle: float | list | None = None,
 ) -> ContactIdentification:
     """Identify a contact model from a log, or one material from several (module docstring).
 
@@ -338,6 +338,7 @@ def identify_contact(
         ``environment.q_c``): the contacts are where ``q`` exceeds it, not where the
         torque rises (:func:`~tendonarm.ident.segmentation.segment_contacts`); each
         segment's contact angle is still fitted. Not with ``contact_threshold``.
+        Several runs: a list, one per run (None where it is not known).
 
     Returns
     -------
@@ -364,9 +365,13 @@ def identify_contact(
         check_runs(t, model, method, contact=contact, offset=offset, resample=resample)
         from tendonarm.ident.materials.joint import identify_runs
 
+        if contact_angle is not None and not isinstance(contact_angle, (list, tuple)):
+            raise OptionError("several runs take a list of contact angles, one per run (None "
+                              "where it is not known)")  # fmt: skip
         return identify_runs(list(t), model, names=names, force_filter=force_filter,
                              contact_threshold=contact_threshold,
-                             surface_known=surface_known)  # fmt: skip
+                             surface_known=surface_known,
+                             contact_angles=contact_angle)  # fmt: skip
     online = online or "single-stage"
     units = TASK_SPACE if surface_known else JOINT
     if contact_angle is not None and contact_threshold is not None:

@@ -40,7 +40,8 @@ HELD_OUT_GAIN = 0.05
 _MATERIAL = ("sls", "hcu", "zhc")
 
 
-def held_out_rms(data: ContactData, model: str, T: float | None = None) -> float:
+def held_out_rms(data: ContactData, model: str, T: float | None = None,
+                 intermittent: bool = True) -> float:  # fmt: skip
     """RMS torque error [Nm] of a hysteretic law on held-out segments (two folds).
 
     As :func:`~tendonarm.ident.contact_models.cross_validate`: the law is fitted
@@ -55,6 +56,10 @@ def held_out_rms(data: ContactData, model: str, T: float | None = None) -> float
         A law of :data:`tendonarm.ident.materials.models.LAWS`.
     T : float, optional
         Sample time [s].
+    intermittent : bool
+        The contacts are separated by free motion. False: one continuous contact cut
+        into blocks, whose offset a law with the sensor's inertia does not refit (as
+        its fit of the whole contact does not, :func:`~tendonarm.ident.materials.fit_material`).
 
     Returns
     -------
@@ -63,10 +68,11 @@ def held_out_rms(data: ContactData, model: str, T: float | None = None) -> float
     from tendonarm.ident.materials.fit import fit_material
 
     blocks, folds = held_out_folds(data)
+    groups = None if intermittent else ()
     sq, m = 0.0, 0
     for train, test in ((folds[0], folds[1]), (folds[1], folds[0])):
-        f = fit_material(blocks.subset(train), model, T=T)
-        g = fit_material(blocks.subset(test), model, T=T, fixed=f.params)
+        f = fit_material(blocks.subset(train), model, T=T, offset_groups=groups)
+        g = fit_material(blocks.subset(test), model, T=T, fixed=f.params, offset_groups=groups)
         sq += g.rss
         m += g.n_obs
     return math.sqrt(sq / max(m, 1))
@@ -124,7 +130,7 @@ def select_contact_model(data: ContactData, fits: dict, hinge: bool, unit: str =
     """
     cv = {}
     for m in AUTO_ORDER:
-        cv[m] = (held_out_rms(data, m, T) if m in _MATERIAL
+        cv[m] = (held_out_rms(data, m, T, intermittent=hinge) if m in _MATERIAL
                  else cross_validate(data, m, hinge=hinge))  # fmt: skip
     und = {m: undetermined(fits[m], data, hinge) for m in AUTO_ORDER}
     kept = AUTO_ORDER[0]
