@@ -40,9 +40,9 @@ import numpy as np
 from tendonarm.ident import identify_contact
 from tendonarm.ident.contact_models import cross_validate, fit_hunt_crossley, fit_kelvin_voigt
 from tendonarm.ident.materials import fit_material
+from tendonarm.ident.materials.bound import two_branch_bound
 from tendonarm.ident.materials.data import contact_data_of
 from tendonarm.ident.materials.joint import fit_runs
-from tendonarm.ident.numerics import nrmse_fit
 from tendonarm.ident.pipeline.selection import held_out_rms
 from tendonarm.io.logs import read_log
 
@@ -80,20 +80,6 @@ def loading_slopes(data, window=SLOPE_WINDOW) -> np.ndarray:
             continue
         out.append(np.polyfit(q[sel], y[sel], 1)[0])
     return np.array(out)
-
-
-def two_branch_bound(data, q_c_segments) -> float:
-    """Fit % of the best loading/unloading spline pair (module docstring)."""
-    from scipy.interpolate import BSpline
-
-    pen = data.q - np.asarray(q_c_segments)[data.sid]
-    lo, hi = float(pen.min()), float(pen.max())
-    knots = np.r_[[lo] * 3, np.linspace(lo, hi, 10), [hi] * 3]
-    B = BSpline.design_matrix(np.clip(pen, lo, hi), knots, 3).toarray()
-    load = (data.dq > 0)[:, None]
-    A = np.c_[B * load, B * ~load, data.dq]
-    theta = np.linalg.lstsq(A, data.y, rcond=None)[0]
-    return nrmse_fit(data.y, A @ theta)
 
 
 def per_run(real: Path) -> tuple[list, list]:

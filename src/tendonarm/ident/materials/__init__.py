@@ -8,6 +8,8 @@
 - :mod:`.joint`: :func:`fit_runs`, several trials of one material fitted together,
   leave-one-run-out spread and a consistency test;
 - :mod:`.data`: the contact samples of a log or of a ``ContactIdentification``;
+- :mod:`.bound`: :func:`~.bound.two_branch_bound`, what a law of the penetration with a
+  loading and an unloading branch could explain (the "data limit" note of ``identify``);
 - :mod:`.inloop`: :func:`~.inloop.judge_inloop`, the controller's on-line estimate judged;
 - :mod:`.synthetic`: seeded logs of each law with the TU/e lever's noise.
 

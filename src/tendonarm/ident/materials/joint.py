@@ -30,7 +30,7 @@ over all contact samples that push.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -274,10 +274,14 @@ def fit_runs(
         loro.append(fit_material(join_runs(rest)[0], model, T=T, q_c0=qc, starts=start,
                                  offset_groups=_run_of_segment(rest),
                                  pulling=pulling))  # fmt: skip
+    # under the shared shape each run's offset stays the shared fit's: refitted beside the
+    # amplitude it trades with it (TU/e foam c under zhc: K 1.49 +- 5.3 Nm/rad)
+    offsets = shared.torque_offsets or [0.0] * R
     scaled = [
-        fit_material(d, model, T=T, fixed=shared.params, free=AMPLITUDE[model],
-                     q_c0=shared.q_c_segments[int(o[0]) : int(o[-1]) + 1], pulling=pulling)
-        for d, o in zip(datas, owners, strict=True)
+        fit_material(replace(d, y=d.y - b), model, T=T, fixed=shared.params,
+                     free=AMPLITUDE[model], q_c0=shared.q_c_segments[int(o[0]) : int(o[-1]) + 1],
+                     pulling=pulling, offset_groups=())
+        for d, o, b in zip(datas, owners, offsets, strict=True)
     ]  # fmt: skip
     stiffness = [f.stiffness(delta_ref) for f in scaled]
     spread = {}

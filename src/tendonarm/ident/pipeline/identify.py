@@ -412,6 +412,7 @@ def identify_contact(
         )
     if fit is not None:
         notes.extend(fit.notes)
+        notes.extend(_data_limit(fit, data, seg))
     uncertainty = fit_uncertainty(fit, data, hinge=not seg.continuous, base=base,
                                   method=intervals, T=ctx.T)  # fmt: skip
     verdict = contact_verdict(
@@ -439,6 +440,36 @@ def identify_contact(
         source, ctx.t, ctx.q, ctx.tau, ctx.dq_s, tuple(notes), online_run,
         units, uncertainty,
     )  # fmt: skip
+
+
+#: Below this fit [%] an intermittent contact's result says what a two-branch law could reach
+#: (issue 21's goal for the foam).
+DATA_LIMIT_FIT = 90.0
+
+
+def _data_limit(fit, data: ContactData, seg: ContactSegmentation) -> list[str]:
+    """A note on what the data allow (:func:`~tendonarm.ident.materials.bound.two_branch_bound`)
+    where a fit of intermittent contacts stays below :data:`DATA_LIMIT_FIT`."""
+    from tendonarm.ident.materials.bound import BOUND_KNOTS, two_branch_bound
+
+    qc = getattr(fit, "q_c_segments", None)
+    if seg.continuous or qc is None or len(qc) != data.n_seg:
+        return []
+    if not fit.fit_percent < DATA_LIMIT_FIT:
+        return []
+    bound = two_branch_bound(data, qc)
+    if not math.isfinite(bound):
+        return []
+    reach = (f": no such law reaches {DATA_LIMIT_FIT:g} % on these samples"
+             if bound < DATA_LIMIT_FIT else "")  # fmt: skip
+    if fit.fit_percent > bound + 0.5:
+        reach += "; this law's relaxation or inertia terms explain more"
+    return [
+        f"data limit: a law with separate loading and unloading branches of the penetration "
+        f"(cubic splines of {BOUND_KNOTS} knots each, and a damping, on this fit's contact "
+        f"angles) explains {bound:.1f} % of the contact torque, this fit {fit.fit_percent:.1f} %"
+        + reach
+    ]
 
 
 def _auto(ctx, seg, data, fit_qc, units):
