@@ -241,6 +241,10 @@ def instr_rounds(revs, processes: int, lib: Path, presets, n1: int, n2: int) -> 
         counts = _dumps(folder)
         for preset in presets:
             row = out.setdefault(preset, {}).setdefault(rev.label, {"loop": [], "simulate": []})
+            for label, n in counts.items():  # whole runs: instructions over all their periods
+                what, _, periods = label.partition(":")[2].rpartition("-")
+                if label.startswith(f"{preset}:") and what in ("batchrun", "looprun"):
+                    row.setdefault(what, []).append(n / int(periods))
             for what in ("loop", "simulate", "round", "update", "python_update"):
                 if f"{preset}:{what}-{n2}" not in counts:
                     continue  # a revision without Controller/Plant or update()
@@ -320,6 +324,15 @@ def summarise(raw: dict, revs: list[Revision]) -> list[dict]:
             "Ir/call",
             {k: v.get("round", []) for k, v in per.items()},
         )
+        for key, what in (("batchrun", "batch, 1 thread, set-up included"),
+                          ("looprun", "loop of simulate(), set-up included")):  # fmt: skip
+            if any(key in v for v in per.values()):
+                add(f"{preset} {what}", "Ir/period", {k: v.get(key, []) for k, v in per.items()})
+        if any("batchrun" in v for v in per.values()):
+            add(f"{preset} batch: loop / batch instructions", "x", {
+                k: [lo / b for lo, b in zip(v["looprun"], v["batchrun"], strict=True)]
+                for k, v in per.items() if "batchrun" in v
+            })  # fmt: skip
         if preset == "arm2x6":
             for key in ("update", "python_update"):
                 add(f"{key} instructions", "Ir/call", {k: v.get(key, []) for k, v in per.items()})

@@ -24,7 +24,8 @@ one call per run) and the whole ``simulate()``, each for ``N1`` and ``N2`` perio
 compare.py divides the differences by ``N2 - N1``, so that start-up and per-call costs
 cancel. Where the revision has them, the same for one ``Controller``/``Plant`` round from
 Python, one ``RecursiveLeastSquares.update()`` and the plain-Python step it is compared
-with (``_steppers``).
+with (``_steppers``); for arm1x2 also ``simulate_batch`` of 4 runs of 5 s on one thread
+and a loop of ``simulate()`` over them, set-up included (``_count_batch``).
 """
 
 from __future__ import annotations
@@ -234,32 +235,39 @@ def instr(preset: str, n1: int, n2: int) -> dict:
                 fn()
             cg.ta_dump(f"{preset}:{name}-{n}".encode())
             cg.ta_stop()
+    if preset == "arm1x2":
+        _count_batch(cg)
     return {"preset": preset, "n1": n1, "n2": n2}
 
 
-def batch(n_runs: int, duration: float, n_loop: int, n_jobs: int) -> dict:
-    """``simulate_batch`` of the bench's sweep (``batch_seconds``) and a loop of ``simulate()``.
-
-    The sweep is ``tendonarm bench``'s (arm1x2, Ke uniform in [1, 10], De in [0.5, 5],
-    seed = index), built here with the API every revision has; ``batch_s`` is the
-    batch's wall time scaled to 1000 runs, ``loop_s`` the mean ``simulate()`` of the
-    first ``n_loop`` runs times 1000 (``batch_python_loop_s``).
-    """
+def _batch_runs(n_runs: int, duration: float) -> list:
+    """The bench's sweep: arm1x2, Ke uniform in [1, 10], De in [0.5, 5], seed = index."""
     import numpy as np
 
     import tendonarm
-    from tendonarm.sim import simulate
-    from tendonarm.sim.batch import simulate_batch
 
     gen = np.random.default_rng(0)
     base = tendonarm.make("arm1x2").replace(duration=duration)
     Ke, De = gen.uniform(1.0, 10.0, n_runs), gen.uniform(0.5, 5.0, n_runs)
-    runs = [
+    return [
         base.with_changes(**{"environment.Ke": float(k), "environment.De": float(d)}).replace(
             seed=i
         )
         for i, (k, d) in enumerate(zip(Ke, De, strict=True))
     ]
+
+
+def batch(n_runs: int, duration: float, n_loop: int, n_jobs: int) -> dict:
+    """``simulate_batch`` of the bench's sweep (``batch_seconds``) and a loop of ``simulate()``.
+
+    The sweep is ``tendonarm bench``'s (:func:`_batch_runs`), built here with the API every
+    revision has; ``batch_s`` is the batch's wall time scaled to 1000 runs, ``loop_s`` the
+    mean ``simulate()`` of the first ``n_loop`` runs times 1000 (``batch_python_loop_s``).
+    """
+    from tendonarm.sim import simulate
+    from tendonarm.sim.batch import simulate_batch
+
+    runs = _batch_runs(n_runs, duration)
     simulate_batch(runs[:1], n_jobs=1, duration=0.01)
     simulate(runs[0], duration=0.01)
     res = simulate_batch(runs, n_jobs=n_jobs)
@@ -269,6 +277,24 @@ def batch(n_runs: int, duration: float, n_loop: int, n_jobs: int) -> dict:
     per_run = (time.perf_counter() - started) / n_loop
     return {"batch_s": [res.wall_time_s * 1000 / n_runs], "loop_s": [per_run * 1000],
             "n_runs": n_runs, "n_loop": n_loop, "n_jobs": n_jobs}  # fmt: skip
+
+
+def _count_batch(cg, n_runs: int = 4, duration: float = 5.0) -> None:
+    """Callgrind dumps ``arm1x2:batchrun-P`` and ``arm1x2:looprun-P`` (P the periods of all
+    runs): ``simulate_batch`` of the sweep's first runs on one thread, and a loop of
+    ``simulate()`` over the same runs, every run's set-up included."""
+    from tendonarm.sim import simulate
+    from tendonarm.sim.batch import simulate_batch
+
+    runs = _batch_runs(n_runs, duration)
+    simulate_batch(runs[:1], n_jobs=1, duration=0.01)
+    periods = sum(round(p.duration / p.controller.T) for p in runs)
+    for what, fn in (("batchrun", lambda: simulate_batch(runs, n_jobs=1)),
+                     ("looprun", lambda: [simulate(p) for p in runs])):  # fmt: skip
+        cg.ta_start()
+        fn()
+        cg.ta_dump(f"arm1x2:{what}-{periods}".encode())
+        cg.ta_stop()
 
 
 def mujoco(duration: float, repeats: int) -> dict:

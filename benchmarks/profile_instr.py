@@ -42,8 +42,23 @@ CALLGRIND_FLAGS = ("--tool=callgrind", "--instr-atstart=no", "--dump-instr=yes",
                    "--dump-line=no", "--compress-pos=no", "--compress-strings=no")  # fmt: skip
 
 
-def _child(preset: str, periods: int, symbols: str) -> None:
-    """Under callgrind: the counted loop call, then the map of every compiled function."""
+def _count_round(cg, p, periods: int) -> None:
+    """Count ``periods`` rounds ``plant.step(ctrl.step(plant.measure()))`` after 200 uncounted."""
+    import tendonarm
+
+    plant, ctrl = tendonarm.Plant(p), tendonarm.Controller(p)
+    for _ in range(200):
+        plant.step(ctrl.step(plant.measure()))
+    cg.ta_start()
+    for _ in range(periods):
+        plant.step(ctrl.step(plant.measure()))
+    cg.ta_dump(b"round")
+    cg.ta_stop()
+
+
+def _child(preset: str, periods: int, symbols: str, what: str = "loop") -> None:
+    """Under callgrind: the counted loop call (or rounds), then the map of every compiled
+    function."""
     import numba.core.codegen as codegen
 
     objects: dict[int, tuple] = {}
@@ -62,6 +77,8 @@ def _child(preset: str, periods: int, symbols: str) -> None:
     cg.ta_dump.argtypes = [ctypes.c_char_p]
     p = tendonarm.make(preset)
     simulate(p, duration=0.01)  # loaded from the cache, outside instrumentation
+    if what == "round":
+        _count_round(cg, p.replace(duration=60.0), periods)
     inner = simulator.run_loop
 
     def counted(*args):
@@ -72,7 +89,8 @@ def _child(preset: str, periods: int, symbols: str) -> None:
 
     simulator.run_loop = counted
     d = periods * p.controller.T
-    simulate(p, duration=d, chunk_seconds=d)
+    if what == "loop":
+        simulate(p, duration=d, chunk_seconds=d)
     simulator.run_loop = inner
     out, seen = [], set()
     for lib, obj in objects.values():
@@ -152,25 +170,34 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("preset", nargs="?", default="arm2x6")
     parser.add_argument("--periods", type=int, default=1000)
     parser.add_argument("--top", type=int, default=20)
+    parser.add_argument(
+        "--round",
+        action="store_true",
+        help="count Python rounds plant.step(ctrl.step(plant.measure())) instead",
+    )
     parser.add_argument("--child", nargs=2, metavar=("PERIODS", "SYMBOLS"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
-        _child(args.preset, int(args.child[0]), args.child[1])
+        _child(args.preset, int(args.child[0]), args.child[1], "round" if args.round else "loop")
         return
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         env = {**os.environ, **HASWELL, "TA_CALLGRIND_LIB": str(build_callgrind_lib(tmp))}
         warm = "import tendonarm; from tendonarm.sim import simulate; "
-        warm += f"simulate(tendonarm.make({args.preset!r}), duration=0.01)"
+        warm += f"p = tendonarm.make({args.preset!r}); simulate(p, duration=0.01); "
+        warm += (
+            "pl, c = tendonarm.Plant(p), tendonarm.Controller(p); pl.step(c.step(pl.measure()))"
+        )
         subprocess.run([sys.executable, "-c", warm], env=env, check=True)
         out = tmp / "callgrind.out"
         cmd = ["valgrind", *CALLGRIND_FLAGS, f"--callgrind-out-file={out}", sys.executable,
                "-m", "benchmarks.profile_instr", args.preset, "--child", str(args.periods),
-               str(tmp / "symbols.json")]  # fmt: skip
+               str(tmp / "symbols.json"), *(["--round"] if args.round else [])]  # fmt: skip
         subprocess.run(cmd, env=env, check=True, capture_output=True)
         dump = next(tmp.glob("callgrind.out.*"))
         total, rows, lib_calls = breakdown(dump, tmp / "symbols.json", args.periods)
-    print(f"{args.preset}: {total:.0f} instructions per control period (self, per function)\n")
+    what = "Python round" if args.round else "control period"
+    print(f"{args.preset}: {total:.0f} instructions per {what} (self, per function)\n")
     print("| function | instructions | share | calls |\n| --- | ---: | ---: | ---: |")
     for name, c in rows[: args.top]:
         n = lib_calls.get(name)

@@ -270,6 +270,18 @@ def jit_hot_inline(func: F) -> F:
     )
 
 
+def jit_entry(func: F) -> F:
+    """:func:`jit_hot` that keeps the GIL: an entry point called from Python once per period.
+
+    Releasing and re-taking the GIL around a call (``nogil=True``) costs a
+    single-threaded caller about 400 instructions; the steppable objects'
+    packed kernels (a few microseconds each, called from the caller's own
+    Python loop) hold it instead. Call it only from Python, never from a
+    thread that must run beside other Python threads for long.
+    """
+    return _with_cache(numba.njit(nogil=False, error_model="numpy", _nrt=False)(func))
+
+
 def is_compiled() -> bool:
     """Whether kernels are compiled in this process (False under NUMBA_DISABLE_JIT=1)."""
     return not numba.config.DISABLE_JIT

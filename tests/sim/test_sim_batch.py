@@ -155,3 +155,37 @@ def test_bad_input_is_a_parameter_error(runs):
         out.stat("nope")
     with pytest.raises(ParameterError):
         out.stat("q_1", "median")
+
+
+def test_accumulate_folds_each_channel_in_row_order_to_the_bit():
+    """The running statistics of a chunk equal a plain row-by-row fold of the same rows,
+    bit for bit (sums in row order; a NaN in the sums, not in the minimum or maximum)."""
+    from tendonarm.sim.batch import Summary, accumulate
+    from tendonarm.sim.kernel import loop_chunk
+
+    gen = np.random.default_rng(3)
+    plog, clog = gen.normal(size=(40, 5)), gen.normal(size=(40, 4)) * 1e3
+    plog[7, 2], clog[11, 1] = np.nan, np.inf
+    acc = np.empty((5, 9))
+    acc[0:2], acc[2], acc[3] = 0.0, np.inf, -np.inf
+    S = Summary(acc=acc, iq=np.array([1]), iqref=np.array([3]), track=np.zeros(1),
+                out=np.zeros(4, dtype=np.int64))  # fmt: skip
+    io = loop_chunk(np.zeros((1, 2)), np.zeros((40, 5)), np.zeros((40, 1)), plog, clog,
+                    np.zeros(3, dtype=np.int64), 0)  # fmt: skip
+    accumulate(io, 25, S)
+    accumulate(io, 40, S)  # a second chunk adds to the first
+    rows = np.vstack([np.hstack([plog, clog])[:25], np.hstack([plog, clog])])
+    want = np.empty((5, 9))
+    for c in range(9):
+        s = q = 0.0
+        lo, hi = np.inf, -np.inf
+        for v in rows[:, c]:
+            s, q = s + v, q + v * v
+            lo, hi = (v if v < lo else lo), (v if v > hi else hi)
+        want[:4, c] = s, q, lo, hi
+    want[4] = rows[-1]
+    t = 0.0
+    for v in rows[:, 1] - rows[:, 5 + 3]:
+        t += v * v
+    np.testing.assert_array_equal(acc, want)
+    assert S.track[0] == t

@@ -179,3 +179,29 @@ def test_a_sampled_measurement_is_a_measurement_of_its_own_vector():
     with pytest.raises(ParameterError, match="wrong shape"):
         ctrl.step(other)
     assert ctrl.k == 51 and plant.k == 50  # the refused step not counted
+
+
+def test_the_sample_a_step_takes_for_measure_is_the_one_measure_would_take():
+    """Plant.step samples the next period for the next measure(): a plant measured twice per
+    period (each measurement a vector of its own) or never steps as one measured once, bit
+    for bit, across the end of a noise block (1024 periods)."""
+    p = _scenario("arm1x2").replace(duration=1.1)
+    once, twice, never = tendonarm.Plant(p), tendonarm.Plant(p), tendonarm.Plant(p)
+    ctrl = tendonarm.Controller(p)
+    plants = (once, twice, never)
+    rows: list = [[], [], []]
+    diffs = []
+    for k in range(p.n_steps):
+        m = once.measure()
+        if k % 2:
+            m1, m2 = twice.measure(), twice.measure()
+            assert m1.sample is not m2.sample
+            diffs += [m1.sample - m.sample, m2.sample - m.sample]
+        u = ctrl.step(m)
+        for plant, log in zip(plants, rows, strict=True):
+            plant.step(u)
+            log.append(plant.log_row)
+    np.testing.assert_array_equal(np.array(diffs), 0.0)
+    np.testing.assert_array_equal(np.array(rows[1]), np.array(rows[0]))
+    np.testing.assert_array_equal(np.array(rows[2]), np.array(rows[0]))
+    assert never.k == p.n_steps > 1024

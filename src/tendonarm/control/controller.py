@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 from numba import types
 
-from tendonarm._jit import is_compiled, jit_hot, jit_hot_inline
+from tendonarm._jit import is_compiled, jit_entry, jit_hot_inline
 from tendonarm._packed import ANY_VECTOR, Packed, load, packed_entry
 from tendonarm.control.spec import ControllerSpec, controller_spec
 from tendonarm.control.stack import controller_buffers, controller_init, controller_step_kernel
@@ -210,13 +210,13 @@ def controller_sampled_round(V, b, u):
     return controller_round(V, b[0], b[1], b[SAMPLE_HEAD:q], b[q:th], b[th:te], b[te : te + M], u)
 
 
-@jit_hot
+@jit_entry
 def controller_step_packed(addr, tref, t, F_n, q, th, te, f, u):
     """:func:`controller_round` on the tuple packed at ``addr`` (:mod:`tendonarm._packed`)."""
     return controller_round(load(addr, tref), t, F_n, q, th, te, f, u)
 
 
-@jit_hot
+@jit_entry
 def controller_step_sampled(addr, tref, b, u):
     """:func:`controller_sampled_round` on the tuple packed at ``addr``."""
     return controller_sampled_round(load(addr, tref), b, u)

@@ -30,6 +30,7 @@ Example
 
 from __future__ import annotations
 
+import functools
 import os
 import threading
 import time as _time
@@ -86,7 +87,9 @@ def accumulate(IO, n_rows, S):
     ``S.acc`` (5, n_plant + n_controller) holds sum, sum of squares, min, max
     and last value per channel; ``S.track`` (N,) the sum of squared tracking
     errors ``q_j - q_ref_j`` (plant column ``S.iq[j]``, controller column
-    ``S.iqref[j]``). A NaN enters the sums, not the minimum or maximum.
+    ``S.iqref[j]``). A NaN enters the sums, not the minimum or maximum. Each
+    channel is folded down the chunk's rows in registers, in the order of the
+    rows, so the sums are those of a row-by-row fold to the bit.
     """
     if n_rows <= 0:
         return
@@ -94,12 +97,16 @@ def accumulate(IO, n_rows, S):
     clog = IO.clog
     acc = S.acc
     n_p = plog.shape[1]
-    for k in range(n_rows):
-        _fold(plog, k, acc, 0)
-        _fold(clog, k, acc, n_p)
-        for j in range(S.iq.shape[0]):
-            e = plog[k, S.iq[j]] - clog[k, S.iqref[j]]
-            S.track[j] += e * e
+    _fold(plog, n_rows, acc, 0)
+    _fold(clog, n_rows, acc, n_p)
+    for j in range(S.iq.shape[0]):
+        ip = S.iq[j]
+        ic = S.iqref[j]
+        t = S.track[j]
+        for k in range(n_rows):
+            e = plog[k, ip] - clog[k, ic]
+            t += e * e
+        S.track[j] = t
     last = n_rows - 1
     for c in range(n_p):
         acc[4, c] = plog[last, c]
@@ -108,17 +115,25 @@ def accumulate(IO, n_rows, S):
 
 
 @jit_inline
-def _fold(log, k, acc, at):
-    """Fold row ``k`` of ``log`` into the sums, minima, maxima of ``acc``'s columns ``at ..``."""
+def _fold(log, n_rows, acc, at):
+    """Fold rows ``0 .. n_rows-1`` of ``log`` into the sums, minima, maxima of ``acc``'s
+    columns ``at ..``, one column at a time (its four figures held in registers)."""
     for c in range(log.shape[1]):
-        v = log[k, c]
         i = at + c
-        acc[0, i] += v
-        acc[1, i] += v * v
+        s = acc[0, i]
+        q = acc[1, i]
         lo = acc[2, i]
         hi = acc[3, i]
-        acc[2, i] = v if v < lo else lo
-        acc[3, i] = v if v > hi else hi
+        for k in range(n_rows):
+            v = log[k, c]
+            s += v
+            q += v * v
+            lo = v if v < lo else lo
+            hi = v if v > hi else hi
+        acc[0, i] = s
+        acc[1, i] = q
+        acc[2, i] = lo
+        acc[3, i] = hi
 
 
 @jit
@@ -303,13 +318,27 @@ def _jsonable_list(a: np.ndarray) -> list:
     return [None if not np.isfinite(v) else float(v) for v in np.asarray(a, dtype=float)]
 
 
+#: What does not identify a run's controller, with the value its cache key gives it: the
+#: run's own fields (of SystemParams) and the true environment's (of its ``environment``).
+#: The controller knows the environment's kind, geometry and q_c, not its Ke, De.
+_RUN_FIELDS = {"seed": lambda p: 0, "duration": lambda p: p.controller.T}
+_TRUE_FIELDS = {"Ke": 0.0, "De": 0.0, "changes": ()}
+
+
+@functools.cache
+def _kept(cls: type, set_aside: tuple[str, ...]) -> tuple[str, ...]:
+    """The field names of the dataclass ``cls`` but ``set_aside``."""
+    return tuple(f.name for f in fields(cls) if f.name not in set_aside)
+
+
 class _ControllerCache:
     """Controller arrays per distinct controller, shared by the worker threads.
 
     Looked up by :meth:`_fields`, a tuple of the run's fields (no new
     parameter set is built, no validation runs: a sweep's run costs a few
     tens of microseconds here); the key :meth:`_key` builds, and the arrays,
-    only for a controller not seen before.
+    only for a controller not seen before. Both set aside the fields of
+    :data:`_RUN_FIELDS` and :data:`_TRUE_FIELDS`.
     """
 
     def __init__(self):
@@ -319,21 +348,16 @@ class _ControllerCache:
 
     @staticmethod
     def _key(p: SystemParams) -> SystemParams:
-        env = p.environment
-        # what identifies the controller: everything but the run's seed, length and the
-        # environment's true Ke, De (the controller knows its kind, geometry and q_c)
-        return p.replace(
-            seed=0, duration=p.controller.T, environment=replace(env, Ke=0.0, De=0.0, changes=())
-        )
+        run = {name: value(p) for name, value in _RUN_FIELDS.items()}
+        return p.replace(**run, environment=replace(p.environment, **_TRUE_FIELDS))
 
     @staticmethod
     def _fields(p: SystemParams) -> tuple:
         # the fields _key keeps: equal tuples give equal keys
         env = p.environment
-        return (
-            tuple(getattr(p, f.name) for f in fields(p) if f.name not in _RUN_FIELDS),
-            tuple(getattr(env, f.name) for f in fields(env) if f.name not in _TRUE_FIELDS),
-        )
+        kept_p = _kept(type(p), (*_RUN_FIELDS, "environment"))
+        kept_env = _kept(type(env), tuple(_TRUE_FIELDS))
+        return tuple(getattr(p, n) for n in kept_p), tuple(getattr(env, n) for n in kept_env)
 
     def get(self, p: SystemParams):
         look = self._fields(p)
@@ -358,11 +382,6 @@ class _ControllerCache:
         with self._lock:
             self.built += 1
         return controller_arrays(p)
-
-
-#: What :meth:`_ControllerCache._key` sets aside: the run's own fields and the true environment.
-_RUN_FIELDS = ("seed", "duration", "environment")
-_TRUE_FIELDS = ("Ke", "De", "changes")
 
 
 def _same_arrays(a, b) -> bool:
@@ -557,7 +576,7 @@ class _Batch:
     def run_one(self, r: int) -> None:
         """Run ``r`` through the compiled driver; record its statistics (thread-safe by row)."""
         p = self.params[r]
-        run = prepare_run(p, C=self.cache.get(p))
+        run = prepare_run(p, C=self.cache.get(p), channels=(self.p_ch, self.c_ch))
         b = self._buffers()
         plog, clog = b.plog, b.clog
         if self.keep_logs:

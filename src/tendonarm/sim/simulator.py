@@ -344,6 +344,7 @@ def prepare_run(
     excitation=None,
     rng=None,
     stream: bool = False,
+    channels: tuple[list, list] | None = None,
 ) -> RunSetup:
     """The set-up :func:`simulate` and :func:`~tendonarm.sim.batch.simulate_batch` share.
 
@@ -353,7 +354,9 @@ def prepare_run(
     run draws them. With ``stream`` (only with ``rng`` None) the noise is a
     :class:`~tendonarm.model.sensors.SensorNoiseStream` and a run without
     excitation gets ``excitation = None``: nothing of the run's length is
-    allocated (:meth:`RunSetup.inputs` gives the same rows).
+    allocated (:meth:`RunSetup.inputs` gives the same rows). ``channels``
+    reuses ``(plant_channels(p), controller_channels(N, M))`` already built
+    (a batch's runs share them).
     """
     if stream and rng is not None:
         raise ValueError("prepare_run: stream=True draws from p.seed; rng must be None")
@@ -394,10 +397,10 @@ def prepare_run(
             p.seed if rng is None else (rng if isinstance(rng, int) else int(gen.integers(2**31)))
         )
         exc = np.ascontiguousarray(excitation_signal(p, rng=seed))
+    p_ch, c_ch = (plant_channels(p), controller_channels(N, M)) if channels is None else channels
     return RunSetup(
-        p, C, plant_arrays(p), x, z, cs, noise, exc, open_loop, tau_ol,
-        plant_channels(p), controller_channels(N, M), plant_buffers(p, x),
-        controller_buffers(C, z, cs),
+        p, C, plant_arrays(p), x, z, cs, noise, exc, open_loop, tau_ol, p_ch, c_ch,
+        plant_buffers(p, x), controller_buffers(C, z, cs),
     )  # fmt: skip
 
 

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from tendonarm._jit import is_compiled, jit_hot, jit_hot_inline
+from tendonarm._jit import is_compiled, jit_entry, jit_hot, jit_hot_inline
 from tendonarm._packed import ANY_VECTOR, Packed, load, packed_entry
 from tendonarm.control.controller import SAMPLE_HEAD, SampledMeasurement
 from tendonarm.errors import ParameterError
@@ -128,16 +128,31 @@ def plant_advance(V, u_in):
     return -3 if (k + 1) % noise.shape[0] == 0 else -1
 
 
-@jit_hot
+@jit_hot_inline
+def plant_advance_sample(V, u_in, b):
+    """:func:`plant_advance`, then the next period sampled into ``b`` as :func:`plant_sample`.
+
+    The sample is taken only when the period was stepped, finite, and the
+    noise block is not used up (the return -1): it is the one the next
+    :func:`plant_sample` would take, since nothing changes the plant between
+    two steps but the noise block. Returns as :func:`plant_advance`.
+    """
+    bad = plant_advance(V, u_in)
+    if bad == -1:
+        plant_sample(V, b)
+    return bad
+
+
+@jit_entry
 def plant_measure_packed(addr, tref, b):
     """:func:`plant_sample` on the tuple packed at ``addr`` (:mod:`tendonarm._packed`)."""
     return plant_sample(load(addr, tref), b)
 
 
-@jit_hot
-def plant_step_packed(addr, tref, u_in):
-    """:func:`plant_advance` on the tuple packed at ``addr``."""
-    return plant_advance(load(addr, tref), u_in)
+@jit_entry
+def plant_step_packed(addr, tref, u_in, b):
+    """:func:`plant_advance_sample` on the tuple packed at ``addr``."""
+    return plant_advance_sample(load(addr, tref), u_in, b)
 
 
 class Plant:
@@ -190,6 +205,7 @@ class Plant:
         self._T = params.controller.T
         self._count = np.array([0, -1], dtype=np.int64)  # periods stepped, period sampled
         self._nb = SAMPLE_HEAD + 2 * (N + M)
+        self._next = None  # the next period's sample, taken by step(), not yet handed out
         # the kernels' fixed arguments (plant_sample's V), packed once when compiled
         self._values = (self._P, self._B, self._noise_block, self._env, self._u, self._row,
                         self._count, float(self._T))  # fmt: skip
@@ -197,12 +213,12 @@ class Plant:
             pk = Packed(self._values)
             self._packed, self._addr, self._tref = pk, pk.addr, pk.tref
             self._sample = packed_entry(plant_measure_packed, pk, ANY_VECTOR)
-            self._advance = packed_entry(plant_step_packed, pk, ANY_VECTOR)
+            self._advance = packed_entry(plant_step_packed, pk, ANY_VECTOR, ANY_VECTOR)
         else:  # the same kernels on the tuple itself
             self._addr, self._tref = 0, None
             values = self._values
             self._sample = lambda _a, _t, b: plant_sample(values, b)
-            self._advance = lambda _a, _t, u: plant_advance(values, u)
+            self._advance = lambda _a, _t, u, b: plant_advance_sample(values, u, b)
         self._draw_noise()
 
     def _draw_noise(self) -> None:
@@ -249,8 +265,12 @@ class Plant:
             the true tensions ``f`` (M,) [N] and the normal force [N], in one
             vector of its own.
         """
-        b = _empty(self._nb)
-        self._sample(self._addr, self._tref, b)
+        b = self._next
+        if b is None:
+            b = _empty(self._nb)
+            self._sample(self._addr, self._tref, b)
+        else:  # handed out once: a second measure() samples into a vector of its own
+            self._next = None
         m = _new(SampledMeasurement)
         _setattr(m, "sample", b)
         return m
@@ -268,12 +288,15 @@ class Plant:
         NumericalError
             The state became non-finite during the period.
         """
+        b = _empty(self._nb)  # the next period's sample, for measure()
         if u.__class__ is _ndarray and u.dtype is _F64 and u.ndim == 1:
-            bad = self._advance(self._addr, self._tref, u)
+            bad = self._advance(self._addr, self._tref, u, b)
             if bad == -1:
+                self._next = b
                 return
         else:
             bad = -2
+        self._next = None
         if bad == -2:  # not a float64 vector of M: converted, or refused
             try:
                 self._u_in[:] = u
@@ -281,7 +304,10 @@ class Plant:
                 raise ParameterError(
                     f"u must be {self.params.n_tendons} motor torques, got shape {np.shape(u)}"
                 ) from None
-            bad = self._advance(self._addr, self._tref, self._u_in)
+            bad = self._advance(self._addr, self._tref, self._u_in, b)
+            if bad == -1:
+                self._next = b
+                return
         if bad >= 0:
             raise divergence_error(self.params, self.k, bad)
         if bad == -3:
