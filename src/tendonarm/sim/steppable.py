@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from tendonarm._jit import is_compiled, jit_entry, jit_hot, jit_hot_inline
+from tendonarm._jit import is_compiled, jit_entry, jit_hot_inline
 from tendonarm._packed import ANY_VECTOR, Packed, load, packed_entry
 from tendonarm.control.controller import SAMPLE_HEAD, SampledMeasurement
 from tendonarm.errors import ParameterError
@@ -46,7 +46,7 @@ _F64 = np.dtype(np.float64)
 _new, _setattr, _empty, _ndarray = object.__new__, object.__setattr__, np.empty, np.ndarray
 
 
-@jit_hot
+@jit_hot_inline
 def plant_measure_kernel(P, B, t, noise_row, env):
     """:func:`sample_plant` under the held torque; ``env`` (2,) receives Ke, De."""
     Ke, De = sample_plant(P, B, t, noise_row, plant_vectors(P, B))
@@ -55,7 +55,7 @@ def plant_measure_kernel(P, B, t, noise_row, env):
     return 0
 
 
-@jit_hot
+@jit_hot_inline
 def plant_step_kernel(P, B, u, env, row):
     """Saturate ``u`` into the held torque, log the period into ``row``, advance one period.
 
