@@ -241,10 +241,14 @@ def instr_rounds(revs, processes: int, lib: Path, presets, n1: int, n2: int) -> 
         counts = _dumps(folder)
         for preset in presets:
             row = out.setdefault(preset, {}).setdefault(rev.label, {"loop": [], "simulate": []})
-            for label, n in counts.items():  # whole runs: instructions over all their periods
+            runs: dict = {}  # whole runs: the count by periods, of two numbers of runs
+            for label, n in counts.items():
                 what, _, periods = label.partition(":")[2].rpartition("-")
                 if label.startswith(f"{preset}:") and what in ("batchrun", "looprun"):
-                    row.setdefault(what, []).append(n / int(periods))
+                    runs.setdefault(what, {})[int(periods)] = n
+            for what, by in runs.items():
+                (p1, c1), (p2, c2) = sorted(by.items())
+                row.setdefault(what, []).append((c2 - c1) / (p2 - p1))
             for what in ("loop", "simulate", "round", "update", "python_update"):
                 if f"{preset}:{what}-{n2}" not in counts:
                     continue  # a revision without Controller/Plant or update()
@@ -324,8 +328,8 @@ def summarise(raw: dict, revs: list[Revision]) -> list[dict]:
             "Ir/call",
             {k: v.get("round", []) for k, v in per.items()},
         )
-        for key, what in (("batchrun", "batch, 1 thread, set-up included"),
-                          ("looprun", "loop of simulate(), set-up included")):  # fmt: skip
+        for key, what in (("batchrun", "batch, 1 thread, per run"),
+                          ("looprun", "loop of simulate(), per run")):  # fmt: skip
             if any(key in v for v in per.values()):
                 add(f"{preset} {what}", "Ir/period", {k: v.get(key, []) for k, v in per.items()})
         if any("batchrun" in v for v in per.values()):

@@ -24,8 +24,8 @@ one call per run) and the whole ``simulate()``, each for ``N1`` and ``N2`` perio
 compare.py divides the differences by ``N2 - N1``, so that start-up and per-call costs
 cancel. Where the revision has them, the same for one ``Controller``/``Plant`` round from
 Python, one ``RecursiveLeastSquares.update()`` and the plain-Python step it is compared
-with (``_steppers``); for arm1x2 also ``simulate_batch`` of 4 runs of 5 s on one thread
-and a loop of ``simulate()`` over them, set-up included (``_count_batch``).
+with (``_steppers``); for arm1x2 also ``simulate_batch`` of 2 and of 6 runs of 2 s on one
+thread and a loop of ``simulate()`` over the same runs (``_count_batch``).
 """
 
 from __future__ import annotations
@@ -279,22 +279,26 @@ def batch(n_runs: int, duration: float, n_loop: int, n_jobs: int) -> dict:
             "n_runs": n_runs, "n_loop": n_loop, "n_jobs": n_jobs}  # fmt: skip
 
 
-def _count_batch(cg, n_runs: int = 4, duration: float = 5.0) -> None:
+def _count_batch(cg, n_runs=(2, 6), duration: float = 2.0) -> None:
     """Callgrind dumps ``arm1x2:batchrun-P`` and ``arm1x2:looprun-P`` (P the periods of all
-    runs): ``simulate_batch`` of the sweep's first runs on one thread, and a loop of
-    ``simulate()`` over the same runs, every run's set-up included."""
+    runs), for each number of runs in ``n_runs``: ``simulate_batch`` of the sweep's first
+    runs on one thread, and a loop of ``simulate()`` over the same runs. compare.py divides
+    the difference by the difference of periods: what a run costs, its set-up included,
+    without what a batch pays once (its controllers' build)."""
     from tendonarm.sim import simulate
     from tendonarm.sim.batch import simulate_batch
 
-    runs = _batch_runs(n_runs, duration)
+    runs = _batch_runs(max(n_runs), duration)
     simulate_batch(runs[:1], n_jobs=1, duration=0.01)
-    periods = sum(round(p.duration / p.controller.T) for p in runs)
-    for what, fn in (("batchrun", lambda: simulate_batch(runs, n_jobs=1)),
-                     ("looprun", lambda: [simulate(p) for p in runs])):  # fmt: skip
-        cg.ta_start()
-        fn()
-        cg.ta_dump(f"arm1x2:{what}-{periods}".encode())
-        cg.ta_stop()
+    for n in n_runs:
+        some = runs[:n]
+        periods = sum(round(p.duration / p.controller.T) for p in some)
+        for what, fn in (("batchrun", lambda s=some: simulate_batch(s, n_jobs=1)),
+                         ("looprun", lambda s=some: [simulate(p) for p in s])):  # fmt: skip
+            cg.ta_start()
+            fn()
+            cg.ta_dump(f"arm1x2:{what}-{periods}".encode())
+            cg.ta_stop()
 
 
 def mujoco(duration: float, repeats: int) -> dict:
