@@ -28,7 +28,9 @@ first in even rounds, HEAD first in odd ones), each revision with its own
 - ``instr``: instructions executed per control period under
   ``valgrind --tool=callgrind``, of the loop call alone and of the whole
   ``simulate()``: two run lengths in one process, their difference divided by the
-  difference of periods, so that start-up and per-call costs cancel.
+  difference of periods, so that start-up and per-call costs cancel; the same for the
+  Python round, ``update()``, and (arm1x2) a batch run on one thread against a run of a
+  loop of ``simulate()``, from 2 and 6 runs of 2 s (each run's set-up included).
 
 valgrind 3.19 does not decode AVX-512, which numba uses on this machine's CPU (znver4),
 and numba keys its cache by the CPU name and features it compiles for. So by default every

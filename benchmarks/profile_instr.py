@@ -4,6 +4,7 @@ Run from a checkout of the repository, in the project's venv, with valgrind and 
 
     python -m benchmarks.profile_instr arm2x6            # 1000 periods of the closed loop
     python -m benchmarks.profile_instr arm1x2 --periods 500 --top 30
+    python -m benchmarks.profile_instr arm2x6 --round    # the Python round instead
 
 It runs ``simulate()`` once natively (compiling, or loading from the cache, code for
 ``NUMBA_CPU_NAME=haswell`` as ``benchmarks/compare.py`` does: valgrind 3.19 cannot
