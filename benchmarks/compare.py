@@ -28,7 +28,9 @@ first in even rounds, HEAD first in odd ones), each revision with its own
 - ``instr``: instructions executed per control period under
   ``valgrind --tool=callgrind``, of the loop call alone and of the whole
   ``simulate()``: two run lengths in one process, their difference divided by the
-  difference of periods, so that start-up and per-call costs cancel.
+  difference of periods, so that start-up and per-call costs cancel; the same for the
+  Python round, ``update()``, and (arm1x2) a batch run on one thread against a run of a
+  loop of ``simulate()``, from 2 and 6 runs of 2 s (each run's set-up included).
 
 valgrind 3.19 does not decode AVX-512, which numba uses on this machine's CPU (znver4),
 and numba keys its cache by the CPU name and features it compiles for. So by default every
@@ -241,6 +243,14 @@ def instr_rounds(revs, processes: int, lib: Path, presets, n1: int, n2: int) -> 
         counts = _dumps(folder)
         for preset in presets:
             row = out.setdefault(preset, {}).setdefault(rev.label, {"loop": [], "simulate": []})
+            runs: dict = {}  # whole runs: the count by periods, of two numbers of runs
+            for label, n in counts.items():
+                what, _, periods = label.partition(":")[2].rpartition("-")
+                if label.startswith(f"{preset}:") and what in ("batchrun", "looprun"):
+                    runs.setdefault(what, {})[int(periods)] = n
+            for what, by in runs.items():
+                (p1, c1), (p2, c2) = sorted(by.items())
+                row.setdefault(what, []).append((c2 - c1) / (p2 - p1))
             for what in ("loop", "simulate", "round", "update", "python_update"):
                 if f"{preset}:{what}-{n2}" not in counts:
                     continue  # a revision without Controller/Plant or update()
@@ -320,6 +330,15 @@ def summarise(raw: dict, revs: list[Revision]) -> list[dict]:
             "Ir/call",
             {k: v.get("round", []) for k, v in per.items()},
         )
+        for key, what in (("batchrun", "batch, 1 thread, per run"),
+                          ("looprun", "loop of simulate(), per run")):  # fmt: skip
+            if any(key in v for v in per.values()):
+                add(f"{preset} {what}", "Ir/period", {k: v.get(key, []) for k, v in per.items()})
+        if any("batchrun" in v for v in per.values()):
+            add(f"{preset} batch: loop / batch instructions", "x", {
+                k: [lo / b for lo, b in zip(v["looprun"], v["batchrun"], strict=True)]
+                for k, v in per.items() if "batchrun" in v
+            })  # fmt: skip
         if preset == "arm2x6":
             for key in ("update", "python_update"):
                 add(f"{key} instructions", "Ir/call", {k: v.get(key, []) for k, v in per.items()})
