@@ -236,6 +236,61 @@ class _CompileNotice(event.Listener):
 event.register("numba:compile", _CompileNotice())
 
 
+class _SharedMemoCopy:
+    """The ``copy`` module as numba's inliner sees it: one deep-copy memo per inlining.
+
+    ``InlineWorker.inline_ir`` copies the callee's IR block by block, each with a
+    fresh memo, and every variable drags the function's whole ``Scope`` (all its
+    variables) into the copy: blocks times variables objects, twice per call site
+    (``copy.deepcopy`` was 30 % of compiling the initial allocation, 90 % of its
+    inlining). With one memo for the blocks of one ``inline_ir`` call the scope is
+    copied once, shared by the copied blocks as by the original ones; the IR after
+    inlining (variable names, statements) is the same, so is the machine code.
+    """
+
+    def __init__(self, module):
+        self._module = module
+        self._local = threading.local()
+
+    def __getattr__(self, name):
+        return getattr(self._module, name)
+
+    def deepcopy(self, x, memo=None):
+        stack = getattr(self._local, "memos", None)
+        if memo is None and stack:
+            memo = stack[-1]
+        return self._module.deepcopy(x, memo)
+
+    def around(self, method):
+        @functools.wraps(method)
+        def inline_ir(worker, *args, **kwargs):
+            stack = self._local.__dict__.setdefault("memos", [])
+            stack.append({})
+            try:
+                return method(worker, *args, **kwargs)
+            finally:
+                stack.pop()
+
+        return inline_ir
+
+
+def _share_inline_memo() -> None:
+    """Install :class:`_SharedMemoCopy` in numba's inliner, where its code is as expected."""
+    import copy
+
+    from numba.core import inline_closurecall as icc
+
+    method = getattr(getattr(icc, "InlineWorker", None), "inline_ir", None)
+    code = getattr(method, "__code__", None)
+    if getattr(icc, "copy", None) is not copy or code is None or "copy_ir" not in code.co_varnames:
+        return  # another numba: leave its inliner alone
+    icc.copy = shim = _SharedMemoCopy(copy)
+    icc.InlineWorker.inline_ir = shim.around(method)
+
+
+_share_inline_memo()
+
+
 def jit(func: F) -> F:
     """Compile ``func`` in nopython mode with an on-disk cache."""
     return _with_cache(numba.njit(nogil=True, error_model="numpy")(func))
