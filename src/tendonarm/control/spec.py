@@ -510,11 +510,12 @@ MEMORY = tuple(m for layer in LAYERS for m in layer.memory)
 ROLES: tuple[RoleDecl, ...] = tuple(r for layer in LAYERS for r in layer.roles)
 
 #: (name, rows) of the step's scratch array (see stack.new_scratch); each row is
-#: max(N + S, M, 2) wide: vectors, 5 rows for the RNEA, the link angles' sines and
-#: cosines, and J(q) (2 rows)
+#: max(N + S, M, 2) wide: vectors, the link angles' sines and cosines (the RNEA's 5 rows
+#: and J(q) are buffers of their own, N wide, so that the arm's kernels see C-contiguous
+#: arrays and are compiled once for the plant and the controller)
 SCRATCH = (
     ("q_ref", 1), ("dq_ref", 1), ("ddq_ref", 1), ("dq_hat", 1), ("y", 1), ("tau_env", 1),
-    ("u_d", 1), ("f_ref", 1), ("tau_ff", 1), ("rnea", 5), ("sin", 1), ("cos", 1), ("Jw", 2),
+    ("u_d", 1), ("f_ref", 1), ("tau_ff", 1), ("sin", 1), ("cos", 1),
     ("obs_ddq", 1), ("obs_dq", 1), ("obs_tau", 1),
 )  # fmt: skip
 SCRATCH_ROWS = _layout.offsets(SCRATCH, {})

@@ -122,7 +122,7 @@ CW_QD, CW_DQD, CW_DDQD, CW_DQH, CW_Y, CW_ENV, CW_UD, CW_FD, CW_TFF = (
     SCRATCH_ROWS[k]
     for k in ("q_ref", "dq_ref", "ddq_ref", "dq_hat", "y", "tau_env", "u_d", "f_ref", "tau_ff")
 )
-CW_RNEA, CW_SIN, CW_COS, CW_JW = (SCRATCH_ROWS[k] for k in ("rnea", "sin", "cos", "Jw"))
+CW_SIN, CW_COS = (SCRATCH_ROWS[k] for k in ("sin", "cos"))
 CW_ODD, CW_OD, CW_OTAU = (SCRATCH_ROWS[k] for k in ("obs_ddq", "obs_dq", "obs_tau"))
 CW_ROWS = SCRATCH_ROWS_TOTAL
 # the in-loop RLS: no bound on trace(P) (only the thesis's conditional updating, 6.12)
@@ -143,6 +143,8 @@ CONTROLLER_BUFFERS = (
     ("z", "(n_filters, max_order)", "filter states, one row per filter of the bank"),
     ("cs", "(memory_size(N, M),)", "the step's memory, slots C.m_<slot> (spec.MEMORY)"),
     ("cw", "(CW_ROWS, max(N + S, M, 2))", "scratch rows CW_* (spec.SCRATCH)"),
+    ("rw", "(5, N)", "the RNEA's scratch (feed-forward, observer), C-contiguous"),
+    ("jw", "(2, N)", "the end point's Jacobian J(q), scratch, C-contiguous"),
 )
 
 #: The controller's filter states, memory and scratch, one bundle for the compiled step.
@@ -168,13 +170,15 @@ def controller_buffers(C, z=None, cs=None) -> ControllerBuffers:
     Returns
     -------
     ControllerBuffers
-        ``z``, ``cs`` and fresh scratch ``cw``.
+        ``z``, ``cs`` and fresh scratch ``cw``, ``rw``, ``jw``.
     """
     if z is None:
         z = np.zeros((C.fb.shape[0], C.fb.shape[1] - 1))
     if cs is None:
         cs = np.zeros(memory_size(C.N, C.M))
-    return ControllerBuffers(z=z, cs=cs, cw=new_scratch(C.N, C.M))
+    return ControllerBuffers(
+        z=z, cs=cs, cw=new_scratch(C.N, C.M), rw=np.zeros((5, C.N)), jw=np.zeros((2, C.N))
+    )
 
 
 # -- compiled pieces ------------------------------------------------------------------------
@@ -613,10 +617,10 @@ def contact_force(C, Z, q_m, F_n_m):
     joint_disturbance_observer(
         C.fb, C.fa, C.forder, z, C.i_wrfob_dd, C.i_wrfob_d, C.i_wrfob_f, q_m,
         cs[C.m_f_obs : C.m_f_obs + M], C.Jj, C.mass, C.length, C.com, C.inertia,
-        C.friction, C.g, cw[CW_RNEA : CW_RNEA + 5, :N], cw[CW_ODD, :N], cw[CW_OD, :N],
+        C.friction, C.g, Z.rw, cw[CW_ODD, :N], cw[CW_OD, :N],
         tau_dis,
     )  # fmt: skip
-    Jw = cw[CW_JW : CW_JW + 2, :N]
+    Jw = Z.jw
     end_point_jacobian_sc(sn, cn, C.length, Jw)
     # the environment's torque on the arm is -tau_ext: tau_ext_hat = -tau_dis
     F_hat = -normal_force_from_torque(tau_dis, Jw, C.wall[2], C.wall[3])
@@ -705,12 +709,12 @@ def environment_compensation(C, Z, q_m, dq_hat, Ke_hat, De_hat):
         on = 0.0 if C.env_mode == ENV_COMP_OFF else 1.0
         reference_contact_torque(
             C, qd, dqd, q_m, on * Ke_hat, on * De_hat, Z.cs[C.m_force_int], tau_env_hat,
-            cw[CW_SIN, :N], cw[CW_COS, :N], cw[CW_JW : CW_JW + 2, :N],
+            cw[CW_SIN, :N], cw[CW_COS, :N], Z.jw,
         )  # fmt: skip
     elif C.env_mode != ENV_COMP_OFF:
         environment_estimate(
             C, q_m, dq_hat, Ke_hat, De_hat, tau_env_hat,
-            cw[CW_SIN, :N], cw[CW_COS, :N], cw[CW_JW : CW_JW + 2, :N],
+            cw[CW_SIN, :N], cw[CW_COS, :N], Z.jw,
         )  # fmt: skip
 
 
@@ -744,7 +748,7 @@ def joint_control(C, Z, q_m, excite, Ke_hat, De_hat, log):
         tff = cw[CW_TFF, :N]
         rnea_work(
             qd, dqd, ddqd, C.mass, C.length, C.com, C.inertia, C.g,
-            cw[CW_RNEA : CW_RNEA + 5, :N], tff,
+            Z.rw, tff,
         )  # fmt: skip
         for j in range(N):
             y[j] = tff[j] + C.friction[j] * dqd[j]
