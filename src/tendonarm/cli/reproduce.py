@@ -68,10 +68,12 @@ def reproduce(
     if seed < 0:
         raise ParameterError(f"--seed must be >= 0, got {seed}")
     specs = select(only)
-    if not quiet and any(spec.id != "T1" for spec in specs):  # all but T1 run the loop
-        from tendonarm.sim.startup import announce_compilation
+    if any(spec.id != "T1" for spec in specs):  # all but T1 run the loop
+        from tendonarm.sim.startup import announce_compilation, warm_loop_cache
 
-        announce_compilation("reproduce")
+        if not quiet:
+            announce_compilation("reproduce")
+        warm_loop_cache(say=not quiet)  # a cold loop compiles on two cores
     results, walls = [], {}
     started = time.perf_counter()
     with atomic_dir(out) as tmp:
