@@ -178,15 +178,16 @@ def solve_small(A, b, out):
 
 
 @jit_hot_inline
-def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W):
+def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W, energy_out=True):
     """``dx = F(x)`` for held motor torques ``tau_m`` (M,) and environment ``(Ke, De)``.
 
     ``f`` (M,) receives the spring tensions and ``tau_ext`` (N,) the
     environment torque at ``x``; ``Mq``, ``Jw``, ``rhs``, ``ddq`` and ``W``
     (:func:`new_workspace`, its zero row kept zero) are scratch, so that the
     hot loop allocates nothing; ``W[WS_ENERGY, 0]`` receives the mechanical
-    energy at ``x`` (:func:`mechanical_energy`) [J] and ``W[WS_FN, 0]`` the normal
-    contact force of a task-space contact [N].
+    energy at ``x`` (:func:`mechanical_energy`) [J] when ``energy_out`` (the
+    RK4 stages pass False: only the control instant's energy is logged), and
+    ``W[WS_FN, 0]`` the normal contact force of a task-space contact [N].
     """
     N = P.N
     M = P.M
@@ -205,7 +206,8 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W):
             l += P.Jj[i, j] * q[j]
             dl += P.Jj[i, j] * dq[j]
         fb, eb = sat_force_energy(l, P.a1[i], P.a2[i], P.a3[i])
-        energy += eb + 0.5 * P.Jm[i] * dth * dth
+        if energy_out:
+            energy += eb + 0.5 * P.Jm[i] * dth * dth
         fi = 0.0
         if l > 0.0:
             fi = fb + h
@@ -251,15 +253,17 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W):
         # the arm pushes the object with F_n along -n; its energy and its damping's power
         dx[2 * N + 3 * M] = v_obj
         dx[2 * N + 3 * M + 1] = object_acceleration(F_n, v_obj, P.obj_mass, P.obj_damping)
-        energy += 0.5 * P.obj_mass * v_obj * v_obj
+        if energy_out:
+            energy += 0.5 * P.obj_mass * v_obj * v_obj
         power += F_n * v_obj - P.obj_damping * v_obj * v_obj
     bias = W[WS_BIAS]
     rnea_sc(sn, cn, dq, W[WS_ZERO], P.mass, P.length, P.com, P.inertia, P.g, W, bias)
     mass_matrix_sc(sn, cn, P.mass, P.length, P.com, P.inertia, Mq, W)
-    for a in range(N):
-        for b in range(N):
-            energy += 0.5 * dq[a] * Mq[a, b] * dq[b]
-    W[WS_ENERGY, 0] = energy + potential_energy_sc(sn, P.mass, P.length, P.com, P.g)
+    if energy_out:
+        for a in range(N):
+            for b in range(N):
+                energy += 0.5 * dq[a] * Mq[a, b] * dq[b]
+        W[WS_ENERGY, 0] = energy + potential_energy_sc(sn, P.mass, P.length, P.com, P.g)
     for j in range(N):
         tj = 0.0
         for i in range(M):
@@ -327,7 +331,7 @@ def rk4_step(
         else:
             dst = k4
         if stage > 0 or not have_k1:
-            plant_derivative(P, src, tau_m, Ke, De, dst, f, tau_ext, Mq, Jw, rhs, ddq, W)
+            plant_derivative(P, src, tau_m, Ke, De, dst, f, tau_ext, Mq, Jw, rhs, ddq, W, False)
         if stage < 3:
             h = dt if stage == 2 else 0.5 * dt
             for i in range(n):
