@@ -24,6 +24,10 @@ Importing tendonarm changes nothing in numba's configuration: the cache folder
 is given to each tendonarm kernel by its own cache object (:class:`_KernelCache`,
 whose locator is :class:`_KernelCacheLocator`), so other numba code in the same
 process keeps its own caching (``numba.config.CACHE_DIR``, ``__pycache__``).
+One thing in numba it does change, for every caller in the process: its inliner
+deep-copies a callee's IR with one memo per inlining instead of one per block
+(:class:`_SharedMemoCopy`), which makes the same IR faster (the first compile of
+the closed loop -17 % CPU) and is skipped on a numba whose inliner looks different.
 """
 
 from __future__ import annotations

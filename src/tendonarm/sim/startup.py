@@ -6,6 +6,12 @@ kernel sources); later runs load it in a fraction of a second. Whether the
 cache is cold is read from the cache itself: numba writes one index file
 (``*.nbi``) per cached kernel, so a missing index of an entry kernel means it
 will be compiled.
+
+:func:`warm_loop_cache` (``tendonarm reproduce`` calls it) compiles a cold loop
+on two cores: the controller step, half of the compile, in a child process
+(``python -m tendonarm.sim.startup controller_step``) while this process
+compiles the plant and the controller's set-up; :func:`compile_for` compiles
+the loop's called kernels for the argument types the loop gives them.
 """
 
 from __future__ import annotations
