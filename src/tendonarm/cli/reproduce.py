@@ -68,6 +68,7 @@ def reproduce(
     if seed < 0:
         raise ParameterError(f"--seed must be >= 0, got {seed}")
     specs = select(only)
+    started = time.perf_counter()  # the total includes the warm-up's compile
     if any(spec.id != "T1" for spec in specs):  # all but T1 run the loop
         from tendonarm.sim.startup import announce_compilation, warm_loop_cache
 
@@ -75,7 +76,6 @@ def reproduce(
             announce_compilation("reproduce")
         warm_loop_cache(say=not quiet)  # a cold loop compiles on two cores
     results, walls = [], {}
-    started = time.perf_counter()
     with atomic_dir(out) as tmp:
         for spec in specs:
             bar = tqdm(

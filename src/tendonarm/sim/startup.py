@@ -105,7 +105,13 @@ def _loop_calls(preset: str = "arm2x6") -> dict:
 
 
 def compile_for(names: list[str]) -> None:
-    """Compile the loop's kernels ``names`` (of :func:`_loop_calls`) into the cache."""
+    """Compile the loop's kernels ``names`` (of :func:`_loop_calls`) into the cache.
+
+    Parameters
+    ----------
+    names : list of str
+        Any of ``"controller_step"``, ``"sample_plant"``, ``"rk4_step"``.
+    """
     import numba
 
     calls = _loop_calls()
@@ -122,10 +128,21 @@ def warm_loop_cache(say: bool = True) -> bool:
     set-up, then waits for it. Compiling the loop afterwards loads both from the cache
     (what numba would compile one after the other). Does nothing when the loop is cached
     or kernels are not compiled; a failed child costs only its time (the loop then
-    compiles the step itself). Returns whether the child was started.
+    compiles the step itself).
+
+    Parameters
+    ----------
+    say : bool
+        Say on stderr what is compiled where, and how long it took.
+
+    Returns
+    -------
+    bool
+        Whether the child process was started.
     """
     import os
     import subprocess
+    import time
 
     if not cold_kernels("simulate"):
         return False
@@ -133,6 +150,7 @@ def warm_loop_cache(say: bool = True) -> bool:
 
     index = getattr(getattr(controller_step._cache, "_cache_file", None), "_index_path", None)
     child = None
+    started = time.perf_counter()
     if index is None or not Path(index).is_file():
         if say:
             print(
@@ -155,6 +173,9 @@ def warm_loop_cache(say: bool = True) -> bool:
     finally:
         if child is not None:
             child.wait()
+    if say:
+        took = time.perf_counter() - started
+        print(f"tendonarm: compiled the loop's parts in {took:.1f} s", file=sys.stderr, flush=True)
     return child is not None
 
 
