@@ -503,6 +503,13 @@ def filter_step_n(b, a, z, i, u, n):
         return b[i, 0] * u
     # operation order of scipy's lfilter, so both round alike
     y = z[i, 0] + b[i, 0] * u
+    if n == 1:  # the bank's commonest orders written out (the loop's operations, in order)
+        z[i, 0] = u * b[i, 1] - y * a[i, 1]
+        return y
+    if n == 2:
+        z[i, 0] = z[i, 1] + u * b[i, 1] - y * a[i, 1]
+        z[i, 1] = u * b[i, 2] - y * a[i, 2]
+        return y
     for k in range(n - 1):
         z[i, k] = z[i, k + 1] + u * b[i, k + 1] - y * a[i, k + 1]
     z[i, n - 1] = u * b[i, n] - y * a[i, n]
