@@ -24,6 +24,10 @@ Importing tendonarm changes nothing in numba's configuration: the cache folder
 is given to each tendonarm kernel by its own cache object (:class:`_KernelCache`,
 whose locator is :class:`_KernelCacheLocator`), so other numba code in the same
 process keeps its own caching (``numba.config.CACHE_DIR``, ``__pycache__``).
+One thing in numba it does change, for every caller in the process: its inliner
+deep-copies a callee's IR with one memo per inlining instead of one per block
+(:class:`_SharedMemoCopy`), which makes the same IR faster (the first compile of
+the closed loop -17 % CPU) and is skipped on a numba whose inliner looks different.
 """
 
 from __future__ import annotations
@@ -234,6 +238,61 @@ class _CompileNotice(event.Listener):
 
 
 event.register("numba:compile", _CompileNotice())
+
+
+class _SharedMemoCopy:
+    """The ``copy`` module as numba's inliner sees it: one deep-copy memo per inlining.
+
+    ``InlineWorker.inline_ir`` copies the callee's IR block by block, each with a
+    fresh memo, and every variable drags the function's whole ``Scope`` (all its
+    variables) into the copy: blocks times variables objects, twice per call site
+    (``copy.deepcopy`` was 30 % of compiling the initial allocation, 90 % of its
+    inlining). With one memo for the blocks of one ``inline_ir`` call the scope is
+    copied once, shared by the copied blocks as by the original ones; the IR after
+    inlining (variable names, statements) is the same, so is the machine code.
+    """
+
+    def __init__(self, module):
+        self._module = module
+        self._local = threading.local()
+
+    def __getattr__(self, name):
+        return getattr(self._module, name)
+
+    def deepcopy(self, x, memo=None):
+        stack = getattr(self._local, "memos", None)
+        if memo is None and stack:
+            memo = stack[-1]
+        return self._module.deepcopy(x, memo)
+
+    def around(self, method):
+        @functools.wraps(method)
+        def inline_ir(worker, *args, **kwargs):
+            stack = self._local.__dict__.setdefault("memos", [])
+            stack.append({})
+            try:
+                return method(worker, *args, **kwargs)
+            finally:
+                stack.pop()
+
+        return inline_ir
+
+
+def _share_inline_memo() -> None:
+    """Install :class:`_SharedMemoCopy` in numba's inliner, where its code is as expected."""
+    import copy
+
+    from numba.core import inline_closurecall as icc
+
+    method = getattr(getattr(icc, "InlineWorker", None), "inline_ir", None)
+    code = getattr(method, "__code__", None)
+    if getattr(icc, "copy", None) is not copy or code is None or "copy_ir" not in code.co_varnames:
+        return  # another numba: leave its inliner alone
+    icc.copy = shim = _SharedMemoCopy(copy)
+    icc.InlineWorker.inline_ir = shim.around(method)
+
+
+_share_inline_memo()
 
 
 def jit(func: F) -> F:
