@@ -24,10 +24,11 @@ Importing tendonarm changes nothing in numba's configuration: the cache folder
 is given to each tendonarm kernel by its own cache object (:class:`_KernelCache`,
 whose locator is :class:`_KernelCacheLocator`), so other numba code in the same
 process keeps its own caching (``numba.config.CACHE_DIR``, ``__pycache__``).
-One thing in numba it does change, for every caller in the process: its inliner
-deep-copies a callee's IR with one memo per inlining instead of one per block
-(:class:`_SharedMemoCopy`), which makes the same IR faster (the first compile of
-the closed loop -17 % CPU) and is skipped on a numba whose inliner looks different.
+Nor does it change how numba compiles other code: while, and only while, a
+tendonarm kernel compiles, numba's inliner deep-copies a callee's IR with one memo
+per inlining instead of one per block (:class:`_SharedMemoCopy`), which makes the
+same IR faster (the first compile of the closed loop -17 % CPU); it is skipped on a
+numba whose inliner looks different.
 """
 
 from __future__ import annotations
@@ -227,15 +228,21 @@ class _CompileNotice(event.Listener):
                 file=sys.stderr,
                 flush=True,
             )
-        stack.append((func, time.perf_counter(), say))
+        ours = module.startswith("tendonarm.")
+        _COMPILING.depth = getattr(_COMPILING, "depth", 0) + ours
+        stack.append((func, time.perf_counter(), say, ours))
 
     def on_end(self, event):
-        func, started, said = self._local.stack.pop()
+        func, started, said, ours = self._local.stack.pop()
+        _COMPILING.depth -= ours
         if said:
             took = time.perf_counter() - started
             line = f"tendonarm: compiled {func.__name__} in {took:.1f} s"
             print(line, file=sys.stderr, flush=True)
 
+
+#: ``depth``: how many of tendonarm's kernels this thread is compiling (nested)
+_COMPILING = threading.local()
 
 event.register("numba:compile", _CompileNotice())
 
@@ -250,6 +257,8 @@ class _SharedMemoCopy:
     inlining). With one memo for the blocks of one ``inline_ir`` call the scope is
     copied once, shared by the copied blocks as by the original ones; the IR after
     inlining (variable names, statements) is the same, so is the machine code.
+    Outside a compile of tendonarm's kernels (:data:`_COMPILING`) numba's own
+    behaviour is kept: no memo is shared.
     """
 
     def __init__(self, module):
@@ -268,6 +277,8 @@ class _SharedMemoCopy:
     def around(self, method):
         @functools.wraps(method)
         def inline_ir(worker, *args, **kwargs):
+            if not getattr(_COMPILING, "depth", 0):
+                return method(worker, *args, **kwargs)
             stack = self._local.__dict__.setdefault("memos", [])
             stack.append({})
             try:
