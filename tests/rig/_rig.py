@@ -78,12 +78,11 @@ def run_cli(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
 
 #: a failed real-time attempt is the host's, not the code's, when the hypervisor took at
 #: least this share of the machine's CPU time during it (``HostTime``). Measured on this
-#: project's 2-core VM: CI's clean clone lost the link in 9 of 9 attempts of three tests
-#: (success 76-94 %, period error p99 1.9-2.3 ms) and a hand run under the same
-#: neighbours stole 10.9 % and ended at 78.7 %; eleven runs just after, under a steal of
-#: 0.00-0.17 %, each kept its success (docs/develop.md, "Real-time tests on a shared
-#: virtual machine")
-STARVED_STEAL_PERCENT = 3.0
+#: project's 2-core VM (docs/develop.md, "Real-time tests on a shared virtual machine"):
+#: 36 runs under 0.00-0.50 % steal all kept their success; every failure seen came under
+#: 2.2-11.9 % (CI's clean clone of session 8: 97.2 % success at 2.2 %, link lost at 10.0 and
+#: 10.8 %, 90.5 % at 11.9 %; a hand run lost the link at 10.9 %)
+STARVED_STEAL_PERCENT = 1.0
 
 #: real-time attempts a check makes: another only after one that failed
 ATTEMPTS = 4
