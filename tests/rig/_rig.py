@@ -80,9 +80,11 @@ def run_cli(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
 #: least this share of the machine's CPU time during it (``HostTime``). Measured on this
 #: project's 2-core VM (docs/develop.md, "Real-time tests on a shared virtual machine"):
 #: 36 runs under 0.00-0.50 % steal all kept their success; every failure seen came under
-#: 2.2-11.9 % (CI's clean clone of session 8: 97.2 % success at 2.2 %, link lost at 10.0 and
-#: 10.8 %, 90.5 % at 11.9 %; a hand run lost the link at 10.9 %)
-STARVED_STEAL_PERCENT = 1.0
+#: 0.9-11.9 % (CI's clean clones of session 8: 97.2 % success at 2.2 %, link lost at 10.0 and
+#: 10.8 %, 90.5 % at 11.9 %, the on-line estimate's run below 99.5 % at 0.9-2.4 %, while a
+#: neighbour's guest took up to 38 % of this VM in 5 s windows; a hand run lost the link at
+#: 10.9 %)
+STARVED_STEAL_PERCENT = 0.75
 
 #: real-time attempts a check makes: another only after one that failed
 ATTEMPTS = 4
