@@ -14,24 +14,20 @@ Three kinds of thing are loaded, each by its own ``load_*``:
 """
 
 from tendonarm._version import __version__
-from tendonarm.config import load_system as load_scenario
 from tendonarm.errors import LogFormatError, NumericalError, ParameterError, TendonarmError
-from tendonarm.model.params import (
-    ArmParams,
-    ControllerParams,
-    EnvironmentParams,
-    ForceParams,
-    HysteresisParams,
-    MotorParams,
-    ReferenceParams,
-    SensorParams,
-    SpringParams,
-    SystemParams,
-)
-from tendonarm.presets import list_presets, make, register
 
-# heavier parts (numba kernels, scipy) load on first use, so that the command line starts fast
+# Everything else loads on first use: the command line starts fast, and a Ctrl-C in its
+# first half second lands inside tendonarm.cli.main (one line, exit 130), not in numpy's
+# import (a traceback).
+_PARAMS = ("ArmParams", "ControllerParams", "EnvironmentParams", "ForceParams",
+           "HysteresisParams", "MotorParams", "ReferenceParams", "SensorParams",
+           "SpringParams", "SystemParams")  # fmt: skip
 _LAZY = {
+    **{name: "tendonarm.model.params" for name in _PARAMS},
+    "load_scenario": "tendonarm.config:load_system",
+    "list_presets": "tendonarm.presets",
+    "make": "tendonarm.presets",
+    "register": "tendonarm.presets",
     "simulate": "tendonarm.sim",
     "SimulationResult": "tendonarm.sim",
     "simulate_batch": "tendonarm.sim.batch",
@@ -85,24 +81,10 @@ def __dir__() -> list[str]:
 
 
 __all__ = [
-    "ArmParams",
-    "ControllerParams",
-    "EnvironmentParams",
-    "ForceParams",
-    "HysteresisParams",
     "LogFormatError",
-    "MotorParams",
     "NumericalError",
     "ParameterError",
-    "ReferenceParams",
-    "SensorParams",
-    "SpringParams",
-    "SystemParams",
     "TendonarmError",
     "__version__",
-    "list_presets",
-    "load_scenario",
-    "make",
-    "register",
     *sorted(_LAZY),
 ]

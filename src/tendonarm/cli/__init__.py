@@ -84,17 +84,14 @@ def cli() -> None:
 
 def main(argv: list[str] | None = None) -> None:
     """Entry point of the console script: user errors exit 2 with one line."""
-    from tendonarm._interrupt import unraisable_hook
+    from tendonarm._interrupt import exit_interrupted, unraisable_hook
 
     sys.unraisablehook = unraisable_hook  # a Ctrl-C Python had to drop still interrupts
     try:
         cli.main(args=argv, prog_name="tendonarm", standalone_mode=False)
-    except click.exceptions.Abort:
+    except (click.exceptions.Abort, KeyboardInterrupt):
         click.echo("interrupted; no partial output was written", err=True)
-        sys.exit(130)
-    except KeyboardInterrupt:
-        click.echo("interrupted; no partial output was written", err=True)
-        sys.exit(130)
+        exit_interrupted()
     except click.ClickException as exc:
         exc.show()
         sys.exit(2 if exc.exit_code == 2 or isinstance(exc, click.UsageError) else exc.exit_code)
