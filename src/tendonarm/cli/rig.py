@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from tendonarm._interrupt import EXIT_INTERRUPTED, exit_interrupted
 from tendonarm.errors import ParameterError
 
 __all__ = ["rig"]
@@ -20,6 +21,13 @@ def _sigterm_interrupts() -> None:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, handler)
+
+
+def _exit(code: int) -> None:
+    """Exit with ``code``; an interrupt's 130 through :func:`exit_interrupted`, so it stays 130."""
+    if code == EXIT_INTERRUPTED:
+        exit_interrupted(code)
+    sys.exit(code)
 
 
 def _prob(name: str, value: float) -> float:
@@ -146,7 +154,7 @@ def emulate(source, bind, lockstep, realtime, drop, delay, jitter, duplicate, re
     click.echo(f"rig emulate: {params.name} on {host}:{emu.port} ({mode})", err=True)
     sys.stderr.flush()
     code, _ = emu.serve(wait)
-    sys.exit(code)
+    _exit(code)
 
 
 @rig.command("run")
@@ -233,7 +241,7 @@ def run_cmd(source, address, duration, out, realtime, timeout, max_misses, spin,
     if not quiet:
         click.echo(_summary_text(res.summary) + f"; wrote {out}")
     click.echo(res.message, err=res.exit_code != 0)
-    sys.exit(res.exit_code)
+    _exit(res.exit_code)
 
 
 def _say(line: str) -> None:

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
 
 import click
+
+from tendonarm._interrupt import exit_interrupted
 
 
 class _NeedsSweepExtra(click.Command):
@@ -103,7 +104,7 @@ def sweep(
             "same command to complete the sweep",
             err=True,
         )
-        sys.exit(130)
+        exit_interrupted()
     if not quiet:
         n_div = int(df["diverged"].sum())
         a = df.attrs
