@@ -13,7 +13,7 @@ import pytest
 from _rig import ROOT, run_cli
 
 import tendonarm
-from tendonarm.rig.safety import EXIT_HANDSHAKE, EXIT_RIG_STOP, EXIT_WATCHDOG
+from tendonarm.rig.safety import EXIT_HANDSHAKE, EXIT_INTERRUPT, EXIT_RIG_STOP, EXIT_WATCHDOG
 
 
 def _controller(address: str, out, *extra: str) -> subprocess.Popen:
@@ -77,6 +77,23 @@ def test_stopped_emulator_stops_rig_run_within_25_ms_and_its_log_loads(emulator,
     assert 0.3 < res.time[-1] < 29.0 and res["rig_exec"].shape == res.time.shape
     meta = json.loads((tmp_path / "run" / "log.json").read_text())["meta"]["rig"]
     assert meta["exit_code"] == expected and meta["message"] == lines[0]
+
+
+def test_ctrl_c_on_rig_run_ends_in_a_safe_stop_with_exit_130(emulator, tmp_path):
+    emu = emulator("arm1x2", "--realtime")
+    ctl = _controller(emu.address, tmp_path / "run", "--duration", "30")
+    _wait_welcomed(ctl)
+    select.select([], [], [], 0.5)
+    ctl.send_signal(signal.SIGINT)
+    _, err = ctl.communicate(timeout=120)
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert ctl.returncode == EXIT_INTERRUPT, err
+    assert any(line.startswith("safe stop: ") for line in lines), err
+    print(lines)
+    meta = json.loads((tmp_path / "run" / "log.json").read_text())["meta"]["rig"]
+    assert meta["exit_code"] == EXIT_INTERRUPT
+    assert 0.3 < tendonarm.load_result(tmp_path / "run").time[-1] < 29.0
+    emu.finish()
 
 
 def test_thirty_states_lost_in_a_row_end_in_a_watchdog_stop(emulator, tmp_path):
