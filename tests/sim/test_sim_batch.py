@@ -97,7 +97,7 @@ def test_one_thread_and_two_threads_agree_and_controllers_are_shared(runs, batch
     one = simulate_batch(runs, n_jobs=1)
     np.testing.assert_array_equal(one.stats, batch.stats)
     np.testing.assert_array_equal(one.final_state, batch.final_state)
-    # three environments, one controller: built once (plus its self-check)
+    # three environments, one controller: built once (plus its check against the second run)
     assert one.meta["controllers_built"] == 2
 
 
@@ -107,7 +107,7 @@ def test_a_controller_that_differs_is_not_shared():
     out = simulate_batch([a, b], n_jobs=1)
     ref = simulate(b)
     np.testing.assert_array_equal(out.stats[1, :, 4], ref.data[-1, : len(out.channels)])
-    assert out.meta["controllers_built"] == 4
+    assert out.meta["controllers_built"] == 2  # one each, nothing shared to check
 
 
 def test_a_diverging_run_is_marked_or_raises():

@@ -30,21 +30,21 @@ Example
 
 from __future__ import annotations
 
-import functools
 import os
 import threading
 import time as _time
 from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from tendonarm import _layout
 from tendonarm._jit import is_compiled, jit, jit_inline
-from tendonarm.control.stack import controller_arrays, controller_channels
+from tendonarm.control.stack import controller_channels
 from tendonarm.errors import NumericalError, ParameterError
 from tendonarm.model.params import SystemParams
+from tendonarm.sim.controller_cache import ControllerCache
 from tendonarm.sim.kernel import LoopChunk, loop_chunk, run_loop
 from tendonarm.sim.simulator import (
     build_result,
@@ -318,82 +318,6 @@ def _jsonable_list(a: np.ndarray) -> list:
     return [None if not np.isfinite(v) else float(v) for v in np.asarray(a, dtype=float)]
 
 
-#: What does not identify a run's controller, with the value its cache key gives it: the
-#: run's own fields (of SystemParams) and the true environment's (of its ``environment``).
-#: The controller knows the environment's kind, geometry and q_c, not its Ke, De.
-_RUN_FIELDS = {"seed": lambda p: 0, "duration": lambda p: p.controller.T}
-_TRUE_FIELDS = {"Ke": 0.0, "De": 0.0, "changes": ()}
-
-
-@functools.cache
-def _kept(cls: type, set_aside: tuple[str, ...]) -> tuple[str, ...]:
-    """The field names of the dataclass ``cls`` but ``set_aside``."""
-    return tuple(f.name for f in fields(cls) if f.name not in set_aside)
-
-
-class _ControllerCache:
-    """Controller arrays per distinct controller, shared by the worker threads.
-
-    Looked up by :meth:`_fields`, a tuple of the run's fields (no new
-    parameter set is built, no validation runs: a sweep's run costs a few
-    tens of microseconds here); the key :meth:`_key` builds, and the arrays,
-    only for a controller not seen before. Both set aside the fields of
-    :data:`_RUN_FIELDS` and :data:`_TRUE_FIELDS`.
-    """
-
-    def __init__(self):
-        self._lock = threading.Lock()
-        self._by_fields: dict[tuple, tuple[Any, bool]] = {}
-        self.built = 0
-
-    @staticmethod
-    def _key(p: SystemParams) -> SystemParams:
-        run = {name: value(p) for name, value in _RUN_FIELDS.items()}
-        return p.replace(**run, environment=replace(p.environment, **_TRUE_FIELDS))
-
-    @staticmethod
-    def _fields(p: SystemParams) -> tuple:
-        # the fields _key keeps: equal tuples give equal keys
-        env = p.environment
-        kept_p = _kept(type(p), (*_RUN_FIELDS, "environment"))
-        kept_env = _kept(type(env), tuple(_TRUE_FIELDS))
-        return tuple(getattr(p, n) for n in kept_p), tuple(getattr(env, n) for n in kept_env)
-
-    def get(self, p: SystemParams):
-        look = self._fields(p)
-        with self._lock:
-            hit = self._by_fields.get(look)
-            if hit is None:
-                key = self._key(p)
-                C = controller_arrays(key)
-                # self-check: the same key with another true environment must give the same
-                # arrays, else the controller depends on Ke, De and is built for every run
-                probe = key.replace(
-                    environment=replace(
-                        key.environment, Ke=1.2345, De=0.678, changes=((1.0, 2.0, 3.0),)
-                    )
-                )
-                hit = C, _same_arrays(C, controller_arrays(probe))
-                self._by_fields[look] = hit
-                self.built += 2
-        C, trusted = hit
-        if trusted:
-            return C
-        with self._lock:
-            self.built += 1
-        return controller_arrays(p)
-
-
-def _same_arrays(a, b) -> bool:
-    for u, v in zip(a, b, strict=True):
-        if isinstance(u, np.ndarray):
-            if u.shape != v.shape or not np.array_equal(u, v):
-                return False
-        elif u != v:
-            return False
-    return True
-
-
 def default_jobs() -> int:
     """The number of cores this process may use (the default of ``n_jobs``)."""
     try:
@@ -554,7 +478,7 @@ class _Batch:
         self.failed = np.zeros(n_runs, dtype=bool)
         self.errors = [""] * n_runs
         self.logs: list | None = [None] * n_runs if keep_logs else None
-        self.cache = _ControllerCache()
+        self.cache = ControllerCache()
         self._local = threading.local()
 
     def _buffers(self):

@@ -12,7 +12,6 @@ import numpy as np
 from tendonarm._interrupt import raise_if_interrupted
 from tendonarm._jit import is_compiled
 from tendonarm.control.stack import (
-    controller_arrays,
     controller_buffers,
     controller_channels,
     controller_init,
@@ -23,6 +22,7 @@ from tendonarm.model.params import SystemParams, as_array
 from tendonarm.model.routing import stiffness_map
 from tendonarm.model.sensors import SensorNoiseStream, sensor_noise
 from tendonarm.model.spring import ExponentialSpring
+from tendonarm.sim.controller_cache import shared_controllers
 from tendonarm.sim.kernel import PLANT_CHANNELS, loop_chunk, plant_buffers, run_loop
 from tendonarm.sim.plant import plant_arrays
 from tendonarm.sim.result import SimulationResult
@@ -124,7 +124,7 @@ def initial_state(
     tendonarm.simulate : Starts from it by default.
     """
     N, M = p.n_joints, p.n_tendons
-    C = controller_arrays(p) if C is None else C
+    C = shared_controllers.get(p) if C is None else C
     z = np.zeros((C.fb.shape[0], C.fb.shape[1] - 1)) if z is None else z
     cs = np.zeros(memory_size(N, M)) if cs is None else cs
     q0 = as_array(p.arm.q0)
@@ -362,7 +362,7 @@ def prepare_run(
         raise ValueError("prepare_run: stream=True draws from p.seed; rng must be None")
     N, M = p.n_joints, p.n_tendons
     n_steps = p.n_steps
-    C = controller_arrays(p) if C is None else C
+    C = shared_controllers.get(p) if C is None else C
     z = np.zeros((C.fb.shape[0], C.fb.shape[1] - 1))
     cs = np.zeros(memory_size(N, M))
     x = initial_state(p, C=C, z=z, cs=cs)
