@@ -63,7 +63,7 @@ def reproduce(
     from tendonarm.errors import ParameterError
     from tendonarm.experiments import select
     from tendonarm.io.atomic import atomic_dir
-    from tendonarm.report import default_meta, write_report
+    from tendonarm.report import FigureRenderer, default_meta, write_report
 
     if seed < 0:
         raise ParameterError(f"--seed must be >= 0, got {seed}")
@@ -76,7 +76,8 @@ def reproduce(
             announce_compilation("reproduce")
         warm_loop_cache(say=not quiet)  # a cold loop compiles on two cores
     results, walls = [], {}
-    with atomic_dir(out) as tmp:
+    # the figures are drawn on the other core while the next experiment runs
+    with atomic_dir(out) as tmp, FigureRenderer() as renderer:
         for spec in specs:
             bar = tqdm(
                 total=100,
@@ -97,12 +98,15 @@ def reproduce(
             finally:
                 bar.close()
             walls[spec.id] = time.perf_counter() - t0
+            renderer.submit(results[-1])
         meta = default_meta(quick=quick, rng=seed, wall_time_s=walls)
-        write_report(tmp, results, meta)
+        write_report(tmp, results, meta, pngs=renderer.pngs(results))
         _usual_permissions(tmp)
     total = time.perf_counter() - started
     failed = [(r.id, name) for r in results for name, ok in r.checks().items() if not ok]
     if not quiet:
+        for why in renderer.fallbacks:
+            click.echo(f"figures drawn in this process instead: {why}", err=True)
         for r in results:
             checks = r.checks()
             n_ok = sum(checks.values())

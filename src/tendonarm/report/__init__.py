@@ -7,5 +7,14 @@ from tendonarm.report.html import (
     results_json,
     write_report,
 )
+from tendonarm.report.render import FigureRenderer, render_figures
 
-__all__ = ["default_meta", "figure_png", "render_html", "results_json", "write_report"]
+__all__ = [
+    "FigureRenderer",
+    "default_meta",
+    "figure_png",
+    "render_figures",
+    "render_html",
+    "results_json",
+    "write_report",
+]

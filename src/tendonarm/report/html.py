@@ -34,6 +34,7 @@ from tendonarm._version import __version__
 from tendonarm.experiments._common import ExperimentResult, Table, format_cell
 from tendonarm.io.atomic import atomic_file, write_text_atomic
 from tendonarm.report.animation import animation_html
+from tendonarm.report.render import render_figures
 
 __all__ = ["default_meta", "figure_png", "render_html", "results_json", "write_report"]
 
@@ -279,6 +280,7 @@ def write_report(
     meta: Mapping[str, Any],
     *,
     dpi: int = 100,
+    pngs: Mapping[str, Mapping[str, bytes]] | None = None,
 ) -> Path:
     """Write report.html, ``figures/*.png`` and results.json into ``directory``.
 
@@ -291,6 +293,10 @@ def write_report(
         See :func:`default_meta`.
     dpi : int
         Resolution of the PNGs.
+    pngs : mapping, optional
+        ``{result id: {figure name: PNG bytes}}`` already drawn (by a
+        :class:`~tendonarm.report.render.FigureRenderer`); a result not in it is
+        drawn here.
 
     Returns
     -------
@@ -306,15 +312,14 @@ def write_report(
     directory = Path(directory)
     fig_dir = directory / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
-    pngs: dict[str, dict[str, bytes]] = {}
+    drawn: dict[str, dict[str, bytes]] = {}
     for r in results:
-        pngs[r.id] = {}
-        for name, fig in r.figures().items():
-            png = figure_png(fig, dpi=dpi)
+        given = None if pngs is None else pngs.get(r.id)
+        drawn[r.id] = render_figures(r, dpi) if given is None else dict(given)
+        for name, png in drawn[r.id].items():
             with atomic_file(fig_dir / f"{name}.png", "wb") as fh:
                 fh.write(png)
-            pngs[r.id][name] = png
     write_text_atomic(directory / "results.json", results_json(results, meta))
     page = directory / "report.html"
-    write_text_atomic(page, render_html(results, pngs, meta))
+    write_text_atomic(page, render_html(results, drawn, meta))
     return page
