@@ -42,6 +42,8 @@ from typing import Any
 import numpy as np
 
 import control
+from tendonarm.control.design import design_controller
+from tendonarm.control.force import controller_model
 from tendonarm.control.spec import controller_spec
 from tendonarm.errors import ParameterError
 from tendonarm.model.params import SystemParams
@@ -369,7 +371,9 @@ def normal_stiffness(params: SystemParams, q) -> float:
     from tendonarm.model.arm import end_point_jacobian, gravity_torque
 
     q = np.asarray(q, dtype=float)
-    (Kp, _, _), _, _ = controller_spec(params).joint_pd()
+    # the running controller's Kp (controller_spec(params).joint_pd()'s), without building
+    # its filters: E6 asks for this stiffness at 60 poses, 10 ms each that way
+    Kp = design_controller(controller_model(params)).joint_Kp
     K = np.diag(np.asarray(Kp, dtype=float))
     h = 1e-6
     for j in range(q.size):  # dg/dq by central differences
