@@ -66,11 +66,14 @@ def mass_matrix_sc(sn, cn, mass, length, com, inertia, out, W):
     ``sn``, ``cn`` (N,) come from :func:`link_angles`; ``W`` is scratch of at
     least 2 rows of N (no allocation in the hot loop). Two links run the same
     loops with a constant count, which LLVM unrolls: the same operations in the
-    same order, a quarter of the instructions (421 -> 101 per call, issue 22).
+    same order, a quarter of the instructions (421 -> 101 per call, issue 22); one
+    link likewise (207 -> 48 per call).
     """
     n = sn.shape[0]
     if n == 2:
         _mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, 2)
+    elif n == 1:
+        _mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, 1)
     else:
         _mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, n)
 
@@ -111,9 +114,21 @@ def rnea_sc(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau):
     """Recursive Newton-Euler for the planar chain: ``tau = M ddq + h + g(q)`` (no friction).
 
     ``sn``, ``cn`` (N,) come from :func:`link_angles`; fills ``tau`` (N,);
-    ``W`` is scratch of at least 3 rows of N.
+    ``W`` is scratch of at least 3 rows of N. One and two links run the loops with a
+    constant count (see :func:`mass_matrix_sc`).
     """
     n = sn.shape[0]
+    if n == 2:
+        _rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, 2)
+    elif n == 1:
+        _rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, 1)
+    else:
+        _rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, n)
+
+
+@jit_hot_inline
+def _rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, n):
+    """:func:`rnea_sc` for ``n`` links (a constant where the caller has one)."""
     al = W[0]
     acx = W[1]
     acy = W[2]
@@ -179,11 +194,13 @@ def end_point_kernel(q, length):
 def end_point_jacobian_sc(sn, cn, length, out):
     """Fill ``out`` (2, N) with d(end point)/dq (4.4), from :func:`link_angles`.
 
-    Two links run the loops with a constant count (see :func:`mass_matrix_sc`).
+    One and two links run the loops with a constant count (see :func:`mass_matrix_sc`).
     """
     n = sn.shape[0]
     if n == 2:
         _end_point_jacobian_n(sn, cn, length, out, 2)
+    elif n == 1:
+        _end_point_jacobian_n(sn, cn, length, out, 1)
     else:
         _end_point_jacobian_n(sn, cn, length, out, n)
 

@@ -154,6 +154,9 @@ def solve_small(A, b, out):
     same order, so the result is the loop's to the bit at a tenth of its cost.
     """
     n = b.shape[0]
+    if n == 1:
+        out[0] = b[0] / A[0, 0]
+        return
     if n == 2:
         m = A[1, 0] / A[0, 0]
         A[1, 1] -= m * A[0, 1]
