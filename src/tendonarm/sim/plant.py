@@ -32,7 +32,12 @@ from tendonarm.model.environment import (
     object_acceleration,
 )
 from tendonarm.model.params import SystemParams, as_array
-from tendonarm.model.spring import hysteresis_rate_at, sat_force_energy
+from tendonarm.model.spring import (
+    hysteresis_hmax,
+    hysteresis_rate_hmax,
+    libm_exp,
+    sat_taut_force_energy,
+)
 
 __all__ = [
     "PLANT_CHANNELS",
@@ -150,8 +155,9 @@ def plant_arrays(p: SystemParams) -> PlantArrays:
 def solve_small(A, b, out):
     """Solve ``A out = b`` for a small SPD system (Gaussian elimination; A is overwritten).
 
-    Two unknowns (every two-link arm) take the same operations written out, in the
-    same order, so the result is the loop's to the bit at a tenth of its cost.
+    One and two unknowns (every one- and two-link arm) take the same operations
+    written out, in the same order, so the result is the loop's to the bit at a tenth
+    of its cost.
     """
     n = b.shape[0]
     if n == 1:
@@ -199,30 +205,59 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W, e
     dq = x[N : 2 * N]
     power = 0.0
     energy = 0.0  # mechanical energy at x, for the log (see mechanical_energy)
+    # The springs in three passes over the tendons, each libm call (two per spring) at
+    # the end of a pass's body with every float it needs afterwards stored, so that
+    # nothing is spilled around the call: the same operations in the same order as
+    # one pass (issue 22). Until the last pass, f and the motors' three rows of dx
+    # hold the passes' intermediates.
+    th_x = x[2 * N : 2 * N + M]
+    dth_x = x[2 * N + M : 2 * N + 2 * M]
+    h_x = x[2 * N + 2 * M : 2 * N + 3 * M]
+    dth_dx = dx[2 * N : 2 * N + M]  # exp(a2 l), then f_b; last dth
+    ddth_dx = dx[2 * N + M : 2 * N + 2 * M]  # the hysteresis's exp; last ddth
+    dh_dx = dx[2 * N + 2 * M : 2 * N + 3 * M]  # dl; last dh
     for i in range(M):
-        th = x[2 * N + i]
-        dth = x[2 * N + M + i]
-        h = x[2 * N + 2 * M + i]
-        l = P.r[i] * th
-        dl = P.r[i] * dth
+        l = P.r[i] * th_x[i]
+        dl = P.r[i] * dth_x[i]
         for j in range(N):
             l += P.Jj[i, j] * q[j]
             dl += P.Jj[i, j] * dq[j]
-        fb, eb = sat_force_energy(l, P.a1[i], P.a2[i], P.a3[i])
+        f[i] = l
+        dh_dx[i] = dl
+        if not l <= 0.0:  # (as sat_force_energy decides)
+            dth_dx[i] = libm_exp(P.a2[i] * l)
+    for i in range(M):
+        l = f[i]
+        fb = 0.0
+        eb = 0.0
+        if not l <= 0.0:
+            fb, eb = sat_taut_force_energy(dth_dx[i], l, P.a1[i], P.a2[i], P.a3[i])
         if energy_out:
+            dth = dth_x[i]
             energy += eb + 0.5 * P.Jm[i] * dth * dth
         fi = 0.0
         if l > 0.0:
-            fi = fb + h
+            fi = fb + h_x[i]
             if fi < 0.0:
                 fi = 0.0
         f[i] = fi
-        dx[2 * N + 2 * M + i] = hysteresis_rate_at(
-            fb, dl, h, P.hyst_width[i], P.hyst_ratio, P.hyst_rate
-        )
+        dth_dx[i] = fb
+        width = P.hyst_width[i]
+        if not width <= 0.0:
+            ddth_dx[i] = libm_exp(-2.0 * P.hyst_ratio * fb / width)
+    for i in range(M):
+        dth = dth_x[i]
+        dl = dh_dx[i]
+        fb = dth_dx[i]
+        fi = f[i]
+        width = P.hyst_width[i]
+        dh = 0.0
+        if not width <= 0.0:
+            dh = hysteresis_rate_hmax(hysteresis_hmax(ddth_dx[i], width), dl, h_x[i], P.hyst_rate)
+        dh_dx[i] = dh
         # motors (the held command is already saturated)
-        dx[2 * N + i] = dth
-        dx[2 * N + M + i] = (tau_m[i] - P.Dm[i] * dth - P.r[i] * fi) / P.Jm[i]
+        dth_dx[i] = dth
+        ddth_dx[i] = (tau_m[i] - P.Dm[i] * dth - P.r[i] * fi) / P.Jm[i]
         power += -P.Dm[i] * dth * dth + (fb - fi) * dl
     # one sine and cosine per link, shared by the wall, the bias forces and M(q)
     sn = W[WS_SIN]
