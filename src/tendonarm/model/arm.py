@@ -71,15 +71,15 @@ def mass_matrix_sc(sn, cn, mass, length, com, inertia, out, W):
     """
     n = sn.shape[0]
     if n == 2:
-        _mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, 2)
+        mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, 2)
     elif n == 1:
-        _mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, 1)
+        mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, 1)
     else:
-        _mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, n)
+        mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, n)
 
 
 @jit_hot_inline
-def _mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, n):
+def mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, n):
     """:func:`mass_matrix_sc` for ``n`` links (a constant where the caller has one)."""
     for a in range(n):
         for b in range(n):
@@ -119,15 +119,15 @@ def rnea_sc(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau):
     """
     n = sn.shape[0]
     if n == 2:
-        _rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, 2)
+        rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, 2)
     elif n == 1:
-        _rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, 1)
+        rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, 1)
     else:
-        _rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, n)
+        rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, n)
 
 
 @jit_hot_inline
-def _rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, n):
+def rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, n):
     """:func:`rnea_sc` for ``n`` links (a constant where the caller has one)."""
     al = W[0]
     acx = W[1]

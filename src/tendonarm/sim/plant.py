@@ -24,7 +24,14 @@ import numpy as np
 from tendonarm import _layout
 from tendonarm._jit import jit, jit_hot, jit_hot_inline
 from tendonarm.control.force import plant_model
-from tendonarm.model.arm import link_angles, mass_matrix_sc, potential_energy_sc, rnea_sc
+from tendonarm.model.arm import (
+    link_angles,
+    mass_matrix_n,
+    mass_matrix_sc,
+    potential_energy_sc,
+    rnea_n,
+    rnea_sc,
+)
 from tendonarm.model.environment import (
     ENV_KIND_CODES,
     ENV_OBJECT,
@@ -151,6 +158,16 @@ def plant_arrays(p: SystemParams) -> PlantArrays:
     )
 
 
+@jit_hot_inline
+def solve_2(A, b, out):
+    """:func:`solve_small` for two unknowns, written out (the loop's operations in its order)."""
+    m = A[1, 0] / A[0, 0]
+    A[1, 1] -= m * A[0, 1]
+    out1 = (b[1] - m * b[0]) / A[1, 1]
+    out[0] = (b[0] - A[0, 1] * out1) / A[0, 0]
+    out[1] = out1
+
+
 @jit_hot
 def solve_small(A, b, out):
     """Solve ``A out = b`` for a small SPD system (Gaussian elimination; A is overwritten).
@@ -164,11 +181,7 @@ def solve_small(A, b, out):
         out[0] = b[0] / A[0, 0]
         return
     if n == 2:
-        m = A[1, 0] / A[0, 0]
-        A[1, 1] -= m * A[0, 1]
-        out1 = (b[1] - m * b[0]) / A[1, 1]
-        out[0] = (b[0] - A[0, 1] * out1) / A[0, 0]
-        out[1] = out1
+        solve_2(A, b, out)
         return
     for i in range(n):
         out[i] = b[i]
@@ -295,8 +308,14 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W, e
             energy += 0.5 * P.obj_mass * v_obj * v_obj
         power += F_n * v_obj - P.obj_damping * v_obj * v_obj
     bias = W[WS_BIAS]
-    rnea_sc(sn, cn, dq, W[WS_ZERO], P.mass, P.length, P.com, P.inertia, P.g, W, bias)
-    mass_matrix_sc(sn, cn, P.mass, P.length, P.com, P.inertia, Mq, W)
+    if N == 2:
+        # two links inline the arm's kernels at their constant size: no call passing
+        # ~20 arrays on the stack (issue 22); the same operations
+        rnea_n(sn, cn, dq, W[WS_ZERO], P.mass, P.length, P.com, P.inertia, P.g, W, bias, 2)
+        mass_matrix_n(sn, cn, P.mass, P.length, P.com, P.inertia, Mq, W, 2)
+    else:
+        rnea_sc(sn, cn, dq, W[WS_ZERO], P.mass, P.length, P.com, P.inertia, P.g, W, bias)
+        mass_matrix_sc(sn, cn, P.mass, P.length, P.com, P.inertia, Mq, W)
     if energy_out:
         for a in range(N):
             for b in range(N):
@@ -308,7 +327,10 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W, e
             tj -= P.Jj[i, j] * f[i]  # (4.2) tau_j = -Jj^T f
         rhs[j] = tj - tau_ext[j] - bias[j] - P.friction[j] * dq[j]
         power -= P.friction[j] * dq[j] * dq[j] + tau_ext[j] * dq[j]
-    solve_small(Mq, rhs, ddq)
+    if N == 2:
+        solve_2(Mq, rhs, ddq)
+    else:
+        solve_small(Mq, rhs, ddq)
     for j in range(N):
         dx[j] = dq[j]
         dx[N + j] = ddq[j]
