@@ -198,15 +198,15 @@ def end_point_jacobian_sc(sn, cn, length, out):
     """
     n = sn.shape[0]
     if n == 2:
-        _end_point_jacobian_n(sn, cn, length, out, 2)
+        end_point_jacobian_n(sn, cn, length, out, 2)
     elif n == 1:
-        _end_point_jacobian_n(sn, cn, length, out, 1)
+        end_point_jacobian_n(sn, cn, length, out, 1)
     else:
-        _end_point_jacobian_n(sn, cn, length, out, n)
+        end_point_jacobian_n(sn, cn, length, out, n)
 
 
 @jit_hot_inline
-def _end_point_jacobian_n(sn, cn, length, out, n):
+def end_point_jacobian_n(sn, cn, length, out, n):
     """:func:`end_point_jacobian_sc` for ``n`` links (a constant where the caller has one)."""
     for j in range(n):
         sx = 0.0

@@ -28,7 +28,12 @@ from __future__ import annotations
 import numpy as np
 
 from tendonarm._jit import jit, jit_hot, jit_hot_inline
-from tendonarm.model.arm import end_point, end_point_jacobian, end_point_jacobian_sc
+from tendonarm.model.arm import (
+    end_point,
+    end_point_jacobian,
+    end_point_jacobian_n,
+    end_point_jacobian_sc,
+)
 from tendonarm.model.params import ArmParams, EnvironmentParams
 
 __all__ = [
@@ -118,7 +123,10 @@ def environment_torque_kernel(
         for i in range(N):
             px += length[i] * cn[i]
             py += length[i] * sn[i]
-        end_point_jacobian_sc(sn, cn, length, Jw)
+        if N == 2:  # inlined at the constant size (see end_point_jacobian_sc)
+            end_point_jacobian_n(sn, cn, length, Jw, 2)
+        else:
+            end_point_jacobian_sc(sn, cn, length, Jw)
         vx = 0.0
         vy = 0.0
         for i in range(N):
