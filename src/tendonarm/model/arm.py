@@ -114,16 +114,9 @@ def rnea_sc(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau):
     """Recursive Newton-Euler for the planar chain: ``tau = M ddq + h + g(q)`` (no friction).
 
     ``sn``, ``cn`` (N,) come from :func:`link_angles`; fills ``tau`` (N,);
-    ``W`` is scratch of at least 3 rows of N. One and two links run the loops with a
-    constant count (see :func:`mass_matrix_sc`).
+    ``W`` is scratch of at least 3 rows of N.
     """
-    n = sn.shape[0]
-    if n == 2:
-        rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, 2)
-    elif n == 1:
-        rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, 1)
-    else:
-        rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, n)
+    rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, sn.shape[0])
 
 
 @jit_hot_inline
@@ -194,13 +187,11 @@ def end_point_kernel(q, length):
 def end_point_jacobian_sc(sn, cn, length, out):
     """Fill ``out`` (2, N) with d(end point)/dq (4.4), from :func:`link_angles`.
 
-    One and two links run the loops with a constant count (see :func:`mass_matrix_sc`).
+    Two links run the loops with a constant count (see :func:`mass_matrix_sc`).
     """
     n = sn.shape[0]
     if n == 2:
         end_point_jacobian_n(sn, cn, length, out, 2)
-    elif n == 1:
-        end_point_jacobian_n(sn, cn, length, out, 1)
     else:
         end_point_jacobian_n(sn, cn, length, out, n)
 

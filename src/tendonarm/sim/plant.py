@@ -309,13 +309,10 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W, e
         power += F_n * v_obj - P.obj_damping * v_obj * v_obj
     bias = W[WS_BIAS]
     if N == 2:
-        # one and two links inline the arm's kernels at their constant size: no call
-        # passing ~20 arrays on the stack (issue 22); the same operations
+        # two links inline the arm's kernels at their constant size: no call passing
+        # ~20 arrays on the stack (issue 22); the same operations
         rnea_n(sn, cn, dq, W[WS_ZERO], P.mass, P.length, P.com, P.inertia, P.g, W, bias, 2)
         mass_matrix_n(sn, cn, P.mass, P.length, P.com, P.inertia, Mq, W, 2)
-    elif N == 1:
-        rnea_n(sn, cn, dq, W[WS_ZERO], P.mass, P.length, P.com, P.inertia, P.g, W, bias, 1)
-        mass_matrix_n(sn, cn, P.mass, P.length, P.com, P.inertia, Mq, W, 1)
     else:
         rnea_sc(sn, cn, dq, W[WS_ZERO], P.mass, P.length, P.com, P.inertia, P.g, W, bias)
         mass_matrix_sc(sn, cn, P.mass, P.length, P.com, P.inertia, Mq, W)
@@ -332,8 +329,6 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W, e
         power -= P.friction[j] * dq[j] * dq[j] + tau_ext[j] * dq[j]
     if N == 2:
         solve_2(Mq, rhs, ddq)
-    elif N == 1:
-        ddq[0] = rhs[0] / Mq[0, 0]  # (solve_small's one unknown)
     else:
         solve_small(Mq, rhs, ddq)
     for j in range(N):
