@@ -66,17 +66,20 @@ def mass_matrix_sc(sn, cn, mass, length, com, inertia, out, W):
     ``sn``, ``cn`` (N,) come from :func:`link_angles`; ``W`` is scratch of at
     least 2 rows of N (no allocation in the hot loop). Two links run the same
     loops with a constant count, which LLVM unrolls: the same operations in the
-    same order, a quarter of the instructions (421 -> 101 per call, issue 22).
+    same order, a quarter of the instructions (421 -> 101 per call, issue 22); one
+    link likewise (207 -> 48 per call).
     """
     n = sn.shape[0]
     if n == 2:
-        _mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, 2)
+        mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, 2)
+    elif n == 1:
+        mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, 1)
     else:
-        _mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, n)
+        mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, n)
 
 
 @jit_hot_inline
-def _mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, n):
+def mass_matrix_n(sn, cn, mass, length, com, inertia, out, W, n):
     """:func:`mass_matrix_sc` for ``n`` links (a constant where the caller has one)."""
     for a in range(n):
         for b in range(n):
@@ -113,7 +116,12 @@ def rnea_sc(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau):
     ``sn``, ``cn`` (N,) come from :func:`link_angles`; fills ``tau`` (N,);
     ``W`` is scratch of at least 3 rows of N.
     """
-    n = sn.shape[0]
+    rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, sn.shape[0])
+
+
+@jit_hot_inline
+def rnea_n(sn, cn, dq, ddq, mass, length, com, inertia, g, W, tau, n):
+    """:func:`rnea_sc` for ``n`` links (a constant where the caller has one)."""
     al = W[0]
     acx = W[1]
     acy = W[2]
@@ -183,13 +191,13 @@ def end_point_jacobian_sc(sn, cn, length, out):
     """
     n = sn.shape[0]
     if n == 2:
-        _end_point_jacobian_n(sn, cn, length, out, 2)
+        end_point_jacobian_n(sn, cn, length, out, 2)
     else:
-        _end_point_jacobian_n(sn, cn, length, out, n)
+        end_point_jacobian_n(sn, cn, length, out, n)
 
 
 @jit_hot_inline
-def _end_point_jacobian_n(sn, cn, length, out, n):
+def end_point_jacobian_n(sn, cn, length, out, n):
     """:func:`end_point_jacobian_sc` for ``n`` links (a constant where the caller has one)."""
     for j in range(n):
         sx = 0.0

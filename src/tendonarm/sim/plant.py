@@ -24,7 +24,14 @@ import numpy as np
 from tendonarm import _layout
 from tendonarm._jit import jit, jit_hot, jit_hot_inline
 from tendonarm.control.force import plant_model
-from tendonarm.model.arm import link_angles, mass_matrix_sc, potential_energy_sc, rnea_sc
+from tendonarm.model.arm import (
+    link_angles,
+    mass_matrix_n,
+    mass_matrix_sc,
+    potential_energy_sc,
+    rnea_n,
+    rnea_sc,
+)
 from tendonarm.model.environment import (
     ENV_KIND_CODES,
     ENV_OBJECT,
@@ -32,7 +39,12 @@ from tendonarm.model.environment import (
     object_acceleration,
 )
 from tendonarm.model.params import SystemParams, as_array
-from tendonarm.model.spring import hysteresis_rate_at, sat_force_energy
+from tendonarm.model.spring import (
+    hysteresis_hmax,
+    hysteresis_rate_hmax,
+    libm_exp,
+    sat_taut_force_energy,
+)
 
 __all__ = [
     "PLANT_CHANNELS",
@@ -146,20 +158,30 @@ def plant_arrays(p: SystemParams) -> PlantArrays:
     )
 
 
+@jit_hot_inline
+def solve_2(A, b, out):
+    """:func:`solve_small` for two unknowns, written out (the loop's operations in its order)."""
+    m = A[1, 0] / A[0, 0]
+    A[1, 1] -= m * A[0, 1]
+    out1 = (b[1] - m * b[0]) / A[1, 1]
+    out[0] = (b[0] - A[0, 1] * out1) / A[0, 0]
+    out[1] = out1
+
+
 @jit_hot
 def solve_small(A, b, out):
     """Solve ``A out = b`` for a small SPD system (Gaussian elimination; A is overwritten).
 
-    Two unknowns (every two-link arm) take the same operations written out, in the
-    same order, so the result is the loop's to the bit at a tenth of its cost.
+    One and two unknowns (every one- and two-link arm) take the same operations
+    written out, in the same order, so the result is the loop's to the bit at a tenth
+    of its cost.
     """
     n = b.shape[0]
+    if n == 1:
+        out[0] = b[0] / A[0, 0]
+        return
     if n == 2:
-        m = A[1, 0] / A[0, 0]
-        A[1, 1] -= m * A[0, 1]
-        out1 = (b[1] - m * b[0]) / A[1, 1]
-        out[0] = (b[0] - A[0, 1] * out1) / A[0, 0]
-        out[1] = out1
+        solve_2(A, b, out)
         return
     for i in range(n):
         out[i] = b[i]
@@ -196,30 +218,59 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W, e
     dq = x[N : 2 * N]
     power = 0.0
     energy = 0.0  # mechanical energy at x, for the log (see mechanical_energy)
+    # The springs in three passes over the tendons, each libm call (two per spring) at
+    # the end of a pass's body with every float it needs afterwards stored, so that
+    # nothing is spilled around the call: the same operations in the same order as
+    # one pass (issue 22). Until the last pass, f and the motors' three rows of dx
+    # hold the passes' intermediates.
+    th_x = x[2 * N : 2 * N + M]
+    dth_x = x[2 * N + M : 2 * N + 2 * M]
+    h_x = x[2 * N + 2 * M : 2 * N + 3 * M]
+    dth_dx = dx[2 * N : 2 * N + M]  # exp(a2 l), then f_b; last dth
+    ddth_dx = dx[2 * N + M : 2 * N + 2 * M]  # the hysteresis's exp; last ddth
+    dh_dx = dx[2 * N + 2 * M : 2 * N + 3 * M]  # dl; last dh
     for i in range(M):
-        th = x[2 * N + i]
-        dth = x[2 * N + M + i]
-        h = x[2 * N + 2 * M + i]
-        l = P.r[i] * th
-        dl = P.r[i] * dth
+        l = P.r[i] * th_x[i]
+        dl = P.r[i] * dth_x[i]
         for j in range(N):
             l += P.Jj[i, j] * q[j]
             dl += P.Jj[i, j] * dq[j]
-        fb, eb = sat_force_energy(l, P.a1[i], P.a2[i], P.a3[i])
+        f[i] = l
+        dh_dx[i] = dl
+        if not l <= 0.0:  # (as sat_force_energy decides)
+            dth_dx[i] = libm_exp(P.a2[i] * l)
+    for i in range(M):
+        l = f[i]
+        fb = 0.0
+        eb = 0.0
+        if not l <= 0.0:
+            fb, eb = sat_taut_force_energy(dth_dx[i], l, P.a1[i], P.a2[i], P.a3[i])
         if energy_out:
+            dth = dth_x[i]
             energy += eb + 0.5 * P.Jm[i] * dth * dth
         fi = 0.0
         if l > 0.0:
-            fi = fb + h
+            fi = fb + h_x[i]
             if fi < 0.0:
                 fi = 0.0
         f[i] = fi
-        dx[2 * N + 2 * M + i] = hysteresis_rate_at(
-            fb, dl, h, P.hyst_width[i], P.hyst_ratio, P.hyst_rate
-        )
+        dth_dx[i] = fb
+        width = P.hyst_width[i]
+        if not width <= 0.0:
+            ddth_dx[i] = libm_exp(-2.0 * P.hyst_ratio * fb / width)
+    for i in range(M):
+        dth = dth_x[i]
+        dl = dh_dx[i]
+        fb = dth_dx[i]
+        fi = f[i]
+        width = P.hyst_width[i]
+        dh = 0.0
+        if not width <= 0.0:
+            dh = hysteresis_rate_hmax(hysteresis_hmax(ddth_dx[i], width), dl, h_x[i], P.hyst_rate)
+        dh_dx[i] = dh
         # motors (the held command is already saturated)
-        dx[2 * N + i] = dth
-        dx[2 * N + M + i] = (tau_m[i] - P.Dm[i] * dth - P.r[i] * fi) / P.Jm[i]
+        dth_dx[i] = dth
+        ddth_dx[i] = (tau_m[i] - P.Dm[i] * dth - P.r[i] * fi) / P.Jm[i]
         power += -P.Dm[i] * dth * dth + (fb - fi) * dl
     # one sine and cosine per link, shared by the wall, the bias forces and M(q)
     sn = W[WS_SIN]
@@ -257,8 +308,14 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W, e
             energy += 0.5 * P.obj_mass * v_obj * v_obj
         power += F_n * v_obj - P.obj_damping * v_obj * v_obj
     bias = W[WS_BIAS]
-    rnea_sc(sn, cn, dq, W[WS_ZERO], P.mass, P.length, P.com, P.inertia, P.g, W, bias)
-    mass_matrix_sc(sn, cn, P.mass, P.length, P.com, P.inertia, Mq, W)
+    if N == 2:
+        # two links inline the arm's kernels at their constant size: no call passing
+        # ~20 arrays on the stack (issue 22); the same operations
+        rnea_n(sn, cn, dq, W[WS_ZERO], P.mass, P.length, P.com, P.inertia, P.g, W, bias, 2)
+        mass_matrix_n(sn, cn, P.mass, P.length, P.com, P.inertia, Mq, W, 2)
+    else:
+        rnea_sc(sn, cn, dq, W[WS_ZERO], P.mass, P.length, P.com, P.inertia, P.g, W, bias)
+        mass_matrix_sc(sn, cn, P.mass, P.length, P.com, P.inertia, Mq, W)
     if energy_out:
         for a in range(N):
             for b in range(N):
@@ -270,7 +327,10 @@ def plant_derivative(P, x, tau_m, Ke, De, dx, f, tau_ext, Mq, Jw, rhs, ddq, W, e
             tj -= P.Jj[i, j] * f[i]  # (4.2) tau_j = -Jj^T f
         rhs[j] = tj - tau_ext[j] - bias[j] - P.friction[j] * dq[j]
         power -= P.friction[j] * dq[j] * dq[j] + tau_ext[j] * dq[j]
-    solve_small(Mq, rhs, ddq)
+    if N == 2:
+        solve_2(Mq, rhs, ddq)
+    else:
+        solve_small(Mq, rhs, ddq)
     for j in range(N):
         dx[j] = dq[j]
         dx[N + j] = ddq[j]
