@@ -150,3 +150,33 @@ def test_a_kernel_compiled_not_loaded_says_so_on_stderr_with_its_time(tmp_path):
     for f in tmp_path.rglob("*rls2_update*"):
         f.unlink()
     assert run("0") == ""
+
+
+def test_call_at_calls_through_the_address_without_linking_the_callee():
+    """``call_at`` equals a direct call; the caller's machine code does not hold the callee."""
+    import numba
+    import numpy as np
+    from numba.core.errors import TypingError
+
+    from tendonarm._jit import call_at, native_address
+
+    @numba.njit(_nrt=False)
+    def scaled_sum(k, x):
+        s = 0.0
+        for i in range(x.shape[0]):
+            s += k * x[i]
+        return s
+
+    @numba.njit(_nrt=False)
+    def through(address, x):
+        return call_at(scaled_sum, address, 3.0, x) + call_at(scaled_sum, address, -1.0, x)
+
+    x = np.array([0.5, 1.5, 4.0])
+    address = native_address(scaled_sum, (1.0, x))
+    assert address > 0
+    assert through(address, x) == scaled_sum(3.0, x) + scaled_sum(-1.0, x) == 12.0
+    (caller,) = through.overloads.values()
+    defined = [ln for ln in caller.library.get_llvm_str().splitlines() if ln.startswith("define")]
+    assert not any("scaled_sum" in ln for ln in defined) and len(defined) >= 1
+    with pytest.raises(TypingError, match="C-contiguous writable aligned"):
+        through(address, np.arange(6.0)[::2])

@@ -46,7 +46,7 @@ from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
 import numba
-from numba.core import event
+from numba.core import cgutils, event, types
 
 # numba's own caching classes (the ones its cache=True uses; underscored, but unchanged
 # for many releases): tests/test_jit.py checks the cache end to end on the installed numba
@@ -57,6 +57,7 @@ from numba.core.caching import (
     _SourceFileBackedLocatorMixin,
 )
 from numba.core.dispatcher import Dispatcher
+from numba.core.errors import TypingError
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -350,6 +351,85 @@ def jit_entry(func: F) -> F:
     thread that must run beside other Python threads for long.
     """
     return _with_cache(numba.njit(nogil=False, error_model="numpy", _nrt=False)(func))
+
+
+def native_address(dispatcher, args: tuple) -> int:
+    """The address of ``dispatcher``'s machine code for the types of ``args``, for :func:`call_at`.
+
+    Compiles the kernel for ``numba.typeof`` of each argument, or loads it from the
+    cache, in this process.
+
+    Parameters
+    ----------
+    dispatcher : numba Dispatcher
+        A compiled kernel (under ``NUMBA_DISABLE_JIT=1`` the plain function).
+    args : tuple
+        Arguments of the types the compiled caller passes (``0.0`` for a float64,
+        ``np.zeros(1)`` for a C-contiguous float64 vector, the bundles themselves).
+
+    Returns
+    -------
+    int
+        The entry's address in this process; -1 when kernels are not compiled
+        (:func:`call_at` then calls the function itself).
+    """
+    if not isinstance(dispatcher, Dispatcher):
+        return -1
+    sig = tuple(numba.typeof(a) for a in args)
+    dispatcher.compile(sig)
+    cres = dispatcher.overloads[sig]
+    return cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+
+
+def _call_at_typer(typingctx, fn, address, *args):
+    """:func:`call_at`'s typing: the callee compiled (or loaded) for ``args``, not linked."""
+    if not isinstance(fn, types.Dispatcher) or not isinstance(address, types.Integer):
+        raise TypingError("call_at(kernel, address, *args): a compiled kernel and an int address")
+    for a in args:
+        if isinstance(a, types.Array) and (a.layout != "C" or not a.mutable or not a.aligned):
+            # the callee's address is looked up for np.zeros-like vectors (native_address)
+            raise TypingError(f"call_at passes C-contiguous writable aligned arrays only, got {a}")
+    callee = fn.get_call_type(typingctx, args, {})
+
+    def codegen(context, builder, sig, llargs):
+        restype, argtypes = callee.return_type, callee.args
+        fnty = context.call_conv.get_function_type(restype, argtypes)
+        ptr = builder.inttoptr(llargs[1], fnty.as_pointer())
+        # the trailing arguments arrive as one tuple (the typer's ``*args``)
+        packed = cgutils.unpack_tuple(builder, llargs[2], len(args))
+        values = [
+            context.cast(builder, v, t, ct)
+            for v, t, ct in zip(packed, args, argtypes, strict=True)
+        ]
+        status, res = context.call_conv.call_function(builder, ptr, restype, argtypes, values)
+        with cgutils.if_unlikely(builder, status.is_error):
+            context.call_conv.return_status_propagate(builder, status)
+        return res
+
+    return callee.return_type(fn, address, types.StarArgTuple(args)), codegen
+
+
+def _call_at_python(fn, address, *args):
+    """call_at(kernel, address, *args): ``kernel(*args)``, through ``address`` when compiled.
+
+    In a compiled kernel the call goes through the machine-code address
+    ``address`` (:func:`native_address` of the same kernel for arguments of the
+    same types) instead of a direct call: numba links a directly called kernel's
+    LLVM module into its caller's and optimises and emits it once more, which for
+    the controller step inside ``run_loop`` cost the first compile of the closed
+    loop several seconds. The callee is compiled (or loaded) separately, once. As
+    Python (``NUMBA_DISABLE_JIT=1``) it calls ``kernel`` itself.
+    """
+    return fn(*args)
+
+
+if numba.config.DISABLE_JIT:
+    call_at = _call_at_python
+else:
+    from numba.extending import intrinsic
+
+    call_at = intrinsic(_call_at_typer)
+    call_at.__doc__ = _call_at_python.__doc__
 
 
 def is_compiled() -> bool:

@@ -136,7 +136,7 @@ def _observer(q, f_hat, Jj, arm, cut=200.0, T=1e-3):
     for k in range(q.shape[0]):
         tau = np.zeros(N)
         joint_disturbance_observer(
-            bank.b, bank.a, bank.orders, z, 0, N, 2 * N, q[k], f_hat[k], Jj, *args, 0.0,
+            bank.b, bank.a, bank.order, z, 0, N, 2 * N, q[k], f_hat[k], Jj, *args, 0.0,
             work, a, b_, tau,
         )  # fmt: skip
         out[k] = tau

@@ -11,6 +11,7 @@ from tendonarm.control.spec import (
     CONTROLLER_CHANNELS,
     LAYERS,
     MEMORY,
+    ROLE_ORDERS,
     ROLES,
     controller_channels,
     controller_spec,
@@ -155,3 +156,15 @@ def test_joint_pd_parts_sum_to_the_thesis_pd(spec, params):
     # a qTC override re-places the triple pole with the same split
     (Kp, _, wc), p2, _ = spec.joint_pd(qTC=7.0)
     np.testing.assert_allclose(p2[0][0], tustin([Kp[0] * wc[0]], [1.0, wc[0]], T)[0])
+
+
+def test_each_role_runs_at_its_declared_order_and_a_wrong_declaration_is_refused(
+    spec, params, monkeypatch
+):
+    """The compiled step runs each role at ``ROLE_ORDERS`` (a constant): the bank must agree."""
+    for role in spec.roles:
+        rows = slice(role.first, role.first + role.count * role.sections)
+        assert set(spec.bank.orders[rows]) == {ROLE_ORDERS[role.name]}, role.name
+    monkeypatch.setitem(ROLE_ORDERS, "mpd", 2)
+    with pytest.raises(ValueError, match="'mpd' is declared of order 2 per filter"):
+        controller_spec(params)

@@ -6,15 +6,19 @@ import numpy as np
 import pytest
 
 import tendonarm
+from tendonarm._jit import is_compiled
 from tendonarm.control.stack import CONTROLLER_BUFFERS, ControllerBuffers, controller_buffers
 from tendonarm.sim import simulate
 from tendonarm.sim.kernel import (
     CHUNK_FIELDS,
     N_VECTORS,
     PLANT_BUFFERS,
+    STATUS_UNBOUND,
     LoopChunk,
     PlantBuffers,
+    loop_chunk,
     plant_buffers,
+    run_loop,
 )
 from tendonarm.sim.plant import WS_ROWS
 from tendonarm.sim.simulator import prepare_run
@@ -42,3 +46,24 @@ def test_a_run_in_uneven_chunks_equals_one_in_whole_seconds(name):
     p = tendonarm.make(name, duration=0.3)
     whole = simulate(p).data
     assert np.array_equal(simulate(p, chunk_seconds=0.037).data, whole)
+
+
+def test_the_loop_refuses_controller_buffers_without_the_steps_address():
+    """``run_loop`` calls the step through ``Z.step``; unbound buffers run nothing."""
+    p = tendonarm.make("arm1x2", duration=0.01)
+    run = prepare_run(p)
+    assert run.Z.step != 0 and (run.Z.step > 0) == is_compiled()
+    x = run.x.copy()
+    n, N = 5, p.n_joints
+    clog = np.full((n, len(run.c_ch)), 7.0)
+    status = np.zeros(3, dtype=np.int64)
+    io = loop_chunk(
+        run.tau_ol, run.noise[:n], np.zeros((n, N)), np.zeros((n, len(run.p_ch))), clog,
+        status, 0,
+    )  # fmt: skip
+    unbound = controller_buffers(run.C, run.z, run.cs, bind=False)
+    run_loop(run.P, run.C, run.B, unbound, io, 0, n)
+    assert list(status) == [STATUS_UNBOUND, -1, -1]
+    assert np.array_equal(run.x, x) and (clog == 7.0).all()
+    run_loop(run.P, run.C, run.B, run.Z, io, 0, n)
+    assert list(status) == [-1, -1, 0] and not (clog == 7.0).any()

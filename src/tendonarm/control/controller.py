@@ -278,7 +278,7 @@ class Controller:
         N, M = params.n_joints, params.n_tendons
         self._C = self.spec.arrays
         self._buffers = controller_buffers(
-            self._C, self.spec.bank.new_state(), np.zeros(self.spec.memory_size)
+            self._C, self.spec.bank.new_state(), np.zeros(self.spec.memory_size), bind=False
         )
         self._z, self._cs = self._buffers.z, self._buffers.cs
         self._log = np.zeros(len(self.spec.channels))

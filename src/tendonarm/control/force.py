@@ -220,7 +220,7 @@ def default_press_point(
 
 @jit_hot_inline
 def joint_disturbance_observer(
-    fb, fa, forder, z, i_dd, i_d, i_f, q, f_hat, Jj, mass, length, com, inertia, friction, g,
+    fb, fa, order, z, i_dd, i_d, i_f, q, f_hat, Jj, mass, length, com, inertia, friction, g,
     work, ddq_f, dq_f, tau_dis,
 ):  # fmt: skip
     """Fill ``tau_dis`` (N,) with the filtered joint disturbance (4.18) [Nm].
@@ -228,7 +228,8 @@ def joint_disturbance_observer(
     ``tau_dis = M(q) s^2 G_W q + C(q, s G_W q) s G_W q + g(q) + b s G_W q +
     G_W (J_j^T f_hat)``: the torque the environment exerts on the arm, seen
     through the observer's low-pass G_W (filters ``i_dd + j``, ``i_d + j``,
-    ``i_f + j`` of the bank ``fb``, ``fa``: ``s^2 G_W``, ``s G_W``, ``G_W``).
+    ``i_f + j`` of the bank ``fb``, ``fa``: ``s^2 G_W``, ``s G_W``, ``G_W``, all of
+    order ``order``).
     ``q`` (N,) are the measured joint angles [rad], ``f_hat`` (M,) the
     tension estimates [N], ``Jj`` (M, N) the tendon Jacobian (4.2: the
     tendons' joint torque is ``-J_j^T f``); the arm's nominal model
@@ -238,16 +239,14 @@ def joint_disturbance_observer(
     """
     N = q.shape[0]
     for j in range(N):
-        ddq_f[j] = filter_step_n(fb, fa, z, i_dd + j, q[j], forder[i_dd + j])
-        dq_f[j] = filter_step_n(fb, fa, z, i_d + j, q[j], forder[i_d + j])
+        ddq_f[j] = filter_step_n(fb, fa, z, i_dd + j, q[j], order)
+        dq_f[j] = filter_step_n(fb, fa, z, i_d + j, q[j], order)
     rnea_work(q, dq_f, ddq_f, mass, length, com, inertia, g, work, tau_dis)
     for j in range(N):
         jf = 0.0
         for i in range(f_hat.shape[0]):
             jf += Jj[i, j] * f_hat[i]
-        tau_dis[j] += friction[j] * dq_f[j] + filter_step_n(
-            fb, fa, z, i_f + j, jf, forder[i_f + j]
-        )
+        tau_dis[j] += friction[j] * dq_f[j] + filter_step_n(fb, fa, z, i_f + j, jf, order)
 
 
 def _perturbed(p, error: float, stream: int):

@@ -83,6 +83,7 @@ __all__ = [
     "CONTROLLER_CHANNELS",
     "LAYERS",
     "MEMORY",
+    "ROLE_ORDERS",
     "SCRATCH",
     "ControllerArrays",
     "ControllerSpec",
@@ -508,6 +509,10 @@ CONTROLLER_CHANNELS = tuple(ch for layer in LAYERS for ch in layer.channels)
 #: (name, size) of the slots of the step's memory vector ``cs``.
 MEMORY = tuple(m for layer in LAYERS for m in layer.memory)
 ROLES: tuple[RoleDecl, ...] = tuple(r for layer in LAYERS for r in layer.roles)
+#: The order of each role's filters (of one section of a chain), as declared: the compiled
+#: step runs every row of a role at this constant order (control.stack.bank_step);
+#: :func:`controller_spec` checks that each designed filter has it.
+ROLE_ORDERS: dict[str, int] = {r.name: r.order // r.sections for r in ROLES}
 
 #: (name, rows) of the step's scratch array (see stack.new_scratch); each row is
 #: max(N + S, M, 2) wide: vectors, the link angles' sines and cosines (the RNEA's 5 rows
@@ -999,6 +1004,12 @@ def _build_roles(ctx: _Ctx):
             disc, cont = decl.build(ctx)
             count = _layout.group_size(decl.size, ctx.sizes)
             assert len(disc) == count * decl.sections and len(cont) == count, decl.name
+            orders = {max(np.size(a), np.size(b)) - 1 for b, a in disc}
+            if orders != {ROLE_ORDERS[decl.name]}:
+                raise ValueError(
+                    f"filter role {decl.name!r} is declared of order {ROLE_ORDERS[decl.name]} "
+                    f"per filter but its design gave {sorted(orders)}: fix its declaration"
+                )
             roles.append(
                 FilterRole(
                     name=decl.name,

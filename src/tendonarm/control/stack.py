@@ -67,13 +67,8 @@ import math
 import numpy as np
 
 from tendonarm import _layout
-from tendonarm._jit import jit, jit_hot, jit_hot_inline
-from tendonarm.control.filters import (
-    filter_chain_init,
-    filter_chain_n,
-    filter_init,
-    filter_step_n,
-)
+from tendonarm._jit import jit, jit_hot, jit_hot_inline, native_address
+from tendonarm.control.filters import filter_chain_init, filter_init, filter_step_n
 from tendonarm.control.force import (
     contact_state,
     guarded_reference,
@@ -90,6 +85,7 @@ from tendonarm.control.spec import (
     REF_SINE,
     REF_SQUARE,
     REF_STEP,
+    ROLE_ORDERS,
     SCRATCH_ROWS,
     SCRATCH_ROWS_TOTAL,
     ControllerArrays,
@@ -125,6 +121,16 @@ CW_QD, CW_DQD, CW_DDQD, CW_DQH, CW_Y, CW_ENV, CW_UD, CW_FD, CW_TFF = (
 CW_SIN, CW_COS = (SCRATCH_ROWS[k] for k in ("sin", "cos"))
 CW_ODD, CW_OD, CW_OTAU = (SCRATCH_ROWS[k] for k in ("obs_ddq", "obs_dq", "obs_tau"))
 CW_ROWS = SCRATCH_ROWS_TOTAL
+# each role's filter order (spec.ROLE_ORDERS, checked against the designs): a constant at
+# every call of bank_step, so that numba keeps one branch of filter_step_n per call
+O_QREF, O_QPD_P, O_QPD_D, O_VEL, O_SREF = (
+    ROLE_ORDERS[k] for k in ("qref", "qpd_p", "qpd_d", "vel", "sref")
+)
+O_RFOB_TAU, O_RFOB_TH, O_DOB, O_PREF, O_MPD = (
+    ROLE_ORDERS[k] for k in ("rfob_tau", "rfob_th", "dob", "pref", "mpd")
+)
+O_SVF_Q, O_SVF_DQ, O_SVF_TAU = (ROLE_ORDERS[k] for k in ("svf_q", "svf_dq", "svf_tau"))
+O_FREF, O_SFIL, O_FTAU, O_WRFOB = (ROLE_ORDERS[k] for k in ("fref", "sfil", "ftau", "wrfob_dd"))
 # the in-loop RLS: no bound on trace(P) (only the thesis's conditional updating, 6.12)
 _RLS_NONE = WINDUP_SCHEMES.index("none")
 _RLS_CONDITIONAL = WINDUP_SCHEMES.index("conditional")
@@ -145,6 +151,7 @@ CONTROLLER_BUFFERS = (
     ("cw", "(CW_ROWS, max(N + S, M, 2))", "scratch rows CW_* (spec.SCRATCH)"),
     ("rw", "(5, N)", "the RNEA's scratch (feed-forward, observer), C-contiguous"),
     ("jw", "(2, N)", "the end point's Jacobian J(q), scratch, C-contiguous"),
+    ("step", "()", "controller_step's machine code for these bundles (0: not bound)"),
 )
 
 #: The controller's filter states, memory and scratch, one bundle for the compiled step.
@@ -156,7 +163,7 @@ ControllerBuffers = _layout.bundle_type(
 )
 
 
-def controller_buffers(C, z=None, cs=None) -> ControllerBuffers:
+def controller_buffers(C, z=None, cs=None, *, bind: bool = True) -> ControllerBuffers:
     """The buffers :func:`controller_step` runs on, for controller arrays ``C``.
 
     Parameters
@@ -166,19 +173,31 @@ def controller_buffers(C, z=None, cs=None) -> ControllerBuffers:
     z, cs : ndarray, optional
         Filter states (n_filters, max_order) and memory (memory_size(N, M),) to
         use (for example from :func:`controller_init`); default zeros.
+    bind : bool
+        Compile (or load from the cache) :func:`controller_step` for these bundles
+        and keep its address in ``step``, through which the simulator's loop calls
+        it (``tendonarm._jit.call_at``). ``False`` leaves ``step`` 0: buffers for
+        a caller that calls the step directly (``Controller``), or only for their
+        types (the warm-up of ``sim.startup``).
 
     Returns
     -------
     ControllerBuffers
-        ``z``, ``cs`` and fresh scratch ``cw``, ``rw``, ``jw``.
+        ``z``, ``cs``, fresh scratch ``cw``, ``rw``, ``jw`` and ``step``: the
+        step's address (-1 when kernels are not compiled, 0 unbound).
     """
     if z is None:
         z = np.zeros((C.fb.shape[0], C.fb.shape[1] - 1))
     if cs is None:
         cs = np.zeros(memory_size(C.N, C.M))
-    return ControllerBuffers(
-        z=z, cs=cs, cw=new_scratch(C.N, C.M), rw=np.zeros((5, C.N)), jw=np.zeros((2, C.N))
+    Z = ControllerBuffers(
+        z=z, cs=cs, cw=new_scratch(C.N, C.M), rw=np.zeros((5, C.N)), jw=np.zeros((2, C.N)), step=0
     )
+    if bind:
+        # the loop's vectors: C-contiguous float64 rows (sim.kernel.plant_vectors, the logs)
+        v = np.zeros(1)
+        Z = Z._replace(step=native_address(controller_step, (C, Z, 0.0, v, v, v, 0.0, v, v, v, v)))
+    return Z
 
 
 # -- compiled pieces ------------------------------------------------------------------------
@@ -491,9 +510,25 @@ def controller_init(C, q0, z, cs, l0):
 
 
 @jit_hot_inline
-def bank_step(C, z, i, u):
-    """Advance filter ``i`` of the controller's bank at its own order (see filter_step_n)."""
-    return filter_step_n(C.fb, C.fa, z, i, u, C.forder[i])
+def bank_step(C, z, i, u, n):
+    """Advance filter ``i`` of the controller's bank, of order ``n`` (see filter_step_n).
+
+    ``n`` is its role's order, a constant (``O_<ROLE>``, from spec.ROLE_ORDERS), so
+    that the compiled step keeps only that order's branch.
+    """
+    return filter_step_n(C.fb, C.fa, z, i, u, n)
+
+
+@jit_hot_inline
+def bank_chain(C, z, i0, count, u, n):
+    """Pass ``u`` through the ``count`` sections ``i0 ..`` of the bank, each of order ``n``.
+
+    ``filters.filter_chain_n`` at a constant order (see :func:`bank_step`).
+    """
+    y = u
+    for k in range(i0, i0 + count):
+        y = filter_step_n(C.fb, C.fa, z, k, y, n)
+    return y
 
 
 @jit_hot_inline
@@ -533,9 +568,9 @@ def estimator_step(C, t, q_m, tau_ext_m, z, cs, F_n=0.0, d_m=math.nan):
         qc = q_m[j] - C.q_c_hat
         y_in = tau_ext_m[j]
         side = C.env_side
-    gamma0 = bank_step(C, z, C.i_svf_q, qc)
-    gamma1 = bank_step(C, z, C.i_svf_dq, qc)
-    y = bank_step(C, z, C.i_svf_tau, y_in)
+    gamma0 = bank_step(C, z, C.i_svf_q, qc, O_SVF_Q)
+    gamma1 = bank_step(C, z, C.i_svf_dq, qc, O_SVF_DQ)
+    y = bank_step(C, z, C.i_svf_tau, y_in, O_SVF_TAU)
     if side * qc > 0.0:
         cs[C.m_contact_time] += C.T
     else:
@@ -615,7 +650,7 @@ def contact_force(C, Z, q_m, F_n_m):
     d_m = task_penetration_sc(C, sn, cn)
     tau_dis = cw[CW_OTAU, :N]
     joint_disturbance_observer(
-        C.fb, C.fa, C.forder, z, C.i_wrfob_dd, C.i_wrfob_d, C.i_wrfob_f, q_m,
+        C.fb, C.fa, O_WRFOB, z, C.i_wrfob_dd, C.i_wrfob_d, C.i_wrfob_f, q_m,
         cs[C.m_f_obs : C.m_f_obs + M], C.Jj, C.mass, C.length, C.com, C.inertia,
         C.friction, C.g, Z.rw, cw[CW_ODD, :N], cw[CW_OD, :N],
         tau_dis,
@@ -624,7 +659,7 @@ def contact_force(C, Z, q_m, F_n_m):
     end_point_jacobian_sc(sn, cn, C.length, Jw)
     # the environment's torque on the arm is -tau_ext: tau_ext_hat = -tau_dis
     F_hat = -normal_force_from_torque(tau_dis, Jw, C.wall[2], C.wall[3])
-    F_sensor = bank_step(C, z, C.i_sfil, F_n_m)
+    F_sensor = bank_step(C, z, C.i_sfil, F_n_m, O_SFIL)
     F_used = F_hat if C.force_obs == 1 else F_sensor
     return F_hat, F_used, d_m
 
@@ -644,8 +679,8 @@ def force_task(C, Z, t, F_used, Ke_hat, De_hat):
     cs = Z.cs
     qd = Z.cw[CW_QD, : C.N]
     active = t >= C.F_start
-    f_r = filter_chain_n(C.fb, C.fa, z, C.forder, C.i_fref, 4, C.F_ref if active else 0.0)
-    F_loop = bank_step(C, z, C.i_ftau, F_used)
+    f_r = bank_chain(C, z, C.i_fref, 4, C.F_ref if active else 0.0, O_FREF)
+    F_loop = bank_step(C, z, C.i_ftau, F_used, O_FTAU)
     contact = contact_state(int(cs[C.m_force_contact]), F_loop, C.F_thr, C.F_rel)
     cs[C.m_force_contact] = float(contact)
     if contact == 1 and active and C.F_Ki > 0.0:
@@ -659,8 +694,8 @@ def force_task(C, Z, t, F_used, Ke_hat, De_hat):
     ty = C.start_xy[1]
     if active:
         tx, ty = press_target(C.wall, C.press[0], C.press[1], depth)
-    px = filter_chain_n(C.fb, C.fa, z, C.forder, C.i_qref, 4, tx)
-    py = filter_chain_n(C.fb, C.fa, z, C.forder, C.i_qref + 4, 4, ty)
+    px = bank_chain(C, z, C.i_qref, 4, tx, O_QREF)
+    py = bank_chain(C, z, C.i_qref + 4, 4, ty, O_QREF)
     if C.approach_speed > 0.0 and active:
         # the guarded approach: the penetration of the last reference, held back
         d_prev = task_penetration(C, cs[C.m_q_ref_prev : C.m_q_ref_prev + C.N])
@@ -681,9 +716,7 @@ def joint_reference(C, Z, t):
     qd = Z.cw[CW_QD, : C.N]
     shape = reference_shape(C.ref_kind, t, C.ref_start, C.ref_period)
     for j in range(C.N):
-        qd[j] = filter_chain_n(
-            C.fb, C.fa, Z.z, C.forder, C.i_qref + 4 * j, 4, C.q_base[j] + C.q_amp[j] * shape
-        )
+        qd[j] = bank_chain(C, Z.z, C.i_qref + 4 * j, 4, C.q_base[j] + C.q_amp[j] * shape, O_QREF)
 
 
 @jit_hot_inline
@@ -742,7 +775,7 @@ def joint_control(C, Z, q_m, excite, Ke_hat, De_hat, log):
         ddqd[j] = (dqd[j] - cs[C.m_dq_ref_prev + j]) / T
         cs[C.m_q_ref_prev + j] = qd[j]
         cs[C.m_dq_ref_prev + j] = dqd[j]
-        dq_hat[j] = bank_step(C, z, C.i_vel + j, q_m[j])
+        dq_hat[j] = bank_step(C, z, C.i_vel + j, q_m[j], O_VEL)
     y = cw[CW_Y, : N + C.S]
     if C.feedforward == 1:
         tff = cw[CW_TFF, :N]
@@ -760,8 +793,8 @@ def joint_control(C, Z, q_m, excite, Ke_hat, De_hat, log):
     u_d = cw[CW_UD, :N]
     for j in range(N):
         ej = qd[j] - q_m[j]
-        y[j] += bank_step(C, z, C.i_qpd_p + j, ej)
-        u_d[j] = bank_step(C, z, C.i_qpd_d + j, ej)
+        y[j] += bank_step(C, z, C.i_qpd_p + j, ej, O_QPD_P)
+        u_d[j] = bank_step(C, z, C.i_qpd_d + j, ej, O_QPD_D)
     for j in range(N):
         s_d = 0.0
         for k in range(N):
@@ -783,7 +816,7 @@ def stiffness_reference(C, Z, t, log):
     y = Z.cw[CW_Y, : N + C.S]
     wave = 1.0 + C.s_amp * math.sin(2.0 * math.pi * t / C.s_period)
     for s in range(C.S):
-        sd = filter_chain_n(C.fb, C.fa, Z.z, C.forder, C.i_sref + 4 * s, 4, C.s_base[s] * wave)
+        sd = bank_chain(C, Z.z, C.i_sref + 4 * s, 4, C.s_base[s] * wave, O_SREF)
         log[C.o_s_ref + s] = sd
         y[N + s] = sd - C.Hd[s]
 
@@ -810,27 +843,27 @@ def tension_control(C, Z, q_m, th_m, f_true, tau_m, log):
         f_a = sat_force(l_m, C.a1[i], C.a2[i], C.a3[i])
         if C.ideal_tension == 1:
             # the ideal sensor passes through the same G_L so the DOB's inputs stay in phase
-            f_hat = bank_step(C, z, C.i_rfob_tau + i, C.r[i] * f_true[i]) / C.r[i]
-            bank_step(C, z, C.i_rfob_th + i, 0.0)
+            f_hat = bank_step(C, z, C.i_rfob_tau + i, C.r[i] * f_true[i], O_RFOB_TAU) / C.r[i]
+            bank_step(C, z, C.i_rfob_th + i, 0.0, O_RFOB_TH)
         else:
             # (4.15): f = r^-1 (tau_m - J ddtheta - D dtheta), through G_L, no double difference
             f_hat = (
-                bank_step(C, z, C.i_rfob_tau + i, cs[C.m_tau_m_prev + i])
-                - bank_step(C, z, C.i_rfob_th + i, th_m[i])
+                bank_step(C, z, C.i_rfob_tau + i, cs[C.m_tau_m_prev + i], O_RFOB_TAU)
+                - bank_step(C, z, C.i_rfob_th + i, th_m[i], O_RFOB_TH)
             ) / C.r[i]
-        f_dis = bank_step(C, z, C.i_dob + i, f_a) - f_hat
+        f_dis = bank_step(C, z, C.i_dob + i, f_a, O_DOB) - f_hat
         # the workspace observer's tension (next period): the spring model at the measured
         # elongation, corrected by the DOB's estimate of its error; unlike f_hat it has no
         # G_L lag, which at an impact would leave the arm's deceleration unexplained
         cs[C.m_f_obs + i] = f_a - f_dis
         comp = f_dis if C.dob == 1 else 0.0
         ld = sat_inverse(fd[i] + comp, C.a1[i], C.a2[i], C.a3[i])
-        ld_f = bank_step(C, z, C.i_pref + i, ld)  # G_F G_m^-1
+        ld_f = bank_step(C, z, C.i_pref + i, ld, O_PREF)  # G_F G_m^-1
         thd = ld_f
         for j in range(N):
             thd -= C.Jj[i, j] * q_m[j]
         thd /= C.r[i]
-        u = bank_step(C, z, C.i_mpd + i, thd - th_m[i]) + C.r[i] * f_hat
+        u = bank_step(C, z, C.i_mpd + i, thd - th_m[i], O_MPD) + C.r[i] * f_hat
         if u > C.tau_limit:
             u = C.tau_limit
         elif u < -C.tau_limit:

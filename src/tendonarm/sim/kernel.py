@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from tendonarm import _layout
-from tendonarm._jit import jit_hot, jit_hot_inline
+from tendonarm._jit import call_at, jit_hot, jit_hot_inline
 from tendonarm.control.stack import controller_step
 from tendonarm.model.environment import ENV_OBJECT, lookup_parameters
 from tendonarm.model.sensors import quantize_scalar
@@ -33,12 +33,16 @@ __all__ = [
     "CHUNK_FIELDS",
     "PLANT_BUFFERS",
     "PLANT_CHANNELS",
+    "STATUS_UNBOUND",
     "LoopChunk",
     "PlantBuffers",
     "loop_chunk",
     "plant_buffers",
     "run_loop",
 ]
+
+#: ``IO.status[0]`` of a closed loop given controller buffers without the step's address
+STATUS_UNBOUND = -2
 
 # rows of the plant's vector scratch V: k1-k4, xt, f, tau_ext, rhs, ddq, q_m, th_m,
 # tau_m, tau_ext_m, F_n_m (the force sensor's normal force, one entry)
@@ -298,7 +302,9 @@ def run_loop(P, C, B, Z, IO, k0, n_steps):
         ``IO.status`` (3,) receives ``[k_fail, i_fail, n_infeasible]``: the step
         after which the state became non-finite and the index of the first bad
         state entry (-1, -1 if the run completed), and the number of infeasible
-        tension commands.
+        tension commands; ``[STATUS_UNBOUND, -1, -1]`` and nothing run for a
+        closed loop whose ``Z`` does not hold the step's address (``Z.step`` 0:
+        ``controller_buffers(..., bind=False)``).
     """
     M = P.M
     T = C.T
@@ -308,6 +314,9 @@ def run_loop(P, C, B, Z, IO, k0, n_steps):
     tau_ol = IO.tau_ol
     for i in range(3):
         status[i] = -1
+    if IO.open_loop != 1 and Z.step == 0:
+        status[0] = STATUS_UNBOUND  # buffers of controller_buffers(..., bind=False)
+        return
     for i in range(M):
         tau_m[i] = 0.0
     n_infeasible = 0
@@ -320,9 +329,9 @@ def run_loop(P, C, B, Z, IO, k0, n_steps):
                 u = tau_ol[kk, i]
                 tau_m[i] = min(max(u, -P.tau_limit), P.tau_limit)
         else:
-            n_infeasible += controller_step(
-                C, Z, t, vec[Q_M], vec[TH_M], vec[TAU_EXT_M], vec[F_N_M][0], vec[F],
-                IO.excite[k], tau_m, IO.clog[k],
+            n_infeasible += call_at(
+                controller_step, Z.step, C, Z, t, vec[Q_M], vec[TH_M], vec[TAU_EXT_M],
+                vec[F_N_M][0], vec[F], IO.excite[k], tau_m, IO.clog[k],
             )  # fmt: skip
         log_plant_row(P, B, vec, Ke, De, IO.plog[k])
         bad = advance_plant(P, B, Ke, De, vec)

@@ -345,6 +345,7 @@ def prepare_run(
     rng=None,
     stream: bool = False,
     channels: tuple[list, list] | None = None,
+    bind_step: bool = True,
 ) -> RunSetup:
     """The set-up :func:`simulate` and :func:`~tendonarm.sim.batch.simulate_batch` share.
 
@@ -356,7 +357,8 @@ def prepare_run(
     excitation gets ``excitation = None``: nothing of the run's length is
     allocated (:meth:`RunSetup.inputs` gives the same rows). ``channels``
     reuses ``(plant_channels(p), controller_channels(N, M))`` already built
-    (a batch's runs share them).
+    (a batch's runs share them). ``bind_step`` False leaves the controller step
+    unbound (``controller_buffers(..., bind=False)``): a set-up that only compiles.
     """
     if stream and rng is not None:
         raise ValueError("prepare_run: stream=True draws from p.seed; rng must be None")
@@ -388,7 +390,8 @@ def prepare_run(
         exc = np.asarray(excitation, dtype=np.float64)
         if exc.shape not in ((n_steps, N), (n_steps,)):
             raise ParameterError(f"excitation must have shape (n_steps, N) = ({n_steps}, {N})")
-        exc = np.ascontiguousarray(exc.reshape(n_steps, N))
+        # the loop hands the step writable C-contiguous rows (tendonarm._jit.call_at)
+        exc = np.require(exc.reshape(n_steps, N), requirements=("C", "A", "W"))
     elif stream and p.reference.excitation_std <= 0.0:
         exc = None
     else:
@@ -400,7 +403,7 @@ def prepare_run(
     p_ch, c_ch = (plant_channels(p), controller_channels(N, M)) if channels is None else channels
     return RunSetup(
         p, C, plant_arrays(p), x, z, cs, noise, exc, open_loop, tau_ol, p_ch, c_ch,
-        plant_buffers(p, x), controller_buffers(C, z, cs),
+        plant_buffers(p, x), controller_buffers(C, z, cs, bind=bind_step),
     )  # fmt: skip
 
 

@@ -83,7 +83,7 @@ def _loop_calls(preset: str = "arm2x6") -> dict:
     p = make(preset)
     N, M = p.n_joints, p.n_tendons
     C = controller_arrays(p)
-    Z = controller_buffers(C)
+    Z = controller_buffers(C, bind=False)  # compile_for compiles the step itself
     P = plant_arrays(p)
     n = 2 * N + 3 * M + 1 + (2 if P.env_kind == kernel.ENV_OBJECT else 0)
     B = plant_buffers(p, np.zeros(n))
@@ -168,7 +168,8 @@ def warm_loop_cache(say: bool = True) -> bool:
         from tendonarm.presets import make
         from tendonarm.sim.simulator import prepare_run
 
-        prepare_run(make("arm2x6"))  # controller_init and the arm's kernels
+        # controller_init and the arm's kernels; the step is the child's
+        prepare_run(make("arm2x6"), bind_step=False)
         compile_for(["sample_plant", "rk4_step"])
     finally:
         if child is not None:
