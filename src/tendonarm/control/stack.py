@@ -417,9 +417,18 @@ def task_penetration_sc(C, sn, cn):
     return surface_penetration(C, px, py)
 
 
-@jit
+def _python(kernel):
+    """The plain-Python function of a kernel (the function itself under NUMBA_DISABLE_JIT=1)."""
+    return getattr(kernel, "py_func", kernel)
+
+
 def _initial_tensions(C, q0, t0, f):
-    """Allocation at rest: no joint torque beyond gravity, stiffness reference at ``t0``."""
+    """Allocation at rest: no joint torque beyond gravity, stiffness reference at ``t0``.
+
+    Plain Python, once per run (as :func:`controller_init`): the step's allocation
+    run as Python gives the compiled step's floats (the same operations in the same
+    order), and a compiled copy of it here cost the first run 2-3 s of CPU.
+    """
     N = C.N
     S = C.S
     y = np.empty(N + S)
@@ -430,48 +439,51 @@ def _initial_tensions(C, q0, t0, f):
         y[N + s] = (
             C.s_base[s] * (1.0 + C.s_amp * math.sin(2.0 * math.pi * t0 / C.s_period)) - C.Hd[s]
         )
-    return allocate_tensions(C, y, f)
+    return 1 if _python(allocate_tensions_excess)(C, y, f) != 0.0 else 0
 
 
-@jit
 def controller_init(C, q0, z, cs, l0):
     """Initialise filter states for an arm at rest at ``q0`` with pretensioned springs.
 
     Fills ``l0`` (M,) with the elongations the controller wants at rest
     (``f_a^-1`` of the initial allocation); the simulator starts the plant
     there. ``cs`` holds the step's memory: q^d and dq^d of the last step, the
-    last applied motor torques.
+    last applied motor torques. Plain Python calling the filters' kernels as
+    Python, once per run: compiled, it and :func:`_initial_tensions` cost the first
+    run 4-5 s of CPU, and about 0.3 ms a run as Python.
     """
+    init, chain_init = _python(filter_init), _python(filter_chain_init)
+    shape_at, penetration_at = _python(reference_shape), _python(task_penetration)
     N = C.N
     M = C.M
     f0 = np.empty(M)
     _initial_tensions(C, q0, 0.0, f0)
-    shape0 = reference_shape(C.ref_kind, 0.0, C.ref_start, C.ref_period)
+    shape0 = shape_at(C.ref_kind, 0.0, C.ref_start, C.ref_period)
     for j in range(N):
         u0 = C.q_base[j] + C.q_amp[j] * shape0
         if C.force_on == 1:
             u0 = C.start_xy[j]  # the force task filters its end-point reference (x, y)
-        qd0 = filter_chain_init(C.fb, C.fa, z, C.i_qref + 4 * j, 4, u0)
+        qd0 = chain_init(C.fb, C.fa, z, C.i_qref + 4 * j, 4, u0)
         if C.force_on == 1:
             qd0 = q0[j]
-        filter_init(C.fb, C.fa, z, C.i_vel + j, q0[j])
-        filter_init(C.fb, C.fa, z, C.i_qpd_p + j, 0.0)
-        filter_init(C.fb, C.fa, z, C.i_qpd_d + j, 0.0)
+        init(C.fb, C.fa, z, C.i_vel + j, q0[j])
+        init(C.fb, C.fa, z, C.i_qpd_p + j, 0.0)
+        init(C.fb, C.fa, z, C.i_qpd_d + j, 0.0)
         cs[C.m_q_ref_prev + j] = qd0
         cs[C.m_dq_ref_prev + j] = 0.0
     for s in range(C.S):
-        filter_chain_init(C.fb, C.fa, z, C.i_sref + 4 * s, 4, C.s_base[s])
+        chain_init(C.fb, C.fa, z, C.i_sref + 4 * s, 4, C.s_base[s])
     for i in range(M):
         l0[i] = sat_inverse(f0[i], C.a1[i], C.a2[i], C.a3[i])
         th0 = l0[i] / C.r[i]
         for j in range(N):
             th0 -= C.Jj[i, j] * q0[j] / C.r[i]
         tau0 = C.r[i] * f0[i]
-        filter_init(C.fb, C.fa, z, C.i_rfob_tau + i, tau0)
-        filter_init(C.fb, C.fa, z, C.i_rfob_th + i, th0)
-        filter_init(C.fb, C.fa, z, C.i_dob + i, f0[i])
-        filter_init(C.fb, C.fa, z, C.i_pref + i, l0[i])
-        filter_init(C.fb, C.fa, z, C.i_mpd + i, 0.0)
+        init(C.fb, C.fa, z, C.i_rfob_tau + i, tau0)
+        init(C.fb, C.fa, z, C.i_rfob_th + i, th0)
+        init(C.fb, C.fa, z, C.i_dob + i, f0[i])
+        init(C.fb, C.fa, z, C.i_pref + i, l0[i])
+        init(C.fb, C.fa, z, C.i_mpd + i, 0.0)
         cs[C.m_tau_m_prev + i] = tau0
     cs[C.m_alpha] = C.Ke_hat
     cs[C.m_alpha + 1] = C.De_hat
@@ -488,25 +500,25 @@ def controller_init(C, q0, z, cs, l0):
     jc = C.env_joint if C.env_kind == ENV_JOINT else 0
     x0 = q0[jc] - C.q_c_hat
     if C.task_space == 1:
-        x0 = task_penetration(C, q0)
-    filter_init(C.fb, C.fa, z, C.i_svf_q, x0)
-    filter_init(C.fb, C.fa, z, C.i_svf_dq, x0)
-    filter_init(C.fb, C.fa, z, C.i_svf_tau, 0.0)
+        x0 = penetration_at(C, q0)
+    init(C.fb, C.fa, z, C.i_svf_q, x0)
+    init(C.fb, C.fa, z, C.i_svf_dq, x0)
+    init(C.fb, C.fa, z, C.i_svf_tau, 0.0)
     # the interaction layer
     cs[C.m_force_contact] = 0.0
     cs[C.m_force_int] = 0.0
-    filter_chain_init(C.fb, C.fa, z, C.i_fref, 4, 0.0)
-    filter_init(C.fb, C.fa, z, C.i_sfil, 0.0)
-    filter_init(C.fb, C.fa, z, C.i_ftau, 0.0)
+    chain_init(C.fb, C.fa, z, C.i_fref, 4, 0.0)
+    init(C.fb, C.fa, z, C.i_sfil, 0.0)
+    init(C.fb, C.fa, z, C.i_ftau, 0.0)
     for i in range(M):
         cs[C.m_f_obs + i] = f0[i]
     for j in range(N):
-        filter_init(C.fb, C.fa, z, C.i_wrfob_dd + j, q0[j])
-        filter_init(C.fb, C.fa, z, C.i_wrfob_d + j, q0[j])
+        init(C.fb, C.fa, z, C.i_wrfob_dd + j, q0[j])
+        init(C.fb, C.fa, z, C.i_wrfob_d + j, q0[j])
         jf = 0.0
         for i in range(M):
             jf += C.Jj[i, j] * f0[i]
-        filter_init(C.fb, C.fa, z, C.i_wrfob_f + j, jf)
+        init(C.fb, C.fa, z, C.i_wrfob_f + j, jf)
 
 
 @jit_hot_inline
