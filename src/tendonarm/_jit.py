@@ -46,6 +46,7 @@ from pathlib import Path
 from typing import Any, ClassVar, TypeVar
 
 import numba
+from numba._dispatcher import compute_fingerprint
 from numba.core import cgutils, event, types
 
 # numba's own caching classes (the ones its cache=True uses; underscored, but unchanged
@@ -357,7 +358,8 @@ def native_address(dispatcher, args: tuple) -> int:
     """The address of ``dispatcher``'s machine code for the types of ``args``, for :func:`call_at`.
 
     Compiles the kernel for ``numba.typeof`` of each argument, or loads it from the
-    cache, in this process.
+    cache, once per process and types (looked up by numba's type fingerprint of
+    each argument: 0.01 ms for the controller's bundles, ``typeof`` 1.4 ms).
 
     Parameters
     ----------
@@ -375,10 +377,23 @@ def native_address(dispatcher, args: tuple) -> int:
     """
     if not isinstance(dispatcher, Dispatcher):
         return -1
+    try:  # numba's own type key of a value (its dispatcher caches types by it): ~1 % of typeof
+        key = (dispatcher, tuple(compute_fingerprint(a) for a in args))
+    except (TypeError, ValueError, NotImplementedError):
+        key = None
+    if key in _ADDRESSES:
+        return _ADDRESSES[key]
     sig = tuple(numba.typeof(a) for a in args)
     dispatcher.compile(sig)
     cres = dispatcher.overloads[sig]
-    return cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+    address = cres.library.get_pointer_to_function(cres.fndesc.llvm_func_name)
+    if key is not None:
+        _ADDRESSES[key] = address
+    return address
+
+
+#: native_address's results in this process, by kernel and the arguments' type fingerprints
+_ADDRESSES: dict = {}
 
 
 def _call_at_typer(typingctx, fn, address, *args):
