@@ -40,7 +40,8 @@ are two entries of the tension layer::
 
 after which ``C.i_fref`` is its first bank row and ``C.o_f_ref_filtered``
 its first log column; the step runs it with
-``filter_chain_n(C.fb, C.fa, z, C.forder, C.i_fref + 4 * i, 4, f)`` and
+``bank_chain(C, z, C.i_fref + 4 * i, 4, f, O_FREF)``, its sections' order a
+constant (``O_FREF = ROLE_ORDERS["fref"]`` in ``control.stack``), and
 ``controller_init`` settles it; ``tendonarm design`` lists it, and the
 thesis's ``fref`` is then shown as run.
 """
