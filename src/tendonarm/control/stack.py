@@ -67,13 +67,8 @@ import math
 import numpy as np
 
 from tendonarm import _layout
-from tendonarm._jit import jit, jit_hot, jit_hot_inline
-from tendonarm.control.filters import (
-    filter_chain_init,
-    filter_chain_n,
-    filter_init,
-    filter_step_n,
-)
+from tendonarm._jit import jit, jit_hot, jit_hot_inline, native_address
+from tendonarm.control.filters import filter_chain_init, filter_init, filter_step_n
 from tendonarm.control.force import (
     contact_state,
     guarded_reference,
@@ -90,6 +85,7 @@ from tendonarm.control.spec import (
     REF_SINE,
     REF_SQUARE,
     REF_STEP,
+    ROLE_ORDERS,
     SCRATCH_ROWS,
     SCRATCH_ROWS_TOTAL,
     ControllerArrays,
@@ -125,6 +121,16 @@ CW_QD, CW_DQD, CW_DDQD, CW_DQH, CW_Y, CW_ENV, CW_UD, CW_FD, CW_TFF = (
 CW_SIN, CW_COS = (SCRATCH_ROWS[k] for k in ("sin", "cos"))
 CW_ODD, CW_OD, CW_OTAU = (SCRATCH_ROWS[k] for k in ("obs_ddq", "obs_dq", "obs_tau"))
 CW_ROWS = SCRATCH_ROWS_TOTAL
+# each role's filter order (spec.ROLE_ORDERS, checked against the designs): a constant at
+# every call of bank_step, so that numba keeps one branch of filter_step_n per call
+O_QREF, O_QPD_P, O_QPD_D, O_VEL, O_SREF = (
+    ROLE_ORDERS[k] for k in ("qref", "qpd_p", "qpd_d", "vel", "sref")
+)
+O_RFOB_TAU, O_RFOB_TH, O_DOB, O_PREF, O_MPD = (
+    ROLE_ORDERS[k] for k in ("rfob_tau", "rfob_th", "dob", "pref", "mpd")
+)
+O_SVF_Q, O_SVF_DQ, O_SVF_TAU = (ROLE_ORDERS[k] for k in ("svf_q", "svf_dq", "svf_tau"))
+O_FREF, O_SFIL, O_FTAU, O_WRFOB = (ROLE_ORDERS[k] for k in ("fref", "sfil", "ftau", "wrfob_dd"))
 # the in-loop RLS: no bound on trace(P) (only the thesis's conditional updating, 6.12)
 _RLS_NONE = WINDUP_SCHEMES.index("none")
 _RLS_CONDITIONAL = WINDUP_SCHEMES.index("conditional")
@@ -145,6 +151,7 @@ CONTROLLER_BUFFERS = (
     ("cw", "(CW_ROWS, max(N + S, M, 2))", "scratch rows CW_* (spec.SCRATCH)"),
     ("rw", "(5, N)", "the RNEA's scratch (feed-forward, observer), C-contiguous"),
     ("jw", "(2, N)", "the end point's Jacobian J(q), scratch, C-contiguous"),
+    ("step", "()", "controller_step's machine code for these bundles (0: not bound)"),
 )
 
 #: The controller's filter states, memory and scratch, one bundle for the compiled step.
@@ -156,7 +163,7 @@ ControllerBuffers = _layout.bundle_type(
 )
 
 
-def controller_buffers(C, z=None, cs=None) -> ControllerBuffers:
+def controller_buffers(C, z=None, cs=None, *, bind: bool = True) -> ControllerBuffers:
     """The buffers :func:`controller_step` runs on, for controller arrays ``C``.
 
     Parameters
@@ -166,19 +173,31 @@ def controller_buffers(C, z=None, cs=None) -> ControllerBuffers:
     z, cs : ndarray, optional
         Filter states (n_filters, max_order) and memory (memory_size(N, M),) to
         use (for example from :func:`controller_init`); default zeros.
+    bind : bool
+        Compile (or load from the cache) :func:`controller_step` for these bundles
+        and keep its address in ``step``, through which the simulator's loop calls
+        it (``tendonarm._jit.call_at``). ``False`` leaves ``step`` 0: buffers for
+        a caller that calls the step directly (``Controller``), or only for their
+        types (the warm-up of ``sim.startup``).
 
     Returns
     -------
     ControllerBuffers
-        ``z``, ``cs`` and fresh scratch ``cw``, ``rw``, ``jw``.
+        ``z``, ``cs``, fresh scratch ``cw``, ``rw``, ``jw`` and ``step``: the
+        step's address (-1 when kernels are not compiled, 0 unbound).
     """
     if z is None:
         z = np.zeros((C.fb.shape[0], C.fb.shape[1] - 1))
     if cs is None:
         cs = np.zeros(memory_size(C.N, C.M))
-    return ControllerBuffers(
-        z=z, cs=cs, cw=new_scratch(C.N, C.M), rw=np.zeros((5, C.N)), jw=np.zeros((2, C.N))
+    Z = ControllerBuffers(
+        z=z, cs=cs, cw=new_scratch(C.N, C.M), rw=np.zeros((5, C.N)), jw=np.zeros((2, C.N)), step=0
     )
+    if bind:
+        # the loop's vectors: C-contiguous float64 rows (sim.kernel.plant_vectors, the logs)
+        v = np.zeros(1)
+        Z = Z._replace(step=native_address(controller_step, (C, Z, 0.0, v, v, v, 0.0, v, v, v, v)))
+    return Z
 
 
 # -- compiled pieces ------------------------------------------------------------------------
@@ -398,9 +417,18 @@ def task_penetration_sc(C, sn, cn):
     return surface_penetration(C, px, py)
 
 
-@jit
+def _python(kernel):
+    """The plain-Python function of a kernel (the function itself under NUMBA_DISABLE_JIT=1)."""
+    return getattr(kernel, "py_func", kernel)
+
+
 def _initial_tensions(C, q0, t0, f):
-    """Allocation at rest: no joint torque beyond gravity, stiffness reference at ``t0``."""
+    """Allocation at rest: no joint torque beyond gravity, stiffness reference at ``t0``.
+
+    Plain Python, once per run (as :func:`controller_init`): the step's allocation
+    run as Python gives the compiled step's floats (the same operations in the same
+    order), and a compiled copy of it here cost the first run 2-3 s of CPU.
+    """
     N = C.N
     S = C.S
     y = np.empty(N + S)
@@ -411,48 +439,51 @@ def _initial_tensions(C, q0, t0, f):
         y[N + s] = (
             C.s_base[s] * (1.0 + C.s_amp * math.sin(2.0 * math.pi * t0 / C.s_period)) - C.Hd[s]
         )
-    return allocate_tensions(C, y, f)
+    return 1 if _python(allocate_tensions_excess)(C, y, f) != 0.0 else 0
 
 
-@jit
 def controller_init(C, q0, z, cs, l0):
     """Initialise filter states for an arm at rest at ``q0`` with pretensioned springs.
 
     Fills ``l0`` (M,) with the elongations the controller wants at rest
     (``f_a^-1`` of the initial allocation); the simulator starts the plant
     there. ``cs`` holds the step's memory: q^d and dq^d of the last step, the
-    last applied motor torques.
+    last applied motor torques. Plain Python calling the filters' kernels as
+    Python, once per run: compiled, it and :func:`_initial_tensions` cost the first
+    run 4-5 s of CPU, and about 0.3 ms a run as Python.
     """
+    init, chain_init = _python(filter_init), _python(filter_chain_init)
+    shape_at, penetration_at = _python(reference_shape), _python(task_penetration)
     N = C.N
     M = C.M
     f0 = np.empty(M)
     _initial_tensions(C, q0, 0.0, f0)
-    shape0 = reference_shape(C.ref_kind, 0.0, C.ref_start, C.ref_period)
+    shape0 = shape_at(C.ref_kind, 0.0, C.ref_start, C.ref_period)
     for j in range(N):
         u0 = C.q_base[j] + C.q_amp[j] * shape0
         if C.force_on == 1:
             u0 = C.start_xy[j]  # the force task filters its end-point reference (x, y)
-        qd0 = filter_chain_init(C.fb, C.fa, z, C.i_qref + 4 * j, 4, u0)
+        qd0 = chain_init(C.fb, C.fa, z, C.i_qref + 4 * j, 4, u0)
         if C.force_on == 1:
             qd0 = q0[j]
-        filter_init(C.fb, C.fa, z, C.i_vel + j, q0[j])
-        filter_init(C.fb, C.fa, z, C.i_qpd_p + j, 0.0)
-        filter_init(C.fb, C.fa, z, C.i_qpd_d + j, 0.0)
+        init(C.fb, C.fa, z, C.i_vel + j, q0[j])
+        init(C.fb, C.fa, z, C.i_qpd_p + j, 0.0)
+        init(C.fb, C.fa, z, C.i_qpd_d + j, 0.0)
         cs[C.m_q_ref_prev + j] = qd0
         cs[C.m_dq_ref_prev + j] = 0.0
     for s in range(C.S):
-        filter_chain_init(C.fb, C.fa, z, C.i_sref + 4 * s, 4, C.s_base[s])
+        chain_init(C.fb, C.fa, z, C.i_sref + 4 * s, 4, C.s_base[s])
     for i in range(M):
         l0[i] = sat_inverse(f0[i], C.a1[i], C.a2[i], C.a3[i])
         th0 = l0[i] / C.r[i]
         for j in range(N):
             th0 -= C.Jj[i, j] * q0[j] / C.r[i]
         tau0 = C.r[i] * f0[i]
-        filter_init(C.fb, C.fa, z, C.i_rfob_tau + i, tau0)
-        filter_init(C.fb, C.fa, z, C.i_rfob_th + i, th0)
-        filter_init(C.fb, C.fa, z, C.i_dob + i, f0[i])
-        filter_init(C.fb, C.fa, z, C.i_pref + i, l0[i])
-        filter_init(C.fb, C.fa, z, C.i_mpd + i, 0.0)
+        init(C.fb, C.fa, z, C.i_rfob_tau + i, tau0)
+        init(C.fb, C.fa, z, C.i_rfob_th + i, th0)
+        init(C.fb, C.fa, z, C.i_dob + i, f0[i])
+        init(C.fb, C.fa, z, C.i_pref + i, l0[i])
+        init(C.fb, C.fa, z, C.i_mpd + i, 0.0)
         cs[C.m_tau_m_prev + i] = tau0
     cs[C.m_alpha] = C.Ke_hat
     cs[C.m_alpha + 1] = C.De_hat
@@ -469,31 +500,47 @@ def controller_init(C, q0, z, cs, l0):
     jc = C.env_joint if C.env_kind == ENV_JOINT else 0
     x0 = q0[jc] - C.q_c_hat
     if C.task_space == 1:
-        x0 = task_penetration(C, q0)
-    filter_init(C.fb, C.fa, z, C.i_svf_q, x0)
-    filter_init(C.fb, C.fa, z, C.i_svf_dq, x0)
-    filter_init(C.fb, C.fa, z, C.i_svf_tau, 0.0)
+        x0 = penetration_at(C, q0)
+    init(C.fb, C.fa, z, C.i_svf_q, x0)
+    init(C.fb, C.fa, z, C.i_svf_dq, x0)
+    init(C.fb, C.fa, z, C.i_svf_tau, 0.0)
     # the interaction layer
     cs[C.m_force_contact] = 0.0
     cs[C.m_force_int] = 0.0
-    filter_chain_init(C.fb, C.fa, z, C.i_fref, 4, 0.0)
-    filter_init(C.fb, C.fa, z, C.i_sfil, 0.0)
-    filter_init(C.fb, C.fa, z, C.i_ftau, 0.0)
+    chain_init(C.fb, C.fa, z, C.i_fref, 4, 0.0)
+    init(C.fb, C.fa, z, C.i_sfil, 0.0)
+    init(C.fb, C.fa, z, C.i_ftau, 0.0)
     for i in range(M):
         cs[C.m_f_obs + i] = f0[i]
     for j in range(N):
-        filter_init(C.fb, C.fa, z, C.i_wrfob_dd + j, q0[j])
-        filter_init(C.fb, C.fa, z, C.i_wrfob_d + j, q0[j])
+        init(C.fb, C.fa, z, C.i_wrfob_dd + j, q0[j])
+        init(C.fb, C.fa, z, C.i_wrfob_d + j, q0[j])
         jf = 0.0
         for i in range(M):
             jf += C.Jj[i, j] * f0[i]
-        filter_init(C.fb, C.fa, z, C.i_wrfob_f + j, jf)
+        init(C.fb, C.fa, z, C.i_wrfob_f + j, jf)
 
 
 @jit_hot_inline
-def bank_step(C, z, i, u):
-    """Advance filter ``i`` of the controller's bank at its own order (see filter_step_n)."""
-    return filter_step_n(C.fb, C.fa, z, i, u, C.forder[i])
+def bank_step(C, z, i, u, n):
+    """Advance filter ``i`` of the controller's bank, of order ``n`` (see filter_step_n).
+
+    ``n`` is its role's order, a constant (``O_<ROLE>``, from spec.ROLE_ORDERS), so
+    that the compiled step keeps only that order's branch.
+    """
+    return filter_step_n(C.fb, C.fa, z, i, u, n)
+
+
+@jit_hot_inline
+def bank_chain(C, z, i0, count, u, n):
+    """Pass ``u`` through the ``count`` sections ``i0 ..`` of the bank, each of order ``n``.
+
+    ``filters.filter_chain_n`` at a constant order (see :func:`bank_step`).
+    """
+    y = u
+    for k in range(i0, i0 + count):
+        y = filter_step_n(C.fb, C.fa, z, k, y, n)
+    return y
 
 
 @jit_hot_inline
@@ -533,9 +580,9 @@ def estimator_step(C, t, q_m, tau_ext_m, z, cs, F_n=0.0, d_m=math.nan):
         qc = q_m[j] - C.q_c_hat
         y_in = tau_ext_m[j]
         side = C.env_side
-    gamma0 = bank_step(C, z, C.i_svf_q, qc)
-    gamma1 = bank_step(C, z, C.i_svf_dq, qc)
-    y = bank_step(C, z, C.i_svf_tau, y_in)
+    gamma0 = bank_step(C, z, C.i_svf_q, qc, O_SVF_Q)
+    gamma1 = bank_step(C, z, C.i_svf_dq, qc, O_SVF_DQ)
+    y = bank_step(C, z, C.i_svf_tau, y_in, O_SVF_TAU)
     if side * qc > 0.0:
         cs[C.m_contact_time] += C.T
     else:
@@ -615,7 +662,7 @@ def contact_force(C, Z, q_m, F_n_m):
     d_m = task_penetration_sc(C, sn, cn)
     tau_dis = cw[CW_OTAU, :N]
     joint_disturbance_observer(
-        C.fb, C.fa, C.forder, z, C.i_wrfob_dd, C.i_wrfob_d, C.i_wrfob_f, q_m,
+        C.fb, C.fa, O_WRFOB, z, C.i_wrfob_dd, C.i_wrfob_d, C.i_wrfob_f, q_m,
         cs[C.m_f_obs : C.m_f_obs + M], C.Jj, C.mass, C.length, C.com, C.inertia,
         C.friction, C.g, Z.rw, cw[CW_ODD, :N], cw[CW_OD, :N],
         tau_dis,
@@ -624,7 +671,7 @@ def contact_force(C, Z, q_m, F_n_m):
     end_point_jacobian_sc(sn, cn, C.length, Jw)
     # the environment's torque on the arm is -tau_ext: tau_ext_hat = -tau_dis
     F_hat = -normal_force_from_torque(tau_dis, Jw, C.wall[2], C.wall[3])
-    F_sensor = bank_step(C, z, C.i_sfil, F_n_m)
+    F_sensor = bank_step(C, z, C.i_sfil, F_n_m, O_SFIL)
     F_used = F_hat if C.force_obs == 1 else F_sensor
     return F_hat, F_used, d_m
 
@@ -644,8 +691,8 @@ def force_task(C, Z, t, F_used, Ke_hat, De_hat):
     cs = Z.cs
     qd = Z.cw[CW_QD, : C.N]
     active = t >= C.F_start
-    f_r = filter_chain_n(C.fb, C.fa, z, C.forder, C.i_fref, 4, C.F_ref if active else 0.0)
-    F_loop = bank_step(C, z, C.i_ftau, F_used)
+    f_r = bank_chain(C, z, C.i_fref, 4, C.F_ref if active else 0.0, O_FREF)
+    F_loop = bank_step(C, z, C.i_ftau, F_used, O_FTAU)
     contact = contact_state(int(cs[C.m_force_contact]), F_loop, C.F_thr, C.F_rel)
     cs[C.m_force_contact] = float(contact)
     if contact == 1 and active and C.F_Ki > 0.0:
@@ -659,8 +706,8 @@ def force_task(C, Z, t, F_used, Ke_hat, De_hat):
     ty = C.start_xy[1]
     if active:
         tx, ty = press_target(C.wall, C.press[0], C.press[1], depth)
-    px = filter_chain_n(C.fb, C.fa, z, C.forder, C.i_qref, 4, tx)
-    py = filter_chain_n(C.fb, C.fa, z, C.forder, C.i_qref + 4, 4, ty)
+    px = bank_chain(C, z, C.i_qref, 4, tx, O_QREF)
+    py = bank_chain(C, z, C.i_qref + 4, 4, ty, O_QREF)
     if C.approach_speed > 0.0 and active:
         # the guarded approach: the penetration of the last reference, held back
         d_prev = task_penetration(C, cs[C.m_q_ref_prev : C.m_q_ref_prev + C.N])
@@ -681,9 +728,7 @@ def joint_reference(C, Z, t):
     qd = Z.cw[CW_QD, : C.N]
     shape = reference_shape(C.ref_kind, t, C.ref_start, C.ref_period)
     for j in range(C.N):
-        qd[j] = filter_chain_n(
-            C.fb, C.fa, Z.z, C.forder, C.i_qref + 4 * j, 4, C.q_base[j] + C.q_amp[j] * shape
-        )
+        qd[j] = bank_chain(C, Z.z, C.i_qref + 4 * j, 4, C.q_base[j] + C.q_amp[j] * shape, O_QREF)
 
 
 @jit_hot_inline
@@ -742,7 +787,7 @@ def joint_control(C, Z, q_m, excite, Ke_hat, De_hat, log):
         ddqd[j] = (dqd[j] - cs[C.m_dq_ref_prev + j]) / T
         cs[C.m_q_ref_prev + j] = qd[j]
         cs[C.m_dq_ref_prev + j] = dqd[j]
-        dq_hat[j] = bank_step(C, z, C.i_vel + j, q_m[j])
+        dq_hat[j] = bank_step(C, z, C.i_vel + j, q_m[j], O_VEL)
     y = cw[CW_Y, : N + C.S]
     if C.feedforward == 1:
         tff = cw[CW_TFF, :N]
@@ -760,8 +805,8 @@ def joint_control(C, Z, q_m, excite, Ke_hat, De_hat, log):
     u_d = cw[CW_UD, :N]
     for j in range(N):
         ej = qd[j] - q_m[j]
-        y[j] += bank_step(C, z, C.i_qpd_p + j, ej)
-        u_d[j] = bank_step(C, z, C.i_qpd_d + j, ej)
+        y[j] += bank_step(C, z, C.i_qpd_p + j, ej, O_QPD_P)
+        u_d[j] = bank_step(C, z, C.i_qpd_d + j, ej, O_QPD_D)
     for j in range(N):
         s_d = 0.0
         for k in range(N):
@@ -783,7 +828,7 @@ def stiffness_reference(C, Z, t, log):
     y = Z.cw[CW_Y, : N + C.S]
     wave = 1.0 + C.s_amp * math.sin(2.0 * math.pi * t / C.s_period)
     for s in range(C.S):
-        sd = filter_chain_n(C.fb, C.fa, Z.z, C.forder, C.i_sref + 4 * s, 4, C.s_base[s] * wave)
+        sd = bank_chain(C, Z.z, C.i_sref + 4 * s, 4, C.s_base[s] * wave, O_SREF)
         log[C.o_s_ref + s] = sd
         y[N + s] = sd - C.Hd[s]
 
@@ -810,27 +855,27 @@ def tension_control(C, Z, q_m, th_m, f_true, tau_m, log):
         f_a = sat_force(l_m, C.a1[i], C.a2[i], C.a3[i])
         if C.ideal_tension == 1:
             # the ideal sensor passes through the same G_L so the DOB's inputs stay in phase
-            f_hat = bank_step(C, z, C.i_rfob_tau + i, C.r[i] * f_true[i]) / C.r[i]
-            bank_step(C, z, C.i_rfob_th + i, 0.0)
+            f_hat = bank_step(C, z, C.i_rfob_tau + i, C.r[i] * f_true[i], O_RFOB_TAU) / C.r[i]
+            bank_step(C, z, C.i_rfob_th + i, 0.0, O_RFOB_TH)
         else:
             # (4.15): f = r^-1 (tau_m - J ddtheta - D dtheta), through G_L, no double difference
             f_hat = (
-                bank_step(C, z, C.i_rfob_tau + i, cs[C.m_tau_m_prev + i])
-                - bank_step(C, z, C.i_rfob_th + i, th_m[i])
+                bank_step(C, z, C.i_rfob_tau + i, cs[C.m_tau_m_prev + i], O_RFOB_TAU)
+                - bank_step(C, z, C.i_rfob_th + i, th_m[i], O_RFOB_TH)
             ) / C.r[i]
-        f_dis = bank_step(C, z, C.i_dob + i, f_a) - f_hat
+        f_dis = bank_step(C, z, C.i_dob + i, f_a, O_DOB) - f_hat
         # the workspace observer's tension (next period): the spring model at the measured
         # elongation, corrected by the DOB's estimate of its error; unlike f_hat it has no
         # G_L lag, which at an impact would leave the arm's deceleration unexplained
         cs[C.m_f_obs + i] = f_a - f_dis
         comp = f_dis if C.dob == 1 else 0.0
         ld = sat_inverse(fd[i] + comp, C.a1[i], C.a2[i], C.a3[i])
-        ld_f = bank_step(C, z, C.i_pref + i, ld)  # G_F G_m^-1
+        ld_f = bank_step(C, z, C.i_pref + i, ld, O_PREF)  # G_F G_m^-1
         thd = ld_f
         for j in range(N):
             thd -= C.Jj[i, j] * q_m[j]
         thd /= C.r[i]
-        u = bank_step(C, z, C.i_mpd + i, thd - th_m[i]) + C.r[i] * f_hat
+        u = bank_step(C, z, C.i_mpd + i, thd - th_m[i], O_MPD) + C.r[i] * f_hat
         if u > C.tau_limit:
             u = C.tau_limit
         elif u < -C.tau_limit:
