@@ -15,7 +15,12 @@ the verdict's):
    :data:`GOOD_FIT` (a rigid stop: the torque rises at a constant angle reading);
 3. **a binding bound**: the data ask for an unphysical value (releasing the
    bound would improve the fit by more than a point);
-4. **low fit**: below :data:`GOOD_FIT` % (NRMSE of the in-contact torque);
+4. **low fit**: below :data:`GOOD_FIT` % (NRMSE of the in-contact torque), unless the
+   residual is what the sensors explain: within
+   :data:`~tendonarm.ident.diagnostics.sensor_floor.FLOOR_MARGIN` of the floor a correct
+   law leaves behind the torque noise and the angle's quantization
+   (:mod:`~tendonarm.ident.diagnostics.sensor_floor`; a small force over a slow press
+   gives a low NRMSE fit even to the true law);
 5. **another model explains the data much better**: its residual RMS is below
    :data:`MUCH_BETTER` of this one's.
 
@@ -201,6 +206,7 @@ def judge(
     compared: bool = False,
     q_c_missing: str | None = None,
     units: ContactUnits = JOINT,
+    floor: Any = None,
 ) -> Verdict:
     """Verdict of a fitted contact model (module docstring).
 
@@ -231,6 +237,10 @@ def judge(
         Why a fit with ``q_c = 0`` fails where one with the contact angle would not.
     units : ContactUnits, optional
         The units the reasons state (default joint: rad, Nm).
+    floor : SensorFloor, optional
+        The residual the sensors explain
+        (:func:`~tendonarm.ident.diagnostics.sensor_floor.sensor_floor`): a low fit with
+        ``rms`` within its margin is not a reason.
 
     Returns
     -------
@@ -273,7 +283,8 @@ def judge(
             f"a physical bound is binding: {b}",
             f"the data ask for unphysical {name} parameters; try another {{model}}",
         ))  # fmt: skip
-    if fit_low:
+    limited = fit_low and floor is not None and floor.explains(rms, fit_percent)
+    if fit_low and not limited:
         fit_text = "n/a" if not math.isfinite(fit_percent) else f"{fit_percent:.1f} %"
         white = ""
         if whiteness is not None and not whiteness.passed:

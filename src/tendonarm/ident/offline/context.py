@@ -170,6 +170,7 @@ class LogContext:
         self.t, self.q, self.tau, self.T, self.notes = _prepare(t, q, tau, resample)
         self.f99 = motion_bandwidth(self.q, self.T)
         self.dq_s, self.trim = smooth_derivative(self.q, self.T, self.f99)
+        self.rate_f99 = self.f99  # dq_s's smoothing parameter (a caller may choose another)
         n = self.q.size
         self.sl = slice(self.trim, n - self.trim)
         LogContext._last = weakref.ref(self)

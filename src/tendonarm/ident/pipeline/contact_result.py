@@ -188,6 +188,14 @@ class ContactIdentification:
             out["interval_method"] = u["interval_method"]
             out["undetermined"] = list(u["undetermined"])
             out["stiffness_at"] = jsonable(u["stiffness"]) if u["stiffness"] else None
+            floor = u.get("sensor_floor")
+            if floor is not None:
+                rms, fit = self.fit.rms, self.fit.fit_percent
+                out["sensor_floor"] = {
+                    **{k: json_number(v) for k, v in dataclasses.asdict(floor).items()},
+                    "ratio": json_number(floor.ratio(rms)),
+                    "explains": floor.explains(rms, fit),
+                }
         out["verdict"] = self.verdict.text
         out["verdict_code"] = self.verdict.code.value
         if not self.verdict.good:

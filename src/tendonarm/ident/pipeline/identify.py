@@ -38,12 +38,14 @@ from tendonarm.ident import offline
 from tendonarm.ident.contact_models.fitting import ContactData, ContactModelFit
 from tendonarm.ident.contact_models.hunt_crossley import fit_hunt_crossley
 from tendonarm.ident.contact_models.kelvin_voigt import fit_kelvin_voigt
+from tendonarm.ident.diagnostics.sensor_floor import FLOOR_MARGIN, FLOOR_MIN_FIT
 from tendonarm.ident.diagnostics.units import JOINT, TASK_SPACE
+from tendonarm.ident.diagnostics.verdict import GOOD_FIT
 from tendonarm.ident.materials.fit import fit_material
 from tendonarm.ident.offline.context import LogContext, smooth_derivative
 from tendonarm.ident.options import OptionError
 from tendonarm.ident.pipeline.contact_result import ContactIdentification
-from tendonarm.ident.pipeline.judgement import contact_verdict, judge_online
+from tendonarm.ident.pipeline.judgement import contact_floor, contact_verdict, judge_online
 from tendonarm.ident.pipeline.selection import select_contact_model
 from tendonarm.ident.pipeline.uncertainty import fit_uncertainty
 from tendonarm.ident.recursive.fit import fit_recursive
@@ -415,6 +417,11 @@ def identify_contact(
         notes.extend(_data_limit(fit, data, seg))
     uncertainty = fit_uncertainty(fit, data, hinge=not seg.continuous, base=base,
                                   method=intervals, T=ctx.T)  # fmt: skip
+    floor = contact_floor(ctx, seg, data, fit)
+    if floor is not None:
+        uncertainty = {**uncertainty, "sensor_floor": floor}
+        if fit.fit_percent < GOOD_FIT:
+            notes.append(_floor_note(fit, floor, units))
     verdict = contact_verdict(
         chosen,
         seg,
@@ -427,6 +434,7 @@ def identify_contact(
         offset,
         units,
         undetermined=uncertainty["undetermined"],
+        floor=floor,
     )
     if online_out is not None:
         online_out, verdict = judge_online(online_out, data, fit, seg, verdict)
@@ -470,6 +478,18 @@ def _data_limit(fit, data: ContactData, seg: ContactSegmentation) -> list[str]:
         f"angles) explains {bound:.1f} % of the contact torque, this fit {fit.fit_percent:.1f} %"
         + reach
     ]
+
+
+def _floor_note(fit, floor, units) -> str:
+    """The note of a low fit: its residual against what the sensors explain."""
+    if floor.explains(fit.rms, fit.fit_percent):
+        return (f"sensor limit: fit {fit.fit_percent:.1f} % < {GOOD_FIT:g} %, but "
+                f"{floor.text(fit.rms, units)}: the law is not what limits the fit, the "
+                "angle sensor is")  # fmt: skip
+    why = (f"more than {FLOOR_MARGIN:g}x" if not floor.ratio(fit.rms) <= FLOOR_MARGIN
+           else f"but the fit is below {FLOOR_MIN_FIT:g} %")  # fmt: skip
+    return (f"sensor limit: {floor.text(fit.rms, units)}, {why}: the sensors do not excuse "
+            "the low fit")  # fmt: skip
 
 
 def _auto(ctx, seg, data, fit_qc, units):
@@ -566,6 +586,7 @@ def _known_surface_rate(ctx, seg, fit_qc: bool = False) -> str:
             best = (score, f, ctx.dq_s, ctx.trim)
         f *= math.sqrt(2.0)
     _, f, ctx.dq_s, ctx.trim = best
+    ctx.rate_f99 = f
     ctx.sl = slice(ctx.trim, ctx.q.size - ctx.trim)
     return (
         f"{'contact angle' if fit_qc else 'penetration'} from a known surface: its rate "

@@ -26,7 +26,27 @@ from tendonarm.ident.diagnostics.verdict import (
 )
 from tendonarm.ident.numerics import sum_of_products
 
-__all__ = ["MOVED", "contact_verdict", "judge_online", "moved_object"]
+__all__ = ["MOVED", "contact_floor", "contact_verdict", "judge_online", "moved_object"]
+
+
+def contact_floor(ctx, seg, data, fit):
+    """The residual the sensors explain for ``fit`` (:func:`~tendonarm.ident.diagnostics.
+    sensor_floor.sensor_floor`), or None: a Kelvin-Voigt or Hunt-Crossley fit of
+    quantized angle readings with a free-motion torque noise."""
+    from tendonarm.ident.diagnostics.sensor_floor import sensor_floor
+    from tendonarm.ident.offline.context import smooth_derivative
+
+    if fit is None or fit.model not in ("kv", "hc") or not math.isfinite(seg.noise_std):
+        return None
+    quantum = angle_quantum(data.q)  # in contact: a slow motion shows every step
+    if not (math.isfinite(quantum) and quantum > 0):
+        return None
+    f99 = getattr(ctx, "rate_f99", ctx.f99)
+    speed, _ = smooth_derivative(ctx.q, ctx.T, f99 / 4.0)
+    wide, _ = smooth_derivative(ctx.q, ctx.T, 2.0 * f99)
+    idx = slice(*seg.segments[0]) if seg.n_segments == 1 else seg.index()
+    return sensor_floor(fit, data, speed[idx], wide[idx], quantum=quantum, T=ctx.T, f99=f99,
+                        noise_std=seg.noise_std)  # fmt: skip
 
 
 def _penetration_steps(q: np.ndarray) -> tuple[float, float]:
@@ -81,12 +101,13 @@ def _straight_law_with_offset(q, dq, y) -> tuple[float, float, float]:
 
 def contact_verdict(
     chosen, seg, data, fit, base, alternative, selection, q_read, offset, units=JOINT,
-    undetermined=None,
+    undetermined=None, floor=None,
 ):  # fmt: skip
     """The result's :class:`~tendonarm.ident.diagnostics.verdict.Verdict` (fit, bounds,
     resolution, rival). ``undetermined`` (:mod:`~tendonarm.ident.pipeline.uncertainty`),
     when given, is the ill-posedness judged on the reported intervals; a parameter at
-    a bound that is binding is reported as binding instead."""
+    a bound that is binding is reported as binding instead. ``floor``
+    (:func:`contact_floor`): a low fit whose residual the sensors explain is not poor."""
     q_in = q_read[seg.index()]
     # over the confirmed part: the onsets' ramps lag the stop's angle
     if not seg.continuous and math.isfinite(seg.threshold_on):
@@ -147,7 +168,7 @@ def contact_verdict(
             no_contact=no_contact,
             penetration_steps=steps, quantum=quantum, other=other, rms=ref.rms, whiteness=white,
             compared=selection is not None, q_c_missing=q_c_missing,
-            units=units,
+            units=units, floor=floor,
         )  # fmt: skip
     return verdict
 
