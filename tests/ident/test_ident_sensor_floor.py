@@ -13,33 +13,23 @@ import pytest
 from tendonarm.ident import identify_contact
 from tendonarm.ident.diagnostics.sensor_floor import FLOOR_MARGIN
 from tendonarm.ident.offline.context import smooth_derivative
-from tendonarm.ident.synthetic import synthetic_hunt_crossley_log
+from tendonarm.ident.synthetic import synthetic_hunt_crossley_log, synthetic_press_log
 
 STEP = 2.0 * math.pi / 40000.0  # the arm1x2 joint encoder's step [rad]
 KE, DE, Q_C, NOISE = 3.78, 3.85, 0.2, 0.0049  # arm1x2's contact and torque noise
 
 
-def _press(seed: int, T: float = 1e-3):
-    """arm1x2's default run, written out: an approach at 0.43 rad/s, then a creep into
-    the contact of 47 mrad over 1.2 s (a 10 ms impact first), Kelvin-Voigt, the torque
-    with white noise, the angle quantized. Returns t, q (read), tau, dq (true)."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(5000) * T
-    s = t - (1.2 + 0.05 * rng.uniform())
-    a2, tau2, tau1 = 0.047, 1.2, 0.01
-    a1 = (0.43 - a2 / tau2) * tau1
-    sp = np.maximum(s, 0.0)
-    d = np.where(s < 0, 0.43 * s, a1 * (1 - np.exp(-sp / tau1)) + a2 * (1 - np.exp(-sp / tau2)))
-    dd = np.where(s < 0, 0.43, a1 / tau1 * np.exp(-sp / tau1) + a2 / tau2 * np.exp(-sp / tau2))
-    tau = np.where(d > 0, KE * d + DE * dd, 0.0) + NOISE * rng.standard_normal(t.size)
-    return t, np.round((Q_C + d) / STEP) * STEP, tau, dd
+def _press(seed: int):
+    return synthetic_press_log(lambda d, dd: KE * d + DE * dd, Q_C, noise_std=NOISE, rng=seed)
 
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_a_kelvin_voigt_press_limited_by_the_angle_sensor_is_not_poor(seed):
-    # the true law, fitted 78.7-79.4 % (20 seeds): the force hardly changes over a slow
-    # press, and the rate from the quantized angle is 3 mrad/s off, times De. Without the
-    # floor every one of 20 seeds was "poor: fit < 80 %"; with it 20 of 20 are good.
+    # the true law, fitted 63-79 % (100 seeds): the force hardly changes over a slow press,
+    # and the rate from the quantized angle is 3 mrad/s off, times De. Before the floor
+    # 100 of 100 seeds were "poor: fit < 80 %" and the least squares' Ke, De 3.6 and 4.0 %
+    # low (intervals covering 56 and 47); now good, corrected for the rate's error
+    # (scripts/materials_sensor_floor.py: 100 good, covering 100 and 99)
     t, q, tau, dq_true = _press(seed)
     r = identify_contact(t, q, tau, contact_angle=Q_C)
     floor = r.uncertainty["sensor_floor"]
@@ -47,6 +37,11 @@ def test_a_kelvin_voigt_press_limited_by_the_angle_sensor_is_not_poor(seed):
     assert r.verdict.good, r.verdict.text
     assert floor.ratio(r.fit.rms) <= FLOOR_MARGIN
     assert any(n.startswith("sensor limit: fit") for n in r.notes)
+    assert any(n.startswith("Ke, De corrected for the rate's error") for n in r.notes)
+    for name, true in (("Ke", KE), ("De", DE)):
+        lo, hi = r.uncertainty["intervals"][name]
+        assert lo <= true <= hi, (name, lo, hi)
+        assert abs(r.fit.params[name] / true - 1.0) < 0.05
     # the floor's rate error against the truth: the read rate's error from the quantization
     # alone (the true rate through the same filter), over the contact
     idx = r.segmentation.index()
@@ -60,7 +55,8 @@ def test_a_kelvin_voigt_press_limited_by_the_angle_sensor_is_not_poor(seed):
 
 @pytest.mark.parametrize("seed", [0, 2])
 def test_hunt_crossley_fitted_by_kelvin_voigt_is_still_poor(seed):
-    # k 1000, n 2, lambda 1e4: Kelvin-Voigt fits 60-67 % and its residual is 5-18x the floor
+    # k 1000, n 2, lambda 1e4: Kelvin-Voigt fits 44-62 % (100 seeds), its residual 5-31x
+    # the floor; all 100 poor
     t, q, tau = synthetic_hunt_crossley_log(1000.0, 2.0, 1e4, Q_C, duration=5.0,
                                             noise_std=NOISE, rng=seed)[:3]  # fmt: skip
     r = identify_contact(t, q, tau, model="kv", contact_angle=Q_C)

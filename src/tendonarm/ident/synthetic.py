@@ -30,7 +30,12 @@ import numpy as np
 
 from tendonarm.errors import TendonarmError
 
-__all__ = ["default_band", "synthetic_contact_log", "synthetic_hunt_crossley_log"]
+__all__ = [
+    "default_band",
+    "synthetic_contact_log",
+    "synthetic_hunt_crossley_log",
+    "synthetic_press_log",
+]
 
 
 def default_band(Ke: float, De: float, duration: float, T: float) -> tuple[float, float]:
@@ -329,3 +334,63 @@ def synthetic_hunt_crossley_log(
     tau = torque_offset + force + (gen.normal(0.0, noise_std, N) if noise_std > 0 else 0.0)
     q = q_true if encoder_step == 0 else encoder_step * np.round(q_true / encoder_step)
     return t, q, tau
+
+
+def synthetic_press_log(
+    law: Any,
+    q_c: float = 0.2,
+    *,
+    noise_std: float = 0.0049,
+    encoder_step: float = 2.0 * math.pi / 40000.0,
+    duration: float = 5.0,
+    T: float = 1e-3,
+    rng: Any = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A log of arm1x2's default run, written out: a joint that enters a contact at speed
+    and creeps into it under a steady force.
+
+    The joint approaches at 0.43 rad/s, enters at ``q_c`` after 1.20-1.25 s (uniform,
+    from ``rng``) and then penetrates by ``a1 (1 - exp(-s / 10 ms)) + 0.047 rad
+    (1 - exp(-s / 1.2 s))`` (``a1`` such that the rate is continuous at entry), as the
+    simulated arm1x2 does under its force controller (0.047 rad after 5 s). The torque
+    is ``law(delta, ddelta)`` in contact, zero outside, plus white noise of
+    ``noise_std``; the angle is quantized by ``encoder_step``.
+
+    Parameters
+    ----------
+    law : callable
+        ``law(delta, ddelta) -> tau`` on arrays of shape (M,) [rad, rad/s -> Nm].
+    q_c : float
+        Contact angle [rad].
+    noise_std : float
+        Torque noise [Nm] (arm1x2's force sensor through its lever: 0.0049 Nm).
+    encoder_step : float
+        Angle quantum [rad] (0: not quantized).
+    duration : float
+        Length [s].
+    T : float
+        Sample time [s].
+    rng : int or numpy.random.Generator, optional
+
+    Returns
+    -------
+    t, q, tau, dq : ndarray, shape (N,)
+        Time [s], the read angle [rad], the torque [Nm], and the true rate [rad/s].
+    """
+    gen = np.random.default_rng(rng)
+    t = np.arange(round(duration / T)) * T
+    s = t - (1.2 + 0.05 * gen.uniform())
+    a2, tau2, tau1 = 0.047, 1.2, 0.01
+    a1 = (0.43 - a2 / tau2) * tau1
+    sp = np.maximum(s, 0.0)
+    entered = a1 * (1.0 - np.exp(-sp / tau1)) + a2 * (1.0 - np.exp(-sp / tau2))
+    d = np.where(s < 0, 0.43 * s, entered)
+    dd = np.where(s < 0, 0.43, a1 / tau1 * np.exp(-sp / tau1) + a2 / tau2 * np.exp(-sp / tau2))
+    inside = d > 0
+    tau = np.zeros(t.size)
+    tau[inside] = law(d[inside], dd[inside])
+    tau += noise_std * gen.standard_normal(t.size)
+    q = q_c + d
+    if encoder_step > 0:
+        q = np.round(q / encoder_step) * encoder_step
+    return t, q, tau, dd

@@ -6,6 +6,7 @@ bounded linear least squares, one contact angle per segment (:mod:`.fitting`).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -22,7 +23,7 @@ from tendonarm.ident.contact_models.fitting import (
 from tendonarm.ident.contact_models.solver import expand, solve_masked
 from tendonarm.ident.numerics import nrmse_fit, sum_of_products
 
-__all__ = ["fit_kelvin_voigt"]
+__all__ = ["compensate_regressor_noise", "fit_kelvin_voigt"]
 
 
 def _kv_design(data: ContactData, offset: bool = True) -> np.ndarray:
@@ -241,4 +242,88 @@ def fit_kelvin_voigt(
     return ContactModelFit(
         "kv", params, stds, corr, weighted_contact_angle(qc_seg, data), [float(v) for v in qc_seg],
         fit, rss, int(y.size), n_par, active, binding, ill, yhat, notes,
+    )  # fmt: skip
+
+
+def compensate_regressor_noise(
+    fit: ContactModelFit,
+    data: ContactData,
+    rate_var: float,
+    angle_var: float = 0.0,
+    *,
+    hinge: bool = True,
+) -> ContactModelFit | None:
+    """Kelvin-Voigt corrected for the noise its regressors carry (bias-compensated LS).
+
+    Least squares with a noisy regressor shrinks its coefficient: the rate from a
+    quantized angle carries an error of variance ``rate_var``, so ``G^T G`` holds
+    ``m rate_var`` more than the true rate's and De (and through the contact angles Ke)
+    comes out low. Subtracting the noise's share from the normal equations on the
+    samples the law pushes in, ``(G^T G - E) theta = G^T y`` with
+    ``E = diag(m angle_var, m rate_var, 0, ...)`` (Stoica & Soderstrom's bias-compensated
+    least squares), removes it. The variances come from
+    :func:`~tendonarm.ident.diagnostics.sensor_floor.sensor_floor`.
+
+    Parameters
+    ----------
+    fit : ContactModelFit
+        A Kelvin-Voigt fit of ``data`` with its contact angles (no bound active).
+    data : ContactData
+    rate_var : float
+        Mean variance of the rate's error over the contact samples [(rad/s)^2].
+    angle_var : float
+        Variance of the angle's error [rad^2].
+    hinge : bool
+        The law pushes only where ``q > q_c_i`` (the samples it pushed in are the
+        equations; corrected contact angles that move one in or out give None). False:
+        every sample of ``data`` is in contact (a known surface's contacts, chosen by
+        the angle), the linear law on all of them.
+
+    Returns
+    -------
+    ContactModelFit or None
+        The corrected fit (its residual, fit and contact angles with it; the
+        standard deviations of ``fit``), or None where it does not apply: another
+        model, a bound active, a correction that is not positive definite or that
+        would make Ke or De unphysical, or contact angles that move a sample into or
+        out of contact (the normal equations were those of the samples pushed in).
+
+    References
+    ----------
+    .. [1] P. Stoica, T. Soderstrom, "Bias correction in least-squares identification",
+       Int. J. Control 35(3), 449-457, 1982.
+    """
+    if fit.model != "kv" or fit.bounds_active or not fit.params["Ke"] > 0:
+        return None
+    qc = np.asarray(fit.q_c_segments, dtype=float)
+    push = data.q > qc[data.sid] if hinge else np.ones(data.q.size, bool)
+    G = _kv_design(data)[push]
+    m = G.shape[0]
+    E = np.zeros((G.shape[1], G.shape[1]))
+    E[0, 0], E[1, 1] = m * angle_var, m * rate_var
+    M = G.T @ G - E
+    if m < G.shape[1] or np.bincount(data.sid[push], minlength=data.n_seg).min() == 0:
+        return None  # a segment the law does not push in
+    w = np.linalg.eigvalsh(M)
+    if not w[0] > 1e-12 * w[-1]:
+        return None
+    theta = np.linalg.solve(M, G.T @ data.y[push])
+    Ke, De = float(theta[0]), float(theta[1])
+    if not (Ke > 0.0 and De >= 0.0):
+        return None
+    qc_seg = -theta[2:] / Ke
+    d = data.q - qc_seg[data.sid]
+    if hinge and np.any((d > 0.0) != push):
+        return None  # the corrected contact angles move a sample in or out of contact
+    yhat = np.where(push, Ke * d + De * data.dq, 0.0)
+    e = data.y - yhat
+    note = (
+        f"Ke, De corrected for the rate's error (bias-compensated least squares, the rate's "
+        f"error {math.sqrt(rate_var):.3g} rad/s RMS): Ke {fit.params['Ke']:.4g} -> {Ke:.4g}, "
+        f"De {fit.params['De']:.4g} -> {De:.4g}"
+    )
+    return dataclasses.replace(
+        fit, params={"Ke": Ke, "De": De}, q_c=weighted_contact_angle(qc_seg, data),
+        q_c_segments=[float(v) for v in qc_seg], fit_percent=nrmse_fit(data.y, yhat),
+        rss=sum_of_products(e, e), yhat=yhat, notes=[*fit.notes, note],
     )  # fmt: skip

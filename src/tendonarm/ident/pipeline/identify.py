@@ -37,7 +37,10 @@ from tendonarm.errors import TendonarmError
 from tendonarm.ident import offline
 from tendonarm.ident.contact_models.fitting import ContactData, ContactModelFit
 from tendonarm.ident.contact_models.hunt_crossley import fit_hunt_crossley
-from tendonarm.ident.contact_models.kelvin_voigt import fit_kelvin_voigt
+from tendonarm.ident.contact_models.kelvin_voigt import (
+    compensate_regressor_noise,
+    fit_kelvin_voigt,
+)
 from tendonarm.ident.diagnostics.sensor_floor import FLOOR_MARGIN, FLOOR_MIN_FIT
 from tendonarm.ident.diagnostics.units import JOINT, TASK_SPACE
 from tendonarm.ident.diagnostics.verdict import GOOD_FIT
@@ -418,6 +421,19 @@ def identify_contact(
     uncertainty = fit_uncertainty(fit, data, hinge=not seg.continuous, base=base,
                                   method=intervals, T=ctx.T)  # fmt: skip
     floor = contact_floor(ctx, seg, data, fit)
+    if floor is not None and base is None and chosen == "kv":
+        # a known surface's contacts are chosen by the angle: all of them in contact
+        hinge = not seg.continuous and contact_angle is None
+        fixed = compensate_regressor_noise(
+            fit, data, floor.rate_error**2 + floor.smoothing_error**2, floor.angle_error**2,
+            hinge=hinge,
+        )  # fmt: skip
+        if fixed is not None:
+            notes.append(fixed.notes[-1])
+            fit = fixed
+            uncertainty = fit_uncertainty(fit, data, hinge=hinge, base=base,
+                                          method=intervals, T=ctx.T)  # fmt: skip
+            floor = contact_floor(ctx, seg, data, fit)
     if floor is not None:
         uncertainty = {**uncertainty, "sensor_floor": floor}
         if fit.fit_percent < GOOD_FIT:
