@@ -3,17 +3,19 @@
 Usage (from the repository root)::
 
     python scripts/materials_synthetic.py [--seeds 100] [--bootstrap-seeds 20] [--json out.json]
+        [--model zhc] [--duration 5]
 
 For each law of :data:`tendonarm.ident.materials.MATERIAL_MODELS`, ``--seeds``
 logs of :func:`~tendonarm.ident.materials.synthetic.synthetic_material_log`
-(5 s at 2 kHz, ten presses, the TU/e lever's 40 Hz-coloured force noise of
-0.004 Nm, its encoder step) are segmented and fitted; printed per parameter:
-the share of seeds within 5 % of the truth, the median |error| and the median
-signed error (the bias), the median relative sandwich sd (what the log
-determines: a parameter whose sd exceeds 2.5 % cannot be within 5 % in most
-seeds), and the share whose 95 % interval covers the truth: the sandwich, the
-white-residual one (today's ±), and for the first ``--bootstrap-seeds`` seeds
-the segment bootstrap (200 refits each, about a minute a seed).
+(5 s at 2 kHz, ten presses, or ``--duration`` seconds with two presses a second;
+the TU/e lever's 40 Hz-coloured force noise of 0.004 Nm, its encoder step) are
+segmented and fitted; printed per parameter: the share of seeds within 5 % of the
+truth, the median |error| and the median signed error (the bias), the median
+relative sandwich sd (what the log determines: a parameter whose sd exceeds 2.5 %
+cannot be within 5 % in most seeds), and the share whose 95 % interval covers the
+truth: the sandwich, the white-residual one (today's ±), and for the first
+``--bootstrap-seeds`` seeds the segment bootstrap (200 refits each, about a minute a
+seed).
 
 Measured 2026-12-20 (100 seeds; bootstrap 40 seeds; zhc again after its offset refit), in
 docs/develop.md, "Synthetic truth of the hysteretic laws".
@@ -53,10 +55,13 @@ DELTA_REF = 0.03
 Z = 1.959963984540054
 
 
-def one_seed(model: str, seed: int, bootstrap: bool) -> dict:
-    """Per parameter: error, sandwich sd (relative), covered (sandwich, white, bootstrap)."""
+def one_seed(model: str, seed: int, bootstrap: bool, duration: float = 5.0) -> dict:
+    """Per parameter: error, sandwich sd (relative), covered (sandwich, white, bootstrap).
+    ``duration`` [s]: the log's length, with two presses per second (10 in 5 s)."""
     truth = TRUTH[model]
-    t, q, tau, _ = synthetic_material_log(model, truth, rng=seed)
+    n_press = max(1, round(2.0 * duration))
+    t, q, tau, _ = synthetic_material_log(model, truth, duration=duration, n_press=n_press,
+                                          rng=seed)  # fmt: skip
     data, _ = contact_data(t, q, tau, rate_cutoff=RATE_CUTOFF.get(model, 50.0))
     f = fit_material(data, model)
     boot = None
@@ -76,9 +81,9 @@ def one_seed(model: str, seed: int, bootstrap: bool) -> dict:
     return row
 
 
-def run(model: str, seeds: int, bootstrap_seeds: int = 0) -> dict:
-    """Fit ``seeds`` logs of ``model``; the per-parameter figures."""
-    rows = [one_seed(model, s, s < bootstrap_seeds) for s in range(seeds)]
+def run(model: str, seeds: int, bootstrap_seeds: int = 0, duration: float = 5.0) -> dict:
+    """Fit ``seeds`` logs of ``model`` of ``duration`` [s]; the per-parameter figures."""
+    rows = [one_seed(model, s, s < bootstrap_seeds, duration) for s in range(seeds)]
     out = {}
     for name in [*TRUTH[model], "K_ref"]:
         err = np.array([r[name][0] for r in rows])
@@ -103,9 +108,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--bootstrap-seeds", type=int, default=0)
     parser.add_argument("--json", default=None)
     parser.add_argument("--model", action="append", choices=sorted(TRUTH))
+    parser.add_argument("--duration", type=float, default=5.0,
+                        help="log length [s], two presses per second (default 5)")  # fmt: skip
     args = parser.parse_args(argv)
     models = args.model or list(TRUTH)
-    result = {m: run(m, args.seeds, args.bootstrap_seeds) for m in models}
+    result = {m: run(m, args.seeds, args.bootstrap_seeds, args.duration) for m in models}
     print("law  param   within 5 %  median |err|  median err  sandwich sd  covered: sandwich"
           "  white  bootstrap")  # fmt: skip
     for m, per in result.items():
