@@ -415,25 +415,23 @@ def identify_contact(
         online_out, online_run = _online_hunt_crossley(
             ctx, seg, online, Tf, contact_threshold, fit, notes
         )
-    if fit is not None:
-        notes.extend(fit.notes)
-        notes.extend(_data_limit(fit, data, seg))
-    uncertainty = fit_uncertainty(fit, data, hinge=not seg.continuous, base=base,
-                                  method=intervals, T=ctx.T)  # fmt: skip
+    hinge = not seg.continuous
     floor = contact_floor(ctx, seg, data, fit)
     if floor is not None and base is None and chosen == "kv":
         # a known surface's contacts are chosen by the angle: all of them in contact
-        hinge = not seg.continuous and contact_angle is None
+        pushed = hinge and contact_angle is None
         fixed = compensate_regressor_noise(
             fit, data, floor.rate_error**2 + floor.smoothing_error**2, floor.angle_error**2,
-            hinge=hinge,
+            hinge=pushed,
         )  # fmt: skip
         if fixed is not None:
-            notes.append(fixed.notes[-1])
-            fit = fixed
-            uncertainty = fit_uncertainty(fit, data, hinge=hinge, base=base,
-                                          method=intervals, T=ctx.T)  # fmt: skip
+            fit, hinge = fixed, pushed
             floor = contact_floor(ctx, seg, data, fit)
+    if fit is not None:
+        notes.extend(fit.notes)
+        notes.extend(_data_limit(fit, data, seg))
+    uncertainty = fit_uncertainty(fit, data, hinge=hinge, base=base, method=intervals,
+                                  T=ctx.T)  # fmt: skip
     if floor is not None:
         uncertainty = {**uncertainty, "sensor_floor": floor}
         if fit.fit_percent < GOOD_FIT:
