@@ -54,9 +54,7 @@ def test_a_worker_that_dies_leaves_its_figures_to_this_process(results):
         for r in results:
             renderer.submit(r)
         pngs = renderer.pngs(results)
-    assert [why.split(": ", 1)[1] for why in renderer.fallbacks] == [
-        "the figure process ended (exit -9)"
-    ] * 2
+    assert renderer.fallbacks == []  # the caller drew what the dead worker never claimed
     assert all(pngs[r.id] == render_figures(r, dpi=60) for r in results)
 
 

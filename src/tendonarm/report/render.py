@@ -1,14 +1,15 @@
-"""Render the report's figures in a second process while the next experiment runs.
+"""Render the report's figures in a second process while the experiments run.
 
-``tendonarm reproduce`` spends about as long drawing its 20 figures as running the
-experiments (10.6 s of CPU for the PNGs against about 10 s for T1 and E1-E6, warm
+``tendonarm reproduce`` spends longer drawing its 20 figures than running the
+experiments (10.6 s of CPU for the PNGs; T1 and E1-E6 took 4.2 s idle, from the
 cache, 2026-12-20), one after the other on one core. :class:`FigureRenderer`
-hands each experiment's result, as soon as it is there, to a worker process
-that draws its figures into PNG bytes, so the drawing overlaps the next
-experiment on the second core. The bytes are those :func:`~tendonarm.report.figure_png`
-gives in the calling process (the same matplotlib, the same default rcParams,
-which tendonarm never changes). A worker that fails, or a machine with one core,
-falls back to drawing in the calling process.
+hands each experiment's result, as soon as it is there, to a worker process that
+draws its figures into PNG bytes on the second core; once the experiments are
+done the calling process draws too, from the last result back, until the two
+meet. The bytes are those :func:`~tendonarm.report.figure_png` gives in the
+calling process (the same matplotlib, the same default rcParams, which tendonarm
+never changes). A worker that fails, or a machine with one core, leaves the
+drawing to the calling process.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import multiprocessing
 import os
 import pickle
 import signal
+import threading
 from collections.abc import Sequence
 from typing import Any
 
@@ -42,15 +44,41 @@ def render_figures(result: Any, dpi: int = 100) -> dict[str, bytes]:
     return {name: figure_png(fig, dpi=dpi) for name, fig in result.figures().items()}
 
 
-def _worker(jobs, done, dpi: int) -> None:
-    """Draw every result that arrives on ``jobs`` until ``None``; answers go to ``done``."""
+#: Results one renderer can share out; beyond, the rest are drawn in the calling process.
+CAPACITY = 256
+_FREE, _WORKER, _CALLER = 0, 1, 2  # who draws result i: claims[i]
+
+
+def _claim(claims, lock, i: int, who: int) -> bool:
+    """Claim result ``i`` for ``who``; False if the other side has it."""
+    with lock:
+        if claims[i] != _FREE:
+            return False
+        claims[i] = who
+        return True
+
+
+def _worker(jobs, done, claims, lock, dpi: int) -> None:
+    """Draw each result from ``jobs`` not claimed by the caller, until ``None``."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # a terminal's Ctrl-C is the parent's to handle
+    import tendonarm.experiments  # noqa: F401 -- imported while the first experiment runs
+
     while (job := jobs.get()) is not None:
-        key, blob = job
+        i, key, blob = job
+        if not _claim(claims, lock, i, _WORKER):
+            continue  # the caller, done with its experiments, drew it
         try:
             done.put((key, render_figures(pickle.loads(blob), dpi), None))
         except Exception as exc:
             done.put((key, None, f"{type(exc).__name__}: {exc}"))
+
+
+def _start_method() -> str:
+    """``fork`` where it is safe (POSIX, one thread): no re-import, no second start-up of
+    the calling script; else ``spawn``."""
+    if "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1:
+        return "fork"
+    return "spawn"
 
 
 def _cores() -> int:
@@ -84,10 +112,13 @@ class FigureRenderer:
         self.fallbacks: list[str] = []  # "E6: <why>" for each result drawn here instead
         self._process = None
         if parallel if parallel is not None else _cores() >= 2:
-            ctx = multiprocessing.get_context("spawn")  # no fork of a process with threads
+            ctx = multiprocessing.get_context(_start_method())
             self._jobs, self._done = ctx.Queue(), ctx.Queue()
+            self._claims, self._lock = ctx.RawArray("b", CAPACITY), ctx.Lock()
             self._process = ctx.Process(
-                target=_worker, args=(self._jobs, self._done, dpi), name="tendonarm-figures"
+                target=_worker,
+                args=(self._jobs, self._done, self._claims, self._lock, dpi),
+                name="tendonarm-figures",
             )
             self._process.daemon = True
             self._process.start()
@@ -110,16 +141,21 @@ class FigureRenderer:
         if self._process is None:
             self._got[result.id] = render_figures(result, self.dpi)
             return
+        if len(self._sent) == CAPACITY:
+            return  # drawn by pngs(), here
         try:
             blob = pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL)
         except Exception as exc:
             self.fallbacks.append(f"{result.id}: {type(exc).__name__}: {exc}")
             return
-        self._jobs.put((result.id, blob))
+        self._jobs.put((len(self._sent), result.id, blob))
         self._sent.append(result.id)
 
     def pngs(self, results: Sequence[Any]) -> dict[str, dict[str, bytes]]:
         """The PNGs of ``results``, ``{result id: {figure name: bytes}}``, waiting for the worker.
+
+        The caller, its experiments done, draws too: from the last result back, each
+        one the worker has not begun, while the worker goes on from the first.
 
         Parameters
         ----------
@@ -130,6 +166,12 @@ class FigureRenderer:
         -------
         dict
         """
+        by_id = {r.id: r for r in results}
+        for i in reversed(range(len(self._sent))):
+            key = self._sent[i]
+            if key not in by_id or not _claim(self._claims, self._lock, i, _CALLER):
+                break
+            self._got[key] = render_figures(by_id[key], self.dpi)
         while any(key not in self._got for key in self._sent):
             if not self._receive():
                 break
