@@ -123,29 +123,3 @@ def test_classes_and_kernels_share_the_law():
         fb = sat_force(li, a1, a2, a3)
         got = PLANT.h_max(np.full(6, li))[0]
         assert abs(got - hysteresis_hmax(np.exp(-2 * ratio * fb / width), width)) <= 1e-15 * width
-
-
-def test_libm_exp_and_log_compiled_equal_math_to_the_bit():
-    """The kernels' exp and log (glibc's own kernels where found, without the errno
-    wrapper) give math.exp's and math.log's bits, underflow, infinities and nan included."""
-    import math
-
-    from tendonarm._jit import jit
-    from tendonarm.model.spring import libm_exp, libm_log
-
-    @jit
-    def both(x, e, g):
-        for i in range(x.shape[0]):
-            e[i] = libm_exp(x[i])
-            g[i] = libm_log(x[i]) if x[i] > 0.0 else 0.0
-
-    rng = np.random.default_rng(7)
-    x = np.concatenate([rng.uniform(-40.0, 40.0, 20000), rng.uniform(0.0, 2.0, 5000),
-                        [0.0, -0.0, 709.7, -746.0, 1e-310, np.inf, -np.inf, np.nan]])  # fmt: skip
-    e, g = np.empty_like(x), np.empty_like(x)
-    both(x, e, g)
-    want_e = np.array([math.exp(v) for v in x])
-    want_g = np.array([math.log(v) if v > 0.0 else 0.0 for v in x])
-    assert e.tobytes() == want_e.tobytes()
-    assert g.tobytes() == want_g.tobytes()
-    assert libm_exp(1.5) == math.exp(1.5) and libm_log(1.5) == math.log(1.5)

@@ -20,90 +20,17 @@ force and closes at slack, as in the thesis's Figure 2.4.
 
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
-import math
-
-import llvmlite.binding as llvm
-import llvmlite.ir as llvm_ir
 import numpy as np
-from numba.core import cgutils, types
-from numba.extending import intrinsic, overload
 
 from tendonarm._jit import jit
+from tendonarm._libm import libm_exp, libm_log
 from tendonarm.model.params import HysteresisParams, SpringParams, as_array
 
 __all__ = [
     "ExponentialSpring",
     "HystereticSpring",
     "hysteresis_loop",
-    "libm_exp",
-    "libm_log",
 ]
-
-
-# -- libm's exp and log, called without glibc's errno wrapper -----------------------------
-# A compiled math.exp calls numba_exp, which calls glibc's exp@@GLIBC_2.29: a wrapper that
-# calls __ieee754_exp (the ifunc-selected kernel, __ieee754_exp_fma here) and sets errno
-# on overflow; ~19 of its ~54 instructions per call (issue 22). glibc still exports the
-# kernel itself as the compat symbol __exp_finite@GLIBC_2.15, which dlsym does not see
-# but dlvsym does: the same function, so the same result to the bit, without the wrapper.
-# Elsewhere (no dlvsym, no such symbol) libm_exp is math.exp, compiled as numba does.
-def _libm_kernel(name: str) -> int:
-    """Address of glibc's ``__<name>_finite`` (0 where this libm has none)."""
-    try:
-        libm = ctypes.CDLL(ctypes.util.find_library("m") or "libm.so.6")
-        dlvsym = ctypes.CDLL(None).dlvsym
-    except (OSError, AttributeError):
-        return 0
-    dlvsym.restype = ctypes.c_void_p
-    dlvsym.argtypes = (ctypes.c_void_p, ctypes.c_char_p, ctypes.c_char_p)
-    return dlvsym(libm._handle, f"__{name}_finite".encode(), b"GLIBC_2.15") or 0
-
-
-def _libm_intrinsic(name: str):
-    """A compiled float64 call of the symbol ``tendonarm_<name>`` (pure, no wrapper)."""
-
-    def call(typingctx, x):
-        def codegen(context, builder, signature, args):
-            fnty = llvm_ir.FunctionType(llvm_ir.DoubleType(), [llvm_ir.DoubleType()])
-            fn = cgutils.insert_pure_function(builder.module, fnty, name=f"tendonarm_{name}")
-            return builder.call(fn, args)
-
-        return types.float64(types.float64), codegen
-
-    call.__name__ = f"_libm_{name}_call"
-    return intrinsic(call)
-
-
-def _libm_overload(py_func, name: str):
-    """Compile ``py_func`` (math's ``name``) as a direct call of glibc's kernel where found."""
-    address = _libm_kernel(name)
-    if address:
-        llvm.add_symbol(f"tendonarm_{name}", address)
-        kernel = _libm_intrinsic(name)
-
-    @overload(py_func)
-    def _compiled(x):
-        if address and x == types.float64:
-            return lambda x: kernel(x)
-        return py_func
-
-    return py_func
-
-
-def libm_exp(x):
-    """``math.exp(x)``; compiled, glibc's own ``__ieee754_exp`` (the same bits, no wrapper)."""
-    return math.exp(x)
-
-
-def libm_log(x):
-    """``math.log(x)``; compiled, glibc's own ``__ieee754_log`` (the same bits, no wrapper)."""
-    return math.log(x)
-
-
-_libm_overload(libm_exp, "exp")
-_libm_overload(libm_log, "log")
 
 
 # -- the law, once: plain arithmetic that runs on floats (kernels) and arrays (classes) -------

@@ -23,6 +23,7 @@ import numpy as np
 
 from tendonarm import _layout
 from tendonarm._jit import jit, jit_hot, jit_hot_inline
+from tendonarm._libm import libm_exp
 from tendonarm.control.force import plant_model
 from tendonarm.model.arm import (
     link_angles,
@@ -42,7 +43,6 @@ from tendonarm.model.params import SystemParams, as_array
 from tendonarm.model.spring import (
     hysteresis_hmax,
     hysteresis_rate_hmax,
-    libm_exp,
     sat_taut_force_energy,
 )
 
