@@ -67,3 +67,20 @@ def test_the_loop_refuses_controller_buffers_without_the_steps_address():
     assert np.array_equal(run.x, x) and (clog == 7.0).all()
     run_loop(run.P, run.C, run.B, run.Z, io, 0, n)
     assert list(status) == [-1, -1, 0] and not (clog == 7.0).any()
+
+
+def test_simulate_and_the_batch_refuse_a_set_up_without_the_steps_address(monkeypatch):
+    from tendonarm.sim import batch, simulator
+
+    real = simulator.prepare_run
+
+    def unbound(p, **kw):
+        return real(p, **{**kw, "bind_step": False})
+
+    p = tendonarm.make("arm1x2").replace(duration=0.01)
+    monkeypatch.setattr(simulator, "prepare_run", unbound)
+    monkeypatch.setattr(batch, "prepare_run", unbound)
+    with pytest.raises(RuntimeError, match="without the step's address"):
+        simulator.simulate(p)
+    with pytest.raises(RuntimeError, match="without the step's address"):
+        batch.simulate_batch([p], n_jobs=1, on_error="raise")

@@ -47,6 +47,7 @@ from tendonarm.model.params import SystemParams
 from tendonarm.sim.controller_cache import ControllerCache
 from tendonarm.sim.kernel import LoopChunk, loop_chunk, run_loop
 from tendonarm.sim.simulator import (
+    UNBOUND_MESSAGE,
     build_result,
     divergence_error,
     plant_channels,
@@ -516,6 +517,8 @@ class _Batch:
         # open_loop is 0, passed as a variable so that run_loop is compiled for an int64
         # as the simulator calls it, not for a literal
         io = loop_chunk(run.tau_ol, run.noise, run.excitation, plog, clog, b.status, 0)
+        if run.Z.step == 0:  # run_loop would run nothing and the statistics stay empty
+            raise RuntimeError(UNBOUND_MESSAGE)
         run_summarized(run.P, run.C, run.B, run.Z, io, S)
         rows, k_fail, i_fail, inf = (int(v) for v in S.out)
         self.n_logged[r] = rows

@@ -23,9 +23,21 @@ from tendonarm.model.routing import stiffness_map
 from tendonarm.model.sensors import SensorNoiseStream, sensor_noise
 from tendonarm.model.spring import ExponentialSpring
 from tendonarm.sim.controller_cache import shared_controllers
-from tendonarm.sim.kernel import PLANT_CHANNELS, loop_chunk, plant_buffers, run_loop
+from tendonarm.sim.kernel import (
+    PLANT_CHANNELS,
+    STATUS_UNBOUND,
+    loop_chunk,
+    plant_buffers,
+    run_loop,
+)
 from tendonarm.sim.plant import plant_arrays
 from tendonarm.sim.result import SimulationResult
+
+#: What a closed loop without the controller step's address raises (it runs nothing).
+UNBOUND_MESSAGE = (
+    "the closed loop was given controller buffers without the step's address "
+    "(controller_buffers(..., bind=False)); build the run with prepare_run(p) (bind_step=True)"
+)
 
 __all__ = [
     "RunSetup",
@@ -247,6 +259,8 @@ def simulate(
                 run.open_loop,
             )
             run_loop(run.P, run.C, run.B, run.Z, io, k0, k1 - k0)
+            if status[0] == STATUS_UNBOUND:  # a set-up bug, not the user's: never a quiet run
+                raise RuntimeError(UNBOUND_MESSAGE)
             n_infeasible += int(status[2])
             if status[0] >= 0:
                 raise divergence_error(p, k0 + int(status[0]), int(status[1]))
