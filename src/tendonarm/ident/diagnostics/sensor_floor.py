@@ -19,11 +19,13 @@ On the simulated arm1x2 contact of 5 s (Kelvin-Voigt, encoder step 1.57e-4 rad, 
 rate smoothed at 32 Hz) the rate's quantization error against the true rate through
 the same filter is 2.55 mrad/s RMS over the contact; this model predicts 2.51 from the
 true speed and 2.52 from the measured one, where white quantization noise predicts
-1.2. The smoothing's own bias of the true rate (1.7 mrad/s there, at the impact) is
-not counted, so the floor is a lower bound of a correct law's residual.
+1.2. The smoothing's own bias of the true rate (1.37 mrad/s there, mostly at the
+impact) is estimated as what the rate at twice the band adds, less the quantization's
+share of that difference: 1.45 mrad/s from the log.
 
 :func:`sensor_floor` propagates both errors through a fitted law
-(``floor^2 = sigma_tau^2 + mean((d tau / d dq)^2 var_dq + (d tau / d q)^2 quantum^2 / 12)``)
+(``floor^2 = sigma_tau^2 + mean((d tau / d dq)^2 (var_dq + bias_dq^2) + (d tau / d q)^2
+quantum^2 / 12)``)
 and :func:`tendonarm.ident.diagnostics.verdict.judge` does not call a low fit poor when
 the residual is within :data:`FLOOR_MARGIN` of it and the fit at least
 :data:`FLOOR_MIN_FIT` %.
@@ -47,7 +49,7 @@ __all__ = [
 ]
 
 #: A low fit is what the sensors explain when the residual RMS is at most this many times
-#: the floor (the floor leaves out the smoothing's bias of the true rate, and a fitted
+#: the floor (the smoothing's bias is estimated, not known, and a fitted
 #: law's residual scatters by a few per cent about it).
 FLOOR_MARGIN = 1.25
 
