@@ -69,39 +69,41 @@ def reproduce(
         raise ParameterError(f"--seed must be >= 0, got {seed}")
     specs = select(only)
     started = time.perf_counter()  # the total includes the warm-up's compile
-    if any(spec.id != "T1" for spec in specs):  # all but T1 run the loop
-        from tendonarm.sim.startup import announce_compilation, warm_loop_cache
-
-        if not quiet:
-            announce_compilation("reproduce")
-        warm_loop_cache(say=not quiet)  # a cold loop compiles on two cores
     results, walls = [], {}
-    # the figures are drawn on the other core while the next experiment runs
-    with atomic_dir(out) as tmp, FigureRenderer() as renderer:
-        for spec in specs:
-            bar = tqdm(
-                total=100,
-                desc=f"{spec.id} {spec.title[:40]}",
-                unit="%",
-                file=sys.stderr,
-                disable=quiet,
-                leave=True,
-                bar_format="{desc:<46} {percentage:3.0f}%|{bar:24}| {elapsed}",
-            )
+    # the figures are drawn on the other core while the next experiment runs; the worker is
+    # forked first, while this process is small (its peak RSS 241 MB, this one's 504 MB)
+    with FigureRenderer() as renderer:
+        if any(spec.id != "T1" for spec in specs):  # all but T1 run the loop
+            from tendonarm.sim.startup import announce_compilation, warm_loop_cache
 
-            def progress(fraction: float, bar=bar) -> None:
-                bar.update(round(100 * fraction) - bar.n)
+            if not quiet:
+                announce_compilation("reproduce")
+            warm_loop_cache(say=not quiet)  # a cold loop compiles on two cores
+        with atomic_dir(out) as tmp:
+            for spec in specs:
+                bar = tqdm(
+                    total=100,
+                    desc=f"{spec.id} {spec.title[:40]}",
+                    unit="%",
+                    file=sys.stderr,
+                    disable=quiet,
+                    leave=True,
+                    bar_format="{desc:<46} {percentage:3.0f}%|{bar:24}| {elapsed}",
+                )
 
-            t0 = time.perf_counter()
-            try:
-                results.append(spec.run(quick=quick, rng=seed, progress=progress))
-            finally:
-                bar.close()
-            walls[spec.id] = time.perf_counter() - t0
-            renderer.submit(results[-1])
-        meta = default_meta(quick=quick, rng=seed, wall_time_s=walls)
-        write_report(tmp, results, meta, pngs=renderer.pngs(results))
-        _usual_permissions(tmp)
+                def progress(fraction: float, bar=bar) -> None:
+                    bar.update(round(100 * fraction) - bar.n)
+
+                t0 = time.perf_counter()
+                try:
+                    results.append(spec.run(quick=quick, rng=seed, progress=progress))
+                finally:
+                    bar.close()
+                walls[spec.id] = time.perf_counter() - t0
+                renderer.submit(results[-1])
+            meta = default_meta(quick=quick, rng=seed, wall_time_s=walls)
+            write_report(tmp, results, meta, pngs=renderer.pngs(results))
+            _usual_permissions(tmp)
     total = time.perf_counter() - started
     failed = [(r.id, name) for r in results for name, ok in r.checks().items() if not ok]
     if not quiet:
