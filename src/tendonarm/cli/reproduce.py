@@ -71,7 +71,7 @@ def reproduce(
     started = time.perf_counter()  # the total includes the warm-up's compile
     results, walls = [], {}
     # the figures are drawn on the other core while the next experiment runs; the worker is
-    # forked first, while this process is small (its peak RSS 241 MB, this one's 504 MB)
+    # forked first, while this process is small (its peak RSS 241 MiB, this one's 504 MiB)
     with FigureRenderer() as renderer:
         if any(spec.id != "T1" for spec in specs):  # all but T1 run the loop
             from tendonarm.sim.startup import announce_compilation, warm_loop_cache
