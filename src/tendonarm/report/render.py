@@ -17,6 +17,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import pickle
+import queue
 import signal
 import threading
 from collections.abc import Sequence
@@ -186,7 +187,7 @@ class FigureRenderer:
         while True:
             try:
                 key, pngs, error = self._done.get(timeout=1.0)
-            except Exception:
+            except queue.Empty:  # is the worker still there?
                 if self._process.is_alive():
                     continue
                 missing = [k for k in self._sent if k not in self._got]
@@ -217,9 +218,9 @@ class FigureRenderer:
         if self._process.is_alive():
             self._process.kill()
             self._process.join()
-        for queue in (self._jobs, self._done):
-            queue.cancel_join_thread()  # what it still holds is not needed
-            queue.close()
+        for channel in (self._jobs, self._done):
+            channel.cancel_join_thread()  # what it still holds is not needed
+            channel.close()
         self._process = None
 
     def __enter__(self) -> FigureRenderer:

@@ -121,12 +121,8 @@ class ControllerCache:
                 self.built += 1
                 entry[2] = _same_arrays(C, own)
                 return C if entry[2] else own
-        self._count_one()
-        return controller_arrays(p)  # this controller depends on what the run varies
-
-    def _count_one(self) -> None:
-        with self._lock:
-            self.built += 1
+            self.built += 1  # this controller depends on what the run varies: built below,
+        return controller_arrays(p)  # outside the lock, so that other threads go on
 
 
 #: The cache :func:`~tendonarm.simulate` uses when it is not handed arrays: a loop of
